@@ -1,0 +1,13 @@
+//! windload: Monte Carlo launch-vehicle wind loads.
+//!
+//! The method is that of Ryan, Coffin and Fontenot (NASA MSFC), "Dynamic loads of a launch
+//! vehicle due to inflight winds": the linear perturbation equations about a reference
+//! trajectory, `dZ/dt = A(t)Z + B(t)w`, `U = C(t)Z + D(t)w`, solved piecewise with the
+//! mean matrix α_i on each subinterval. Everything that does not depend on the wind is
+//! computed once ([`propagate::Propagator`]) and shared read-only by every wind.
+
+pub mod error;
+pub mod table;
+pub mod wind;
+
+pub use error::{Error, Result};

@@ -1,0 +1,283 @@
+//! Numeric CSV tables and piecewise-linear interpolation.
+//!
+//! Every table windload reads (coefficients, station loads, state-space matrices, wind
+//! profiles) is a CSV file with a header row; `#` starts a comment line. Values are
+//! checked once, on read: a non-number, NaN or infinity is an error naming the file,
+//! the line and the column. Between rows, every quantity is linear in its abscissa
+//! (time or altitude); that is the one exact meaning all solvers converge to.
+
+use std::path::{Path, PathBuf};
+
+use crate::error::{Error, Result};
+
+/// A CSV file read into memory: header names and string fields with their line numbers.
+#[derive(Debug, Clone)]
+pub struct CsvTable {
+    /// Where the table came from (for messages).
+    pub path: PathBuf,
+    /// Column names, trimmed.
+    pub headers: Vec<String>,
+    /// Data rows: (line number in the file, fields).
+    pub rows: Vec<(u64, Vec<String>)>,
+}
+
+impl CsvTable {
+    /// Parse CSV text. `path` is only used in messages.
+    pub fn parse(path: &Path, text: &str) -> Result<CsvTable> {
+        let mut reader = csv::ReaderBuilder::new()
+            .comment(Some(b'#'))
+            .trim(csv::Trim::All)
+            .flexible(true)
+            .from_reader(text.as_bytes());
+        let headers: Vec<String> = reader
+            .headers()
+            .map_err(|e| Error::in_file(path, None, format!("cannot read the header row: {e}")))?
+            .iter()
+            .map(str::to_string)
+            .collect();
+        if headers.is_empty() || headers.iter().all(|h| h.is_empty()) {
+            return Err(Error::in_file(path, None, "the file is empty: expected a header row and data rows"));
+        }
+        // The csv crate does not count comment lines; count newlines up to the record's
+        // byte offset so messages name the line an editor shows.
+        // The position may also point at comment lines before the record: skip them.
+        let line_of = |byte: u64| {
+            let bytes = text.as_bytes();
+            let mut start = (byte as usize).min(bytes.len());
+            loop {
+                let end = bytes[start..].iter().position(|&b| b == b'\n').map_or(bytes.len(), |i| start + i);
+                let content = text[start..end].trim();
+                if end >= bytes.len() || !(content.is_empty() || content.starts_with('#')) {
+                    break;
+                }
+                start = end + 1;
+            }
+            1 + bytes[..start].iter().filter(|&&b| b == b'\n').count() as u64
+        };
+        let mut rows = Vec::new();
+        for record in reader.records() {
+            let record = record.map_err(|e| {
+                let line = e.position().map(|p| line_of(p.byte()));
+                Error::in_file(path, line, format!("malformed CSV row: {e}"))
+            })?;
+            let line = record.position().map_or(0, |p| line_of(p.byte()));
+            if record.iter().all(str::is_empty) {
+                continue;
+            }
+            if record.len() != headers.len() {
+                return Err(Error::in_file(
+                    path,
+                    Some(line),
+                    format!(
+                        "{} fields where the header has {} ({}): every row needs one value per column",
+                        record.len(),
+                        headers.len(),
+                        headers.join(",")
+                    ),
+                ));
+            }
+            rows.push((line, record.iter().map(str::to_string).collect()));
+        }
+        if rows.is_empty() {
+            return Err(Error::in_file(path, None, "the table has a header but no data rows"));
+        }
+        Ok(CsvTable { path: path.to_path_buf(), headers, rows })
+    }
+
+    /// Index of a required column.
+    pub fn column_index(&self, name: &str) -> Result<usize> {
+        self.headers.iter().position(|h| h == name).ok_or_else(|| {
+            Error::in_file(
+                &self.path,
+                None,
+                format!("missing column `{name}` (the header has: {})", self.headers.join(", ")),
+            )
+        })
+    }
+
+    /// Refuse columns outside `allowed` (a typo in a header must not be ignored).
+    pub fn require_columns(&self, required: &[&str], optional: &[&str]) -> Result<()> {
+        for name in required {
+            self.column_index(name)?;
+        }
+        for h in &self.headers {
+            if !required.contains(&h.as_str()) && !optional.contains(&h.as_str()) {
+                let mut known: Vec<&str> = required.to_vec();
+                known.extend_from_slice(optional);
+                return Err(Error::in_file(
+                    &self.path,
+                    None,
+                    format!("unknown column `{h}`: the columns this table takes are {}", known.join(", ")),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// A numeric column, every value finite.
+    pub fn numeric_column(&self, name: &str) -> Result<Vec<f64>> {
+        let idx = self.column_index(name)?;
+        self.rows.iter().map(|(line, fields)| parse_finite(&self.path, *line, name, &fields[idx])).collect()
+    }
+
+    /// Line numbers of the data rows, in order.
+    pub fn lines(&self) -> Vec<u64> {
+        self.rows.iter().map(|(l, _)| *l).collect()
+    }
+}
+
+/// Parse one field as a finite `f64`.
+pub fn parse_finite(path: &Path, line: u64, column: &str, field: &str) -> Result<f64> {
+    let v: f64 = field.parse().map_err(|_| {
+        Error::in_file(path, Some(line), format!("column `{column}`: `{field}` is not a number"))
+    })?;
+    if !v.is_finite() {
+        return Err(Error::in_file(
+            path,
+            Some(line),
+            format!("column `{column}`: {field} is not a finite number (NaN and infinities are refused)"),
+        ));
+    }
+    Ok(v)
+}
+
+/// Check that an abscissa column is strictly increasing; name the first offending line.
+pub fn check_increasing(path: &Path, column: &str, values: &[f64], lines: &[u64]) -> Result<()> {
+    for i in 1..values.len() {
+        if values[i] <= values[i - 1] {
+            let what = if values[i] == values[i - 1] { "repeats" } else { "decreases" };
+            return Err(Error::in_file(
+                path,
+                Some(lines[i]),
+                format!(
+                    "column `{column}` {what}: {} after {} on line {}; it must be strictly increasing",
+                    values[i],
+                    values[i - 1],
+                    lines[i - 1]
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Several columns sampled at one increasing abscissa, linear between rows.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LinearTable {
+    /// Strictly increasing abscissa (time in s or altitude in m).
+    pub x: Vec<f64>,
+    /// `columns[j][i]` is column j at `x[i]`.
+    pub columns: Vec<Vec<f64>>,
+}
+
+impl LinearTable {
+    /// Build from an abscissa and columns of equal length (checked by the caller's parser).
+    pub fn new(x: Vec<f64>, columns: Vec<Vec<f64>>) -> LinearTable {
+        debug_assert!(columns.iter().all(|c| c.len() == x.len()));
+        LinearTable { x, columns }
+    }
+
+    /// First and last abscissa.
+    pub fn range(&self) -> (f64, f64) {
+        (self.x[0], self.x[self.x.len() - 1])
+    }
+
+    /// Interval index and weight of `x` (clamped to the table's range).
+    fn locate(&self, x: f64) -> (usize, f64) {
+        let n = self.x.len();
+        if n == 1 || x <= self.x[0] {
+            return (0, 0.0);
+        }
+        if x >= self.x[n - 1] {
+            return (n - 2, 1.0);
+        }
+        let i = self.x.partition_point(|&xi| xi <= x) - 1;
+        (i, (x - self.x[i]) / (self.x[i + 1] - self.x[i]))
+    }
+
+    /// All columns at `x`, linear between rows, written into `out`.
+    pub fn eval_into(&self, x: f64, out: &mut [f64]) {
+        let (i, f) = self.locate(x);
+        for (o, col) in out.iter_mut().zip(&self.columns) {
+            *o = if f == 0.0 { col[i] } else { col[i] + f * (col[i + 1] - col[i]) };
+        }
+    }
+
+    /// One column at `x`, linear between rows.
+    pub fn eval(&self, column: usize, x: f64) -> f64 {
+        let (i, f) = self.locate(x);
+        let col = &self.columns[column];
+        if f == 0.0 { col[i] } else { col[i] + f * (col[i + 1] - col[i]) }
+    }
+
+    /// Smallest and largest value of a column over `[a, b]`: the extremes of a
+    /// piecewise-linear function lie at the ends or at rows inside.
+    pub fn extremes(&self, column: usize, a: f64, b: f64) -> ((f64, f64), (f64, f64)) {
+        let mut lo = (self.eval(column, a), a);
+        let mut hi = lo;
+        let mut consider = |x: f64, v: f64| {
+            if v < lo.0 {
+                lo = (v, x);
+            }
+            if v > hi.0 {
+                hi = (v, x);
+            }
+        };
+        consider(b, self.eval(column, b));
+        for (i, &x) in self.x.iter().enumerate() {
+            if x > a && x < b {
+                consider(x, self.columns[column][i]);
+            }
+        }
+        (lo, hi)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn p() -> PathBuf {
+        PathBuf::from("t.csv")
+    }
+
+    #[test]
+    fn parses_comments_and_reports_lines() {
+        let t = CsvTable::parse(&p(), "# c\nx,y\n1,2\n# mid\n3,oops\n").unwrap();
+        assert_eq!(t.numeric_column("x").unwrap(), vec![1.0, 3.0]);
+        let e = t.numeric_column("y").unwrap_err().to_string();
+        assert!(e.contains("line 5") && e.contains("oops"), "{e}");
+    }
+
+    #[test]
+    fn refuses_nan_and_unknown_columns() {
+        let t = CsvTable::parse(&p(), "x,y\n1,NaN\n").unwrap();
+        assert!(t.numeric_column("y").unwrap_err().to_string().contains("NaN"));
+        let e = t.require_columns(&["x"], &[]).unwrap_err().to_string();
+        assert!(e.contains("unknown column `y`"), "{e}");
+    }
+
+    #[test]
+    fn refuses_empty_and_ragged() {
+        assert!(CsvTable::parse(&p(), "").is_err());
+        assert!(CsvTable::parse(&p(), "x,y\n").unwrap_err().to_string().contains("no data rows"));
+        let e = CsvTable::parse(&p(), "x,y\n1,2\n3\n").unwrap_err().to_string();
+        assert!(e.contains("line 3"), "{e}");
+    }
+
+    #[test]
+    fn increasing_check_names_the_line() {
+        let e = check_increasing(&p(), "t_s", &[0.0, 1.0, 1.0], &[2, 3, 4]).unwrap_err().to_string();
+        assert!(e.contains("line 4") && e.contains("repeats"), "{e}");
+    }
+
+    #[test]
+    fn linear_interpolation_and_extremes() {
+        let t = LinearTable::new(vec![0.0, 1.0, 3.0], vec![vec![0.0, 2.0, -2.0]]);
+        assert_eq!(t.eval(0, 0.5), 1.0);
+        assert_eq!(t.eval(0, 2.0), 0.0);
+        assert_eq!(t.eval(0, 3.0), -2.0);
+        let ((lo, _), (hi, at)) = t.extremes(0, 0.25, 2.5);
+        assert_eq!((lo, hi, at), (-1.0, 2.0, 1.0));
+    }
+}

@@ -1,0 +1,9 @@
+//! Wind profiles: what they are, where they come from, and what the model sees.
+//!
+//! A [`Profile`] is horizontal wind versus altitude. The model sees its projection onto
+//! the vehicle's planes as a [`PlaneWind`]: one piecewise-linear function of altitude
+//! per model wind input (paper eq. 24's `w`).
+
+mod profile;
+
+pub use profile::{Components, Plane, PlaneWind, Profile};

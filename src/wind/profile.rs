@@ -1,0 +1,181 @@
+//! The one wind-profile type and its projection onto the vehicle's planes.
+
+use std::path::Path;
+
+use crate::error::{Error, Result};
+use crate::table::{check_increasing, CsvTable, LinearTable};
+
+/// A plane of the vehicle's motion that a model wind input lives in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Plane {
+    /// Pitch plane: the vertical plane containing the flight azimuth. The in-plane wind is
+    /// the headwind component, positive when the wind blows from the direction of flight.
+    Pitch,
+    /// Yaw plane: horizontal and normal to the flight azimuth. The in-plane wind is
+    /// positive when the wind blows toward the right of the flight direction.
+    Yaw,
+}
+
+/// The wind values of a profile, at its altitudes.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Components {
+    /// A scalar profile already in the pitch plane (m/s), as in the paper's Figure 2.
+    InPlane { w_mps: Vec<f64> },
+    /// Horizontal wind vector: east (u) and north (v) components of the air's velocity, m/s.
+    Horizontal { east_mps: Vec<f64>, north_mps: Vec<f64> },
+}
+
+/// Horizontal wind versus altitude, with where it came from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Profile {
+    /// Strictly increasing altitudes, m.
+    pub altitude_m: Vec<f64>,
+    /// Wind at those altitudes.
+    pub components: Components,
+    /// Where the profile came from (a file path, a generator and its index).
+    pub source: String,
+}
+
+impl Profile {
+    /// Read a scalar in-plane profile: CSV with columns `altitude_m,wind_mps`.
+    pub fn read_in_plane_csv(path: &Path) -> Result<Profile> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| Error::in_file(path, None, format!("cannot read the wind file: {e}")))?;
+        Profile::parse_in_plane_csv(path, &text)
+    }
+
+    /// Parse a scalar in-plane profile from CSV text (`path` is for messages).
+    pub fn parse_in_plane_csv(path: &Path, text: &str) -> Result<Profile> {
+        let table = CsvTable::parse(path, text)?;
+        table.require_columns(&["altitude_m", "wind_mps"], &[])?;
+        let altitude_m = table.numeric_column("altitude_m")?;
+        check_increasing(path, "altitude_m", &altitude_m, &table.lines())?;
+        let w_mps = table.numeric_column("wind_mps")?;
+        Ok(Profile {
+            altitude_m,
+            components: Components::InPlane { w_mps },
+            source: path.display().to_string(),
+        })
+    }
+
+    /// Lowest and highest altitude of the profile, m.
+    pub fn altitude_range(&self) -> (f64, f64) {
+        (self.altitude_m[0], self.altitude_m[self.altitude_m.len() - 1])
+    }
+
+    /// The component in `plane` at every altitude, for a flight azimuth in degrees
+    /// clockwise from north.
+    pub fn plane_component(&self, plane: Plane, azimuth_deg: f64) -> Result<Vec<f64>> {
+        match (&self.components, plane) {
+            (Components::InPlane { w_mps }, Plane::Pitch) => Ok(w_mps.clone()),
+            (Components::InPlane { .. }, Plane::Yaw) => Err(Error::Input(format!(
+                "wind profile {} is a scalar pitch-plane profile; the model also has a yaw-plane wind input, \
+                 which needs a horizontal profile (columns altitude_m,u_mps,v_mps)",
+                self.source
+            ))),
+            (Components::Horizontal { east_mps, north_mps }, _) => {
+                let (s, c) = azimuth_deg.to_radians().sin_cos();
+                Ok(east_mps
+                    .iter()
+                    .zip(north_mps)
+                    .map(|(&u, &v)| match plane {
+                        // Headwind: minus the air velocity along the flight direction (sin ψ, cos ψ).
+                        Plane::Pitch => -(u * s + v * c),
+                        // Toward the right of the flight direction (cos ψ, −sin ψ).
+                        Plane::Yaw => u * c - v * s,
+                    })
+                    .collect())
+            }
+        }
+    }
+}
+
+/// The wind a model sees: for each of its wind inputs, a piecewise-linear function of
+/// altitude. Evaluated along the trajectory as `w(t) = W(h(t))`.
+#[derive(Debug, Clone)]
+pub struct PlaneWind {
+    /// Altitude (m) as abscissa; one column per model wind input (m/s).
+    pub table: LinearTable,
+    /// Where the profile came from.
+    pub source: String,
+}
+
+impl PlaneWind {
+    /// Project a profile onto the given planes (one per model input).
+    pub fn from_profile(profile: &Profile, planes: &[Plane], azimuth_deg: f64) -> Result<PlaneWind> {
+        let columns = planes
+            .iter()
+            .map(|&p| profile.plane_component(p, azimuth_deg))
+            .collect::<Result<Vec<_>>>()?;
+        Ok(PlaneWind {
+            table: LinearTable::new(profile.altitude_m.clone(), columns),
+            source: profile.source.clone(),
+        })
+    }
+
+    /// Check that the profile covers `[lo, hi]` m; say which altitudes are missing.
+    pub fn check_covers(&self, lo: (f64, f64), hi: (f64, f64)) -> Result<()> {
+        let (a, b) = self.table.range();
+        let (lo_alt, lo_t) = lo;
+        let (hi_alt, hi_t) = hi;
+        if lo_alt < a || hi_alt > b {
+            let mut missing = Vec::new();
+            if lo_alt < a {
+                missing.push(format!("below {a} m (the flight is at {lo_alt:.1} m at t = {lo_t} s)"));
+            }
+            if hi_alt > b {
+                missing.push(format!("above {b} m (the flight reaches {hi_alt:.1} m at t = {hi_t} s)"));
+            }
+            return Err(Error::Input(format!(
+                "wind profile {} covers {a}-{b} m but the analysis window flies through {lo_alt:.1}-{hi_alt:.1} m; \
+                 it has no wind {}. Extend the profile, shorten the analysis window, or choose a coverage policy",
+                self.source,
+                missing.join(" and ")
+            )));
+        }
+        Ok(())
+    }
+
+    /// Wind of every input at altitude `h`, m/s.
+    pub fn eval_into(&self, h: f64, out: &mut [f64]) {
+        self.table.eval_into(h, out);
+    }
+
+    /// Number of model inputs.
+    pub fn inputs(&self) -> usize {
+        self.table.columns.len()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn projection_signs() {
+        // Wind blowing toward the east (from the west), flight toward the east (azimuth 90°):
+        // a tailwind, so the headwind component is negative; no crosswind.
+        let p = Profile {
+            altitude_m: vec![0.0, 1.0],
+            components: Components::Horizontal { east_mps: vec![10.0, 10.0], north_mps: vec![0.0, 0.0] },
+            source: "test".into(),
+        };
+        let pitch = p.plane_component(Plane::Pitch, 90.0).unwrap();
+        let yaw = p.plane_component(Plane::Yaw, 90.0).unwrap();
+        assert!((pitch[0] + 10.0).abs() < 1e-12);
+        assert!(yaw[0].abs() < 1e-12);
+        // Flying north, an eastward wind blows toward the right.
+        let yaw_n = p.plane_component(Plane::Yaw, 0.0).unwrap();
+        assert!((yaw_n[0] - 10.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn coverage_error_names_altitudes() {
+        let p = Profile::parse_in_plane_csv(Path::new("w.csv"), "altitude_m,wind_mps\n0,1\n1000,2\n").unwrap();
+        let w = PlaneWind::from_profile(&p, &[Plane::Pitch], 0.0).unwrap();
+        let e = w.check_covers((10.0, 1.0), (2000.0, 30.0)).unwrap_err().to_string();
+        assert!(e.contains("above 1000 m") && e.contains("2000.0 m"), "{e}");
+        assert!(w.check_covers((0.0, 1.0), (1000.0, 2.0)).is_ok());
+    }
+}
