@@ -11,3 +11,11 @@ pub mod table;
 pub mod wind;
 
 pub use error::{Error, Result};
+pub mod config;
+pub mod io;
+pub mod propagate;
+pub mod reference;
+pub mod simulate;
+pub mod validate;
+pub mod vehicle;
+pub mod cli;

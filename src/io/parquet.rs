@@ -1,0 +1,113 @@
+//! Writing long-form Parquet tables that pandas, polars and DuckDB read as they are.
+//!
+//! Every column carries its unit in Arrow field metadata (`unit`); provenance (engine
+//! version, config SHA-256 and text, and what the command adds: seed, ensemble size...)
+//! goes into the Arrow schema's metadata, which the Parquet writer also stores as the
+//! file's key-value metadata, so `pyarrow.parquet.read_table(f).schema.metadata` and
+//! `pq.ParquetFile(f).metadata.metadata` both show it. Files are written under a
+//! temporary name in the same folder and renamed, so a crash never leaves a truncated file.
+
+use std::collections::HashMap;
+use std::fs::File;
+use std::path::Path;
+use std::sync::Arc;
+
+use arrow_array::{ArrayRef, Float64Array, RecordBatch, StringArray, UInt64Array};
+use arrow_schema::{Field, Schema};
+use parquet::arrow::ArrowWriter;
+use parquet::basic::Compression;
+use parquet::file::properties::WriterProperties;
+
+use crate::error::{Error, Result};
+
+/// Key-value provenance stored in every output file.
+#[derive(Debug, Clone, Default)]
+pub struct Provenance {
+    /// Ordered `(key, value)` pairs; keys are prefixed `windload.` on write.
+    pub entries: Vec<(String, String)>,
+}
+
+impl Provenance {
+    /// Engine version, config hash and text, and the command that wrote the file.
+    pub fn new(command: &str, config_sha256: &str, config_text: &str) -> Provenance {
+        let mut p = Provenance::default();
+        p.push("engine", "windload");
+        p.push("engine_version", env!("CARGO_PKG_VERSION"));
+        p.push("command", command);
+        p.push("config_sha256", config_sha256);
+        p.push("config_toml", config_text);
+        p
+    }
+
+    /// Add an entry.
+    pub fn push(&mut self, key: &str, value: impl ToString) {
+        self.entries.push((key.to_string(), value.to_string()));
+    }
+
+    fn to_map(&self) -> HashMap<String, String> {
+        self.entries.iter().map(|(k, v)| (format!("windload.{k}"), v.clone())).collect()
+    }
+}
+
+/// One output column with its unit (empty for unitless columns such as names).
+pub struct Column {
+    /// Column name.
+    pub name: String,
+    /// Unit, stored in the field metadata as `unit`.
+    pub unit: String,
+    /// Whether the column may hold nulls.
+    pub nullable: bool,
+    /// Values.
+    pub array: ArrayRef,
+}
+
+impl Column {
+    /// A non-null f64 column.
+    pub fn f64(name: &str, unit: &str, values: Vec<f64>) -> Column {
+        Column { name: name.into(), unit: unit.into(), nullable: false, array: Arc::new(Float64Array::from(values)) }
+    }
+    /// A nullable f64 column.
+    pub fn f64_opt(name: &str, unit: &str, values: Vec<Option<f64>>) -> Column {
+        Column { name: name.into(), unit: unit.into(), nullable: true, array: Arc::new(Float64Array::from(values)) }
+    }
+    /// A u64 column.
+    pub fn u64(name: &str, unit: &str, values: Vec<u64>) -> Column {
+        Column { name: name.into(), unit: unit.into(), nullable: false, array: Arc::new(UInt64Array::from(values)) }
+    }
+    /// A string column.
+    pub fn utf8(name: &str, values: Vec<String>) -> Column {
+        Column { name: name.into(), unit: String::new(), nullable: false, array: Arc::new(StringArray::from(values)) }
+    }
+}
+
+/// Write `columns` as one Parquet file at `path` (atomically: temporary name, then rename).
+pub fn write_parquet(path: &Path, columns: Vec<Column>, provenance: &Provenance) -> Result<()> {
+    let fields: Vec<Field> = columns
+        .iter()
+        .map(|c| {
+            let mut f = Field::new(&c.name, c.array.data_type().clone(), c.nullable);
+            if !c.unit.is_empty() {
+                f = f.with_metadata(HashMap::from([("unit".to_string(), c.unit.clone())]));
+            }
+            f
+        })
+        .collect();
+    let schema = Arc::new(Schema::new_with_metadata(fields, provenance.to_map()));
+    let batch = RecordBatch::try_new(schema.clone(), columns.into_iter().map(|c| c.array).collect())
+        .map_err(|e| Error::writing(path, e))?;
+    let file_name = path.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{file_name}.tmp-{}", std::process::id()));
+    let result = (|| -> Result<()> {
+        let file = File::create(&tmp).map_err(|e| Error::writing(&tmp, e))?;
+        let props = WriterProperties::builder().set_compression(Compression::SNAPPY).build();
+        let mut writer = ArrowWriter::try_new(file, schema, Some(props)).map_err(|e| Error::writing(path, e))?;
+        writer.write(&batch).map_err(|e| Error::writing(path, e))?;
+        let file = writer.into_inner().map_err(|e| Error::writing(path, e))?;
+        file.sync_all().map_err(|e| Error::writing(path, e))?;
+        std::fs::rename(&tmp, path).map_err(|e| Error::writing(path, e))
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
+}

@@ -1,0 +1,234 @@
+//! Propagators shared by every wind (paper eqs. 19-23, METHOD.md).
+//!
+//! On each output step `[t_k, t_k + h]` the state is carried by
+//! `Z_{k+1} = Φ_k Z_k + Γ0_k w_k + Γ1_k w_{k+1}` and the outputs are
+//! `U_k = C(t_k) Z_k + D(t_k) w_k + U_ref(t_k)`. Nothing here depends on the wind: the
+//! matrices are computed once per run and shared read-only by every wind, so a wind
+//! costs a few small matrix-vector products per step.
+//!
+//! `Φ_k` comes from the chosen [`Method`] on the step's subinterval. The forcing terms are
+//! exact for a wind linear over the step (first-order hold), from one augmented matrix
+//! exponential (Van Loan 1978).
+
+mod schedule;
+
+use nalgebra::DMatrix;
+
+pub use schedule::{Grid, Schedule, Segment};
+
+use crate::vehicle::LtvModel;
+use crate::wind::PlaneWind;
+
+/// How the transition matrices of a subinterval are approximated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Method {
+    /// The paper's first approximation (eqs. 20-21): A replaced by its mean α_i over the
+    /// subinterval (Simpson's rule), `Φ = e^{α_i h}` on every step. Error O(τ²).
+    Mean,
+    /// The paper's second approximation (eqs. 22-23): `H = e^{α_i s} ψ_i(s)` with the
+    /// series ψ_i = I + β_i s + [β_i² + β_i α_i − α_i β_i + β̇_i] s²/2 about the subinterval
+    /// start, β linear (eq. 23).
+    Second,
+    /// Fourth-order Magnus: from the subinterval start to each output time,
+    /// `Ω = (s/6)(A0 + 4Am + A1) + (s²/12)[A1, A0]` on the Simpson samples of that span.
+    Magnus4,
+}
+
+impl Method {
+    /// All methods, for comparisons.
+    pub const ALL: [Method; 3] = [Method::Mean, Method::Second, Method::Magnus4];
+
+    /// The name used in configs and reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Mean => "mean",
+            Method::Second => "second",
+            Method::Magnus4 => "magnus4",
+        }
+    }
+}
+
+/// Everything wind-independent, precomputed once: immutable, `Send + Sync`.
+#[derive(Debug, Clone)]
+pub struct Propagator {
+    /// The output grid.
+    pub grid: Grid,
+    /// States n, wind inputs m, outputs p.
+    pub n: usize,
+    pub m: usize,
+    pub p: usize,
+    /// Reference altitude at each output time, m (where the wind is sampled).
+    pub altitude_m: Vec<f64>,
+    /// State at the window start.
+    pub z0: Vec<f64>,
+    /// Per step k < K, row-major: Φ_k (n×n), Γ0_k and Γ1_k (n×m).
+    phi: Vec<f64>,
+    gamma0: Vec<f64>,
+    gamma1: Vec<f64>,
+    /// Per output time k ≤ K, row-major: C_k (p×n), D_k (p×m), offset_k (p).
+    c: Vec<f64>,
+    d: Vec<f64>,
+    offset: Vec<f64>,
+}
+
+/// `expm([[G h, I h, 0], [0, 0, I], [0, 0, 0]])` gives `(Φ, Γ1', Γ2')` for a unit input: the
+/// forcing of input `b` over a step with `w` linear from `w_k` to `w_{k+1}` is
+/// `(Γ1' − Γ2') b w_k + Γ2' b w_{k+1}` (METHOD.md; scipy.signal.lsim uses the same identity).
+fn first_order_hold(g: &DMatrix<f64>, h: f64) -> (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>) {
+    let n = g.nrows();
+    let mut m = DMatrix::zeros(3 * n, 3 * n);
+    m.view_mut((0, 0), (n, n)).copy_from(&(g * h));
+    for i in 0..n {
+        m[(i, n + i)] = h;
+        m[(n + i, 2 * n + i)] = 1.0;
+    }
+    let e = m.exp();
+    let phi = e.view((0, 0), (n, n)).into_owned();
+    let g1 = e.view((0, n), (n, n)).into_owned();
+    let g2 = e.view((0, 2 * n), (n, n)).into_owned();
+    (phi, g1, g2)
+}
+
+fn push_row_major(out: &mut Vec<f64>, m: &DMatrix<f64>) {
+    for i in 0..m.nrows() {
+        for j in 0..m.ncols() {
+            out.push(m[(i, j)]);
+        }
+    }
+}
+
+impl Propagator {
+    /// Precompute every step's matrices for `model` on `grid` with `schedule` and `method`.
+    /// The caller has validated that the grid lies inside the model's tables.
+    pub fn build(model: &LtvModel, grid: Grid, schedule: &Schedule, method: Method, z0: Vec<f64>) -> Propagator {
+        let (n, m, p) = (model.n(), model.m(), model.p());
+        let h = grid.step_s;
+        let k_total = grid.steps;
+        let mut phi = Vec::with_capacity(k_total * n * n);
+        let mut gamma0 = Vec::with_capacity(k_total * n * m);
+        let mut gamma1 = Vec::with_capacity(k_total * n * m);
+        let a_at = |t: f64| model.eval(t).a;
+        let mut k0 = 0usize;
+        for &len in &schedule.lengths {
+            let t0 = grid.time(k0);
+            let tau = len as f64 * h;
+            let a0 = a_at(t0);
+            let a1 = a_at(t0 + tau);
+            // α_i = (1/τ)∫A dt by Simpson's rule (paper, after eq. 21).
+            let alpha = (&a0 + a_at(t0 + 0.5 * tau) * 4.0 + &a1) / 6.0;
+            let mean_fh = (method == Method::Mean).then(|| first_order_hold(&alpha, h));
+            // Homogeneous transition from the subinterval start to s = j·h, j = 0..=len.
+            let from_start = |j: usize| -> DMatrix<f64> {
+                let s = j as f64 * h;
+                match method {
+                    Method::Mean => unreachable!("mean uses e^{{α h}} directly"),
+                    Method::Second => {
+                        let beta0 = &a0 - &alpha;
+                        let beta_dot = (&a1 - &a0) / tau;
+                        let second = &beta0 * &beta0 + &beta0 * &alpha - &alpha * &beta0 + beta_dot;
+                        let psi = DMatrix::identity(n, n) + &beta0 * s + second * (0.5 * s * s);
+                        (&alpha * s).exp() * psi
+                    }
+                    Method::Magnus4 => {
+                        let end = a_at(t0 + s);
+                        let omega = (&a0 + a_at(t0 + 0.5 * s) * 4.0 + &end) * (s / 6.0)
+                            + (&end * &a0 - &a0 * &end) * (s * s / 12.0);
+                        omega.exp()
+                    }
+                }
+            };
+            let mut h_prev = DMatrix::identity(n, n);
+            for j in 0..len {
+                let tk = grid.time(k0 + j);
+                let mid = model.eval(tk + 0.5 * h);
+                let (step_phi, g1, g2) = match &mean_fh {
+                    Some((phi_a, g1, g2)) => (phi_a.clone(), g1.clone(), g2.clone()),
+                    None => {
+                        // Φ_k = H(s+h) H(s)^{-1}: products over a subinterval telescope, so
+                        // every output time carries the method's accuracy from its start.
+                        let h_next = from_start(j + 1);
+                        let inv = h_prev.clone().try_inverse().expect("transition matrices are invertible");
+                        let step_phi = &h_next * inv;
+                        h_prev = h_next;
+                        let (_, g1, g2) = first_order_hold(&mid.a, h);
+                        (step_phi, g1, g2)
+                    }
+                };
+                // B frozen at the step's midpoint; w linear over the step.
+                let g0 = (&g1 - &g2) * &mid.b;
+                let g1b = &g2 * &mid.b;
+                push_row_major(&mut phi, &step_phi);
+                push_row_major(&mut gamma0, &g0);
+                push_row_major(&mut gamma1, &g1b);
+            }
+            k0 += len;
+        }
+        let mut c = Vec::with_capacity((k_total + 1) * p * n);
+        let mut d = Vec::with_capacity((k_total + 1) * p * m);
+        let mut offset = Vec::with_capacity((k_total + 1) * p);
+        let mut altitude_m = Vec::with_capacity(k_total + 1);
+        for k in 0..=k_total {
+            let t = grid.time(k);
+            let mats = model.eval(t);
+            push_row_major(&mut c, &mats.c);
+            push_row_major(&mut d, &mats.d);
+            offset.extend(mats.offset.iter());
+            altitude_m.push(model.altitude_at(t));
+        }
+        Propagator { grid, n, m, p, altitude_m, z0, phi, gamma0, gamma1, c, d, offset }
+    }
+
+    /// Number of output times K + 1.
+    pub fn times(&self) -> usize {
+        self.grid.steps + 1
+    }
+
+    /// The wind at each output time, `w_k = W(h(t_k))`, row-major (K+1)×m.
+    pub fn sample_wind(&self, wind: &PlaneWind, out: &mut [f64]) {
+        for (k, &h) in self.altitude_m.iter().enumerate() {
+            wind.eval_into(h, &mut out[k * self.m..(k + 1) * self.m]);
+        }
+    }
+
+    /// Propagate one wind: `w` is (K+1)×m row-major, `out` receives (K+1)×p row-major.
+    pub fn run(&self, w: &[f64], out: &mut [f64]) {
+        let (n, m, p) = (self.n, self.m, self.p);
+        let mut z = self.z0.clone();
+        let mut next = vec![0.0; n];
+        for k in 0..self.times() {
+            let wk = &w[k * m..(k + 1) * m];
+            let c = &self.c[k * p * n..(k + 1) * p * n];
+            let d = &self.d[k * p * m..(k + 1) * p * m];
+            let off = &self.offset[k * p..(k + 1) * p];
+            for (i, u) in out[k * p..(k + 1) * p].iter_mut().enumerate() {
+                let mut acc = off[i];
+                for j in 0..n {
+                    acc += c[i * n + j] * z[j];
+                }
+                for j in 0..m {
+                    acc += d[i * m + j] * wk[j];
+                }
+                *u = acc;
+            }
+            if k == self.grid.steps {
+                break;
+            }
+            let wn = &w[(k + 1) * m..(k + 2) * m];
+            let phi = &self.phi[k * n * n..(k + 1) * n * n];
+            let g0 = &self.gamma0[k * n * m..(k + 1) * n * m];
+            let g1 = &self.gamma1[k * n * m..(k + 1) * n * m];
+            for i in 0..n {
+                let mut acc = 0.0;
+                for j in 0..n {
+                    acc += phi[i * n + j] * z[j];
+                }
+                for j in 0..m {
+                    acc += g0[i * m + j] * wk[j] + g1[i * m + j] * wn[j];
+                }
+                next[i] = acc;
+            }
+            std::mem::swap(&mut z, &mut next);
+        }
+    }
+}

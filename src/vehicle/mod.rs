@@ -1,0 +1,120 @@
+//! Vehicle models in one linear time-varying form.
+//!
+//! Every model — the paper's rigid-body pitch plane (eqs. 24-26) or a general state-space
+//! table of any order — is evaluated as `dZ/dt = A(t)Z + B(t)w`, `U = C(t)Z + D(t)w + U_ref(t)`
+//! (paper eqs. 7 and 26, with eq. 5's reference load `a^T X*` as `U_ref`), so one
+//! propagator serves every model. Tables are linear in time between rows; `A(t)` is
+//! built from the coefficients interpolated at `t`.
+
+mod rigid_body;
+mod state_space;
+
+use nalgebra::{DMatrix, DVector};
+
+pub use rigid_body::RigidBody;
+pub use state_space::TabulatedStateSpace;
+
+use crate::table::LinearTable;
+use crate::wind::Plane;
+
+/// A named quantity with its unit.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Signal {
+    /// Name, e.g. `pitch_rate`.
+    pub name: String,
+    /// Unit, e.g. `rad/s`.
+    pub unit: String,
+}
+
+/// One output of the model: a quantity, its unit, and its station if it has one.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OutputSpec {
+    /// Quantity name (`bending_moment`, `angle_of_attack`, ...).
+    pub quantity: String,
+    /// Unit of the quantity.
+    pub unit: String,
+    /// Vehicle station, m from the nose; `None` for vehicle-level quantities.
+    pub station_m: Option<f64>,
+}
+
+/// The model matrices at one instant.
+#[derive(Debug, Clone)]
+pub struct Matrices {
+    /// State matrix, n×n.
+    pub a: DMatrix<f64>,
+    /// Wind input matrix, n×m.
+    pub b: DMatrix<f64>,
+    /// Output matrix, p×n.
+    pub c: DMatrix<f64>,
+    /// Wind feed-through, p×m.
+    pub d: DMatrix<f64>,
+    /// Output offset (reference loads), p.
+    pub offset: DVector<f64>,
+}
+
+/// Where the model's matrices come from.
+#[derive(Debug, Clone)]
+pub enum Dynamics {
+    /// The paper's rigid-body pitch plane.
+    RigidBody(RigidBody),
+    /// A tabulated state-space model.
+    Tabulated(TabulatedStateSpace),
+}
+
+/// A vehicle flying its reference trajectory, as a linear time-varying system.
+#[derive(Debug, Clone)]
+pub struct LtvModel {
+    /// States, in order.
+    pub states: Vec<Signal>,
+    /// The plane of each wind input (columns of B and D).
+    pub inputs: Vec<Plane>,
+    /// Outputs, in order (rows of C and D).
+    pub outputs: Vec<OutputSpec>,
+    /// Reference-trajectory altitude: one column, m, versus time, s.
+    pub altitude: LinearTable,
+    /// Flight azimuth, degrees clockwise from north: projects horizontal winds onto the planes.
+    pub flight_azimuth_deg: f64,
+    /// Times (s) at which some table has a row: the coefficients have kinks there.
+    pub knots: Vec<f64>,
+    /// First and last time at which every table is defined.
+    pub time_range: (f64, f64),
+    /// The coefficients.
+    pub dynamics: Dynamics,
+}
+
+impl LtvModel {
+    /// Number of states n.
+    pub fn n(&self) -> usize {
+        self.states.len()
+    }
+    /// Number of wind inputs m.
+    pub fn m(&self) -> usize {
+        self.inputs.len()
+    }
+    /// Number of outputs p.
+    pub fn p(&self) -> usize {
+        self.outputs.len()
+    }
+
+    /// The matrices at time `t` (inside `time_range`).
+    pub fn eval(&self, t: f64) -> Matrices {
+        match &self.dynamics {
+            Dynamics::RigidBody(r) => r.eval(t),
+            Dynamics::Tabulated(s) => s.eval(t),
+        }
+    }
+
+    /// Reference altitude at time `t`, m.
+    pub fn altitude_at(&self, t: f64) -> f64 {
+        self.altitude.eval(0, t)
+    }
+}
+
+/// Sorted union of several time grids, without repeats.
+pub(crate) fn union_of_knots<'a>(grids: impl IntoIterator<Item = &'a [f64]>) -> Vec<f64> {
+    let mut all: Vec<f64> = grids.into_iter().flatten().copied().collect();
+    all.sort_by(f64::total_cmp);
+    all.dedup();
+    all
+}
