@@ -109,6 +109,9 @@ pub struct RawPropagator {
     pub subinterval_s: Option<f64>,
     /// Subintervals by segments (exclusive with `subinterval_s`).
     pub segments: Option<Vec<Segment>>,
+    /// Last power of s kept in the second approximation's series ψ (method `second` only;
+    /// default 2, eq. 22 as printed).
+    pub series_order: Option<usize>,
 }
 
 /// `[validate]`.
@@ -123,6 +126,8 @@ pub struct RawValidate {
 pub const DEFAULT_METHOD: Method = Method::Magnus4;
 /// Default uniform subinterval, s.
 pub const DEFAULT_SUBINTERVAL_S: f64 = 0.5;
+/// Default series order of the second approximation (the paper's eq. 22).
+pub const DEFAULT_SERIES_ORDER: usize = 2;
 /// Default validation tolerance (relative to each output's peak).
 pub const DEFAULT_TOLERANCE: f64 = 1e-4;
 
@@ -216,6 +221,8 @@ pub struct Setup {
     pub schedule: Schedule,
     /// The propagation method.
     pub method: Method,
+    /// Series order of the second approximation.
+    pub series_order: usize,
     /// State at the window start.
     pub z0: Vec<f64>,
     /// Validation tolerance.
@@ -275,12 +282,29 @@ impl Setup {
             return Err(Error::Input(format!("{}: validate.tolerance = {tolerance}: it must be positive", source.display())));
         }
         let method = p.method.unwrap_or(DEFAULT_METHOD);
-        Ok(Setup { source, text, sha256, raw: raw.clone(), model, grid, schedule, method, z0, tolerance })
+        let series_order = match (p.series_order, method) {
+            (None, _) => DEFAULT_SERIES_ORDER,
+            (Some(o), Method::Second) if (1..=8).contains(&o) => o,
+            (Some(o), Method::Second) => {
+                return Err(Error::Input(format!(
+                    "{}: propagator.series_order = {o}: choose 1 to 8 (2 is the paper's eq. 22)",
+                    source.display()
+                )));
+            }
+            (Some(_), m) => {
+                return Err(Error::Input(format!(
+                    "{}: propagator.series_order applies to method \"second\" only, not \"{}\"",
+                    source.display(),
+                    m.name()
+                )));
+            }
+        };
+        Ok(Setup { source, text, sha256, raw: raw.clone(), model, grid, schedule, method, series_order, z0, tolerance })
     }
 
     /// The propagator of this setup (or of another method on the same schedule).
     pub fn propagator(&self, method: Method) -> Propagator {
-        Propagator::build(&self.model, self.grid, &self.schedule, method, self.z0.clone())
+        Propagator::build(&self.model, self.grid, &self.schedule, method, self.series_order, self.z0.clone())
     }
 }
 

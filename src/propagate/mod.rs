@@ -7,8 +7,9 @@
 //! costs a few small matrix-vector products per step.
 //!
 //! `Φ_k` comes from the chosen [`Method`] on the step's subinterval. The forcing terms are
-//! exact for a wind linear over the step (first-order hold), from one augmented matrix
-//! exponential (Van Loan 1978).
+//! exact for a wind linear over the step (first-order hold) and B linear over the step,
+//! from one augmented matrix exponential (Van Loan 1978); their generator is α_i for the
+//! mean method and A at the step's midpoint otherwise.
 
 mod schedule;
 
@@ -27,8 +28,10 @@ pub enum Method {
     /// subinterval (Simpson's rule), `Φ = e^{α_i h}` on every step. Error O(τ²).
     Mean,
     /// The paper's second approximation (eqs. 22-23): `H = e^{α_i s} ψ_i(s)` with the
-    /// series ψ_i = I + β_i s + [β_i² + β_i α_i − α_i β_i + β̇_i] s²/2 about the subinterval
-    /// start, β linear (eq. 23).
+    /// series ψ_i = I + β_i s + [β_i² + β_i α_i − α_i β_i + β̇_i] s²/2 + … about the
+    /// subinterval start, β linear (eq. 23). The series is carried to
+    /// [`Propagator::build`]'s `series_order` (2 is eq. 22 as printed); its local error is
+    /// O(τ^{order+1}), so the global error falls as τ^order.
     Second,
     /// Fourth-order Magnus: from the subinterval start to each output time,
     /// `Ω = (s/6)(A0 + 4Am + A1) + (s²/12)[A1, A0]` on the Simpson samples of that span.
@@ -72,22 +75,70 @@ pub struct Propagator {
     offset: Vec<f64>,
 }
 
-/// `expm([[G h, I h, 0], [0, 0, I], [0, 0, 0]])` gives `(Φ, Γ1', Γ2')` for a unit input: the
-/// forcing of input `b` over a step with `w` linear from `w_k` to `w_{k+1}` is
-/// `(Γ1' − Γ2') b w_k + Γ2' b w_{k+1}` (METHOD.md; scipy.signal.lsim uses the same identity).
-fn first_order_hold(g: &DMatrix<f64>, h: f64) -> (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>) {
-    let n = g.nrows();
-    let mut m = DMatrix::zeros(3 * n, 3 * n);
-    m.view_mut((0, 0), (n, n)).copy_from(&(g * h));
-    for i in 0..n {
-        m[(i, n + i)] = h;
-        m[(n + i, 2 * n + i)] = 1.0;
+/// Forcing integrals of one output step for a constant generator `G`, from one augmented
+/// matrix exponential (Van Loan 1978): the top block row of
+/// `expm([[G h, I h, 0, 0], [0, 0, I, 0], [0, 0, 0, I], [0, 0, 0, 0]])` is
+/// `[Φ, F1, F2, F3]` with `F_j = h ∫_0^1 e^{G h (1−σ)} σ^{j−1}/(j−1)! dσ`.
+struct StepIntegrals {
+    phi: DMatrix<f64>,
+    f1: DMatrix<f64>,
+    f2: DMatrix<f64>,
+    f3: DMatrix<f64>,
+}
+
+impl StepIntegrals {
+    fn new(g: &DMatrix<f64>, h: f64) -> StepIntegrals {
+        let n = g.nrows();
+        let mut m = DMatrix::zeros(4 * n, 4 * n);
+        m.view_mut((0, 0), (n, n)).copy_from(&(g * h));
+        for i in 0..n {
+            m[(i, n + i)] = h;
+            m[(n + i, 2 * n + i)] = 1.0;
+            m[(2 * n + i, 3 * n + i)] = 1.0;
+        }
+        let e = m.exp();
+        let block = |j: usize| e.view((0, j * n), (n, n)).into_owned();
+        StepIntegrals { phi: block(0), f1: block(1), f2: block(2), f3: block(3) }
     }
-    let e = m.exp();
-    let phi = e.view((0, 0), (n, n)).into_owned();
-    let g1 = e.view((0, n), (n, n)).into_owned();
-    let g2 = e.view((0, 2 * n), (n, n)).into_owned();
-    (phi, g1, g2)
+
+    /// `(Γ0, Γ1)` with `∫ e^{G(h−s)} B(s) w(s) ds = Γ0 w_k + Γ1 w_{k+1}`, exact when both the
+    /// wind (first-order hold) and B (from `b0` to `b1`) are linear over the step: the
+    /// products of the two hats are the quadratics `(1−σ)², σ(1−σ), σ²`.
+    fn forcing(&self, b0: &DMatrix<f64>, b1: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>) {
+        let one_minus_sq = &self.f1 - &self.f2 * 2.0 + &self.f3 * 2.0;
+        let cross = &self.f2 - &self.f3 * 2.0;
+        let sq = &self.f3 * 2.0;
+        (&one_minus_sq * b0 + &cross * b1, &cross * b0 + &sq * b1)
+    }
+}
+
+/// Derivatives ψ^{(j)}(0), j = 0..=order, of the paper's ψ (eqs. 12-14, 22) for
+/// β(s) = β0 + β̇ s: with μ = e^{−αs} β e^{αs}, μ^{(i)}(0) = L^i β0 + i L^{i−1} β̇ where
+/// L X = Xα − αX, and ψ' = μψ gives ψ^{(j+1)} = Σ_i C(j, i) μ^{(i)} ψ^{(j−i)} (Leibniz).
+/// Order 2 reproduces eq. 22: ψ'' = β0² + β0α − αβ0 + β̇.
+fn psi_derivatives(alpha: &DMatrix<f64>, beta0: &DMatrix<f64>, beta_dot: &DMatrix<f64>, order: usize) -> Vec<DMatrix<f64>> {
+    let n = alpha.nrows();
+    let bracket = |x: &DMatrix<f64>| x * alpha - alpha * x;
+    // L^i β0 and L^i β̇ for i = 0..order.
+    let mut l_beta0 = vec![beta0.clone()];
+    let mut l_beta_dot = vec![beta_dot.clone()];
+    for i in 1..=order {
+        l_beta0.push(bracket(&l_beta0[i - 1]));
+        l_beta_dot.push(bracket(&l_beta_dot[i - 1]));
+    }
+    let mu: Vec<DMatrix<f64>> =
+        (0..order).map(|i| if i == 0 { beta0.clone() } else { &l_beta0[i] + &l_beta_dot[i - 1] * i as f64 }).collect();
+    let mut psi = vec![DMatrix::identity(n, n)];
+    for j in 0..order {
+        let mut next = DMatrix::zeros(n, n);
+        let mut binomial = 1.0;
+        for i in 0..=j {
+            next += &mu[i] * &psi[j - i] * binomial;
+            binomial = binomial * (j - i) as f64 / (i + 1) as f64;
+        }
+        psi.push(next);
+    }
+    psi
 }
 
 fn push_row_major(out: &mut Vec<f64>, m: &DMatrix<f64>) {
@@ -101,7 +152,16 @@ fn push_row_major(out: &mut Vec<f64>, m: &DMatrix<f64>) {
 impl Propagator {
     /// Precompute every step's matrices for `model` on `grid` with `schedule` and `method`.
     /// The caller has validated that the grid lies inside the model's tables.
-    pub fn build(model: &LtvModel, grid: Grid, schedule: &Schedule, method: Method, z0: Vec<f64>) -> Propagator {
+    ///
+    /// `series_order` is the last power of s kept in the second approximation's series ψ.
+    pub fn build(
+        model: &LtvModel,
+        grid: Grid,
+        schedule: &Schedule,
+        method: Method,
+        series_order: usize,
+        z0: Vec<f64>,
+    ) -> Propagator {
         let (n, m, p) = (model.n(), model.m(), model.p());
         let h = grid.step_s;
         let k_total = grid.steps;
@@ -117,17 +177,24 @@ impl Propagator {
             let a1 = a_at(t0 + tau);
             // α_i = (1/τ)∫A dt by Simpson's rule (paper, after eq. 21).
             let alpha = (&a0 + a_at(t0 + 0.5 * tau) * 4.0 + &a1) / 6.0;
-            let mean_fh = (method == Method::Mean).then(|| first_order_hold(&alpha, h));
+            let mean_integrals = (method == Method::Mean).then(|| StepIntegrals::new(&alpha, h));
+            let psi_taylor = if method == Method::Second {
+                psi_derivatives(&alpha, &(&a0 - &alpha), &((&a1 - &a0) / tau), series_order)
+            } else {
+                Vec::new()
+            };
             // Homogeneous transition from the subinterval start to s = j·h, j = 0..=len.
             let from_start = |j: usize| -> DMatrix<f64> {
                 let s = j as f64 * h;
                 match method {
                     Method::Mean => unreachable!("mean uses e^{{α h}} directly"),
                     Method::Second => {
-                        let beta0 = &a0 - &alpha;
-                        let beta_dot = (&a1 - &a0) / tau;
-                        let second = &beta0 * &beta0 + &beta0 * &alpha - &alpha * &beta0 + beta_dot;
-                        let psi = DMatrix::identity(n, n) + &beta0 * s + second * (0.5 * s * s);
+                        let mut psi = DMatrix::identity(n, n);
+                        let mut power = 1.0;
+                        for (j, coefficient) in psi_taylor.iter().enumerate().skip(1) {
+                            power *= s / j as f64;
+                            psi += coefficient * power;
+                        }
                         (&alpha * s).exp() * psi
                     }
                     Method::Magnus4 => {
@@ -139,11 +206,12 @@ impl Propagator {
                 }
             };
             let mut h_prev = DMatrix::identity(n, n);
+            let mut b_start = model.eval(t0).b;
             for j in 0..len {
                 let tk = grid.time(k0 + j);
-                let mid = model.eval(tk + 0.5 * h);
-                let (step_phi, g1, g2) = match &mean_fh {
-                    Some((phi_a, g1, g2)) => (phi_a.clone(), g1.clone(), g2.clone()),
+                let b_end = model.eval(tk + h).b;
+                let (step_phi, (g0, g1)) = match &mean_integrals {
+                    Some(mean) => (mean.phi.clone(), mean.forcing(&b_start, &b_end)),
                     None => {
                         // Φ_k = H(s+h) H(s)^{-1}: products over a subinterval telescope, so
                         // every output time carries the method's accuracy from its start.
@@ -151,16 +219,14 @@ impl Propagator {
                         let inv = h_prev.clone().try_inverse().expect("transition matrices are invertible");
                         let step_phi = &h_next * inv;
                         h_prev = h_next;
-                        let (_, g1, g2) = first_order_hold(&mid.a, h);
-                        (step_phi, g1, g2)
+                        let forcing = StepIntegrals::new(&a_at(tk + 0.5 * h), h).forcing(&b_start, &b_end);
+                        (step_phi, forcing)
                     }
                 };
-                // B frozen at the step's midpoint; w linear over the step.
-                let g0 = (&g1 - &g2) * &mid.b;
-                let g1b = &g2 * &mid.b;
                 push_row_major(&mut phi, &step_phi);
                 push_row_major(&mut gamma0, &g0);
-                push_row_major(&mut gamma1, &g1b);
+                push_row_major(&mut gamma1, &g1);
+                b_start = b_end;
             }
             k0 += len;
         }

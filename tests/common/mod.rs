@@ -1,0 +1,92 @@
+//! Shared helpers for the integration tests: small models written as real config files.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use windload::config::{ConfigSource, Setup};
+
+/// A constant-coefficient state-space model with `C = I`, `D = 0`, written to `dir`
+/// as a config plus tables, loaded as a [`Setup`]. `propagator` is the `[propagator]` body.
+pub fn constant_model(dir: &Path, a: &[Vec<f64>], b: &[f64], window: (f64, f64, f64), propagator: &str) -> Setup {
+    let n = a.len();
+    let mut csv = String::from("t_s,matrix,row,col,value\n");
+    for t in [0.0, 1000.0] {
+        for i in 0..n {
+            for j in 0..n {
+                csv += &format!("{t},A,{i},{j},{}\n", a[i][j]);
+            }
+            csv += &format!("{t},B,{i},0,{}\n", b[i]);
+            csv += &format!("{t},C,{i},{i},1\n");
+        }
+    }
+    std::fs::write(dir.join("matrices.csv"), csv).unwrap();
+    // Altitude 100 m/s · t, so a wind linear in altitude is a ramp in time.
+    std::fs::write(dir.join("trajectory.csv"), "t_s,altitude_m\n0,0\n1000,100000\n").unwrap();
+    let states: Vec<String> = (0..n).map(|i| format!("{{ name = \"z{i}\", unit = \"-\" }}")).collect();
+    let outputs: Vec<String> = (0..n).map(|i| format!("{{ quantity = \"z{i}\", unit = \"-\" }}")).collect();
+    let toml = format!(
+        "[vehicle]\nmodel = \"state_space\"\nmatrices = \"matrices.csv\"\ntrajectory = \"trajectory.csv\"\n\
+         flight_azimuth_deg = 0.0\nstates = [{}]\ninputs = [\"pitch\"]\noutputs = [{}]\n\n\
+         [analysis]\nstart_s = {}\nend_s = {}\noutput_step_s = {}\n\n[propagator]\n{propagator}\n",
+        states.join(", "),
+        outputs.join(", "),
+        window.0,
+        window.1,
+        window.2
+    );
+    let path = dir.join("model.toml");
+    std::fs::write(&path, toml).unwrap();
+    Setup::load(ConfigSource::File(path)).unwrap()
+}
+
+/// Largest absolute difference relative to the largest |exact| value.
+pub fn relative_error(values: &[f64], exact: &[f64]) -> f64 {
+    let scale = exact.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    values.iter().zip(exact).fold(0.0f64, |m, (v, e)| m.max((v - e).abs())) / scale
+}
+
+/// The repository's default config.
+pub fn default_config() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/saturn_v_rigid.toml")
+}
+
+/// A jet (peak `jet_mps` at 12 km) plus a 9 m/s 1-cosine gust of 300 m at the jet peak,
+/// as a CSV profile `altitude_m,wind_mps` every 25 m from 0 to 70 km.
+pub fn jet_gust_csv(jet_mps: f64) -> String {
+    let mut s = String::from("# jet plus 1-cosine gust\naltitude_m,wind_mps\n");
+    for i in 0..=2800 {
+        let h = i as f64 * 25.0;
+        let jet = jet_mps * (-((h - 12_000.0) / 3_500.0).powi(2)).exp();
+        let gust = if (11_850.0..=12_150.0).contains(&h) {
+            4.5 * (1.0 - (2.0 * std::f64::consts::PI * (h - 11_850.0) / 300.0).cos())
+        } else {
+            0.0
+        };
+        s += &format!("{h},{}\n", jet + gust);
+    }
+    s
+}
+
+/// Run the `windload` binary.
+pub fn windload(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_windload")).args(args).output().expect("the binary runs")
+}
+
+/// The default vehicle with a replaced `[propagator]` body, written as a config in `dir`
+/// whose tables point back at the repository's.
+pub fn reference_vehicle(dir: &Path, propagator: &str) -> Setup {
+    let text = std::fs::read_to_string(default_config()).unwrap();
+    let tables = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/saturn_v_rigid/");
+    let head = text.split("[propagator]").next().unwrap().replace("saturn_v_rigid/", tables.to_str().unwrap());
+    let path = dir.join("vehicle.toml");
+    std::fs::write(&path, format!("{head}[propagator]\n{propagator}\n")).unwrap();
+    Setup::load(ConfigSource::File(path)).unwrap()
+}
+
+/// The jet-plus-gust profile as the model sees it.
+pub fn jet_gust_wind(setup: &Setup, jet_mps: f64) -> windload::wind::PlaneWind {
+    let profile =
+        windload::wind::Profile::parse_in_plane_csv(Path::new("jet_gust.csv"), &jet_gust_csv(jet_mps)).unwrap();
+    windload::simulate::plane_wind(setup, &profile).unwrap()
+}
