@@ -90,3 +90,60 @@ pub fn jet_gust_wind(setup: &Setup, jet_mps: f64) -> windload::wind::PlaneWind {
         windload::wind::Profile::parse_in_plane_csv(Path::new("jet_gust.csv"), &jet_gust_csv(jet_mps)).unwrap();
     windload::simulate::plane_wind(setup, &profile).unwrap()
 }
+
+/// Read a Parquet file back: its Arrow schema and all rows as one batch.
+pub fn read_parquet(path: &Path) -> (arrow_schema::SchemaRef, arrow_array::RecordBatch) {
+    let file = std::fs::File::open(path).unwrap();
+    let builder = parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(file).unwrap();
+    let schema = builder.schema().clone();
+    let batches: Vec<_> = builder.build().unwrap().map(|b| b.unwrap()).collect();
+    (schema.clone(), arrow_select_concat(&schema, &batches))
+}
+
+fn arrow_select_concat(schema: &arrow_schema::SchemaRef, batches: &[arrow_array::RecordBatch]) -> arrow_array::RecordBatch {
+    use arrow_array::{Array, Float64Array, StringArray, UInt64Array};
+    use std::sync::Arc;
+    let columns = (0..schema.fields().len())
+        .map(|c| -> arrow_array::ArrayRef {
+            let parts: Vec<&dyn Array> = batches.iter().map(|b| b.column(c).as_ref()).collect();
+            match schema.field(c).data_type() {
+                arrow_schema::DataType::Float64 => Arc::new(Float64Array::from_iter(
+                    parts.iter().flat_map(|a| a.as_any().downcast_ref::<Float64Array>().unwrap().iter()),
+                )),
+                arrow_schema::DataType::UInt64 => Arc::new(UInt64Array::from_iter(
+                    parts.iter().flat_map(|a| a.as_any().downcast_ref::<UInt64Array>().unwrap().iter()),
+                )),
+                arrow_schema::DataType::Utf8 => Arc::new(StringArray::from_iter(
+                    parts.iter().flat_map(|a| a.as_any().downcast_ref::<StringArray>().unwrap().iter()),
+                )),
+                other => panic!("unexpected column type {other}"),
+            }
+        })
+        .collect();
+    arrow_array::RecordBatch::try_new(schema.clone(), columns).unwrap()
+}
+
+/// A Float64 column by name.
+pub fn f64_column(batch: &arrow_array::RecordBatch, name: &str) -> Vec<Option<f64>> {
+    batch
+        .column_by_name(name)
+        .unwrap()
+        .as_any()
+        .downcast_ref::<arrow_array::Float64Array>()
+        .unwrap()
+        .iter()
+        .collect()
+}
+
+/// A Utf8 column by name.
+pub fn str_column(batch: &arrow_array::RecordBatch, name: &str) -> Vec<String> {
+    batch
+        .column_by_name(name)
+        .unwrap()
+        .as_any()
+        .downcast_ref::<arrow_array::StringArray>()
+        .unwrap()
+        .iter()
+        .map(|s| s.unwrap().to_string())
+        .collect()
+}
