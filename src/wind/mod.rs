@@ -4,6 +4,10 @@
 //! the vehicle's planes as a [`PlaneWind`]: one piecewise-linear function of altitude
 //! per model wind input (paper eq. 24's `w`).
 
+mod coverage;
+mod format;
 mod profile;
 
+pub use coverage::Coverage;
+pub use format::{east_north_from, Layout};
 pub use profile::{Components, Plane, PlaneWind, Profile};

@@ -1,9 +1,7 @@
 //! The one wind-profile type and its projection onto the vehicle's planes.
 
-use std::path::Path;
-
 use crate::error::{Error, Result};
-use crate::table::{check_increasing, CsvTable, LinearTable};
+use crate::table::LinearTable;
 
 /// A plane of the vehicle's motion that a model wind input lives in.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -38,27 +36,6 @@ pub struct Profile {
 }
 
 impl Profile {
-    /// Read a scalar in-plane profile: CSV with columns `altitude_m,wind_mps`.
-    pub fn read_in_plane_csv(path: &Path) -> Result<Profile> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| Error::in_file(path, None, format!("cannot read the wind file: {e}")))?;
-        Profile::parse_in_plane_csv(path, &text)
-    }
-
-    /// Parse a scalar in-plane profile from CSV text (`path` is for messages).
-    pub fn parse_in_plane_csv(path: &Path, text: &str) -> Result<Profile> {
-        let table = CsvTable::parse(path, text)?;
-        table.require_columns(&["altitude_m", "wind_mps"], &[])?;
-        let altitude_m = table.numeric_column("altitude_m")?;
-        check_increasing(path, "altitude_m", &altitude_m, &table.lines())?;
-        let w_mps = table.numeric_column("wind_mps")?;
-        Ok(Profile {
-            altitude_m,
-            components: Components::InPlane { w_mps },
-            source: path.display().to_string(),
-        })
-    }
-
     /// Lowest and highest altitude of the profile, m.
     pub fn altitude_range(&self) -> (f64, f64) {
         (self.altitude_m[0], self.altitude_m[self.altitude_m.len() - 1])
@@ -151,6 +128,7 @@ impl PlaneWind {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::path::Path;
 
     #[test]
     fn projection_signs() {

@@ -1,0 +1,248 @@
+//! Wind profile files: the CSV layouts windload reads and writes.
+//!
+//! A profile file is a CSV table (header row, `#` comment lines) in one of three layouts,
+//! told apart by the header. Columns may come in any order; any other column is refused,
+//! so a misspelt header cannot be silently ignored.
+//!
+//! | layout | columns | meaning |
+//! | --- | --- | --- |
+//! | east/north | `altitude_m,u_mps,v_mps` | air velocity toward the east (u) and the north (v), m/s |
+//! | speed/direction | `altitude_m,speed_mps,direction_deg` | speed ≥ 0 and the meteorological direction the wind blows *from*, degrees clockwise from north in [0, 360]: from 270° blows toward the east (u > 0) |
+//! | in-plane | `altitude_m,wind_mps` | a scalar pitch-plane (headwind) profile, as in the paper's Figure 2 |
+//!
+//! Altitudes must be strictly increasing and there must be at least two rows: between rows
+//! the wind is linear in altitude, and a single row defines no such function. Every value
+//! must be a finite number; an error names the file, the line, the column and the value.
+//!
+//! Speed/direction files are converted on read to east/north components,
+//! `u = −S sin(dir)`, `v = −S cos(dir)`, the same convention as radiosonde archives.
+//! Profiles are written as east/north (or in-plane) CSV with every number in Rust's
+//! shortest round-trip form, so writing and reading back gives the same `f64`s.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use crate::error::{Error, Result};
+use crate::table::{check_increasing, CsvTable};
+
+use super::profile::{Components, Profile};
+
+/// The CSV layouts of a profile file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Layout {
+    /// `altitude_m,u_mps,v_mps`.
+    EastNorth,
+    /// `altitude_m,speed_mps,direction_deg` (direction the wind blows from).
+    SpeedDirection,
+    /// `altitude_m,wind_mps` (pitch-plane scalar).
+    InPlane,
+}
+
+impl Layout {
+    /// The columns of the layout, altitude first.
+    pub fn columns(self) -> &'static [&'static str] {
+        match self {
+            Layout::EastNorth => &["altitude_m", "u_mps", "v_mps"],
+            Layout::SpeedDirection => &["altitude_m", "speed_mps", "direction_deg"],
+            Layout::InPlane => &["altitude_m", "wind_mps"],
+        }
+    }
+
+    /// The layout a header belongs to: the first layout with a wind column in the header.
+    fn detect(path: &Path, headers: &[String]) -> Result<Layout> {
+        [Layout::EastNorth, Layout::SpeedDirection, Layout::InPlane]
+            .into_iter()
+            .find(|l| l.columns()[1..].iter().any(|c| headers.iter().any(|h| h == c)))
+            .ok_or_else(|| {
+                Error::in_file(
+                    path,
+                    None,
+                    format!(
+                        "header `{}` is not a wind profile layout; use one of `altitude_m,u_mps,v_mps`, \
+                         `altitude_m,speed_mps,direction_deg` (direction the wind blows from) or `altitude_m,wind_mps`",
+                        headers.join(",")
+                    ),
+                )
+            })
+    }
+}
+
+/// East and north components (m/s) of a wind of speed `speed_mps` blowing from
+/// `from_deg` (degrees clockwise from north).
+pub fn east_north_from(speed_mps: f64, from_deg: f64) -> (f64, f64) {
+    let (s, c) = from_deg.to_radians().sin_cos();
+    (-speed_mps * s, -speed_mps * c)
+}
+
+impl Profile {
+    /// Read a profile file in any of the three layouts (see the module documentation).
+    pub fn read_csv(path: &Path) -> Result<Profile> {
+        Profile::parse_csv(path, &read_text(path)?)
+    }
+
+    /// Parse profile CSV text in any layout (`path` is for messages and the source).
+    pub fn parse_csv(path: &Path, text: &str) -> Result<Profile> {
+        parse(path, text, None)
+    }
+
+    /// Read a scalar in-plane profile: CSV with columns `altitude_m,wind_mps`.
+    pub fn read_in_plane_csv(path: &Path) -> Result<Profile> {
+        Profile::parse_in_plane_csv(path, &read_text(path)?)
+    }
+
+    /// Parse a scalar in-plane profile from CSV text (`path` is for messages).
+    pub fn parse_in_plane_csv(path: &Path, text: &str) -> Result<Profile> {
+        parse(path, text, Some(Layout::InPlane))
+    }
+
+    /// A horizontal profile from speeds (m/s) and directions the wind blows from
+    /// (degrees clockwise from north) at each altitude.
+    pub fn from_speed_direction(altitude_m: Vec<f64>, speed_mps: &[f64], from_deg: &[f64], source: String) -> Profile {
+        let (east_mps, north_mps) =
+            speed_mps.iter().zip(from_deg).map(|(&s, &d)| east_north_from(s, d)).unzip();
+        Profile { altitude_m, components: Components::Horizontal { east_mps, north_mps }, source }
+    }
+
+    /// The profile as CSV text: `altitude_m,u_mps,v_mps` for a horizontal profile,
+    /// `altitude_m,wind_mps` for an in-plane one, with the source as a comment line.
+    pub fn to_csv(&self) -> String {
+        let mut out = String::new();
+        // A source with line breaks would end the comment; keep it on one line.
+        let source = self.source.replace(['\n', '\r'], " ");
+        let _ = writeln!(out, "# source: {source}");
+        match &self.components {
+            Components::Horizontal { east_mps, north_mps } => {
+                out.push_str("altitude_m,u_mps,v_mps\n");
+                for ((h, u), v) in self.altitude_m.iter().zip(east_mps).zip(north_mps) {
+                    let _ = writeln!(out, "{h},{u},{v}");
+                }
+            }
+            Components::InPlane { w_mps } => {
+                out.push_str("altitude_m,wind_mps\n");
+                for (h, w) in self.altitude_m.iter().zip(w_mps) {
+                    let _ = writeln!(out, "{h},{w}");
+                }
+            }
+        }
+        out
+    }
+
+    /// Write the profile as CSV (see [`Profile::to_csv`]).
+    pub fn write_csv(&self, path: &Path) -> Result<()> {
+        std::fs::write(path, self.to_csv()).map_err(|e| Error::writing(path, e))
+    }
+}
+
+fn read_text(path: &Path) -> Result<String> {
+    std::fs::read_to_string(path).map_err(|e| Error::in_file(path, None, format!("cannot read the wind file: {e}")))
+}
+
+/// Parse a profile; `expected` forces a layout (the header must then be exactly it).
+fn parse(path: &Path, text: &str, expected: Option<Layout>) -> Result<Profile> {
+    let table = CsvTable::parse(path, text)?;
+    let layout = match expected {
+        Some(l) => l,
+        None => Layout::detect(path, &table.headers)?,
+    };
+    table.require_columns(layout.columns(), &[])?;
+    if table.rows.len() < 2 {
+        return Err(Error::in_file(
+            path,
+            Some(table.rows[0].0),
+            "a wind profile needs at least two rows (the wind is linear between rows); add the altitudes around this one",
+        ));
+    }
+    let lines = table.lines();
+    let altitude_m = table.numeric_column("altitude_m")?;
+    check_increasing(path, "altitude_m", &altitude_m, &lines)?;
+    let source = path.display().to_string();
+    Ok(match layout {
+        Layout::InPlane => {
+            Profile { altitude_m, components: Components::InPlane { w_mps: table.numeric_column("wind_mps")? }, source }
+        }
+        Layout::EastNorth => Profile {
+            altitude_m,
+            components: Components::Horizontal {
+                east_mps: table.numeric_column("u_mps")?,
+                north_mps: table.numeric_column("v_mps")?,
+            },
+            source,
+        },
+        Layout::SpeedDirection => {
+            let speed = table.numeric_column("speed_mps")?;
+            let dir = table.numeric_column("direction_deg")?;
+            for ((&s, &d), &line) in speed.iter().zip(&dir).zip(&lines) {
+                if s < 0.0 {
+                    return Err(Error::in_file(path, Some(line), format!("column `speed_mps`: {s} is negative; a speed is ≥ 0 (the direction gives the sense)")));
+                }
+                if !(0.0..=360.0).contains(&d) {
+                    return Err(Error::in_file(path, Some(line), format!("column `direction_deg`: {d} is outside [0, 360] degrees clockwise from north")));
+                }
+            }
+            Profile::from_speed_direction(altitude_m, &speed, &dir, source)
+        }
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::wind::Plane;
+
+    fn p() -> &'static Path {
+        Path::new("w.csv")
+    }
+
+    #[test]
+    fn picks_the_layout_by_header() {
+        let uv = Profile::parse_csv(p(), "v_mps,altitude_m,u_mps\n1,0,2\n3,100,4\n").unwrap();
+        assert_eq!(uv.components, Components::Horizontal { east_mps: vec![2.0, 4.0], north_mps: vec![1.0, 3.0] });
+        let scalar = Profile::parse_csv(p(), "altitude_m,wind_mps\n0,1\n10,2\n").unwrap();
+        assert_eq!(scalar.components, Components::InPlane { w_mps: vec![1.0, 2.0] });
+        // From the west at 10 m/s: toward the east. From the north: toward the south.
+        let sd = Profile::parse_csv(p(), "altitude_m,speed_mps,direction_deg\n0,10,270\n10,10,0\n").unwrap();
+        let Components::Horizontal { east_mps, north_mps } = &sd.components else { panic!("horizontal expected") };
+        assert!((east_mps[0] - 10.0).abs() < 1e-12 && north_mps[0].abs() < 1e-12);
+        assert!(east_mps[1].abs() < 1e-12 && (north_mps[1] + 10.0).abs() < 1e-12);
+        // Flying east into a wind from the east (090°) is a 10 m/s headwind.
+        let head = Profile::parse_csv(p(), "altitude_m,speed_mps,direction_deg\n0,10,90\n10,10,90\n").unwrap();
+        assert!((head.plane_component(Plane::Pitch, 90.0).unwrap()[0] - 10.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn refuses_bad_files_with_lines() {
+        let err = |text: &str| Profile::parse_csv(p(), text).unwrap_err().to_string();
+        let e = err("altitude_m,u_mps,v_mps,temp_c\n0,1,1,5\n1,1,1,5\n");
+        assert!(e.contains("unknown column `temp_c`"), "{e}");
+        let e = err("altitude_m,u_mps,v_mps\n0,1,1\n10,NaN,1\n");
+        assert!(e.contains("line 3") && e.contains("NaN"), "{e}");
+        let e = err("altitude_m,u_mps,v_mps\n0,1,1\n# c\n10,1,1\n5,1,1\n");
+        assert!(e.contains("line 5") && e.contains("decreases"), "{e}");
+        assert!(err("").contains("empty"));
+        assert!(err("altitude_m,wind_mps\n").contains("no data rows"));
+        assert!(err("altitude_m,wind_mps\n0,1\n").contains("at least two rows"));
+        let e = err("altitude_m,speed_mps,direction_deg\n0,1,90\n10,1,400\n");
+        assert!(e.contains("line 3") && e.contains("400"), "{e}");
+        let e = err("altitude_m,speed\n0,1\n1,2\n");
+        assert!(e.contains("not a wind profile layout"), "{e}");
+        let e = Profile::parse_in_plane_csv(p(), "altitude_m,u_mps,v_mps\n0,1,1\n1,1,1\n").unwrap_err().to_string();
+        assert!(e.contains("missing column `wind_mps`"), "{e}");
+    }
+
+    #[test]
+    fn write_then_read_is_exact() {
+        let profile = Profile::from_speed_direction(
+            vec![0.0, 123.456, 1e4 / 3.0],
+            &[1.0 / 3.0, 17.2, 0.1],
+            &[10.0, 200.5, 359.9],
+            "line one\nline two".into(),
+        );
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("p.csv");
+        profile.write_csv(&path).unwrap();
+        let back = Profile::read_csv(&path).unwrap();
+        assert_eq!(back.altitude_m, profile.altitude_m);
+        assert_eq!(back.components, profile.components);
+        assert!(std::fs::read_to_string(&path).unwrap().starts_with("# source: line one line two\n"));
+    }
+}
