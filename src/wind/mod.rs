@@ -5,9 +5,11 @@
 //! per model wind input (paper eq. 24's `w`).
 
 mod coverage;
+mod uwyo;
 mod format;
 mod profile;
 
 pub use coverage::Coverage;
+pub use uwyo::{parse_text_list, read_text_list, UwyoReport, MPS_PER_KNOT};
 pub use format::{east_north_from, Layout};
 pub use profile::{Components, Plane, PlaneWind, Profile};
