@@ -5,11 +5,13 @@
 //! per model wind input (paper eq. 24's `w`).
 
 mod coverage;
+mod db;
 mod uwyo;
 mod format;
 mod profile;
 
 pub use coverage::Coverage;
+pub use db::{DbEntry, WindDb, INDEX_FILE};
 pub use uwyo::{parse_text_list, read_text_list, UwyoReport, MPS_PER_KNOT};
 pub use format::{east_north_from, Layout};
 pub use profile::{Components, Plane, PlaneWind, Profile};
