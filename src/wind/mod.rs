@@ -4,14 +4,21 @@
 //! the vehicle's planes as a [`PlaneWind`]: one piecewise-linear function of altitude
 //! per model wind input (paper eq. 24's `w`).
 
+mod checks;
 mod coverage;
 mod db;
+mod design;
 mod uwyo;
 mod format;
+mod grid;
+mod gust;
 mod profile;
 
 pub use coverage::Coverage;
+pub use design::{DesignGust, DesignModel, DesignProfile, Direction};
 pub use db::{DbEntry, WindDb, INDEX_FILE};
 pub use uwyo::{parse_text_list, read_text_list, UwyoReport, MPS_PER_KNOT};
+pub use grid::AltitudeGrid;
+pub use gust::{Gust, GustShape};
 pub use format::{east_north_from, Layout};
 pub use profile::{Components, Plane, PlaneWind, Profile};
