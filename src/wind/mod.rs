@@ -13,6 +13,8 @@ mod format;
 mod grid;
 mod gust;
 mod profile;
+mod stochastic;
+mod turbulence;
 
 pub use coverage::Coverage;
 pub use design::{DesignGust, DesignModel, DesignProfile, Direction};
@@ -21,4 +23,6 @@ pub use uwyo::{parse_text_list, read_text_list, UwyoReport, MPS_PER_KNOT};
 pub use grid::AltitudeGrid;
 pub use gust::{Gust, GustShape};
 pub use format::{east_north_from, Layout};
+pub use stochastic::{perturb, standard_normal_cdf, Dist, GustDist, JetDist, Parameters, StochasticWind};
+pub use turbulence::{Dryden, DRYDEN_SCALE_LENGTH_M};
 pub use profile::{Components, Plane, PlaneWind, Profile};
