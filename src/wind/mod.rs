@@ -8,6 +8,7 @@ mod checks;
 mod coverage;
 mod db;
 mod design;
+mod ensemble;
 mod uwyo;
 mod format;
 mod grid;
@@ -18,6 +19,7 @@ mod turbulence;
 
 pub use coverage::Coverage;
 pub use design::{DesignGust, DesignModel, DesignProfile, Direction};
+pub use ensemble::{DesignSweepConfig, Ensemble, FileConfig, MeasuredConfig, Member, SourceConfig, StochasticConfig, WindsConfig};
 pub use db::{DbEntry, WindDb, INDEX_FILE};
 pub use uwyo::{parse_text_list, read_text_list, UwyoReport, MPS_PER_KNOT};
 pub use grid::AltitudeGrid;
