@@ -90,7 +90,7 @@ pub enum SourceConfig {
     /// Synthetic design profiles over peak altitudes × directions.
     DesignSweep(DesignSweepConfig),
     /// Random jets, gusts and turbulence.
-    Stochastic(StochasticConfig),
+    Stochastic(StochasticWind),
     /// Profiles of a wind_db, optionally scaled and with turbulence.
     Measured(MeasuredConfig),
     /// Profile files, one wind each.
@@ -135,33 +135,6 @@ fn default_directions() -> Vec<Direction> {
     vec![Direction::Head, Direction::Tail, Direction::CrossRight, Direction::CrossLeft]
 }
 
-/// `kind = "stochastic"`.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct StochasticConfig {
-    /// Number of members.
-    #[serde(default)]
-    pub count: Option<u64>,
-    /// Share of the total (instead of `count`).
-    #[serde(default)]
-    pub weight: Option<f64>,
-    /// Direction the jet and gust blow from, degrees; default fixed 270.
-    #[serde(default = "default_direction")]
-    pub direction_from_deg: Dist,
-    /// Random jet.
-    #[serde(default)]
-    pub jet: Option<super::stochastic::JetDist>,
-    /// Random gust.
-    #[serde(default)]
-    pub gust: Option<super::stochastic::GustDist>,
-    /// Turbulence.
-    #[serde(default)]
-    pub turbulence: Option<Dryden>,
-}
-
-fn default_direction() -> Dist {
-    Dist::fixed(270.0)
-}
 fn default_scale() -> Dist {
     Dist::fixed(1.0)
 }
@@ -322,14 +295,8 @@ impl Ensemble {
                     (src, Size::Count(size))
                 }
                 SourceConfig::Stochastic(c) => {
-                    let wind = StochasticWind {
-                        direction_from_deg: c.direction_from_deg,
-                        jet: c.jet,
-                        gust: c.gust,
-                        turbulence: c.turbulence,
-                    };
-                    wind.validate(&key)?;
-                    (Source::Stochastic(wind), size_of(&key, c.count, c.weight, None)?)
+                    c.validate(&key)?;
+                    (Source::Stochastic(c.clone()), size_of(&key, c.count, c.weight, None)?)
                 }
                 SourceConfig::Measured(c) => {
                     c.scale.validate(&format!("{key}.scale"))?;

@@ -19,7 +19,7 @@ mod turbulence;
 
 pub use coverage::Coverage;
 pub use design::{DesignGust, DesignModel, DesignProfile, Direction};
-pub use ensemble::{DesignSweepConfig, Ensemble, FileConfig, MeasuredConfig, Member, SourceConfig, StochasticConfig, WindsConfig};
+pub use ensemble::{DesignSweepConfig, Ensemble, FileConfig, MeasuredConfig, Member, SourceConfig, WindsConfig};
 pub use db::{DbEntry, WindDb, INDEX_FILE};
 pub use uwyo::{parse_text_list, read_text_list, UwyoReport, MPS_PER_KNOT};
 pub use grid::AltitudeGrid;

@@ -173,27 +173,20 @@ impl Dist {
     /// One draw (the distribution must have been validated).
     pub fn sample<R: Rng + ?Sized>(&self, rng: &mut R) -> Result<f64> {
         let (lo, hi) = self.bounds();
-        let draw = |rng: &mut R| -> f64 {
-            let z: f64 = rng.sample(StandardNormal);
-            match *self {
-                Dist::Normal { mean, std_dev, .. } => mean + std_dev * z,
-                Dist::LogNormal { mu, sigma, .. } => (mu + sigma * z).exp(),
-                _ => unreachable!("only normal and lognormal are drawn by rejection"),
-            }
+        let (location, spread, log) = match *self {
+            Dist::Fixed { value } => return Ok(value),
+            Dist::Uniform { min, max } => return Ok(min + (max - min) * rng.random::<f64>()),
+            Dist::Normal { mean, std_dev, .. } => (mean, std_dev, false),
+            Dist::LogNormal { mu, sigma, .. } => (mu, sigma, true),
         };
-        match *self {
-            Dist::Fixed { value } => Ok(value),
-            Dist::Uniform { min, max } => Ok(min + (max - min) * rng.random::<f64>()),
-            _ => {
-                for _ in 0..MAX_ATTEMPTS {
-                    let x = draw(rng);
-                    if x >= lo && x <= hi {
-                        return Ok(x);
-                    }
-                }
-                Err(Error::Input(format!("{self:?}: no draw fell in [{lo}, {hi}] in {MAX_ATTEMPTS} tries; widen the truncation")))
+        for _ in 0..MAX_ATTEMPTS {
+            let z: f64 = rng.sample(StandardNormal);
+            let x = if log { (location + spread * z).exp() } else { location + spread * z };
+            if x >= lo && x <= hi {
+                return Ok(x);
             }
         }
+        Err(Error::Input(format!("{self:?}: no draw fell in [{lo}, {hi}] in {MAX_ATTEMPTS} tries; widen the truncation")))
     }
 }
 
@@ -232,12 +225,19 @@ fn default_direction() -> Dist {
     Dist::fixed(270.0)
 }
 
-/// A stochastic wind: an optional jet, an optional gust and optional turbulence.
+/// A stochastic wind source (`kind = "stochastic"`): an optional jet, an optional gust and
+/// optional turbulence, and the source's size in the ensemble.
 /// Draw order: direction; jet speed, altitude, thickness; gust amplitude, length,
 /// altitude; turbulence east then north.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct StochasticWind {
+    /// Number of winds of this source in an ensemble.
+    #[serde(default)]
+    pub count: Option<u64>,
+    /// Share of the ensemble's total (instead of `count`).
+    #[serde(default)]
+    pub weight: Option<f64>,
     /// Direction the jet and gust blow from, degrees clockwise from north; default fixed 270
     /// (a westerly, blowing toward the east).
     #[serde(default = "default_direction")]
