@@ -507,6 +507,22 @@ turbulence = { sigma_mps = 1.5 }
         x.iter().enumerate().map(|(i, &v)| (cdf(v) - i as f64 / n).max((i + 1) as f64 / n - cdf(v))).fold(0.0, f64::max)
     }
 
+    /// The example in the module documentation is a valid config.
+    #[test]
+    fn documented_example_parses() {
+        let source = include_str!("ensemble.rs");
+        let example: String = source
+            .lines()
+            .skip_while(|l| !l.starts_with("//! ```toml"))
+            .skip(1)
+            .take_while(|l| !l.starts_with("//! ```"))
+            .map(|l| format!("{}\n", l.trim_start_matches("//!").trim_start_matches(' ')))
+            .collect();
+        let raw = parse(&example);
+        assert_eq!(raw.sources.len(), 4);
+        assert!(matches!(&raw.sources[1], SourceConfig::Stochastic(s) if s.count == Some(1000) && s.jet.is_some()));
+    }
+
     #[test]
     fn ranges_sizes_and_sources() {
         let e = ensemble(STOCHASTIC, None);

@@ -3,28 +3,35 @@
 //! A [`Profile`] is horizontal wind versus altitude. The model sees its projection onto
 //! the vehicle's planes as a [`PlaneWind`]: one piecewise-linear function of altitude
 //! per model wind input (paper eq. 24's `w`).
+//!
+//! Where profiles come from: files ([`Profile::read_csv`], layouts in `format`), a
+//! `wind_db/` directory ([`WindDb`]), radiosonde archives ([`read_text_list`]), synthetic
+//! design profiles ([`DesignProfile`]) and stochastic generators ([`StochasticWind`],
+//! [`Dryden`], [`perturb`]). An [`Ensemble`] validated from the `[winds]` config gives
+//! every wind by index, the same whatever the order or thread. [`Coverage`] says what is
+//! done where a profile does not reach the altitudes flown.
 
 mod checks;
 mod coverage;
 mod db;
 mod design;
 mod ensemble;
-mod uwyo;
 mod format;
 mod grid;
 mod gust;
 mod profile;
 mod stochastic;
 mod turbulence;
+mod uwyo;
 
 pub use coverage::Coverage;
+pub use db::{DbEntry, WindDb, INDEX_FILE};
 pub use design::{DesignGust, DesignModel, DesignProfile, Direction};
 pub use ensemble::{DesignSweepConfig, Ensemble, FileConfig, MeasuredConfig, Member, SourceConfig, WindsConfig};
-pub use db::{DbEntry, WindDb, INDEX_FILE};
-pub use uwyo::{parse_text_list, read_text_list, UwyoReport, MPS_PER_KNOT};
+pub use format::{east_north_from, Layout};
 pub use grid::AltitudeGrid;
 pub use gust::{Gust, GustShape};
-pub use format::{east_north_from, Layout};
+pub use profile::{Components, Plane, PlaneWind, Profile};
 pub use stochastic::{perturb, standard_normal_cdf, Dist, GustDist, JetDist, Parameters, StochasticWind};
 pub use turbulence::{Dryden, DRYDEN_SCALE_LENGTH_M};
-pub use profile::{Components, Plane, PlaneWind, Profile};
+pub use uwyo::{parse_text_list, read_text_list, UwyoReport, MPS_PER_KNOT};
