@@ -638,13 +638,22 @@ turbulence = {}
             let d = ks(column(name), cdf);
             assert!(d < critical, "{name}: KS {d} ≥ {critical}");
         }
-        // The jet is in the profile as drawn: at its peak altitude the speed is the peak
-        // speed plus the gust there, up to the turbulence (σ = 1.5 m/s; 8σ bound).
+        // The jet and gust are in the profile as drawn: at the jet's peak altitude the speed
+        // is the peak speed plus the gust there, up to the turbulence (σ = 1.5 m/s on each
+        // component: a 6σ·√2 = 12.7 m/s bound on the vector).
         let m = &members[0];
         let p = |k: &str| m.parameters.iter().find(|(n, _)| n == k).unwrap().1;
-        let i = m.profile.altitude_m.iter().position(|&h| h == p("jet_peak_altitude_m")).unwrap();
+        let gust = crate::wind::Gust {
+            shape: crate::wind::GustShape::OneMinusCosine,
+            amplitude_mps: p("gust_amplitude_mps"),
+            length_m: p("gust_length_m"),
+            center_altitude_m: p("gust_altitude_m"),
+        };
+        let h = p("jet_peak_altitude_m");
+        let i = m.profile.altitude_m.iter().position(|&a| a == h).unwrap();
         let Components::Horizontal { east_mps, north_mps } = &m.profile.components else { panic!() };
-        assert!((east_mps[i].hypot(north_mps[i]) - p("jet_peak_speed_mps")).abs() < 12.0 + 15.0);
+        let expected = p("jet_peak_speed_mps") + gust.speed_mps(h);
+        assert!((east_mps[i].hypot(north_mps[i]) - expected).abs() < 12.7);
     }
 
     #[test]
