@@ -189,7 +189,8 @@ impl LinearTable {
             return (0, 0.0);
         }
         if x >= self.x[n - 1] {
-            return (n - 2, 1.0);
+            // The last row itself, not a + 1·(b − a), which may differ from b in the last bit.
+            return (n - 1, 0.0);
         }
         let i = self.x.partition_point(|&xi| xi <= x) - 1;
         (i, (x - self.x[i]) / (self.x[i + 1] - self.x[i]))
