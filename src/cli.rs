@@ -8,13 +8,13 @@ use crate::error::{Error, Result};
 use crate::io::Provenance;
 use crate::simulate::{plane_wind, response, write_history};
 use crate::validate::validate as run_validation;
-use crate::wind::Profile;
+use crate::wind::{Coverage, Profile};
 
 /// `windload simulate CONFIG --wind FILE --out FILE.parquet`.
 pub fn simulate(config: &Path, wind: &Path, out: &Path) -> Result<()> {
     let setup = Setup::load(ConfigSource::File(config.to_path_buf()))?;
     let profile = Profile::read_in_plane_csv(wind)?;
-    let plane = plane_wind(&setup, &profile)?;
+    let plane = plane_wind(&setup, &profile, Coverage::Error)?;
     let values = response(&setup.propagator(setup.method), &plane);
     if let Some(k) = values.iter().position(|v| !v.is_finite()) {
         let p = setup.model.p();
@@ -41,7 +41,7 @@ pub fn validate(config: &Path, wind: &Path, tolerance: Option<f64>, json: bool) 
         None => setup.tolerance,
     };
     let profile = Profile::read_in_plane_csv(wind)?;
-    let plane = plane_wind(&setup, &profile)?;
+    let plane = plane_wind(&setup, &profile, Coverage::Error)?;
     let (_, reports) = run_validation(&setup, &plane);
     if json {
         let doc = serde_json::json!({ "tolerance": tolerance, "configured": setup.method.name(), "methods": reports });

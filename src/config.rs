@@ -1,8 +1,7 @@
 //! Configuration: TOML parsed into serde structs (unknown keys refused), then validated
 //! once into a [`Setup`] that the commands use.
 //!
-//! Paths inside a config are relative to the config file's folder. The default config,
-//! `configs/saturn_v_rigid.toml`, and its tables are also embedded in the binary.
+//! Paths inside a config are relative to the config file's folder.
 
 use std::path::{Path, PathBuf};
 
@@ -13,7 +12,7 @@ use crate::error::{Error, Result};
 use crate::propagate::{Grid, Method, Propagator, Schedule, Segment};
 use crate::table::CsvTable;
 use crate::vehicle::{Dynamics, LtvModel, OutputSpec, RigidBody, Signal, TabulatedStateSpace};
-use crate::wind::Plane;
+use crate::wind::{Ensemble, Plane, WindsConfig};
 
 /// The whole config file.
 #[derive(Debug, Clone, Deserialize)]
@@ -29,6 +28,127 @@ pub struct RawConfig {
     /// Settings of `windload validate`.
     #[serde(default)]
     pub validate: RawValidate,
+    /// The wind ensemble (`windload run`, `winds export`, `simulate --wind-index`).
+    pub winds: Option<WindsConfig>,
+    /// Settings of `windload run`.
+    #[serde(default)]
+    pub run: RawRun,
+}
+
+/// `[run]`: the batch job.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawRun {
+    /// Ensemble size N (default: the sources' counts; `--winds` overrides).
+    pub winds: Option<u64>,
+    /// Winds per block, the unit of work, merging and resuming (default 1024).
+    pub block_size: Option<u64>,
+    /// Percentiles of design loads and envelopes, as fractions (default P50, P90, P95, P99, P99.865).
+    pub percentiles: Option<Vec<f64>>,
+    /// Confidence of the one-sided upper bounds on design loads (default 0.9).
+    pub confidence: Option<f64>,
+    /// Envelope time window, s (default 0.5; a whole number of output steps).
+    pub envelope_window_s: Option<f64>,
+    /// Quantities with envelopes over time (default: every output).
+    pub envelope_quantities: Option<Vec<String>>,
+    /// Largest fraction of failed winds before the run ends non-zero (default 0).
+    pub max_failure_fraction: Option<f64>,
+}
+
+/// `[run]` validated.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunSettings {
+    /// Configured ensemble size, if any.
+    pub winds: Option<u64>,
+    /// Winds per block.
+    pub block_size: u64,
+    /// Percentiles, as fractions in (0, 1), increasing.
+    pub percentiles: Vec<f64>,
+    /// Confidence of the upper bounds.
+    pub confidence: f64,
+    /// Envelope window, in output steps.
+    pub envelope_steps: usize,
+    /// Indices of the outputs with envelopes.
+    pub envelope_outputs: Vec<usize>,
+    /// Largest accepted fraction of failed winds.
+    pub max_failure_fraction: f64,
+}
+
+/// Default percentiles: P50, P90, P95, P99 and P99.865 (3σ).
+pub const DEFAULT_PERCENTILES: [f64; 5] = [0.5, 0.9, 0.95, 0.99, 0.99865];
+
+impl RawRun {
+    fn validate(&self, model: &LtvModel, grid: &Grid) -> Result<RunSettings> {
+        let block_size = self.block_size.unwrap_or(1024);
+        if block_size == 0 {
+            return Err(Error::Input("run.block_size = 0: a block needs at least one wind".into()));
+        }
+        if self.winds == Some(0) {
+            return Err(Error::Input("run.winds = 0: the ensemble needs at least one wind".into()));
+        }
+        let percentiles = self.percentiles.clone().unwrap_or_else(|| DEFAULT_PERCENTILES.to_vec());
+        if percentiles.is_empty() {
+            return Err(Error::Input("run.percentiles is empty: list at least one, e.g. [0.99865]".into()));
+        }
+        for (i, &p) in percentiles.iter().enumerate() {
+            if !(p > 0.0 && p < 1.0) {
+                return Err(Error::Input(format!(
+                    "run.percentiles[{i}] = {p}: percentiles are fractions between 0 and 1 (0.99865 for P99.865)"
+                )));
+            }
+            if i > 0 && p <= percentiles[i - 1] {
+                return Err(Error::Input(format!("run.percentiles[{i}] = {p}: list them increasing, without repeats")));
+            }
+        }
+        let confidence = self.confidence.unwrap_or(0.9);
+        if !(confidence > 0.0 && confidence < 1.0) {
+            return Err(Error::Input(format!("run.confidence = {confidence}: a fraction between 0 and 1, e.g. 0.9")));
+        }
+        let window = self.envelope_window_s.unwrap_or(0.5);
+        let steps = window / grid.step_s;
+        let envelope_steps = steps.round() as usize;
+        if !(window > 0.0) || (steps - steps.round()).abs() > 1e-9 * steps.max(1.0) || envelope_steps == 0 {
+            return Err(Error::Input(format!(
+                "run.envelope_window_s = {window}: it must be a positive whole number of output steps of {} s",
+                grid.step_s
+            )));
+        }
+        let envelope_outputs = match &self.envelope_quantities {
+            None => (0..model.p()).collect(),
+            Some(names) => {
+                let mut out = Vec::new();
+                for name in names {
+                    let found: Vec<usize> =
+                        model.outputs.iter().enumerate().filter(|(_, o)| &o.quantity == name).map(|(j, _)| j).collect();
+                    if found.is_empty() {
+                        let mut known: Vec<&str> = model.outputs.iter().map(|o| o.quantity.as_str()).collect();
+                        known.dedup();
+                        return Err(Error::Input(format!(
+                            "run.envelope_quantities: `{name}` is not an output of the model ({})",
+                            known.join(", ")
+                        )));
+                    }
+                    out.extend(found);
+                }
+                out.sort_unstable();
+                out.dedup();
+                out
+            }
+        };
+        let max_failure_fraction = self.max_failure_fraction.unwrap_or(0.0);
+        if !(0.0..=1.0).contains(&max_failure_fraction) {
+            return Err(Error::Input(format!("run.max_failure_fraction = {max_failure_fraction}: a fraction from 0 to 1")));
+        }
+        Ok(RunSettings {
+            winds: self.winds,
+            block_size,
+            percentiles,
+            confidence,
+            envelope_steps,
+            envelope_outputs,
+            max_failure_fraction,
+        })
+    }
 }
 
 /// `[vehicle]`: which model, and its tables.
@@ -131,28 +251,18 @@ pub const DEFAULT_SERIES_ORDER: usize = 2;
 /// Default validation tolerance (relative to each output's peak).
 pub const DEFAULT_TOLERANCE: f64 = 1e-4;
 
-/// Where a config and its tables are read from.
+/// Where a config is read from; its tables are relative to its folder.
 #[derive(Debug, Clone)]
 pub enum ConfigSource {
-    /// A file on disk; its tables are relative to its folder.
+    /// A file on disk.
     File(PathBuf),
-    /// The default config embedded in the binary.
-    Embedded,
 }
-
-const EMBEDDED_NAME: &str = "configs/saturn_v_rigid.toml";
-const EMBEDDED_CONFIG: &str = include_str!("../configs/saturn_v_rigid.toml");
-const EMBEDDED_TABLES: [(&str, &str); 2] = [
-    ("saturn_v_rigid/coefficients.csv", include_str!("../configs/saturn_v_rigid/coefficients.csv")),
-    ("saturn_v_rigid/stations.csv", include_str!("../configs/saturn_v_rigid/stations.csv")),
-];
 
 impl ConfigSource {
     /// The config's name as shown in messages.
     pub fn display(&self) -> String {
         match self {
             ConfigSource::File(p) => p.display().to_string(),
-            ConfigSource::Embedded => format!("{EMBEDDED_NAME} (embedded)"),
         }
     }
 
@@ -160,7 +270,6 @@ impl ConfigSource {
     pub fn base_dir(&self) -> PathBuf {
         match self {
             ConfigSource::File(p) => p.parent().map(Path::to_path_buf).unwrap_or_default(),
-            ConfigSource::Embedded => PathBuf::from("configs"),
         }
     }
 
@@ -168,28 +277,15 @@ impl ConfigSource {
         match self {
             ConfigSource::File(p) => std::fs::read_to_string(p)
                 .map_err(|e| Error::Input(format!("cannot read config {}: {e}", p.display()))),
-            ConfigSource::Embedded => Ok(EMBEDDED_CONFIG.to_string()),
         }
     }
 
     /// Read a table the config names at `key`.
     pub fn read_table(&self, key: &str, rel: &Path) -> Result<CsvTable> {
         let path = self.base_dir().join(rel);
-        let text = match self {
-            ConfigSource::File(_) => std::fs::read_to_string(&path).map_err(|e| {
-                Error::Input(format!(
-                    "{}: {key} = \"{}\": cannot read {}: {e}",
-                    self.display(),
-                    rel.display(),
-                    path.display()
-                ))
-            })?,
-            ConfigSource::Embedded => EMBEDDED_TABLES
-                .iter()
-                .find(|(name, _)| Path::new(name) == rel)
-                .map(|(_, text)| text.to_string())
-                .ok_or_else(|| Error::Input(format!("{}: {key}: no embedded table {}", self.display(), rel.display())))?,
-        };
+        let text = std::fs::read_to_string(&path).map_err(|e| {
+            Error::Input(format!("{}: {key} = \"{}\": cannot read {}: {e}", self.display(), rel.display(), path.display()))
+        })?;
         CsvTable::parse(&path, &text)
     }
 }
@@ -227,6 +323,10 @@ pub struct Setup {
     pub z0: Vec<f64>,
     /// Validation tolerance.
     pub tolerance: f64,
+    /// The wind ensemble, if the config has `[winds]` and can be sized without a total.
+    pub ensemble: Option<Ensemble>,
+    /// Settings of `windload run`.
+    pub run: RunSettings,
 }
 
 impl Setup {
@@ -299,13 +399,59 @@ impl Setup {
                 )));
             }
         };
-        Ok(Setup { source, text, sha256, raw: raw.clone(), model, grid, schedule, method, series_order, z0, tolerance })
+        let run = raw.run.validate(&model, &grid).map_err(|e| Error::Input(format!("{}: {e}", source.display())))?;
+        let base = source.base_dir();
+        let ensemble = match &raw.winds {
+            Some(w) if run.winds.is_some() || !winds_need_total(w) => Some(
+                Ensemble::validate(w, &base, run.winds, model.flight_azimuth_deg)
+                    .map_err(|e| Error::Input(format!("{}: {e}", source.display())))?,
+            ),
+            _ => None,
+        };
+        Ok(Setup {
+            source,
+            text,
+            sha256,
+            raw: raw.clone(),
+            model,
+            grid,
+            schedule,
+            method,
+            series_order,
+            z0,
+            tolerance,
+            ensemble,
+            run,
+        })
+    }
+
+    /// The ensemble with `total` winds (weighted sources share what the counted ones
+    /// leave), or as the config sizes it when `total` is `None`.
+    pub fn ensemble(&self, total: Option<u64>) -> Result<Ensemble> {
+        let raw = self.raw.winds.as_ref().ok_or_else(|| {
+            Error::Input(format!("{}: the config has no [winds] section: add one to describe the ensemble", self.source.display()))
+        })?;
+        match (total, &self.ensemble) {
+            (None, Some(e)) => Ok(e.clone()),
+            _ => Ensemble::validate(raw, &self.source.base_dir(), total, self.model.flight_azimuth_deg)
+                .map_err(|e| Error::Input(format!("{}: {e}", self.source.display()))),
+        }
     }
 
     /// The propagator of this setup (or of another method on the same schedule).
     pub fn propagator(&self, method: Method) -> Propagator {
         Propagator::build(&self.model, self.grid, &self.schedule, method, self.series_order, self.z0.clone())
     }
+}
+
+/// Whether some source is sized by `weight`, so the ensemble needs a total to be sized.
+fn winds_need_total(w: &WindsConfig) -> bool {
+    use crate::wind::SourceConfig;
+    w.sources.iter().any(|s| match s {
+        SourceConfig::Stochastic(c) => c.weight.is_some(),
+        SourceConfig::Measured(c) => c.weight.is_some(),
+        SourceConfig::DesignSweep(_) | SourceConfig::File(_) => false,
+    })
 }
 
 fn build_model(source: &ConfigSource, v: &RawVehicle) -> Result<LtvModel> {

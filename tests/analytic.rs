@@ -147,7 +147,7 @@ fn ramp_through_the_profile_path() {
         "altitude_m,wind_mps\n0,0\n2000,20\n",
     )
     .unwrap();
-    let wind = windload::simulate::plane_wind(&setup, &profile).unwrap();
+    let wind = windload::simulate::plane_wind(&setup, &profile, windload::wind::Coverage::Error).unwrap();
     let values = windload::simulate::response(&setup.propagator(Method::Mean), &wind);
     let exact: Vec<f64> = times().iter().map(|&t| (sys.ramp)(t)).collect();
     let e = relative_error(&values, &exact);

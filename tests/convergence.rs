@@ -37,7 +37,7 @@ fn errors(method_body: &str, taus: &[f64]) -> Vec<(f64, f64)> {
                 "altitude_m,wind_mps\n0,0\n70000,210\n",
             )
             .unwrap();
-            let wind = windload::simulate::plane_wind(&setup, &profile).unwrap();
+            let wind = windload::simulate::plane_wind(&setup, &profile, windload::wind::Coverage::Error).unwrap();
             let r = reference
                 .get_or_insert_with(|| solve(&setup.model, &setup.grid, &setup.z0, &wind, Tolerance::default()));
             let values = response(&setup.propagator(setup.method), &wind);

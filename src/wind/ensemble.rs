@@ -8,8 +8,8 @@
 //! coverage = "hold"         # what the engine does above a short profile (default "error")
 //!
 //! [[winds.sources]]
-//! kind = "design_sweep"     # peak altitudes × directions; its size is implied
-//! flight_azimuth_deg = 90.0
+//! kind = "design_sweep"     # peak altitudes × directions (relative to the vehicle's
+//!                           # flight azimuth); its size is implied
 //! directions = ["head", "tail"]
 //!
 //! [[winds.sources]]
@@ -102,9 +102,6 @@ pub enum SourceConfig {
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DesignSweepConfig {
-    /// Flight azimuth the directions are relative to, degrees clockwise from north
-    /// (the vehicle's).
-    pub flight_azimuth_deg: f64,
     /// First peak altitude, m; default 8000.
     #[serde(default = "default_peak_from")]
     pub peak_altitude_from_m: f64,
@@ -257,8 +254,9 @@ impl Ensemble {
     /// Validate a config: check every number, load measured and file profiles once
     /// (paths relative to `base_dir`), and fix each source's member range. `total`, when
     /// given, is the ensemble size: counted sources take their counts and weighted ones
-    /// share the rest; without it the size is the sum of the counts.
-    pub fn validate(raw: &WindsConfig, base_dir: &Path, total: Option<u64>) -> Result<Ensemble> {
+    /// share the rest; without it the size is the sum of the counts. Design directions
+    /// are relative to the vehicle's `flight_azimuth_deg`.
+    pub fn validate(raw: &WindsConfig, base_dir: &Path, total: Option<u64>, flight_azimuth_deg: f64) -> Result<Ensemble> {
         let grid = AltitudeGrid::new(raw.grid_bottom_m, raw.grid_top_m, raw.grid_step_m, "winds")?;
         raw.coverage.validate("winds.coverage")?;
         if raw.sources.is_empty() {
@@ -271,7 +269,6 @@ impl Ensemble {
             let (source, size) = match s {
                 SourceConfig::DesignSweep(c) => {
                     let model = c.design.validate(&format!("{key}.design"))?;
-                    super::checks::finite(&key, "flight_azimuth_deg", c.flight_azimuth_deg)?;
                     super::checks::finite(&key, "peak_altitude_from_m", c.peak_altitude_from_m)?;
                     super::checks::positive(&key, "peak_altitude_step_m", c.peak_altitude_step_m)?;
                     let (from, to, step) = (c.peak_altitude_from_m, c.peak_altitude_to_m, c.peak_altitude_step_m);
@@ -290,7 +287,7 @@ impl Ensemble {
                         model,
                         peaks_m,
                         directions: c.directions.clone(),
-                        azimuth_deg: c.flight_azimuth_deg,
+                        azimuth_deg: flight_azimuth_deg,
                     };
                     (src, Size::Count(size))
                 }
@@ -486,7 +483,6 @@ mod tests {
 seed = 42
 [[winds.sources]]
 kind = "design_sweep"
-flight_azimuth_deg = 90.0
 directions = ["head", "cross_right"]
 [[winds.sources]]
 kind = "stochastic"
@@ -497,7 +493,7 @@ turbulence = { sigma_mps = 1.5 }
 "#;
 
     fn ensemble(text: &str, total: Option<u64>) -> Ensemble {
-        Ensemble::validate(&parse(text), Path::new("."), total).unwrap()
+        Ensemble::validate(&parse(text), Path::new("."), total, 90.0).unwrap()
     }
 
     /// Kolmogorov–Smirnov statistic of `x` against `cdf`.
@@ -562,7 +558,7 @@ turbulence = {}
         let e = ensemble(text, Some(110));
         // 100 left, shared 1:2 = 33.3 : 66.7; the larger remainder gets the last member.
         assert_eq!((e.source_range(1), e.source_range(2)), (10..43, 43..110));
-        let err = |total| Ensemble::validate(&parse(text), Path::new("."), total).unwrap_err().to_string();
+        let err = |total| Ensemble::validate(&parse(text), Path::new("."), total, 90.0).unwrap_err().to_string();
         assert!(err(None).contains("weight"));
         assert!(err(Some(5)).contains("more than the 5"));
         assert_eq!(share(10, &[1.0, 1.0, 1.0]), vec![4, 3, 3]);
@@ -572,7 +568,7 @@ turbulence = {}
     fn errors_name_the_key_and_value() {
         let bad = |text: &str| {
             WindsConfig::from_toml(Path::new("w.toml"), text)
-                .and_then(|raw| Ensemble::validate(&raw, Path::new("."), None))
+                .and_then(|raw| Ensemble::validate(&raw, Path::new("."), None, 90.0))
                 .unwrap_err()
                 .to_string()
         };
@@ -678,7 +674,7 @@ turbulence = { sigma_mps = 0.5 }
 kind = "file"
 paths = ["f.csv"]
 "#;
-        let e = Ensemble::validate(&parse(text), d.path(), None).unwrap();
+        let e = Ensemble::validate(&parse(text), d.path(), None, 90.0).unwrap();
         assert_eq!(e.len(), 5);
         let m2 = e.member(2).unwrap();
         assert_eq!(m2.parameters[0], ("profile_number".to_string(), 0.0));

@@ -88,7 +88,7 @@ pub fn reference_vehicle(dir: &Path, propagator: &str) -> Setup {
 pub fn jet_gust_wind(setup: &Setup, jet_mps: f64) -> windload::wind::PlaneWind {
     let profile =
         windload::wind::Profile::parse_in_plane_csv(Path::new("jet_gust.csv"), &jet_gust_csv(jet_mps)).unwrap();
-    windload::simulate::plane_wind(setup, &profile).unwrap()
+    windload::simulate::plane_wind(setup, &profile, windload::wind::Coverage::Error).unwrap()
 }
 
 /// Read a Parquet file back: its Arrow schema and all rows as one batch.
