@@ -13,20 +13,28 @@ struct Case {
 }
 
 impl Case {
+    /// The repository's layout: `configs/v.toml`, `configs/saturn_v_rigid/`, `wind_db/`.
     fn new() -> Case {
         let dir = tempfile::tempdir().unwrap();
-        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs");
-        std::fs::create_dir(dir.path().join("saturn_v_rigid")).unwrap();
+        let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+        let configs = dir.path().join("configs");
+        std::fs::create_dir_all(configs.join("saturn_v_rigid")).unwrap();
+        std::fs::create_dir(dir.path().join("wind_db")).unwrap();
         for f in ["coefficients.csv", "stations.csv"] {
-            std::fs::copy(root.join("saturn_v_rigid").join(f), dir.path().join("saturn_v_rigid").join(f)).unwrap();
+            std::fs::copy(root.join("configs/saturn_v_rigid").join(f), configs.join("saturn_v_rigid").join(f)).unwrap();
         }
-        std::fs::copy(root.join("saturn_v_rigid.toml"), dir.path().join("v.toml")).unwrap();
-        std::fs::write(dir.path().join("wind.csv"), jet_gust_csv(75.0)).unwrap();
+        for entry in std::fs::read_dir(root.join("wind_db")).unwrap() {
+            let entry = entry.unwrap();
+            std::fs::copy(entry.path(), dir.path().join("wind_db").join(entry.file_name())).unwrap();
+        }
+        std::fs::copy(root.join("configs/saturn_v_rigid.toml"), configs.join("v.toml")).unwrap();
+        std::fs::write(configs.join("wind.csv"), jet_gust_csv(75.0)).unwrap();
         Case { dir }
     }
 
+    /// A path inside the case's `configs/` folder.
     fn path(&self, rel: &str) -> PathBuf {
-        self.dir.path().join(rel)
+        self.dir.path().join("configs").join(rel)
     }
 
     /// Replace the first occurrence of `from` by `to` in a file of the case.
@@ -56,7 +64,7 @@ impl Case {
         for f in fragments {
             assert!(stderr.contains(f), "`{f}` missing from: {stderr}");
         }
-        let leftovers: Vec<_> = std::fs::read_dir(self.dir.path())
+        let leftovers: Vec<_> = std::fs::read_dir(self.path(""))
             .unwrap()
             .filter_map(|e| e.ok())
             .filter(|e| e.file_name().to_string_lossy().contains(".tmp-"))
