@@ -426,15 +426,19 @@ impl Setup {
     }
 
     /// The ensemble with `total` winds (weighted sources share what the counted ones
-    /// leave), or as the config sizes it when `total` is `None`.
-    pub fn ensemble(&self, total: Option<u64>) -> Result<Ensemble> {
+    /// leave) and master `seed`, or as the config has them where `None`.
+    pub fn ensemble(&self, total: Option<u64>, seed: Option<u64>) -> Result<Ensemble> {
         let raw = self.raw.winds.as_ref().ok_or_else(|| {
             Error::Input(format!("{}: the config has no [winds] section: add one to describe the ensemble", self.source.display()))
         })?;
-        match (total, &self.ensemble) {
-            (None, Some(e)) => Ok(e.clone()),
-            _ => Ensemble::validate(raw, &self.source.base_dir(), total, self.model.flight_azimuth_deg)
-                .map_err(|e| Error::Input(format!("{}: {e}", self.source.display()))),
+        match (total, seed, &self.ensemble) {
+            (None, None, Some(e)) => Ok(e.clone()),
+            _ => {
+                let mut raw = raw.clone();
+                raw.seed = seed.unwrap_or(raw.seed);
+                Ensemble::validate(&raw, &self.source.base_dir(), total.or(self.run.winds), self.model.flight_azimuth_deg)
+                    .map_err(|e| Error::Input(format!("{}: {e}", self.source.display())))
+            }
         }
     }
 

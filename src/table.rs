@@ -211,6 +211,31 @@ impl LinearTable {
         if f == 0.0 { col[i] } else { col[i] + f * (col[i + 1] - col[i]) }
     }
 
+    /// `column` at every `xs[k]`, into `out[k * stride]`: the same values as [`Self::eval`],
+    /// but a cursor walks from the previous abscissa, so increasing (or nearly increasing)
+    /// `xs` — altitude along an ascent — cost O(1) each instead of a binary search.
+    pub fn sample_column(&self, column: usize, xs: &[f64], out: &mut [f64], stride: usize) {
+        let (x, col) = (&self.x, &self.columns[column]);
+        let last = x.len() - 1;
+        let mut i = 0usize;
+        for (k, &xk) in xs.iter().enumerate() {
+            out[k * stride] = if last == 0 || xk <= x[0] {
+                col[0]
+            } else if xk >= x[last] {
+                col[last]
+            } else {
+                while x[i + 1] <= xk {
+                    i += 1;
+                }
+                while x[i] > xk {
+                    i -= 1;
+                }
+                let f = (xk - x[i]) / (x[i + 1] - x[i]);
+                if f == 0.0 { col[i] } else { col[i] + f * (col[i + 1] - col[i]) }
+            };
+        }
+    }
+
     /// Smallest and largest value of a column over `[a, b]`: the extremes of a
     /// piecewise-linear function lie at the ends or at rows inside.
     pub fn extremes(&self, column: usize, a: f64, b: f64) -> ((f64, f64), (f64, f64)) {
@@ -270,6 +295,17 @@ mod tests {
     fn increasing_check_names_the_line() {
         let e = check_increasing(&p(), "t_s", &[0.0, 1.0, 1.0], &[2, 3, 4]).unwrap_err().to_string();
         assert!(e.contains("line 4") && e.contains("repeats"), "{e}");
+    }
+
+    #[test]
+    fn walking_sample_equals_eval() {
+        let t = LinearTable::new(vec![0.0, 1.0, 3.0, 3.5, 7.0], vec![vec![0.3, 2.0, -2.0, 5.0, 1.0]]);
+        let xs = [-1.0, 0.0, 0.2, 1.0, 2.9, 3.2, 3.1, 0.5, 6.9, 7.0, 8.0, 3.5];
+        let mut out = vec![0.0; xs.len() * 2];
+        t.sample_column(0, &xs, &mut out, 2);
+        for (k, &x) in xs.iter().enumerate() {
+            assert_eq!(out[2 * k].to_bits(), t.eval(0, x).to_bits(), "x = {x}");
+        }
     }
 
     #[test]

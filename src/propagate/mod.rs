@@ -11,10 +11,12 @@
 //! from one augmented matrix exponential (Van Loan 1978); their generator is α_i for the
 //! mean method and A at the step's midpoint otherwise.
 
+mod kernel;
 mod schedule;
 
 use nalgebra::DMatrix;
 
+pub use kernel::{window_count, LaneBuffers, Peak, LANES};
 pub use schedule::{Grid, Schedule, Segment};
 
 use crate::vehicle::LtvModel;
@@ -252,8 +254,15 @@ impl Propagator {
 
     /// The wind at each output time, `w_k = W(h(t_k))`, row-major (K+1)×m.
     pub fn sample_wind(&self, wind: &PlaneWind, out: &mut [f64]) {
-        for (k, &h) in self.altitude_m.iter().enumerate() {
-            wind.eval_into(h, &mut out[k * self.m..(k + 1) * self.m]);
+        self.sample_wind_strided(wind, out, 1, 0);
+    }
+
+    /// The wind at each output time into `out[(k · m + input) · lanes + lane]`: one lane of
+    /// the structure-of-arrays layout of [`LaneBuffers::wind`].
+    pub fn sample_wind_strided(&self, wind: &PlaneWind, out: &mut [f64], lanes: usize, lane: usize) {
+        for input in 0..self.m {
+            let start = input * lanes + lane;
+            wind.table.sample_column(input, &self.altitude_m, &mut out[start..], self.m * lanes);
         }
     }
 
