@@ -19,3 +19,5 @@ pub mod simulate;
 pub mod validate;
 pub mod vehicle;
 pub mod cli;
+pub mod reduce;
+pub mod batch;

@@ -1,0 +1,5 @@
+//! The batch engine: plan the ensemble, run its blocks on a worker pool through the one
+//! precomputed propagator, reduce, write.
+
+pub mod envelope;
+pub mod plan;

@@ -1,0 +1,5 @@
+//! Statistics of the ensemble.
+
+mod percentile;
+
+pub use percentile::percentile_sorted;
