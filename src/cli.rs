@@ -1,8 +1,13 @@
 //! What each command does, from parsed arguments to files and printed reports.
 //! `main.rs` only parses and calls these.
 
-use std::path::Path;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::time::Instant;
 
+use crate::batch::outputs;
+use crate::batch::run::{Engine, RunResult};
 use crate::config::{ConfigSource, Setup};
 use crate::error::{Error, Result};
 use crate::io::Provenance;
@@ -77,4 +82,177 @@ pub fn validate(config: &Path, wind: &Path, tolerance: Option<f64>, json: bool) 
         )));
     }
     Ok(())
+}
+
+/// Options of `windload run`.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// Output directory.
+    pub out: PathBuf,
+    /// Ensemble size (default: the config's).
+    pub winds: Option<u64>,
+    /// Master seed (default: the config's).
+    pub seed: Option<u64>,
+    /// Worker threads (default: all cores).
+    pub threads: Option<usize>,
+    /// Replace the files of an existing output directory.
+    pub force: bool,
+    /// Print the summary as JSON.
+    pub json: bool,
+}
+
+/// Progress on stderr: a bar with winds/s and ETA on a terminal, a plain line every few
+/// seconds otherwise (logs of batch jobs).
+struct Progress {
+    bar: Option<indicatif::ProgressBar>,
+    total: u64,
+    start: Instant,
+    last_line: Mutex<Instant>,
+}
+
+impl Progress {
+    fn new(total: u64) -> Progress {
+        let bar = std::io::stderr().is_terminal().then(|| {
+            let bar = indicatif::ProgressBar::new(total);
+            bar.set_style(
+                indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} winds  {per_sec}  ETA {eta}")
+                    .expect("valid template"),
+            );
+            bar
+        });
+        Progress { bar, total, start: Instant::now(), last_line: Mutex::new(Instant::now()) }
+    }
+
+    fn update(&self, done: u64) {
+        if let Some(bar) = &self.bar {
+            bar.set_position(done);
+            return;
+        }
+        let mut last = self.last_line.lock().expect("progress lock");
+        if last.elapsed().as_secs_f64() >= 5.0 || done == self.total {
+            *last = Instant::now();
+            let t = self.start.elapsed().as_secs_f64();
+            let rate = done as f64 / t.max(1e-9);
+            let eta = (self.total - done) as f64 / rate.max(1e-9);
+            eprintln!("run: {done}/{} winds, {rate:.0} winds/s, ETA {eta:.0} s", self.total);
+        }
+    }
+
+    fn finish(&self) {
+        if let Some(bar) = &self.bar {
+            bar.finish_and_clear();
+        }
+    }
+}
+
+/// `windload run CONFIG --out DIR`: the ensemble through the vehicle, reduced to per-wind
+/// peaks, design loads and envelopes.
+pub fn run(config: &Path, opts: &RunOptions) -> Result<()> {
+    let setup = Setup::load(ConfigSource::File(config.to_path_buf()))?;
+    if opts.winds == Some(0) {
+        return Err(Error::Input("--winds 0: the ensemble needs at least one wind".into()));
+    }
+    if opts.threads == Some(0) {
+        return Err(Error::Input("--threads 0: give at least one thread".into()));
+    }
+    if opts.out.exists() && !opts.force {
+        return Err(Error::Input(format!(
+            "output directory {} exists: choose another --out or pass --force to replace its files",
+            opts.out.display()
+        )));
+    }
+    let engine = Engine::new(&setup, opts.winds, opts.seed)?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(opts.threads.unwrap_or(0))
+        .build()
+        .map_err(|e| Error::Input(format!("cannot start {} worker threads: {e}", opts.threads.unwrap_or(0))))?;
+    std::fs::create_dir_all(&opts.out).map_err(|e| Error::writing(&opts.out, e))?;
+    let progress = Progress::new(engine.blocks.winds);
+    let result = engine.run(&pool, &|done| progress.update(done));
+    progress.finish();
+
+    let write_start = Instant::now();
+    let loads = outputs::design_loads(&engine, &result);
+    let prov = outputs::provenance(&engine, "run");
+    outputs::write_peaks(&opts.out.join("peaks.parquet"), &engine, &result, &prov)?;
+    outputs::write_design_loads(&opts.out.join("design_loads.parquet"), &engine, &loads, &prov)?;
+    outputs::write_envelopes(&opts.out.join("envelopes.parquet"), &engine, &result, &prov)?;
+    let write_s = write_start.elapsed().as_secs_f64();
+
+    let failures: Vec<&(u64, String)> = result.outcomes.iter().flat_map(|b| &b.failures).collect();
+    let n = engine.blocks.winds;
+    let wall_s = result.run_s + write_s;
+    if opts.json {
+        let doc = serde_json::json!({
+            "winds": n,
+            "failed": failures.len(),
+            "seed": engine.ensemble.seed(),
+            "block_size": engine.blocks.block_size,
+            "threads": pool.current_num_threads(),
+            "wall_s": wall_s,
+            "winds_per_s": n as f64 / wall_s,
+            "pilot_s": result.pilot_s,
+            "write_s": write_s,
+            "thread_time_s": result.timing,
+            "failures": failures.iter().take(20).map(|(i, r)| serde_json::json!({"wind_index": i, "reason": r})).collect::<Vec<_>>(),
+            "design_loads": loads,
+        });
+        println!("{}", serde_json::to_string_pretty(&doc).expect("summary serialises"));
+    } else {
+        print_summary(&engine, &loads, failures.len(), wall_s, &result, write_s);
+    }
+    let fraction = failures.len() as f64 / n as f64;
+    if fraction > engine.settings.max_failure_fraction {
+        let (i, reason) = failures[0];
+        return Err(Error::Check(format!(
+            "{} of {n} winds failed ({:.3} %), above run.max_failure_fraction = {}; the first, wind {i}: {reason}",
+            failures.len(),
+            100.0 * fraction,
+            engine.settings.max_failure_fraction
+        )));
+    }
+    Ok(())
+}
+
+/// The per-station table at the end of a run.
+fn print_summary(engine: &Engine, loads: &[outputs::DesignLoad], failed: usize, wall_s: f64, result: &RunResult, write_s: f64) {
+    let qs = &engine.settings.percentiles;
+    let top = qs.len() - 1;
+    let name = outputs::percentile_name(qs[top]);
+    let conf = (engine.settings.confidence * 100.0).round();
+    println!(
+        "windload run: {} winds ({failed} failed), seed {}, {:.2} s, {:.0} winds/s",
+        engine.blocks.winds,
+        engine.ensemble.seed(),
+        wall_s,
+        engine.blocks.winds as f64 / wall_s
+    );
+    println!(
+        "time (summed over threads): wind {:.2} s, propagation {:.2} s, reduction {:.2} s; pilot {:.2} s; writing {:.2} s",
+        result.timing.wind_s, result.timing.propagate_s, result.timing.reduce_s, result.pilot_s, write_s
+    );
+    println!(
+        "{:<16} {:>9} {:>8} {:>13} {:>13} {:>13} {:>13}",
+        "quantity",
+        "station_m",
+        "unit",
+        format!("max {name}"),
+        format!("bound {conf}%"),
+        format!("min {name}"),
+        format!("bound {conf}%")
+    );
+    let fmt = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.4e}"));
+    for pair in loads.chunks(2) {
+        let (hi, lo) = (&pair[0], &pair[1]);
+        println!(
+            "{:<16} {:>9} {:>8} {:>13} {:>13} {:>13} {:>13}",
+            hi.quantity,
+            hi.station_m.map_or("-".to_string(), |s| format!("{s}")),
+            hi.unit,
+            fmt(Some(hi.percentiles[top].0)),
+            fmt(hi.percentiles[top].1),
+            fmt(Some(lo.percentiles[top].0)),
+            fmt(lo.percentiles[top].1)
+        );
+    }
 }

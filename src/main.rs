@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
-use windload::cli;
+use windload::cli::{self, RunOptions};
 
 #[derive(Parser)]
 #[command(name = "windload", version, about = "Monte Carlo launch-vehicle wind loads")]
@@ -27,6 +27,30 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// The main job: the ensemble through the vehicle, reduced to per-wind peaks,
+    /// design loads and envelopes in DIR.
+    Run {
+        /// The config (TOML).
+        config: PathBuf,
+        /// Output directory.
+        #[arg(long)]
+        out: PathBuf,
+        /// Ensemble size (default: the config's run.winds or its sources' counts).
+        #[arg(long)]
+        winds: Option<u64>,
+        /// Master seed (default: the config's winds.seed).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Replace the files of an existing output directory.
+        #[arg(long)]
+        force: bool,
+        /// Print the summary as JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// Compare the propagators with the reference integrator for one wind.
     Validate {
         /// The config (TOML).
@@ -47,6 +71,9 @@ fn main() -> ExitCode {
     let args = Cli::parse();
     let result = match args.command {
         Command::Simulate { config, wind, out } => cli::simulate(&config, &wind, &out),
+        Command::Run { config, out, winds, seed, threads, force, json } => {
+            cli::run(&config, &RunOptions { out, winds, seed, threads, force, json })
+        }
         Command::Validate { config, wind, tolerance, json } => cli::validate(&config, &wind, tolerance, json),
     };
     match result {

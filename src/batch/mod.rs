@@ -3,3 +3,5 @@
 
 pub mod envelope;
 pub mod plan;
+pub mod run;
+pub mod outputs;

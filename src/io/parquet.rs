@@ -74,6 +74,14 @@ impl Column {
     pub fn u64(name: &str, unit: &str, values: Vec<u64>) -> Column {
         Column { name: name.into(), unit: unit.into(), nullable: false, array: Arc::new(UInt64Array::from(values)) }
     }
+    /// A nullable string column.
+    pub fn utf8_opt(name: &str, values: Vec<Option<String>>) -> Column {
+        Column { name: name.into(), unit: String::new(), nullable: true, array: Arc::new(StringArray::from(values)) }
+    }
+    /// A nullable u64 column.
+    pub fn u64_opt(name: &str, unit: &str, values: Vec<Option<u64>>) -> Column {
+        Column { name: name.into(), unit: unit.into(), nullable: true, array: Arc::new(UInt64Array::from(values)) }
+    }
     /// A string column.
     pub fn utf8(name: &str, values: Vec<String>) -> Column {
         Column { name: name.into(), unit: String::new(), nullable: false, array: Arc::new(StringArray::from(values)) }

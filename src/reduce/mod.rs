@@ -1,5 +1,18 @@
-//! Statistics of the ensemble.
+//! Statistics of the ensemble: percentiles and their confidence bounds.
+//!
+//! * **Design loads** are percentiles of the distribution of per-wind peaks over the
+//!   ensemble (e.g. the 99.865th percentile, "3σ" one-sided, of the peak bending moment).
+//!   All N peaks are kept and sorted, so the percentile is exact: [`percentile_sorted`],
+//!   numpy's default convention.
+//! * **Confidence bounds**: a percentile of N winds is itself uncertain. The
+//!   distribution-free one-sided bound from order statistics ([`upper_bound_index`],
+//!   [`lower_bound_index`], [`min_n_for_bound`]) is that of Hanson and Beard, "Applying
+//!   Monte Carlo Simulation to Launch Vehicle Design and Requirements Analysis",
+//!   NASA/TP-2010-216447 (2010).
+//! * Envelopes over time, which cannot keep every value, are in [`crate::batch::envelope`].
 
-mod percentile;
+pub mod confidence;
+pub mod percentile;
 
+pub use confidence::{lower_bound_index, min_n_for_bound, min_n_for_rank, upper_bound_index};
 pub use percentile::percentile_sorted;

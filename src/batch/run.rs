@@ -1,0 +1,314 @@
+//! Running blocks of winds through the shared propagator on a rayon pool.
+
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Mutex;
+use std::time::Instant;
+
+use rayon::prelude::*;
+
+use super::envelope::{CellLayout, EnvelopeCounts, PILOT_WINDS};
+use super::plan::Blocks;
+use crate::config::{RunSettings, Setup};
+use crate::error::Result;
+use crate::propagate::{window_count, LaneBuffers, Peak, Propagator, LANES};
+use crate::simulate::plane_wind;
+use crate::wind::Ensemble;
+
+/// Where the time of a run goes, summed over worker threads.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct Timing {
+    /// Generating profiles, projecting and sampling them on the output grid, s.
+    pub wind_s: f64,
+    /// The propagation kernel, s.
+    pub propagate_s: f64,
+    /// Pushing window extremes into the envelope statistics, s.
+    pub reduce_s: f64,
+}
+
+impl Timing {
+    fn add(&mut self, other: &Timing) {
+        self.wind_s += other.wind_s;
+        self.propagate_s += other.propagate_s;
+        self.reduce_s += other.reduce_s;
+    }
+}
+
+/// Everything shared read-only by the workers of a run.
+pub struct Engine<'a> {
+    /// The validated config.
+    pub setup: &'a Setup,
+    /// The wind ensemble.
+    pub ensemble: Ensemble,
+    /// The one precomputed propagator.
+    pub propagator: Propagator,
+    /// The ensemble in blocks.
+    pub blocks: Blocks,
+    /// Run settings.
+    pub settings: RunSettings,
+    /// Envelope index of each output, if it has one.
+    pub envelope_slot: Vec<Option<usize>>,
+    /// Number of envelope windows.
+    pub windows: usize,
+}
+
+/// One block's results, merged later in block order.
+#[derive(Debug, Clone)]
+pub struct BlockOutcome {
+    /// Block number.
+    pub block: u64,
+    /// Source number of each wind.
+    pub sources: Vec<u32>,
+    /// Peaks, wind-major (`wind · p + output`); NaN for failed winds.
+    pub peaks: Vec<Peak>,
+    /// Failed winds: index and reason.
+    pub failures: Vec<(u64, String)>,
+    /// Per cell: Σ(x − shift) and Σ(x − shift)² over the block's winds, in wind order.
+    pub sums: Vec<[f64; 2]>,
+    /// Per cell: smallest and largest value.
+    pub range: Vec<[f64; 2]>,
+}
+
+/// Scratch of one worker thread.
+struct Scratch {
+    lanes: LaneBuffers,
+}
+
+impl<'a> Engine<'a> {
+    /// Set up a run of `winds` winds (default: the config's) with master `seed`.
+    pub fn new(setup: &'a Setup, winds: Option<u64>, seed: Option<u64>) -> Result<Engine<'a>> {
+        let ensemble = setup.ensemble(winds, seed)?;
+        let settings = setup.run.clone();
+        let propagator = setup.propagator(setup.method);
+        let mut envelope_slot = vec![None; propagator.p];
+        for (e, &j) in settings.envelope_outputs.iter().enumerate() {
+            envelope_slot[j] = Some(e);
+        }
+        let windows = window_count(propagator.grid.steps, settings.envelope_steps);
+        let blocks = Blocks { winds: ensemble.len(), block_size: settings.block_size };
+        Ok(Engine { setup, ensemble, propagator, blocks, settings, envelope_slot, windows })
+    }
+
+    /// Number of envelope cells (output × window × {max, min}).
+    pub fn cells(&self) -> usize {
+        self.settings.envelope_outputs.len() * self.windows * 2
+    }
+
+    fn scratch(&self) -> Scratch {
+        Scratch { lanes: LaneBuffers::new(&self.propagator, self.settings.envelope_outputs.len(), self.settings.envelope_steps) }
+    }
+
+    /// Simulate winds `range` (inside one block); for every good wind call
+    /// `each(wind_offset, cell_values)` with its window extremes, cell-major.
+    fn simulate<F>(&self, range: std::ops::Range<u64>, scratch: &mut Scratch, timing: &mut Timing, mut each: F) -> BlockOutcome
+    where
+        F: FnMut(usize, &[f64], &mut Timing),
+    {
+        let p = self.propagator.p;
+        let envelopes = self.settings.envelope_outputs.len();
+        let cells = self.cells();
+        let len = (range.end - range.start) as usize;
+        let mut out = BlockOutcome {
+            block: range.start / self.blocks.block_size,
+            sources: Vec::with_capacity(len),
+            peaks: Vec::with_capacity(len * p),
+            failures: Vec::new(),
+            sums: Vec::new(),
+            range: Vec::new(),
+        };
+        let nan = Peak { max: f64::NAN, max_step: 0, min: f64::NAN, min_step: 0 };
+        let mut values = vec![0.0; cells];
+        let coverage = self.ensemble.coverage();
+        for group in (range.start..range.end).step_by(LANES) {
+            let t0 = Instant::now();
+            let mut ok = [false; LANES];
+            for (lane, index) in (group..(group + LANES as u64).min(range.end)).enumerate() {
+                out.sources.push(self.ensemble.source_of(index).expect("index inside the ensemble") as u32);
+                match self.ensemble.member(index).and_then(|m| plane_wind(self.setup, &m.profile, coverage)) {
+                    Ok(wind) => {
+                        self.propagator.sample_wind_strided(&wind, &mut scratch.lanes.wind, LANES, lane);
+                        ok[lane] = true;
+                    }
+                    Err(e) => out.failures.push((index, format!("invalid profile: {e}"))),
+                }
+            }
+            let t1 = Instant::now();
+            self.propagator.run_lanes(&self.envelope_slot, envelopes, self.settings.envelope_steps, &mut scratch.lanes);
+            let t2 = Instant::now();
+            timing.wind_s += (t1 - t0).as_secs_f64();
+            timing.propagate_s += (t2 - t1).as_secs_f64();
+            let lanes = &scratch.lanes;
+            for (lane, index) in (group..(group + LANES as u64).min(range.end)).enumerate() {
+                if ok[lane] && !lanes.finite[lane] {
+                    ok[lane] = false;
+                    out.failures.push((index, "response not finite".into()));
+                }
+                if !ok[lane] {
+                    out.peaks.extend(std::iter::repeat_n(nan, p));
+                    continue;
+                }
+                out.peaks.extend((0..p).map(|j| lanes.peak(j, lane)));
+                for w in 0..self.windows {
+                    for e in 0..envelopes {
+                        let at = ((w * envelopes + e) * 2) * LANES + lane;
+                        let cell = (e * self.windows + w) * 2;
+                        values[cell] = lanes.windows[at];
+                        values[cell + 1] = lanes.windows[at + LANES];
+                    }
+                }
+                each((index - range.start) as usize, &values, timing);
+            }
+        }
+        out.failures.sort_by_key(|f| f.0);
+        out
+    }
+
+    /// The pilot: cell values of winds `0..min(N, PILOT_WINDS)`, `pilot[cell][wind]`.
+    fn pilot(&self, threads: &rayon::ThreadPool) -> Vec<Vec<f64>> {
+        let pilot_winds = self.blocks.winds.min(PILOT_WINDS);
+        let cells = self.cells();
+        let per_block: Vec<Vec<(u64, Vec<f64>)>> = threads.install(|| {
+            self.blocks
+                .covering(pilot_winds)
+                .into_par_iter()
+                .map_init(
+                    || self.scratch(),
+                    |scratch, b| {
+                        let r = self.blocks.range(b);
+                        let range = r.start..r.end.min(pilot_winds);
+                        let mut kept = Vec::new();
+                        let mut timing = Timing::default();
+                        self.simulate(range.clone(), scratch, &mut timing, |offset, values, _| {
+                            kept.push((range.start + offset as u64, values.to_vec()));
+                        });
+                        kept
+                    },
+                )
+                .collect()
+        });
+        let mut pilot = vec![Vec::with_capacity(pilot_winds as usize); cells];
+        for (_, values) in per_block.into_iter().flatten() {
+            for (cell, v) in values.into_iter().enumerate() {
+                pilot[cell].push(v);
+            }
+        }
+        pilot
+    }
+
+    /// Run every block; `progress(winds_done)` is called as blocks finish.
+    ///
+    /// An ensemble no larger than the pilot keeps every cell value and its envelope
+    /// statistics are exact; a larger one runs the pilot first, then counts values in the
+    /// brackets the pilot gives (see [`super::envelope`]).
+    pub fn run(&self, threads: &rayon::ThreadPool, progress: &(dyn Fn(u64) + Sync)) -> RunResult {
+        let start = Instant::now();
+        let layout = (self.blocks.winds > PILOT_WINDS).then(|| {
+            let mut pilot = self.pilot(threads);
+            CellLayout::from_pilot(&mut pilot, &self.settings.percentiles, self.blocks.winds)
+        });
+        let pilot_s = start.elapsed().as_secs_f64();
+        let accumulators: Vec<Mutex<(Option<EnvelopeCounts>, Timing)>> = (0..threads.current_num_threads())
+            .map(|_| Mutex::new((layout.as_ref().map(CellLayout::empty), Timing::default())))
+            .collect();
+        let done = AtomicU64::new(0);
+        let cells = self.cells();
+        let shift = |cell: usize| layout.as_ref().map_or(0.0, |l| l.shift[cell]);
+        let results: Vec<(BlockOutcome, Vec<Vec<f64>>)> = threads.install(|| {
+            (0..self.blocks.count())
+                .into_par_iter()
+                .map_init(
+                    || self.scratch(),
+                    |scratch, b| {
+                        let me = rayon::current_thread_index().expect("inside the pool");
+                        let mut guard = accumulators[me].lock().expect("one worker per accumulator");
+                        let (counts, timing) = &mut *guard;
+                        let mut sums = vec![[0.0; 2]; cells];
+                        let mut range = vec![[f64::INFINITY, f64::NEG_INFINITY]; cells];
+                        let mut kept = Vec::new();
+                        let mut outcome = self.simulate(self.blocks.range(b), scratch, timing, |_, values, timing| {
+                            let t = Instant::now();
+                            match (counts.as_mut(), &layout) {
+                                (Some(counts), Some(layout)) => {
+                                    for (cell, &v) in values.iter().enumerate() {
+                                        layout.push(cell, v, counts);
+                                    }
+                                }
+                                _ => kept.push(values.to_vec()),
+                            }
+                            for (cell, &v) in values.iter().enumerate() {
+                                let d = v - shift(cell);
+                                sums[cell][0] += d;
+                                sums[cell][1] += d * d;
+                                range[cell] = [range[cell][0].min(v), range[cell][1].max(v)];
+                            }
+                            timing.reduce_s += t.elapsed().as_secs_f64();
+                        });
+                        outcome.sums = sums;
+                        outcome.range = range;
+                        let n = self.blocks.range(b).count() as u64;
+                        progress(done.fetch_add(n, Ordering::Relaxed) + n);
+                        (outcome, kept)
+                    },
+                )
+                .collect()
+        });
+        let mut timing = Timing::default();
+        let mut counts = layout.as_ref().map(CellLayout::empty);
+        for acc in accumulators {
+            let (c, t) = acc.into_inner().expect("workers finished");
+            if let (Some(all), Some(c), Some(layout)) = (counts.as_mut(), c, &layout) {
+                all.merge(&c, layout);
+            }
+            timing.add(&t);
+        }
+        let mut outcomes = Vec::with_capacity(results.len());
+        let mut exact = layout.is_none().then(|| vec![Vec::new(); cells]);
+        for (outcome, kept) in results {
+            if let Some(exact) = exact.as_mut() {
+                for values in kept {
+                    for (cell, v) in values.into_iter().enumerate() {
+                        exact[cell].push(v);
+                    }
+                }
+            }
+            outcomes.push(outcome);
+        }
+        let envelope = match (layout, counts, exact) {
+            (Some(layout), Some(counts), _) => EnvelopeData::Sketch { layout, counts },
+            (_, _, Some(mut values)) => {
+                for v in &mut values {
+                    v.sort_by(f64::total_cmp);
+                }
+                EnvelopeData::Exact(values)
+            }
+            _ => unreachable!("a layout comes with its counts"),
+        };
+        RunResult { envelope, outcomes, timing, pilot_s, run_s: start.elapsed().as_secs_f64() }
+    }
+}
+
+/// Envelope values of a run: every value (small ensembles) or the sketch.
+pub enum EnvelopeData {
+    /// Every cell's values, sorted.
+    Exact(Vec<Vec<f64>>),
+    /// Brackets and counts.
+    Sketch {
+        /// Where values were counted.
+        layout: CellLayout,
+        /// The counts and exact tails of every wind.
+        counts: EnvelopeCounts,
+    },
+}
+
+/// A finished run, before writing.
+pub struct RunResult {
+    /// Envelope values.
+    pub envelope: EnvelopeData,
+    /// Per block, in block order.
+    pub outcomes: Vec<BlockOutcome>,
+    /// Time per phase, summed over threads.
+    pub timing: Timing,
+    /// Wall time of the pilot, s.
+    pub pilot_s: f64,
+    /// Wall time of pilot and main pass, s.
+    pub run_s: f64,
+}
