@@ -1,20 +1,53 @@
 //! What each command does, from parsed arguments to files and printed reports.
 //! `main.rs` only parses and calls these.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use crate::config::{ConfigSource, Setup};
 use crate::error::{Error, Result};
 use crate::io::Provenance;
+use crate::profiles::{export_ensemble, import_sounding};
 use crate::simulate::{plane_wind, response, write_history};
 use crate::validate::validate as run_validation;
 use crate::wind::{Coverage, Profile};
 
-/// `windload simulate CONFIG --wind FILE --out FILE.parquet`.
-pub fn simulate(config: &Path, wind: &Path, out: &Path) -> Result<()> {
+/// The wind `simulate` runs: a profile file, or a member of the config's ensemble.
+#[derive(Debug, Clone, PartialEq)]
+pub enum WindChoice {
+    /// `--wind FILE`: a profile CSV in any layout of [`Profile::read_csv`].
+    File(PathBuf),
+    /// `--wind-index K`: member K of the `[winds]` ensemble.
+    Index(u64),
+}
+
+/// The coverage policy when the command line gives none: the config's `[winds].coverage`,
+/// so that one wind simulated alone is treated as the ensemble treats it; `error` for a
+/// config without `[winds]`.
+fn configured_coverage(setup: &Setup) -> Result<Coverage> {
+    let coverage = setup.raw.winds.as_ref().map_or(Coverage::Error, |w| w.coverage);
+    coverage.validate(&format!("{}: winds.coverage", setup.source.display()))?;
+    Ok(coverage)
+}
+
+/// `windload simulate CONFIG (--wind FILE | --wind-index K) [--coverage C] --out FILE.parquet`.
+pub fn simulate(config: &Path, wind: &WindChoice, coverage: Option<Coverage>, out: &Path) -> Result<()> {
     let setup = Setup::load(ConfigSource::File(config.to_path_buf()))?;
-    let profile = Profile::read_in_plane_csv(wind)?;
-    let plane = plane_wind(&setup, &profile, Coverage::Error)?;
+    let coverage = match coverage {
+        Some(c) => c,
+        None => configured_coverage(&setup)?,
+    };
+    let mut prov = Provenance::new("simulate", &setup.sha256, &setup.text);
+    let profile = match wind {
+        WindChoice::File(path) => Profile::read_csv(path)?,
+        WindChoice::Index(k) => {
+            let ensemble = setup.ensemble(None)?;
+            let member = ensemble.member(*k).map_err(|e| Error::Input(format!("--wind-index: {e}")))?;
+            prov.push("wind_index", k);
+            prov.push("seed", ensemble.seed());
+            member.profile
+        }
+    };
+    let plane = plane_wind(&setup, &profile, coverage)?;
     let values = response(&setup.propagator(setup.method), &plane);
     if let Some(k) = values.iter().position(|v| !v.is_finite()) {
         let p = setup.model.p();
@@ -25,10 +58,51 @@ pub fn simulate(config: &Path, wind: &Path, out: &Path) -> Result<()> {
             setup.model.outputs[k % p].quantity
         )));
     }
-    let mut prov = Provenance::new("simulate", &setup.sha256, &setup.text);
     prov.push("wind_source", &profile.source);
+    prov.push("coverage", coverage.cli_name());
     prov.push("method", setup.method.name());
     write_history(out, &setup, &values, &prov)
+}
+
+/// `windload winds import FILE --db DIR --id ID`: a University of Wyoming TEXT:LIST
+/// sounding into a wind_db, with the importer's report.
+pub fn winds_import(file: &Path, db: &Path, id: &str, site: &str, date: &str) -> Result<()> {
+    let (entry, report) = import_sounding(file, db, id, site, date)?;
+    println!("{}: {report}", file.display());
+    let lines = |l: &[u64]| l.iter().map(u64::to_string).collect::<Vec<_>>().join(", ");
+    if !report.skipped_no_wind_lines.is_empty() {
+        println!("skipped without wind: lines {}", lines(&report.skipped_no_wind_lines));
+    }
+    if !report.skipped_no_height_lines.is_empty() {
+        println!("skipped without height: lines {}", lines(&report.skipped_no_height_lines));
+    }
+    println!("added id {} to wind_db {} as {}", entry.id, db.display(), db.join(&entry.file).display());
+    Ok(())
+}
+
+/// `windload winds export CONFIG --out FILE.parquet [--count N] [--threads T]`.
+pub fn winds_export(config: &Path, out: &Path, count: Option<u64>, threads: Option<usize>) -> Result<()> {
+    let setup = Setup::load(ConfigSource::File(config.to_path_buf()))?;
+    let ensemble = setup.ensemble(None)?;
+    let pool = match threads {
+        Some(0) => return Err(Error::Input("--threads 0: give at least 1, or leave it out for one per core".into())),
+        Some(t) => rayon::ThreadPoolBuilder::new().num_threads(t),
+        None => rayon::ThreadPoolBuilder::new(),
+    }
+    .build()
+    .map_err(|e| Error::Input(format!("--threads: cannot start the threads: {e}")))?;
+    let summary = export_ensemble(&setup, &ensemble, count.unwrap_or(ensemble.len()), &pool, out)?;
+    println!(
+        "winds export: {} of {} winds (seed {}): {} profile rows to {}, {} parameter rows to {}",
+        summary.members,
+        ensemble.len(),
+        ensemble.seed(),
+        summary.profile_rows,
+        out.display(),
+        summary.parameter_rows,
+        summary.parameters_path.display()
+    );
+    Ok(())
 }
 
 /// `windload validate CONFIG --wind FILE`: exits 1 when the configured method's largest
@@ -40,7 +114,7 @@ pub fn validate(config: &Path, wind: &Path, tolerance: Option<f64>, json: bool) 
         Some(t) => t,
         None => setup.tolerance,
     };
-    let profile = Profile::read_in_plane_csv(wind)?;
+    let profile = Profile::read_csv(wind)?;
     let plane = plane_wind(&setup, &profile, Coverage::Error)?;
     let (_, reports) = run_validation(&setup, &plane);
     if json {

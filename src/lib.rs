@@ -13,6 +13,7 @@ pub mod wind;
 pub use error::{Error, Result};
 pub mod config;
 pub mod io;
+pub mod profiles;
 pub mod propagate;
 pub mod reference;
 pub mod simulate;

@@ -3,9 +3,10 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use clap::{Parser, Subcommand};
+use clap::{ArgGroup, Parser, Subcommand};
 
-use windload::cli;
+use windload::cli::{self, WindChoice};
+use windload::wind::Coverage;
 
 #[derive(Parser)]
 #[command(name = "windload", version, about = "Monte Carlo launch-vehicle wind loads")]
@@ -17,12 +18,20 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// One wind through the vehicle: the time history of every output, to Parquet.
+    #[command(group(ArgGroup::new("which_wind").required(true).args(["wind", "wind_index"])))]
     Simulate {
         /// The config (TOML).
         config: PathBuf,
-        /// Wind profile file (CSV).
+        /// Wind profile file (CSV: altitude_m,u_mps,v_mps | altitude_m,speed_mps,direction_deg | altitude_m,wind_mps).
         #[arg(long)]
-        wind: PathBuf,
+        wind: Option<PathBuf>,
+        /// Member K of the config's [winds] ensemble, instead of a file.
+        #[arg(long)]
+        wind_index: Option<u64>,
+        /// Altitudes flown outside the profile: error, hold or taper:LENGTH_M
+        /// (default: the config's winds.coverage, else error).
+        #[arg(long)]
+        coverage: Option<Coverage>,
         /// Output Parquet file.
         #[arg(long)]
         out: PathBuf,
@@ -41,13 +50,65 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Wind profiles: import soundings into a wind_db, export an ensemble.
+    Winds {
+        #[command(subcommand)]
+        command: WindsCommand,
+    },
+}
+
+#[derive(Subcommand)]
+enum WindsCommand {
+    /// Add a University of Wyoming TEXT:LIST sounding to a wind_db.
+    Import {
+        /// The sounding (text).
+        file: PathBuf,
+        /// The wind_db directory (created if it has no index.csv).
+        #[arg(long)]
+        db: PathBuf,
+        /// Id of the new profile (letters, digits, `.`, `_`, `-`).
+        #[arg(long)]
+        id: String,
+        /// Launch site or station.
+        #[arg(long, default_value = "")]
+        site: String,
+        /// Date and time of the sounding, e.g. 2016-05-20T00Z.
+        #[arg(long, default_value = "")]
+        date: String,
+    },
+    /// Write the ensemble's profiles (and parameters, to <stem>_parameters.parquet) to Parquet.
+    Export {
+        /// The config (TOML) with a [winds] section.
+        config: PathBuf,
+        /// Output Parquet file of profiles.
+        #[arg(long)]
+        out: PathBuf,
+        /// Members 0 to N-1 (default: all).
+        #[arg(long)]
+        count: Option<u64>,
+        /// Worker threads (default: one per core); the output does not depend on it.
+        #[arg(long)]
+        threads: Option<usize>,
+    },
 }
 
 fn main() -> ExitCode {
     let args = Cli::parse();
     let result = match args.command {
-        Command::Simulate { config, wind, out } => cli::simulate(&config, &wind, &out),
+        Command::Simulate { config, wind, wind_index, coverage, out } => {
+            let wind = match wind_index {
+                Some(k) => WindChoice::Index(k),
+                None => WindChoice::File(wind.expect("clap requires --wind or --wind-index")),
+            };
+            cli::simulate(&config, &wind, coverage, &out)
+        }
         Command::Validate { config, wind, tolerance, json } => cli::validate(&config, &wind, tolerance, json),
+        Command::Winds { command: WindsCommand::Import { file, db, id, site, date } } => {
+            cli::winds_import(&file, &db, &id, &site, &date)
+        }
+        Command::Winds { command: WindsCommand::Export { config, out, count, threads } } => {
+            cli::winds_export(&config, &out, count, threads)
+        }
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

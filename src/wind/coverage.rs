@@ -49,6 +49,16 @@ impl Coverage {
         }
     }
 
+    /// The policy as spelt on the command line (`--coverage`) and in provenance:
+    /// `error`, `hold` or `taper:LENGTH_M`.
+    pub fn cli_name(&self) -> String {
+        match self {
+            Coverage::Error => "error".into(),
+            Coverage::Hold => "hold".into(),
+            Coverage::Taper { length_m } => format!("taper:{length_m}"),
+        }
+    }
+
     /// The profile extended by this policy to cover `[lo_m, hi_m]`.
     pub fn apply_to_profile(&self, profile: &Profile, lo_m: f64, hi_m: f64) -> Result<Profile> {
         let columns = match &profile.components {
@@ -147,6 +157,30 @@ impl Coverage {
     }
 }
 
+/// The command-line spelling: `error`, `hold` or `taper:LENGTH_M` (e.g. `taper:2000`).
+impl std::str::FromStr for Coverage {
+    type Err = Error;
+
+    fn from_str(s: &str) -> Result<Coverage> {
+        let coverage = match s.split_once(':') {
+            None if s == "error" => Coverage::Error,
+            None if s == "hold" => Coverage::Hold,
+            Some(("taper", length)) => Coverage::Taper {
+                length_m: length.parse().map_err(|_| {
+                    Error::Input(format!("--coverage {s}: `{length}` is not a length in metres (e.g. taper:2000)"))
+                })?,
+            },
+            _ => {
+                return Err(Error::Input(format!(
+                    "--coverage {s}: choose error, hold or taper:LENGTH_M (e.g. taper:2000)"
+                )));
+            }
+        };
+        coverage.validate(&format!("--coverage {s}"))?;
+        Ok(coverage)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -200,6 +234,16 @@ mod tests {
         let short = c.apply_to_profile(&profile(), 1000.0, 2100.0).unwrap();
         assert_eq!(short.altitude_m, vec![1000.0, 2000.0, 2500.0]);
         assert!(Coverage::Taper { length_m: 0.0 }.validate("winds.coverage").is_err());
+    }
+
+    #[test]
+    fn command_line_spelling() {
+        for c in [Coverage::Error, Coverage::Hold, Coverage::Taper { length_m: 1500.5 }] {
+            assert_eq!(c.cli_name().parse::<Coverage>().unwrap(), c);
+        }
+        assert!("taper:-3".parse::<Coverage>().unwrap_err().to_string().contains("length_m = -3"));
+        assert!("taper:x".parse::<Coverage>().unwrap_err().to_string().contains("`x` is not a length"));
+        assert!("clamp".parse::<Coverage>().unwrap_err().to_string().contains("choose error, hold or taper"));
     }
 
     #[test]
