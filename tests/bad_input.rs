@@ -5,7 +5,7 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use common::{jet_gust_csv, windload};
+use common::{expect_refused, jet_gust_csv, windload};
 
 /// A copy of the default config and tables in a fresh folder, plus a covering wind.
 struct Case {
@@ -49,27 +49,18 @@ impl Case {
     /// Run simulate; expect exit 2, no output, and every fragment in the message.
     fn expect_error(&self, fragments: &[&str]) {
         let out = self.path("out.parquet");
-        let result = windload(&[
-            "simulate",
-            self.path("v.toml").to_str().unwrap(),
-            "--wind",
-            self.path("wind.csv").to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ]);
-        let stderr = String::from_utf8_lossy(&result.stderr);
-        assert_eq!(result.status.code(), Some(2), "exit code; stderr: {stderr}");
-        assert!(!out.exists(), "an output file was written");
-        assert_eq!(stderr.trim().lines().count(), 1, "one paragraph: {stderr}");
-        for f in fragments {
-            assert!(stderr.contains(f), "`{f}` missing from: {stderr}");
-        }
-        let leftovers: Vec<_> = std::fs::read_dir(self.path(""))
-            .unwrap()
-            .filter_map(|e| e.ok())
-            .filter(|e| e.file_name().to_string_lossy().contains(".tmp-"))
-            .collect();
-        assert!(leftovers.is_empty(), "temporary files left behind");
+        expect_refused(
+            &[
+                "simulate",
+                self.path("v.toml").to_str().unwrap(),
+                "--wind",
+                self.path("wind.csv").to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+            ],
+            &[&out],
+            fragments,
+        );
     }
 }
 
@@ -225,7 +216,9 @@ fn subinterval_off_the_grid() {
 
 #[test]
 fn wind_not_covering_the_flight() {
+    // The config's coverage policy applies to a wind file too: make it refuse.
     let case = Case::new();
+    case.edit("v.toml", "coverage = { taper = { length_m = 2000.0 } }", "coverage = \"error\"");
     std::fs::write(case.path("wind.csv"), "altitude_m,wind_mps\n0,0\n10000,30\n").unwrap();
     case.expect_error(&["wind.csv", "covers 0-10000 m", "above 10000 m", "t = 150 s"]);
 }

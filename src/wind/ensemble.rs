@@ -309,7 +309,10 @@ impl Ensemble {
                     if ids.is_empty() {
                         return Err(Error::Input(format!("{key}: wind_db {} has no profiles to use", db.dir().display())));
                     }
-                    let profiles = ids.iter().map(|id| db.get(id)).collect::<Result<Vec<_>>>()?;
+                    let profiles = ids
+                        .iter()
+                        .map(|id| db.get(id).map_err(|e| Error::Input(format!("{key}: {e}"))))
+                        .collect::<Result<Vec<_>>>()?;
                     let size = size_of(&key, c.count, c.weight, Some(profiles.len() as u64))?;
                     (Source::Measured { profiles, scale: c.scale, turbulence: c.turbulence }, size)
                 }

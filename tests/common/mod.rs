@@ -73,6 +73,46 @@ pub fn windload(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_windload")).args(args).output().expect("the binary runs")
 }
 
+/// The default config written to `dir/name` with its tables and wind_db pointing back at
+/// the repository's, after replacing each `(from, to)` (each `from` must occur).
+pub fn edited_default_config(dir: &Path, name: &str, edits: &[(&str, &str)]) -> PathBuf {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut text = std::fs::read_to_string(default_config())
+        .unwrap()
+        .replace("\"saturn_v_rigid/", &format!("\"{}/", root.join("configs/saturn_v_rigid").display()))
+        .replace("\"../wind_db\"", &format!("\"{}\"", root.join("wind_db").display()));
+    for (from, to) in edits {
+        assert!(text.contains(from), "the default config has no `{from}`");
+        text = text.replacen(from, to, 1);
+    }
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// Run the binary with `args` and expect bad input: exit code 2, a one-line message with
+/// every fragment (argument errors add a usage paragraph after it), and neither `outputs`
+/// nor temporary files beside them written.
+pub fn expect_refused(args: &[&str], outputs: &[&Path], fragments: &[&str]) {
+    let result = windload(args);
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert_eq!(result.status.code(), Some(2), "exit code of {args:?}; stderr: {stderr}");
+    let message = stderr.split("\n\n").next().unwrap().trim();
+    assert_eq!(message.lines().count(), 1, "a one-line message: {stderr}");
+    for f in fragments {
+        assert!(message.contains(f), "`{f}` missing from: {stderr}");
+    }
+    for out in outputs {
+        assert!(!out.exists(), "{} was written", out.display());
+        let leftovers: Vec<_> = std::fs::read_dir(out.parent().unwrap())
+            .unwrap()
+            .filter_map(|e| e.ok())
+            .filter(|e| e.file_name().to_string_lossy().contains(".tmp-"))
+            .collect();
+        assert!(leftovers.is_empty(), "temporary files left behind");
+    }
+}
+
 /// The default vehicle with a replaced `[propagator]` body, written as a config in `dir`
 /// whose tables point back at the repository's.
 pub fn reference_vehicle(dir: &Path, propagator: &str) -> Setup {
@@ -133,6 +173,18 @@ pub fn f64_column(batch: &arrow_array::RecordBatch, name: &str) -> Vec<Option<f6
         .unwrap()
         .iter()
         .collect()
+}
+
+/// A UInt64 column by name.
+pub fn u64_column(batch: &arrow_array::RecordBatch, name: &str) -> Vec<u64> {
+    batch
+        .column_by_name(name)
+        .unwrap()
+        .as_any()
+        .downcast_ref::<arrow_array::UInt64Array>()
+        .unwrap()
+        .values()
+        .to_vec()
 }
 
 /// A Utf8 column by name.
