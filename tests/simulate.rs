@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{default_config, f64_column, jet_gust_csv, read_parquet, str_column, windload};
+use common::{default_config, edited_default_config, f64_column, jet_gust_csv, read_parquet, str_column, windload};
 use windload::config::{ConfigSource, Setup};
 use windload::reference::{solve, Tolerance};
 
@@ -81,13 +81,14 @@ fn validate_reports_every_method_and_fails_above_tolerance() {
     assert_eq!(methods, ["magnus4", "mean", "second"]);
 
     // The paper's schedule with its first approximation is near 1e-2 (METHOD.md): above 1e-4.
-    let text = std::fs::read_to_string(&config).unwrap().replace(
-        "method = \"magnus4\"\nsubinterval_s = 0.5",
-        "method = \"mean\"\nsegments = [{ until_s = 60.0, subinterval_s = 5.0 }, { until_s = 150.0, subinterval_s = 2.0 }]",
+    let paper = edited_default_config(
+        dir.path(),
+        "paper.toml",
+        &[(
+            "method = \"magnus4\"\nsubinterval_s = 0.5",
+            "method = \"mean\"\nsegments = [{ until_s = 60.0, subinterval_s = 5.0 }, { until_s = 150.0, subinterval_s = 2.0 }]",
+        )],
     );
-    let tables = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/saturn_v_rigid/");
-    let paper = dir.path().join("paper.toml");
-    std::fs::write(&paper, text.replace("saturn_v_rigid/", tables.to_str().unwrap())).unwrap();
     let out = windload(&["validate", paper.to_str().unwrap(), "--wind", wind_path.to_str().unwrap(), "--json"]);
     assert_eq!(out.status.code(), Some(1), "{}", String::from_utf8_lossy(&out.stderr));
     let doc: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
