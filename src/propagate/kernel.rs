@@ -12,7 +12,7 @@ use multiversion::multiversion;
 use super::Propagator;
 
 /// Winds propagated together.
-pub const LANES: usize = 8;
+pub const LANES: usize = 16;
 
 /// What the kernel reports per output: peaks over the window with the output step of each.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -102,6 +102,32 @@ struct Tables<'a> {
 
 type Lanes = [f64; LANES];
 
+/// A matrix dimension: known when the kernel is compiled (small loops unroll and stay in
+/// registers) or read at run time.
+trait Dim: Copy {
+    fn get(self) -> usize;
+}
+
+/// A dimension fixed at compile time.
+#[derive(Clone, Copy)]
+struct Fixed<const N: usize>;
+impl<const N: usize> Dim for Fixed<N> {
+    #[inline(always)]
+    fn get(self) -> usize {
+        N
+    }
+}
+
+/// A dimension read at run time.
+#[derive(Clone, Copy)]
+struct Runtime(usize);
+impl Dim for Runtime {
+    #[inline(always)]
+    fn get(self) -> usize {
+        self.0
+    }
+}
+
 #[multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2+avx"))]
 fn propagate_lanes(
     t: &Tables,
@@ -112,96 +138,108 @@ fn propagate_lanes(
     peaks: &mut [f64],
     windows: &mut [f64],
 ) -> [bool; LANES] {
-    let (n, m, p) = (t.n, t.m, t.p);
+    // The rigid-body pitch plane (3 states, 1 wind) gets its own unrolled copy.
+    match (t.n, t.m) {
+        (3, 1) => kernel(Fixed::<3>, Fixed::<1>, t, envelope_slot, envelopes, window_steps, wind, peaks, windows),
+        (n, m) => kernel(Runtime(n), Runtime(m), t, envelope_slot, envelopes, window_steps, wind, peaks, windows),
+    }
+}
+
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn kernel<DN: Dim, DM: Dim>(
+    dn: DN,
+    dm: DM,
+    t: &Tables,
+    envelope_slot: &[Option<usize>],
+    envelopes: usize,
+    window_steps: usize,
+    wind: &[f64],
+    peaks: &mut [f64],
+    windows: &mut [f64],
+) -> [bool; LANES] {
+    let (n, m, p) = (dn.get(), dm.get(), t.p);
+    let window_count = window_count(t.steps, window_steps);
     let mut z: Vec<Lanes> = t.z0.iter().map(|&v| [v; LANES]).collect();
     let mut next: Vec<Lanes> = vec![[0.0; LANES]; n];
+    // The state at the start of every window, to find the step of each peak afterwards.
+    let mut window_start: Vec<Lanes> = Vec::with_capacity(window_count * n);
+    // Extremes of every output inside the current window, and the running peaks with the
+    // window they occurred in. Per step only max and min are updated; the window of a peak
+    // is noted when a window closes.
+    let mut win_max: Vec<Lanes> = vec![[f64::NEG_INFINITY; LANES]; p];
+    let mut win_min: Vec<Lanes> = vec![[f64::INFINITY; LANES]; p];
     let mut peak_max: Vec<Lanes> = vec![[f64::NEG_INFINITY; LANES]; p];
-    let mut peak_max_k: Vec<Lanes> = vec![[0.0; LANES]; p];
     let mut peak_min: Vec<Lanes> = vec![[f64::INFINITY; LANES]; p];
-    let mut peak_min_k: Vec<Lanes> = vec![[0.0; LANES]; p];
-    let mut win_max: Vec<Lanes> = vec![[f64::NEG_INFINITY; LANES]; envelopes];
-    let mut win_min: Vec<Lanes> = vec![[f64::INFINITY; LANES]; envelopes];
+    let mut peak_max_w: Vec<Lanes> = vec![[0.0; LANES]; p];
+    let mut peak_min_w: Vec<Lanes> = vec![[0.0; LANES]; p];
     let lanes = |s: &[f64]| -> Lanes { s[..LANES].try_into().expect("LANES values") };
     let mut window = 0usize;
+    window_start.extend_from_slice(&z);
     for k in 0..=t.steps {
         let wk = &wind[k * m * LANES..(k + 1) * m * LANES];
-        let c = &t.c[k * p * n..(k + 1) * p * n];
-        let d = &t.d[k * p * m..(k + 1) * p * m];
-        let kf = k as f64;
-        for j in 0..p {
-            let mut u = [t.offset[k * p + j]; LANES];
-            for i in 0..n {
-                let cji = c[j * n + i];
+        let zs = &z[..n];
+        let rows = t.c[k * p * n..(k + 1) * p * n].chunks_exact(n);
+        let feeds = t.d[k * p * m..(k + 1) * p * m].chunks_exact(m);
+        let offsets = &t.offset[k * p..(k + 1) * p];
+        for (j, ((cj, dj), &off)) in rows.zip(feeds).zip(offsets).enumerate() {
+            let mut u = [off; LANES];
+            for (&cji, zi) in cj[..n].iter().zip(zs) {
                 for l in 0..LANES {
-                    u[l] += cji * z[i][l];
+                    u[l] += cji * zi[l];
                 }
             }
-            for i in 0..m {
-                let dji = d[j * m + i];
+            for (i, &dji) in dj[..m].iter().enumerate() {
                 let wi = lanes(&wk[i * LANES..]);
                 for l in 0..LANES {
                     u[l] += dji * wi[l];
                 }
             }
-            let (pmax, pmax_k, pmin, pmin_k) = (&mut peak_max[j], &mut peak_max_k[j], &mut peak_min[j], &mut peak_min_k[j]);
+            // Copies in and out keep the lane loops free of aliasing, so they stay vector
+            // selects (written as comparisons: `f64::max` would add NaN handling).
+            let (mut wmax, mut wmin) = (win_max[j], win_min[j]);
             for l in 0..LANES {
-                let up = u[l] > pmax[l];
-                pmax[l] = if up { u[l] } else { pmax[l] };
-                pmax_k[l] = if up { kf } else { pmax_k[l] };
-                let down = u[l] < pmin[l];
-                pmin[l] = if down { u[l] } else { pmin[l] };
-                pmin_k[l] = if down { kf } else { pmin_k[l] };
+                wmax[l] = if u[l] > wmax[l] { u[l] } else { wmax[l] };
+                wmin[l] = if u[l] < wmin[l] { u[l] } else { wmin[l] };
             }
-            if let Some(e) = envelope_slot[j] {
-                let (wmax, wmin) = (&mut win_max[e], &mut win_min[e]);
-                for l in 0..LANES {
-                    wmax[l] = wmax[l].max(u[l]);
-                    wmin[l] = wmin[l].min(u[l]);
-                }
-            }
+            (win_max[j], win_min[j]) = (wmax, wmin);
         }
         // A window closes after its last step; the final time joins the last window.
         let closes = k == t.steps || ((k + 1) % window_steps == 0 && k + 1 < t.steps);
-        if closes && envelopes > 0 {
-            for e in 0..envelopes {
-                let at = ((window * envelopes + e) * 2) * LANES;
-                windows[at..at + LANES].copy_from_slice(&win_max[e]);
-                windows[at + LANES..at + 2 * LANES].copy_from_slice(&win_min[e]);
-                win_max[e] = [f64::NEG_INFINITY; LANES];
-                win_min[e] = [f64::INFINITY; LANES];
+        if closes {
+            let wf = window as f64;
+            for j in 0..p {
+                let (wmax, wmin) = (win_max[j], win_min[j]);
+                if let Some(e) = envelope_slot[j] {
+                    let at = ((window * envelopes + e) * 2) * LANES;
+                    windows[at..at + LANES].copy_from_slice(&wmax);
+                    windows[at + LANES..at + 2 * LANES].copy_from_slice(&wmin);
+                }
+                let (mut pmax, mut pmin, mut pmax_w, mut pmin_w) = (peak_max[j], peak_min[j], peak_max_w[j], peak_min_w[j]);
+                for l in 0..LANES {
+                    let up = wmax[l] > pmax[l];
+                    pmax[l] = if up { wmax[l] } else { pmax[l] };
+                    pmax_w[l] = if up { wf } else { pmax_w[l] };
+                    let down = wmin[l] < pmin[l];
+                    pmin[l] = if down { wmin[l] } else { pmin[l] };
+                    pmin_w[l] = if down { wf } else { pmin_w[l] };
+                }
+                (peak_max[j], peak_min[j], peak_max_w[j], peak_min_w[j]) = (pmax, pmin, pmax_w, pmin_w);
+                win_max[j] = [f64::NEG_INFINITY; LANES];
+                win_min[j] = [f64::INFINITY; LANES];
             }
             window += 1;
+            if k < t.steps {
+                window_start.extend_from_slice(next_state(dn, dm, t, k, &z, wk, &wind[(k + 1) * m * LANES..], &mut next));
+                std::mem::swap(&mut z, &mut next);
+                continue;
+            }
         }
         if k == t.steps {
             break;
         }
-        let wn = &wind[(k + 1) * m * LANES..(k + 2) * m * LANES];
-        let phi = &t.phi[k * n * n..(k + 1) * n * n];
-        let g0 = &t.gamma0[k * n * m..(k + 1) * n * m];
-        let g1 = &t.gamma1[k * n * m..(k + 1) * n * m];
-        for i in 0..n {
-            let mut acc = [0.0; LANES];
-            for q in 0..n {
-                let a = phi[i * n + q];
-                for l in 0..LANES {
-                    acc[l] += a * z[q][l];
-                }
-            }
-            for q in 0..m {
-                let (a0, a1) = (g0[i * m + q], g1[i * m + q]);
-                let (w0, w1) = (lanes(&wk[q * LANES..]), lanes(&wn[q * LANES..]));
-                for l in 0..LANES {
-                    acc[l] += a0 * w0[l] + a1 * w1[l];
-                }
-            }
-            next[i] = acc;
-        }
+        next_state(dn, dm, t, k, &z, wk, &wind[(k + 1) * m * LANES..], &mut next);
         std::mem::swap(&mut z, &mut next);
-    }
-    for j in 0..p {
-        for (q, src) in [&peak_max[j], &peak_max_k[j], &peak_min[j], &peak_min_k[j]].into_iter().enumerate() {
-            peaks[(j * 4 + q) * LANES..(j * 4 + q + 1) * LANES].copy_from_slice(src);
-        }
     }
     let mut finite = [true; LANES];
     for zi in &z {
@@ -209,5 +247,124 @@ fn propagate_lanes(
             finite[l] &= zi[l].is_finite();
         }
     }
+    for l in 0..LANES {
+        let peaks_of = |j: usize| [peak_max[j][l], peak_max_w[j][l], peak_min[j][l], peak_min_w[j][l]];
+        let steps = peak_steps(t, window_steps, &window_start, wind, l, p, &peaks_of);
+        for j in 0..p {
+            let [max, _, min, _] = peaks_of(j);
+            for (q, v) in [max, steps[2 * j] as f64, min, steps[2 * j + 1] as f64].into_iter().enumerate() {
+                peaks[(j * 4 + q) * LANES + l] = v;
+            }
+        }
+    }
     finite
+}
+
+/// One state step for all lanes: `next = Φ_k z + Γ0_k w_k + Γ1_k w_{k+1}`; returns `next`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn next_state<'a, DN: Dim, DM: Dim>(
+    dn: DN,
+    dm: DM,
+    t: &Tables,
+    k: usize,
+    z: &[Lanes],
+    wk: &[f64],
+    wn: &[f64],
+    next: &'a mut [Lanes],
+) -> &'a [Lanes] {
+    let (n, m) = (dn.get(), dm.get());
+    let lanes = |s: &[f64]| -> Lanes { s[..LANES].try_into().expect("LANES values") };
+    let zs = &z[..n];
+    let phi = t.phi[k * n * n..(k + 1) * n * n].chunks_exact(n);
+    let g0 = t.gamma0[k * n * m..(k + 1) * n * m].chunks_exact(m);
+    let g1 = t.gamma1[k * n * m..(k + 1) * n * m].chunks_exact(m);
+    for ((out, (phi_i, g0_i)), g1_i) in next[..n].iter_mut().zip(phi.zip(g0)).zip(g1) {
+        let mut acc = [0.0; LANES];
+        for (&a, zq) in phi_i[..n].iter().zip(zs) {
+            for l in 0..LANES {
+                acc[l] += a * zq[l];
+            }
+        }
+        for q in 0..m {
+            let (a0, a1) = (g0_i[q], g1_i[q]);
+            let (w0, w1) = (lanes(&wk[q * LANES..]), lanes(&wn[q * LANES..]));
+            for l in 0..LANES {
+                acc[l] += a0 * w0[l] + a1 * w1[l];
+            }
+        }
+        *out = acc;
+    }
+    next
+}
+
+/// The output step of every peak of lane `l`: each peak's window is re-run from its
+/// stored start state with the same arithmetic as the main pass, so the peak value recurs
+/// bit for bit at its first step. Returns `[max_step, min_step]` per output.
+fn peak_steps(
+    t: &Tables,
+    window_steps: usize,
+    window_start: &[Lanes],
+    wind: &[f64],
+    l: usize,
+    p: usize,
+    peaks_of: &dyn Fn(usize) -> [f64; 4],
+) -> Vec<usize> {
+    let (n, m) = (t.n, t.m);
+    let mut steps = vec![usize::MAX; 2 * p];
+    let mut windows: Vec<usize> = (0..p).flat_map(|j| [peaks_of(j)[1] as usize, peaks_of(j)[3] as usize]).collect();
+    windows.sort_unstable();
+    windows.dedup();
+    let mut z = vec![0.0; n];
+    let mut next = vec![0.0; n];
+    for w in windows {
+        for i in 0..n {
+            z[i] = window_start[w * n + i][l];
+        }
+        let first = w * window_steps;
+        let last = if (w + 1) * window_steps >= t.steps { t.steps } else { (w + 1) * window_steps - 1 };
+        for k in first..=last {
+            let c = &t.c[k * p * n..(k + 1) * p * n];
+            let d = &t.d[k * p * m..(k + 1) * p * m];
+            for j in 0..p {
+                let [max, max_w, min, min_w] = peaks_of(j);
+                if max_w as usize != w && min_w as usize != w {
+                    continue;
+                }
+                let mut u = t.offset[k * p + j];
+                for i in 0..n {
+                    u += c[j * n + i] * z[i];
+                }
+                for i in 0..m {
+                    u += d[j * m + i] * wind[(k * m + i) * LANES + l];
+                }
+                // Keep the first step that reaches the peak.
+                if max_w as usize == w && u == max && steps[2 * j] == usize::MAX {
+                    steps[2 * j] = k;
+                }
+                if min_w as usize == w && u == min && steps[2 * j + 1] == usize::MAX {
+                    steps[2 * j + 1] = k;
+                }
+            }
+            if k == t.steps {
+                break;
+            }
+            let phi = &t.phi[k * n * n..(k + 1) * n * n];
+            let g0 = &t.gamma0[k * n * m..(k + 1) * n * m];
+            let g1 = &t.gamma1[k * n * m..(k + 1) * n * m];
+            for i in 0..n {
+                let mut acc = 0.0;
+                for q in 0..n {
+                    acc += phi[i * n + q] * z[q];
+                }
+                for q in 0..m {
+                    acc += g0[i * m + q] * wind[(k * m + q) * LANES + l] + g1[i * m + q] * wind[((k + 1) * m + q) * LANES + l];
+                }
+                next[i] = acc;
+            }
+            std::mem::swap(&mut z, &mut next);
+        }
+    }
+    // A lane whose response is not finite has no peak to find; its step is 0.
+    steps.iter().map(|&k| if k == usize::MAX { 0 } else { k }).collect()
 }

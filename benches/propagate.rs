@@ -1,0 +1,32 @@
+//! The propagation kernel on the reference vehicle: W1's grid (10-150 s every 0.02 s,
+//! 7,001 output times), its 19 outputs and the envelopes of 15 of them on 0.5 s windows.
+
+use std::path::Path;
+
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use windload::config::{ConfigSource, Setup};
+use windload::propagate::{LaneBuffers, LANES};
+
+fn kernel(c: &mut Criterion) {
+    let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/w1.toml");
+    let setup = Setup::load(ConfigSource::File(config)).expect("configs/w1.toml loads");
+    let prop = setup.propagator(setup.method);
+    let envelopes: Vec<usize> = setup.run.envelope_outputs.clone();
+    let mut slot = vec![None; prop.p];
+    for (e, &j) in envelopes.iter().enumerate() {
+        slot[j] = Some(e);
+    }
+    let mut buf = LaneBuffers::new(&prop, envelopes.len(), setup.run.envelope_steps);
+    for (i, w) in buf.wind.iter_mut().enumerate() {
+        *w = 10.0 * ((i / LANES) as f64 * 0.01).sin();
+    }
+    let mut group = c.benchmark_group("propagate");
+    group.throughput(Throughput::Elements(LANES as u64));
+    group.bench_function("run_lanes (8 winds, 7001 steps, 19 outputs)", |b| {
+        b.iter(|| prop.run_lanes(&slot, envelopes.len(), setup.run.envelope_steps, &mut buf))
+    });
+    group.finish();
+}
+
+criterion_group!(benches, kernel);
+criterion_main!(benches);
