@@ -7,7 +7,7 @@
 //!   cell values kept. If the ensemble is no larger, every statistic is exact from them.
 //! - **Exact tails.** A percentile whose rank lies within [`TAIL_MAX`] values of the
 //!   sample's end (P99.865 of maxima for N up to about 370,000; for minima the lower tail)
-//!   is exact: each cell keeps its largest (maxima) or smallest (minima) values in a heap.
+//!   is exact: each cell keeps its largest (maxima) or smallest (minima) values.
 //! - **Brackets.** For the other percentiles q (for minima the lower tail 1 − q), the
 //!   pilot gives a bracket of values around the q-quantile, wide enough (±(4σ + 2/P) in
 //!   probability, σ = √(q(1−q)/P)) that the true quantile falls inside it. Overlapping
@@ -18,13 +18,10 @@
 //!   bin, so the rank error is at most that bin's count, which is reported with every row
 //!   (`rank_error`, as a fraction of N; zero where exact). Tests against exact sorting
 //!   at N = 20,000 keep it below 0.001.
-//! - **Determinism.** Counts are integers and heaps keep the same multiset of values
+//! - **Determinism.** Counts are integers and tails keep the same multiset of values
 //!   whatever the order of pushes and merges, so both merge the same in any order.
 //!   Mean and standard deviation come from sums of `x − shift` and `(x − shift)²`
 //!   (shift = the pilot mean, for accuracy) per block in wind order, merged in block order.
-
-use std::cmp::Reverse;
-use std::collections::BinaryHeap;
 
 use crate::reduce::percentile_sorted;
 
@@ -42,7 +39,7 @@ pub fn levels(percentiles: &[f64], is_min: bool) -> Vec<f64> {
     l
 }
 
-/// Values the tail heap needs to hold level q exactly in a sample of n: the order
+/// Values a tail must hold for level q to be exact in a sample of n: the order
 /// statistics around rank q(n−1), counted from the cell's own end.
 fn tail_size(q: f64, n: u64, is_min: bool) -> u64 {
     let rank = q * (n as f64 - 1.0);
@@ -51,20 +48,23 @@ fn tail_size(q: f64, n: u64, is_min: bool) -> u64 {
 }
 
 /// Where each cell counts its values, fixed from the pilot for an ensemble of `winds`.
+/// Flat arrays, so that pushing touches few cache lines.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct CellLayout {
     /// Ensemble size the layout was made for.
     pub winds: u64,
-    /// Bracket edges per cell: `edges[cell]` is `[lo_0, hi_0, lo_1, hi_1, ...]`, increasing.
-    pub edges: Vec<Vec<f64>>,
-    /// Bins of each bracket per cell.
-    pub bins: Vec<Vec<usize>>,
+    /// Bracket edges of all cells, `[lo_0, hi_0, lo_1, hi_1, ...]` per cell, increasing.
+    pub edges: Vec<f64>,
+    /// Cell c's brackets are `edges[2·first_bracket[c] .. 2·first_bracket[c + 1]]`.
+    pub first_bracket: Vec<u32>,
+    /// Per bracket: its number of bins and the counter of its first bin.
+    pub bracket_bins: Vec<(u32, u32)>,
+    /// Per cell: the counter of its first gap (gaps: below, between and above brackets).
+    pub first_gap: Vec<u32>,
     /// Exact tail size per cell (0: none).
-    pub tail: Vec<usize>,
+    pub tail: Vec<u32>,
     /// Shift of each cell's moment sums (the pilot mean).
     pub shift: Vec<f64>,
-    /// Offset of each cell's counters in the flat count array.
-    pub offsets: Vec<usize>,
     /// Total counters.
     pub counters: usize,
 }
@@ -73,13 +73,15 @@ impl CellLayout {
     /// Layout from the pilot values of every cell (`pilot[cell]`, sorted in place); odd
     /// cells are minima.
     pub fn from_pilot(pilot: &mut [Vec<f64>], percentiles: &[f64], winds: u64) -> CellLayout {
+        let cells = pilot.len();
         let mut layout = CellLayout {
             winds,
-            edges: Vec::with_capacity(pilot.len()),
-            bins: Vec::with_capacity(pilot.len()),
-            tail: Vec::with_capacity(pilot.len()),
-            shift: Vec::with_capacity(pilot.len()),
-            offsets: Vec::with_capacity(pilot.len()),
+            edges: Vec::new(),
+            first_bracket: Vec::with_capacity(cells + 1),
+            bracket_bins: Vec::new(),
+            first_gap: Vec::with_capacity(cells),
+            tail: Vec::with_capacity(cells),
+            shift: Vec::with_capacity(cells),
             counters: 0,
         };
         for (cell, values) in pilot.iter_mut().enumerate() {
@@ -93,7 +95,7 @@ impl CellLayout {
             for q in levels(percentiles, is_min) {
                 let k = tail_size(q, winds, is_min);
                 if k <= TAIL_MAX {
-                    tail = tail.max(k as usize);
+                    tail = tail.max(k as u32);
                     continue;
                 }
                 let half = 4.0 * (q * (1.0 - q) / n).sqrt() + 2.0 / n;
@@ -106,92 +108,87 @@ impl CellLayout {
                     _ => intervals.push((a, b, 1)),
                 }
             }
-            let mut edges: Vec<f64> = Vec::with_capacity(2 * intervals.len());
-            let mut bins = Vec::with_capacity(intervals.len());
+            layout.first_bracket.push((layout.edges.len() / 2) as u32);
+            layout.first_gap.push(layout.counters as u32);
+            layout.counters += intervals.len() + 1;
+            let mut previous = f64::NEG_INFINITY;
             for (a, b, k) in intervals {
-                let lo = percentile_sorted(values, a.max(0.0));
-                let hi = percentile_sorted(values, b.min(1.0));
-                let lo = edges.last().map_or(lo, |&prev| lo.max(prev));
-                edges.push(lo);
-                edges.push(hi.max(lo));
-                bins.push(BINS * k);
+                let lo = percentile_sorted(values, a.max(0.0)).max(previous);
+                let hi = percentile_sorted(values, b.min(1.0)).max(lo);
+                previous = hi;
+                layout.edges.extend([lo, hi]);
+                layout.bracket_bins.push(((BINS * k) as u32, layout.counters as u32));
+                layout.counters += BINS * k;
             }
-            layout.offsets.push(layout.counters);
-            layout.counters += edges.len() / 2 + 1 + bins.iter().sum::<usize>();
-            layout.edges.push(edges);
-            layout.bins.push(bins);
             layout.tail.push(tail);
         }
+        layout.first_bracket.push((layout.edges.len() / 2) as u32);
         layout
     }
 
-    /// Empty counters and heaps for this layout.
+    /// Empty counters and tails for this layout.
     pub fn empty(&self) -> EnvelopeCounts {
         EnvelopeCounts {
             counts: vec![0; self.counters],
-            tails: self.tail.iter().map(|&k| Tail::with_capacity(k)).collect(),
+            tails: (0..self.tail.len()).map(|cell| Tail::new(cell % 2 == 1)).collect(),
         }
     }
 
-    /// Count `v` in `cell`: `counts` holds, per cell, one counter per gap (below the first
-    /// bracket, between brackets, above the last) and then the bins of each bracket.
+    /// Count `v` in `cell`: in the bin of the bracket holding it, or in the gap below,
+    /// between or above the brackets; and in the cell's tail when it has one.
     #[inline]
     pub fn push(&self, cell: usize, v: f64, acc: &mut EnvelopeCounts) {
-        let k = self.tail[cell];
+        let k = self.tail[cell] as usize;
         if k > 0 {
-            acc.tails[cell].push(v, k, cell % 2 == 1);
+            acc.tails[cell].push(v, k);
         }
-        let edges = &self.edges[cell];
-        let base = self.offsets[cell];
-        let brackets = edges.len() / 2;
-        let mut first_bin = base + brackets + 1;
+        let brackets = self.first_bracket[cell] as usize..self.first_bracket[cell + 1] as usize;
         let mut gap = 0;
-        for b in 0..brackets {
-            let (lo, hi) = (edges[2 * b], edges[2 * b + 1]);
+        for b in brackets {
+            let (lo, hi) = (self.edges[2 * b], self.edges[2 * b + 1]);
             if v < lo {
                 break;
             }
-            let nbins = self.bins[cell][b];
             if v <= hi {
-                let bin = if hi > lo { (((v - lo) / (hi - lo)) * nbins as f64) as usize } else { 0 };
-                acc.counts[first_bin + bin.min(nbins - 1)] += 1;
+                let (bins, first) = self.bracket_bins[b];
+                let bin = if hi > lo { (((v - lo) / (hi - lo)) * bins as f64) as usize } else { 0 };
+                acc.counts[first as usize + bin.min(bins as usize - 1)] += 1;
                 return;
             }
-            first_bin += nbins;
-            gap = b + 1;
+            gap += 1;
         }
-        acc.counts[base + gap] += 1;
+        acc.counts[self.first_gap[cell] as usize + gap] += 1;
     }
 
     /// The q-quantile of `cell` (numpy's rank convention) over `n` values, and the bound
     /// on its rank error (a number of values; 0 where exact).
     pub fn quantile(&self, cell: usize, acc: &EnvelopeCounts, n: u64, q: f64) -> (f64, u64) {
         let is_min = cell % 2 == 1;
-        if tail_size(q, n, is_min) <= acc.tails[cell].len() as u64 {
-            return (acc.tails[cell].quantile(q, n, is_min), 0);
+        if tail_size(q, n, is_min) <= self.tail[cell] as u64 {
+            return (acc.tails[cell].quantile(q, n, self.tail[cell] as usize), 0);
         }
-        let edges = &self.edges[cell];
-        let base = self.offsets[cell];
-        let brackets = edges.len() / 2;
+        let first = self.first_bracket[cell] as usize;
+        let brackets = self.first_bracket[cell + 1] as usize - first;
+        let gaps = self.first_gap[cell] as usize;
         let rank = q * (n as f64 - 1.0);
         let mut below = 0u64;
-        let mut bin_base = base + brackets + 1;
-        for b in 0..=brackets {
-            let gap = acc.counts[base + b] as u64;
+        for g in 0..=brackets {
+            let gap = acc.counts[gaps + g] as u64;
             if rank < (below + gap) as f64 {
                 // Inside a gap: the nearest edge, off by at most the gap's count.
-                let value = if b == 0 { edges.first().copied().unwrap_or(f64::NAN) } else { edges[2 * b - 1] };
-                return (value, gap);
+                let at = if g == 0 { 2 * first } else { 2 * (first + g) - 1 };
+                return (self.edges.get(at).copied().unwrap_or(f64::NAN), gap);
             }
             below += gap;
-            if b == brackets {
+            if g == brackets {
                 break;
             }
-            let (lo, hi) = (edges[2 * b], edges[2 * b + 1]);
-            let nbins = self.bins[cell][b];
-            let width = (hi - lo) / nbins as f64;
-            for j in 0..nbins {
-                let c = acc.counts[bin_base + j] as u64;
+            let b = first + g;
+            let (lo, hi) = (self.edges[2 * b], self.edges[2 * b + 1]);
+            let (bins, first_bin) = self.bracket_bins[b];
+            let width = (hi - lo) / bins as f64;
+            for j in 0..bins as usize {
+                let c = acc.counts[first_bin as usize + j] as u64;
                 if c > 0 && rank < (below + c) as f64 {
                     let inside = ((rank - below as f64 + 0.5) / c as f64).min(1.0);
                     let bound = if width > 0.0 { c } else { 0 };
@@ -199,83 +196,78 @@ impl CellLayout {
                 }
                 below += c;
             }
-            bin_base += nbins;
         }
         (f64::NAN, n)
     }
 }
 
-/// A cell's most extreme values: largest for maxima, smallest for minima.
-#[derive(Debug, Clone, Default)]
+/// A cell's most extreme values (largest for maxima, smallest for minima), kept exactly:
+/// candidates beyond the current threshold are appended, and when twice the tail size is
+/// reached the buffer is cut back to the tail size by selection. Amortised O(1) per push,
+/// and the kept multiset does not depend on the order of pushes or merges.
+#[derive(Debug, Clone)]
 pub struct Tail {
-    /// Min-heap of the largest values (maxima cells).
-    top: BinaryHeap<Reverse<Ordered>>,
-    /// Max-heap of the smallest values (minima cells).
-    bottom: BinaryHeap<Ordered>,
-}
-
-/// `f64` ordered by `total_cmp`, for heaps.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Ordered(f64);
-impl Eq for Ordered {}
-impl PartialOrd for Ordered {
-    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
-        Some(self.cmp(other))
-    }
-}
-impl Ord for Ordered {
-    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
-        self.0.total_cmp(&other.0)
-    }
+    is_min: bool,
+    threshold: f64,
+    values: Vec<f64>,
 }
 
 impl Tail {
-    fn with_capacity(k: usize) -> Tail {
-        Tail { top: BinaryHeap::with_capacity(k), bottom: BinaryHeap::with_capacity(k) }
-    }
-
-    fn len(&self) -> usize {
-        self.top.len() + self.bottom.len()
+    fn new(is_min: bool) -> Tail {
+        let threshold = if is_min { f64::INFINITY } else { f64::NEG_INFINITY };
+        Tail { is_min, threshold, values: Vec::new() }
     }
 
     #[inline]
-    fn push(&mut self, v: f64, k: usize, is_min: bool) {
-        if is_min {
-            if self.bottom.len() < k {
-                self.bottom.push(Ordered(v));
-            } else if v < self.bottom.peek().expect("full heap").0 {
-                self.bottom.pop();
-                self.bottom.push(Ordered(v));
+    fn push(&mut self, v: f64, k: usize) {
+        let beyond = if self.is_min { v <= self.threshold } else { v >= self.threshold };
+        if beyond {
+            self.values.push(v);
+            if self.values.len() >= 2 * k {
+                self.cut(k);
             }
-        } else if self.top.len() < k {
-            self.top.push(Reverse(Ordered(v)));
-        } else if v > self.top.peek().expect("full heap").0 .0 {
-            self.top.pop();
-            self.top.push(Reverse(Ordered(v)));
         }
     }
 
-    fn merge(&mut self, other: &Tail, k: usize, is_min: bool) {
-        for v in other.values() {
-            self.push(v, k, is_min);
+    /// Keep the k most extreme values; the threshold becomes the least extreme kept.
+    fn cut(&mut self, k: usize) {
+        if self.values.len() > k {
+            let order = extreme_first(self.is_min);
+            self.values.select_nth_unstable_by(k - 1, order);
+            self.values.truncate(k);
+        }
+        if self.values.len() == k {
+            let order = extreme_first(self.is_min);
+            self.threshold = *self.values.iter().max_by(|a, b| order(a, b)).expect("k values");
         }
     }
 
-    fn values(&self) -> impl Iterator<Item = f64> + '_ {
-        self.top.iter().map(|r| r.0 .0).chain(self.bottom.iter().map(|o| o.0))
+    fn merge(&mut self, other: &Tail, k: usize) {
+        for &v in &other.values {
+            self.push(v, k);
+        }
     }
 
-    /// The q-quantile of the full sample of n values from its kept end.
-    fn quantile(&self, q: f64, n: u64, is_min: bool) -> f64 {
-        let mut v: Vec<f64> = self.values().collect();
-        v.sort_by(f64::total_cmp);
+    /// The q-quantile of the full sample of n values, from its kept end.
+    fn quantile(&self, q: f64, n: u64, k: usize) -> f64 {
+        let mut kept = self.values.clone();
+        kept.sort_by(extreme_first(self.is_min));
+        kept.truncate(k);
+        kept.sort_by(f64::total_cmp);
+        // Rank r of the full ascending sample: the smallest values for minima, the
+        // largest (the last `len` ranks) for maxima.
+        let skipped = if self.is_min { 0 } else { n as usize - kept.len() };
+        let at = |r: usize| kept[r - skipped];
         let rank = q * (n as f64 - 1.0);
-        // Index of rank `r` of the full sample inside the kept values.
-        let at = |r: usize| if is_min { v[r] } else { v[r + v.len() - n as usize] };
         let lo = rank.floor() as usize;
         let f = rank - lo as f64;
         if lo + 1 >= n as usize || f == 0.0 { at(lo) } else { at(lo) + f * (at(lo + 1) - at(lo)) }
     }
+}
+
+/// Ordering with the kept end first: ascending for minima, descending for maxima.
+fn extreme_first(is_min: bool) -> impl Fn(&f64, &f64) -> std::cmp::Ordering + Copy {
+    move |a: &f64, b: &f64| if is_min { a.total_cmp(b) } else { b.total_cmp(a) }
 }
 
 /// Counters and tails of some winds, mergeable in any order.
@@ -294,7 +286,7 @@ impl EnvelopeCounts {
             *a += b;
         }
         for (cell, (a, b)) in self.tails.iter_mut().zip(&other.tails).enumerate() {
-            a.merge(b, layout.tail[cell], cell % 2 == 1);
+            a.merge(b, layout.tail[cell] as usize);
         }
     }
 }

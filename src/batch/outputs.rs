@@ -251,7 +251,7 @@ pub fn write_envelopes(path: &Path, engine: &Engine, result: &RunResult, prov: &
     for (e, &j) in engine.settings.envelope_outputs.iter().enumerate() {
         for w in 0..engine.windows {
             for (x, &extreme) in EXTREMES.iter().enumerate() {
-                let cell = (e * engine.windows + w) * 2 + x;
+                let cell = (w * engine.settings.envelope_outputs.len() + e) * 2 + x;
                 keys.push(&engine.setup.model.outputs[j], extreme);
                 start.push(grid.time(w * steps));
                 end.push(grid.time(((w + 1) * steps).min(grid.steps)));

@@ -71,6 +71,46 @@ pub struct BlockOutcome {
 /// Scratch of one worker thread.
 struct Scratch {
     lanes: LaneBuffers,
+    staged: Staged,
+}
+
+/// Winds per cell staged before they are counted.
+const STAGED_WINDS: usize = 8 * LANES;
+
+/// Cell values of up to [`STAGED_WINDS`] good winds, cell-major, so that counting visits
+/// each cell's counters once per batch of winds instead of once per wind (the counters of
+/// all cells are far larger than a core's cache).
+struct Staged {
+    values: Vec<f64>,
+    winds: usize,
+}
+
+impl Staged {
+    fn new(cells: usize) -> Staged {
+        Staged { values: vec![0.0; cells * STAGED_WINDS], winds: 0 }
+    }
+
+    /// Add the good lanes of a group; `cells[cell · LANES + lane]`.
+    fn add(&mut self, cells: &[f64], ok: &[bool; LANES]) {
+        for (cell, lanes) in cells.chunks_exact(LANES).enumerate() {
+            let row = &mut self.values[cell * STAGED_WINDS..(cell + 1) * STAGED_WINDS];
+            let mut at = self.winds;
+            for (&v, _) in lanes.iter().zip(ok).filter(|(_, ok)| **ok) {
+                row[at] = v;
+                at += 1;
+            }
+        }
+        self.winds += ok.iter().filter(|&&ok| ok).count();
+    }
+
+    fn full(&self) -> bool {
+        self.winds + LANES > STAGED_WINDS
+    }
+
+    /// The staged values of `cell`, in wind order.
+    fn cell(&self, cell: usize) -> &[f64] {
+        &self.values[cell * STAGED_WINDS..cell * STAGED_WINDS + self.winds]
+    }
 }
 
 impl<'a> Engine<'a> {
@@ -94,18 +134,21 @@ impl<'a> Engine<'a> {
     }
 
     fn scratch(&self) -> Scratch {
-        Scratch { lanes: LaneBuffers::new(&self.propagator, self.settings.envelope_outputs.len(), self.settings.envelope_steps) }
+        Scratch {
+            lanes: LaneBuffers::new(&self.propagator, self.settings.envelope_outputs.len(), self.settings.envelope_steps),
+            staged: Staged::new(self.cells()),
+        }
     }
 
-    /// Simulate winds `range` (inside one block); for every good wind call
-    /// `each(wind_offset, cell_values)` with its window extremes, cell-major.
-    fn simulate<F>(&self, range: std::ops::Range<u64>, scratch: &mut Scratch, timing: &mut Timing, mut each: F) -> BlockOutcome
+    /// Simulate winds `range` (inside one block), `LANES` at a time; after each group call
+    /// `each(cells, good)` with the group's window extremes (`cells[cell · LANES + lane]`,
+    /// cell = (window · E + envelope) · 2 + {0 max, 1 min}) and which lanes hold good winds.
+    fn simulate<F>(&self, range: std::ops::Range<u64>, lanes: &mut LaneBuffers, timing: &mut Timing, mut each: F) -> BlockOutcome
     where
-        F: FnMut(usize, &[f64], &mut Timing),
+        F: FnMut(&[f64], &[bool; LANES], &mut Timing),
     {
         let p = self.propagator.p;
         let envelopes = self.settings.envelope_outputs.len();
-        let cells = self.cells();
         let len = (range.end - range.start) as usize;
         let mut out = BlockOutcome {
             block: range.start / self.blocks.block_size,
@@ -116,47 +159,38 @@ impl<'a> Engine<'a> {
             range: Vec::new(),
         };
         let nan = Peak { max: f64::NAN, max_step: 0, min: f64::NAN, min_step: 0 };
-        let mut values = vec![0.0; cells];
         let coverage = self.ensemble.coverage();
         for group in (range.start..range.end).step_by(LANES) {
             let t0 = Instant::now();
+            let members = group..(group + LANES as u64).min(range.end);
             let mut ok = [false; LANES];
-            for (lane, index) in (group..(group + LANES as u64).min(range.end)).enumerate() {
+            for (lane, index) in members.clone().enumerate() {
                 out.sources.push(self.ensemble.source_of(index).expect("index inside the ensemble") as u32);
                 match self.ensemble.member(index).and_then(|m| plane_wind(self.setup, &m.profile, coverage)) {
                     Ok(wind) => {
-                        self.propagator.sample_wind_strided(&wind, &mut scratch.lanes.wind, LANES, lane);
+                        self.propagator.sample_wind_strided(&wind, &mut lanes.wind, LANES, lane);
                         ok[lane] = true;
                     }
                     Err(e) => out.failures.push((index, format!("invalid profile: {e}"))),
                 }
             }
             let t1 = Instant::now();
-            self.propagator.run_lanes(&self.envelope_slot, envelopes, self.settings.envelope_steps, &mut scratch.lanes);
+            self.propagator.run_lanes(&self.envelope_slot, envelopes, self.settings.envelope_steps, lanes);
             let t2 = Instant::now();
             timing.wind_s += (t1 - t0).as_secs_f64();
             timing.propagate_s += (t2 - t1).as_secs_f64();
-            let lanes = &scratch.lanes;
-            for (lane, index) in (group..(group + LANES as u64).min(range.end)).enumerate() {
+            for (lane, index) in members.enumerate() {
                 if ok[lane] && !lanes.finite[lane] {
                     ok[lane] = false;
                     out.failures.push((index, "response not finite".into()));
                 }
-                if !ok[lane] {
+                if ok[lane] {
+                    out.peaks.extend((0..p).map(|j| lanes.peak(j, lane)));
+                } else {
                     out.peaks.extend(std::iter::repeat_n(nan, p));
-                    continue;
                 }
-                out.peaks.extend((0..p).map(|j| lanes.peak(j, lane)));
-                for w in 0..self.windows {
-                    for e in 0..envelopes {
-                        let at = ((w * envelopes + e) * 2) * LANES + lane;
-                        let cell = (e * self.windows + w) * 2;
-                        values[cell] = lanes.windows[at];
-                        values[cell + 1] = lanes.windows[at + LANES];
-                    }
-                }
-                each((index - range.start) as usize, &values, timing);
             }
+            each(&lanes.windows, &ok, timing);
         }
         out.failures.sort_by_key(|f| f.0);
         out
@@ -166,7 +200,7 @@ impl<'a> Engine<'a> {
     fn pilot(&self, threads: &rayon::ThreadPool) -> Vec<Vec<f64>> {
         let pilot_winds = self.blocks.winds.min(PILOT_WINDS);
         let cells = self.cells();
-        let per_block: Vec<Vec<(u64, Vec<f64>)>> = threads.install(|| {
+        let per_block: Vec<Vec<Vec<f64>>> = threads.install(|| {
             self.blocks
                 .covering(pilot_winds)
                 .into_par_iter()
@@ -175,10 +209,13 @@ impl<'a> Engine<'a> {
                     |scratch, b| {
                         let r = self.blocks.range(b);
                         let range = r.start..r.end.min(pilot_winds);
-                        let mut kept = Vec::new();
+                        let mut kept = vec![Vec::new(); cells];
                         let mut timing = Timing::default();
-                        self.simulate(range.clone(), scratch, &mut timing, |offset, values, _| {
-                            kept.push((range.start + offset as u64, values.to_vec()));
+                        self.simulate(range, &mut scratch.lanes, &mut timing, |windows, ok, _| {
+                            for (cell, values) in kept.iter_mut().enumerate() {
+                                let lanes = &windows[cell * LANES..(cell + 1) * LANES];
+                                values.extend(lanes.iter().zip(ok).filter(|(_, ok)| **ok).map(|(&v, _)| v));
+                            }
                         });
                         kept
                     },
@@ -186,9 +223,9 @@ impl<'a> Engine<'a> {
                 .collect()
         });
         let mut pilot = vec![Vec::with_capacity(pilot_winds as usize); cells];
-        for (_, values) in per_block.into_iter().flatten() {
-            for (cell, v) in values.into_iter().enumerate() {
-                pilot[cell].push(v);
+        for block in per_block {
+            for (cell, values) in block.into_iter().enumerate() {
+                pilot[cell].extend(values);
             }
         }
         pilot
@@ -223,25 +260,41 @@ impl<'a> Engine<'a> {
                         let (counts, timing) = &mut *guard;
                         let mut sums = vec![[0.0; 2]; cells];
                         let mut range = vec![[f64::INFINITY, f64::NEG_INFINITY]; cells];
-                        let mut kept = Vec::new();
-                        let mut outcome = self.simulate(self.blocks.range(b), scratch, timing, |_, values, timing| {
+                        let mut kept = vec![Vec::new(); if layout.is_none() { cells } else { 0 }];
+                        let Scratch { lanes, staged } = scratch;
+                        let mut count = |staged: &mut Staged, timing: &mut Timing| {
                             let t = Instant::now();
-                            match (counts.as_mut(), &layout) {
-                                (Some(counts), Some(layout)) => {
-                                    for (cell, &v) in values.iter().enumerate() {
-                                        layout.push(cell, v, counts);
-                                    }
+                            for cell in 0..cells {
+                                let s = shift(cell);
+                                let (mut s1, mut s2) = (sums[cell][0], sums[cell][1]);
+                                let [mut lo, mut hi] = range[cell];
+                                for &v in staged.cell(cell) {
+                                    let d = v - s;
+                                    s1 += d;
+                                    s2 += d * d;
+                                    lo = lo.min(v);
+                                    hi = hi.max(v);
                                 }
-                                _ => kept.push(values.to_vec()),
+                                (sums[cell], range[cell]) = ([s1, s2], [lo, hi]);
+                                match (counts.as_mut(), &layout) {
+                                    (Some(counts), Some(layout)) => {
+                                        for &v in staged.cell(cell) {
+                                            layout.push(cell, v, counts);
+                                        }
+                                    }
+                                    _ => kept[cell].extend_from_slice(staged.cell(cell)),
+                                }
                             }
-                            for (cell, &v) in values.iter().enumerate() {
-                                let d = v - shift(cell);
-                                sums[cell][0] += d;
-                                sums[cell][1] += d * d;
-                                range[cell] = [range[cell][0].min(v), range[cell][1].max(v)];
-                            }
+                            staged.winds = 0;
                             timing.reduce_s += t.elapsed().as_secs_f64();
+                        };
+                        let mut outcome = self.simulate(self.blocks.range(b), lanes, timing, |windows, ok, timing| {
+                            staged.add(windows, ok);
+                            if staged.full() {
+                                count(staged, timing);
+                            }
                         });
+                        count(staged, timing);
                         outcome.sums = sums;
                         outcome.range = range;
                         let n = self.blocks.range(b).count() as u64;
@@ -264,10 +317,8 @@ impl<'a> Engine<'a> {
         let mut exact = layout.is_none().then(|| vec![Vec::new(); cells]);
         for (outcome, kept) in results {
             if let Some(exact) = exact.as_mut() {
-                for values in kept {
-                    for (cell, v) in values.into_iter().enumerate() {
-                        exact[cell].push(v);
-                    }
+                for (cell, values) in kept.into_iter().enumerate() {
+                    exact[cell].extend(values);
                 }
             }
             outcomes.push(outcome);
