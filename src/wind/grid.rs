@@ -44,14 +44,19 @@ impl AltitudeGrid {
 
     /// Grid points and `extra_m` inside `[lo_m, hi_m]`, merged and sorted, repeats removed.
     pub fn merged(&self, lo_m: f64, hi_m: f64, extra_m: &[f64]) -> Vec<f64> {
-        let mut all: Vec<f64> = self
-            .points_m
-            .iter()
-            .copied()
-            .filter(|&h| h >= lo_m && h <= hi_m)
-            .chain(extra_m.iter().copied().filter(|&h| h >= lo_m && h <= hi_m))
-            .collect();
-        all.sort_by(f64::total_cmp);
+        let inside = |h: &f64| *h >= lo_m && *h <= hi_m;
+        let mut extra: Vec<f64> = extra_m.iter().copied().filter(inside).collect();
+        extra.sort_by(f64::total_cmp);
+        // The grid is sorted already: merge the few extra points in, in one pass.
+        let mut all = Vec::with_capacity(self.points_m.len() + extra.len());
+        let mut rest = extra.into_iter().peekable();
+        for h in self.points_m.iter().copied().filter(inside) {
+            while let Some(e) = rest.next_if(|&e| e.total_cmp(&h).is_lt()) {
+                all.push(e);
+            }
+            all.push(h);
+        }
+        all.extend(rest);
         all.dedup();
         all
     }

@@ -325,7 +325,13 @@ impl StochasticWind {
                 jet_mps + gust.map_or(0.0, |g| g.speed_mps(h))
             })
             .collect();
-        let mut profile = Profile::from_speed_direction(altitude_m, &speed, &vec![from_deg; speed.len()], source);
+        // One direction for the whole profile: its unit vector once, not a sine per point.
+        let (east, north) = super::east_north_from(1.0, from_deg);
+        let components = Components::Horizontal {
+            east_mps: speed.iter().map(|s| s * east).collect(),
+            north_mps: speed.iter().map(|s| s * north).collect(),
+        };
+        let mut profile = Profile { altitude_m, components, source };
         if let Some(t) = &self.turbulence {
             add_turbulence(&mut profile, t, rng);
         }
