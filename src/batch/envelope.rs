@@ -3,8 +3,9 @@
 //!
 //! Memory must not grow with N × windows, so values are not stored. Instead:
 //!
-//! - **Pilot.** The first [`PILOT_WINDS`] winds (by index) are simulated first and their
-//!   cell values kept. If the ensemble is no larger, every statistic is exact from them.
+//! - **Pilot.** [`PILOT_WINDS`] winds spread evenly over the ensemble's indices are
+//!   simulated first and their cell values kept. If the ensemble is no larger, all of it is
+//!   the pilot and every statistic is exact.
 //! - **Exact tails.** A percentile whose rank lies within [`TAIL_MAX`] values of the
 //!   sample's end (P99.865 of maxima for N up to about 370,000; for minima the lower tail)
 //!   is exact: each cell keeps its largest (maxima) or smallest (minima) values.

@@ -25,11 +25,6 @@ impl Blocks {
         let start = b * self.block_size;
         start..(start + self.block_size).min(self.winds)
     }
-
-    /// Blocks holding winds `0..winds`.
-    pub fn covering(&self, winds: u64) -> Range<u64> {
-        0..winds.min(self.winds).div_ceil(self.block_size)
-    }
 }
 
 #[cfg(test)]
@@ -44,7 +39,5 @@ mod tests {
         assert_eq!(b.range(9), 9216..10_001);
         let total: u64 = (0..b.count()).map(|i| b.range(i).count() as u64).sum();
         assert_eq!(total, 10_001);
-        assert_eq!(b.covering(2048), 0..2);
-        assert_eq!(b.covering(2049), 0..3);
     }
 }

@@ -49,6 +49,8 @@ pub struct Engine<'a> {
     pub envelope_slot: Vec<Option<usize>>,
     /// Number of envelope windows.
     pub windows: usize,
+    /// Winds in the pilot; an ensemble no larger keeps every envelope value (exact).
+    pub pilot_winds: u64,
 }
 
 /// One block's results, merged later in block order.
@@ -125,7 +127,7 @@ impl<'a> Engine<'a> {
         }
         let windows = window_count(propagator.grid.steps, settings.envelope_steps);
         let blocks = Blocks { winds: ensemble.len(), block_size: settings.block_size };
-        Ok(Engine { setup, ensemble, propagator, blocks, settings, envelope_slot, windows })
+        Ok(Engine { setup, ensemble, propagator, blocks, settings, envelope_slot, windows, pilot_winds: PILOT_WINDS })
     }
 
     /// Number of envelope cells (output × window × {max, min}).
@@ -140,18 +142,18 @@ impl<'a> Engine<'a> {
         }
     }
 
-    /// Simulate winds `range` (inside one block), `LANES` at a time; after each group call
+    /// Simulate winds `indices` (increasing), `LANES` at a time; after each group call
     /// `each(cells, good)` with the group's window extremes (`cells[cell · LANES + lane]`,
     /// cell = (window · E + envelope) · 2 + {0 max, 1 min}) and which lanes hold good winds.
-    fn simulate<F>(&self, range: std::ops::Range<u64>, lanes: &mut LaneBuffers, timing: &mut Timing, mut each: F) -> BlockOutcome
+    fn simulate<F>(&self, indices: &[u64], lanes: &mut LaneBuffers, timing: &mut Timing, mut each: F) -> BlockOutcome
     where
         F: FnMut(&[f64], &[bool; LANES], &mut Timing),
     {
         let p = self.propagator.p;
         let envelopes = self.settings.envelope_outputs.len();
-        let len = (range.end - range.start) as usize;
+        let len = indices.len();
         let mut out = BlockOutcome {
-            block: range.start / self.blocks.block_size,
+            block: indices.first().map_or(0, |i| i / self.blocks.block_size),
             sources: Vec::with_capacity(len),
             peaks: Vec::with_capacity(len * p),
             failures: Vec::new(),
@@ -160,11 +162,10 @@ impl<'a> Engine<'a> {
         };
         let nan = Peak { max: f64::NAN, max_step: 0, min: f64::NAN, min_step: 0 };
         let coverage = self.ensemble.coverage();
-        for group in (range.start..range.end).step_by(LANES) {
+        for members in indices.chunks(LANES) {
             let t0 = Instant::now();
-            let members = group..(group + LANES as u64).min(range.end);
             let mut ok = [false; LANES];
-            for (lane, index) in members.clone().enumerate() {
+            for (lane, &index) in members.iter().enumerate() {
                 out.sources.push(self.ensemble.source_of(index).expect("index inside the ensemble") as u32);
                 match self.ensemble.member(index).and_then(|m| plane_wind(self.setup, &m.profile, coverage)) {
                     Ok(wind) => {
@@ -179,7 +180,7 @@ impl<'a> Engine<'a> {
             let t2 = Instant::now();
             timing.wind_s += (t1 - t0).as_secs_f64();
             timing.propagate_s += (t2 - t1).as_secs_f64();
-            for (lane, index) in members.enumerate() {
+            for (lane, &index) in members.iter().enumerate() {
                 if ok[lane] && !lanes.finite[lane] {
                     ok[lane] = false;
                     out.failures.push((index, "response not finite".into()));
@@ -196,22 +197,27 @@ impl<'a> Engine<'a> {
         out
     }
 
-    /// The pilot: cell values of winds `0..min(N, PILOT_WINDS)`, `pilot[cell][wind]`.
+    /// The pilot winds: evenly spread over the ensemble (sources are contiguous ranges of
+    /// indices, so the first winds alone would not represent the mix).
+    pub fn pilot_indices(&self) -> Vec<u64> {
+        let n = self.blocks.winds;
+        let p = n.min(self.pilot_winds);
+        (0..p).map(|i| (i as u128 * n as u128 / p as u128) as u64).collect()
+    }
+
+    /// The pilot: cell values of the pilot winds, `pilot[cell][i]`.
     fn pilot(&self, threads: &rayon::ThreadPool) -> Vec<Vec<f64>> {
-        let pilot_winds = self.blocks.winds.min(PILOT_WINDS);
+        let indices = self.pilot_indices();
         let cells = self.cells();
-        let per_block: Vec<Vec<Vec<f64>>> = threads.install(|| {
-            self.blocks
-                .covering(pilot_winds)
-                .into_par_iter()
+        let per_chunk: Vec<Vec<Vec<f64>>> = threads.install(|| {
+            indices
+                .par_chunks(self.blocks.block_size as usize)
                 .map_init(
                     || self.scratch(),
-                    |scratch, b| {
-                        let r = self.blocks.range(b);
-                        let range = r.start..r.end.min(pilot_winds);
+                    |scratch, chunk| {
                         let mut kept = vec![Vec::new(); cells];
                         let mut timing = Timing::default();
-                        self.simulate(range, &mut scratch.lanes, &mut timing, |windows, ok, _| {
+                        self.simulate(chunk, &mut scratch.lanes, &mut timing, |windows, ok, _| {
                             for (cell, values) in kept.iter_mut().enumerate() {
                                 let lanes = &windows[cell * LANES..(cell + 1) * LANES];
                                 values.extend(lanes.iter().zip(ok).filter(|(_, ok)| **ok).map(|(&v, _)| v));
@@ -222,9 +228,9 @@ impl<'a> Engine<'a> {
                 )
                 .collect()
         });
-        let mut pilot = vec![Vec::with_capacity(pilot_winds as usize); cells];
-        for block in per_block {
-            for (cell, values) in block.into_iter().enumerate() {
+        let mut pilot = vec![Vec::with_capacity(indices.len()); cells];
+        for chunk in per_chunk {
+            for (cell, values) in chunk.into_iter().enumerate() {
                 pilot[cell].extend(values);
             }
         }
@@ -238,7 +244,7 @@ impl<'a> Engine<'a> {
     /// brackets the pilot gives (see [`super::envelope`]).
     pub fn run(&self, threads: &rayon::ThreadPool, progress: &(dyn Fn(u64) + Sync)) -> RunResult {
         let start = Instant::now();
-        let layout = (self.blocks.winds > PILOT_WINDS).then(|| {
+        let layout = (self.blocks.winds > self.pilot_winds).then(|| {
             let mut pilot = self.pilot(threads);
             CellLayout::from_pilot(&mut pilot, &self.settings.percentiles, self.blocks.winds)
         });
@@ -288,7 +294,8 @@ impl<'a> Engine<'a> {
                             staged.winds = 0;
                             timing.reduce_s += t.elapsed().as_secs_f64();
                         };
-                        let mut outcome = self.simulate(self.blocks.range(b), lanes, timing, |windows, ok, timing| {
+                        let indices: Vec<u64> = self.blocks.range(b).collect();
+                        let mut outcome = self.simulate(&indices, lanes, timing, |windows, ok, timing| {
                             staged.add(windows, ok);
                             if staged.full() {
                                 count(staged, timing);

@@ -199,3 +199,16 @@ pub fn str_column(batch: &arrow_array::RecordBatch, name: &str) -> Vec<String> {
         .map(|s| s.unwrap().to_string())
         .collect()
 }
+
+/// A nullable Utf8 column by name.
+pub fn opt_str_column(batch: &arrow_array::RecordBatch, name: &str) -> Vec<Option<String>> {
+    batch
+        .column_by_name(name)
+        .unwrap()
+        .as_any()
+        .downcast_ref::<arrow_array::StringArray>()
+        .unwrap()
+        .iter()
+        .map(|s| s.map(str::to_string))
+        .collect()
+}

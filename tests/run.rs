@@ -1,0 +1,217 @@
+//! `windload run` end to end: determinism, agreement with `simulate`, statistics against
+//! exact computations, failed winds, and the output directory rules.
+
+mod common;
+
+use std::path::Path;
+
+use common::{edited_default_config, f64_column, read_parquet, str_column, u64_column, windload};
+use windload::batch::run::{Engine, EnvelopeData};
+use windload::config::{ConfigSource, Setup};
+use windload::reduce::{min_n_for_bound, percentile_sorted, upper_bound_index};
+
+fn run(config: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
+    let mut args = vec!["run", config.to_str().unwrap(), "--out", out.to_str().unwrap()];
+    args.extend_from_slice(extra);
+    windload(&args)
+}
+
+fn ok(result: &std::process::Output) {
+    assert!(result.status.success(), "{}", String::from_utf8_lossy(&result.stderr));
+}
+
+const FILES: [&str; 3] = ["peaks.parquet", "design_loads.parquet", "envelopes.parquet"];
+
+#[test]
+fn outputs_are_bit_identical_for_one_and_two_threads() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = common::default_config();
+    // 3000 winds: more than the pilot, so envelopes take the counting path.
+    let one = dir.path().join("one");
+    let two = dir.path().join("two");
+    ok(&run(&config, &one, &["--winds", "3000", "--threads", "1"]));
+    ok(&run(&config, &two, &["--winds", "3000", "--threads", "2"]));
+    for f in FILES {
+        let a = std::fs::read(one.join(f)).unwrap();
+        let b = std::fs::read(two.join(f)).unwrap();
+        assert!(a == b, "{f} differs between 1 and 2 threads");
+    }
+    // And a different seed changes the loads.
+    let other = dir.path().join("other");
+    ok(&run(&config, &other, &["--winds", "3000", "--seed", "7"]));
+    assert_ne!(std::fs::read(one.join(FILES[1])).unwrap(), std::fs::read(other.join(FILES[1])).unwrap());
+}
+
+#[test]
+fn design_loads_are_percentiles_of_the_peaks_with_order_statistic_bounds() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    ok(&run(&common::default_config(), &out, &["--winds", "1800"]));
+    let (_, peaks) = read_parquet(&out.join("peaks.parquet"));
+    let (schema, loads) = read_parquet(&out.join("design_loads.parquet"));
+    let meta = schema.metadata();
+    assert_eq!(meta.get("windload.winds").map(String::as_str), Some("1800"));
+    assert_eq!(meta.get("windload.seed").map(String::as_str), Some("20261213"));
+    assert_eq!(meta.get("windload.block_size").map(String::as_str), Some("1024"));
+    let (pq, ps, pmax, pmin) =
+        (str_column(&peaks, "quantity"), f64_column(&peaks, "station_m"), f64_column(&peaks, "max"), f64_column(&peaks, "min"));
+    let (lq, ls, lx) = (str_column(&loads, "quantity"), f64_column(&loads, "station_m"), str_column(&loads, "extreme"));
+    let n_winds = u64_column(&loads, "n_winds");
+    let mut checked = 0;
+    for row in 0..lq.len() {
+        let mut v: Vec<f64> = (0..pq.len())
+            .filter(|&r| pq[r] == lq[row] && ps[r] == ls[row])
+            .map(|r| if lx[row] == "max" { pmax[r] } else { pmin[r] }.unwrap())
+            .collect();
+        v.sort_by(f64::total_cmp);
+        assert_eq!(v.len() as u64, n_winds[row]);
+        for (q, name) in [(0.5, "p50"), (0.99, "p99"), (0.99865, "p99_865")] {
+            let level = if lx[row] == "max" { q } else { 1.0 - q };
+            let got = f64_column(&loads, name)[row].unwrap();
+            assert_eq!(got, percentile_sorted(&v, level), "{} {:?} {} {name}", lq[row], ls[row], lx[row]);
+            let bound = f64_column(&loads, &format!("{name}_bound"))[row];
+            let need = u64_column(&loads, &format!("{name}_bound_min_n"))[row];
+            assert_eq!(need, min_n_for_bound(q, 0.9));
+            if v.len() as u64 >= need {
+                let b = bound.expect("enough winds for a bound");
+                if lx[row] == "max" {
+                    assert_eq!(b, v[upper_bound_index(v.len(), q, 0.9).unwrap()]);
+                    assert!(b >= got);
+                } else {
+                    assert!(b <= got);
+                }
+            } else {
+                assert!(bound.is_none(), "1800 winds are too few for a 90 % bound of P99.865 (1705 needed)... {name}");
+            }
+        }
+        checked += 1;
+    }
+    assert_eq!(checked, 2 * 19);
+}
+
+#[test]
+fn run_and_simulate_agree_on_a_wind() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let config = common::default_config();
+    // The config's own ensemble size: with weighted sources, which source a wind index
+    // belongs to depends on the ensemble size, and `simulate` uses the config's.
+    ok(&run(&config, &out, &[]));
+    let (_, peaks) = read_parquet(&out.join("peaks.parquet"));
+    let (wi, q, st) = (u64_column(&peaks, "wind_index"), str_column(&peaks, "quantity"), f64_column(&peaks, "station_m"));
+    let (max, tmax, min) = (f64_column(&peaks, "max"), f64_column(&peaks, "max_time_s"), f64_column(&peaks, "min"));
+    // A design-sweep wind, a measured one and a stochastic one.
+    for k in [3u64, 500, 9000] {
+        let history = dir.path().join(format!("h{k}.parquet"));
+        let sim = windload(&[
+            "simulate",
+            config.to_str().unwrap(),
+            "--wind-index",
+            &k.to_string(),
+            "--out",
+            history.to_str().unwrap(),
+        ]);
+        ok(&sim);
+        let (_, h) = read_parquet(&history);
+        let (hq, hs, ht, hv) = (str_column(&h, "quantity"), f64_column(&h, "station_m"), f64_column(&h, "time_s"), f64_column(&h, "value"));
+        for r in (0..wi.len()).filter(|&r| wi[r] == k) {
+            let values: Vec<(f64, f64)> =
+                (0..hq.len()).filter(|&i| hq[i] == q[r] && hs[i] == st[r]).map(|i| (ht[i].unwrap(), hv[i].unwrap())).collect();
+            let top = values.iter().copied().fold((f64::NAN, f64::NEG_INFINITY), |a, b| if b.1 > a.1 { b } else { a });
+            let bottom = values.iter().map(|v| v.1).fold(f64::INFINITY, f64::min);
+            assert_eq!(max[r].unwrap(), top.1, "wind {k} {} {:?}", q[r], st[r]);
+            assert_eq!(tmax[r].unwrap(), top.0, "time of the peak, wind {k} {}", q[r]);
+            assert_eq!(min[r].unwrap(), bottom);
+        }
+    }
+}
+
+#[test]
+fn envelope_percentiles_match_exact_sorting_within_the_rank_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = edited_default_config(
+        dir.path(),
+        "qalpha.toml",
+        &[("envelope_quantities = [\"bending_moment\", \"angle_of_attack\", \"control_angle\", \"q_alpha\"]", "envelope_quantities = [\"q_alpha\"]")],
+    );
+    let setup = Setup::load(ConfigSource::File(config)).unwrap();
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+    let n = 20_000u64;
+    let sketch = Engine::new(&setup, Some(n), None).unwrap();
+    let mut exact = Engine::new(&setup, Some(n), None).unwrap();
+    exact.pilot_winds = n;
+    let (a, b) = (sketch.run(&pool, &|_| {}), exact.run(&pool, &|_| {}));
+    let (EnvelopeData::Sketch { layout, counts }, EnvelopeData::Exact(values)) = (&a.envelope, &b.envelope) else {
+        panic!("expected the counting path and the exact path");
+    };
+    let percentiles = &setup.run.percentiles;
+    let mut worst: f64 = 0.0;
+    for (cell, sorted) in values.iter().enumerate() {
+        assert_eq!(sorted.len() as u64, n);
+        for q in windload::batch::envelope::levels(percentiles, cell % 2 == 1) {
+            let (v, bound) = layout.quantile(cell, counts, n, q);
+            let rank = q * (n as f64 - 1.0);
+            let below = sorted.partition_point(|&x| x < v) as f64;
+            let upto = sorted.partition_point(|&x| x <= v) as f64;
+            let err = if rank < below { below - rank } else if rank > upto { rank - upto } else { 0.0 };
+            assert!(err <= bound as f64 + 1.0, "cell {cell} q {q}: error {err} above its bound {bound}");
+            assert!(err <= 0.001 * n as f64, "cell {cell} q {q}: rank error {err}");
+            if bound == 0 {
+                assert_eq!(v, percentile_sorted(sorted, q), "exact tail, cell {cell} q {q}");
+            }
+            worst = worst.max(err);
+        }
+    }
+    println!("largest rank error over {} cells: {worst} of {n}", values.len());
+}
+
+#[test]
+fn failed_winds_are_recorded_and_end_the_run_non_zero() {
+    let dir = tempfile::tempdir().unwrap();
+    // A file profile stopping at 10 km under `coverage = "error"`: that wind is invalid.
+    std::fs::write(dir.path().join("short.csv"), "altitude_m,wind_mps\n0,0\n10000,30\n").unwrap();
+    let edits = [
+        ("coverage = { taper = { length_m = 2000.0 } }", "coverage = \"error\""),
+        ("[[winds.sources]]\nkind = \"measured\"", "[[winds.sources]]\nkind = \"file\"\npaths = [\"short.csv\"]\n\n[[winds.sources]]\nkind = \"measured\""),
+    ];
+    let config = edited_default_config(dir.path(), "failing.toml", &edits);
+    let out = dir.path().join("out");
+    let result = run(&config, &out, &["--winds", "300"]);
+    assert_eq!(result.status.code(), Some(1), "{}", String::from_utf8_lossy(&result.stderr));
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert!(stderr.contains("max_failure_fraction"), "{stderr}");
+    let (_, peaks) = read_parquet(&out.join("peaks.parquet"));
+    let (status, index, failure) =
+        (str_column(&peaks, "status"), u64_column(&peaks, "wind_index"), common::opt_str_column(&peaks, "failure"));
+    let mut failed: Vec<u64> = (0..status.len()).filter(|&r| status[r] == "failed").map(|r| index[r]).collect();
+    failed.dedup();
+    // The file wind follows the 68 design winds; the measured profiles stop near 30 km
+    // and fail too under "error"; the design and stochastic winds cover the flight.
+    assert_eq!(failed[0], 68, "{failed:?}");
+    assert!(failed.iter().all(|&w| w >= 68 && w < 69 + 46), "{failed:?}");
+    for r in (0..status.len()).filter(|&r| status[r] == "failed") {
+        let reason = failure[r].as_deref().unwrap();
+        assert!(reason.starts_with("invalid profile") && reason.contains("covers"), "{reason}");
+        assert!(f64_column(&peaks, "max")[r].is_none());
+    }
+    let (_, loads) = read_parquet(&out.join("design_loads.parquet"));
+    assert!(u64_column(&loads, "n_winds").iter().all(|&n| n == 300 - failed.len() as u64));
+
+    let tolerant = edited_default_config(dir.path(), "tolerant.toml", &[edits[0], edits[1], ("max_failure_fraction = 0.0", "max_failure_fraction = 0.5")]);
+    ok(&run(&tolerant, &dir.path().join("out2"), &["--winds", "300"]));
+}
+
+#[test]
+fn an_existing_output_directory_needs_force() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    std::fs::create_dir(&out).unwrap();
+    let config = common::default_config();
+    common::expect_refused(
+        &["run", config.to_str().unwrap(), "--out", out.to_str().unwrap(), "--winds", "100"],
+        &[&out.join("peaks.parquet")],
+        &["exists", "--force"],
+    );
+    ok(&run(&config, &out, &["--winds", "100", "--force"]));
+    assert!(FILES.iter().all(|f| out.join(f).exists()));
+}
