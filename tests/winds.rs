@@ -111,7 +111,7 @@ fn small_ensemble(dir: &Path, name: &str, seed: &str) -> PathBuf {
         name,
         &[
             ("seed = 20261213", seed),
-            ("count = 2000", "count = 20"),
+            ("weight = 0.2", "count = 20"),
             ("winds = 10000", "winds = 100"),
             ("[run]\n", &file_source),
         ],
@@ -285,7 +285,7 @@ fn bad_arguments_and_ensembles_are_refused() {
 
     // `ids` naming a profile the wind_db does not have.
     let missing =
-        edited_default_config(dir.path(), "missing.toml", &[("count = 2000", "count = 2000\nids = [\"example_winter_1\", \"no_such_profile\"]")]);
+        edited_default_config(dir.path(), "missing.toml", &[("weight = 0.2", "weight = 0.2\nids = [\"example_winter_1\", \"no_such_profile\"]")]);
     let fragments = ["missing.toml", "winds.sources[1]", "no profile with id `no_such_profile`", "example_winter_1"];
     export(&missing, &[], &fragments);
     expect_refused(&["simulate", s(&missing), "--wind-index", "0", "--out", s(&out)], &[&out], &fragments);
