@@ -1,5 +1,7 @@
 #!/usr/bin/env bash
-# The project's test command (README): builds in release and runs every test.
+# The project's test command (README): builds in release, runs every test, then checks that
+# the main job's outputs read alike in pyarrow, pandas, polars and DuckDB (scripts/interop.sh).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo test --release
+./scripts/interop.sh
