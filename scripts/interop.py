@@ -206,6 +206,12 @@ def check_run(check, out):
     at = ok[(ok.quantity == "bending_moment") & (ok.station_m == station)]
     check.expect(mx["max"].max() == at["max"].max() and mn["min"].min() == at["min"].min(), where,
                  f"ensemble extremes {mn['min'].min()}, {mx['max'].max()} differ from peaks.parquet's {at['min'].min()}, {at['max'].max()}")  # fmt: skip
+    # The envelope sketch's documented behaviour (README): a bound in [0, 1] on every row,
+    # at most 0.001 on at least 95 % of the rows of the default ensemble.
+    errors = env["rank_error"]
+    check.expect(errors.is_between(0.0, 1.0).all(), "envelopes.parquet", "rank_error outside [0, 1]")
+    share = (errors <= 1e-3).mean()
+    check.expect(share >= 0.95, "envelopes.parquet", f"only {share:.1%} of the rows have rank_error <= 0.001")
     return {"winds": winds, "outputs": len(outputs), "compared": compared, "station": station, "top": top,
             "top_value": expect[top].max(), "unit": units["bending_moment"], "windows": mx.height}  # fmt: skip
 

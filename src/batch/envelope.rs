@@ -29,7 +29,7 @@ use crate::reduce::percentile_sorted;
 /// Winds in the pilot.
 pub const PILOT_WINDS: u64 = 2048;
 /// Bins per percentile inside a bracket.
-pub const BINS: usize = 128;
+pub const BINS: usize = 512;
 /// Largest tail (values from the sample's end) kept exactly per cell.
 pub const TAIL_MAX: u64 = 512;
 
