@@ -1,13 +1,15 @@
 //! What each command does, from parsed arguments to files and printed reports.
 //! `main.rs` only parses and calls these.
 
-use std::io::IsTerminal;
+use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::time::Instant;
 
 use crate::batch::outputs;
-use crate::batch::run::{Engine, RunResult};
+use crate::batch::partial;
+use crate::batch::run::{Engine, RunResult, RunState};
+use crate::batch::shard::{make_plan, read_plan, shard_partial, Planned};
 use crate::config::{ConfigSource, Setup};
 use crate::error::{Error, Result};
 use crate::io::Provenance;
@@ -15,6 +17,20 @@ use crate::profiles::{export_ensemble, import_sounding};
 use crate::simulate::{plane_wind, response, write_history};
 use crate::validate::validate as run_validation;
 use crate::wind::{Coverage, Profile};
+
+/// `println!` that ignores a closed stdout (`windload run ... | head`) instead of panicking.
+macro_rules! outln {
+    ($($t:tt)*) => {{
+        let _ = writeln!(std::io::stdout(), $($t)*);
+    }};
+}
+
+/// `print!` that ignores a closed stdout.
+macro_rules! out {
+    ($($t:tt)*) => {{
+        let _ = write!(std::io::stdout(), $($t)*);
+    }};
+}
 
 /// The wind `simulate` runs: a profile file, or a member of the config's ensemble.
 #[derive(Debug, Clone, PartialEq)]
@@ -73,15 +89,15 @@ pub fn simulate(config: &Path, wind: &WindChoice, coverage: Option<Coverage>, ou
 /// sounding into a wind_db, with the importer's report.
 pub fn winds_import(file: &Path, db: &Path, id: &str, site: &str, date: &str) -> Result<()> {
     let (entry, report) = import_sounding(file, db, id, site, date)?;
-    println!("{}: {report}", file.display());
+    outln!("{}: {report}", file.display());
     let lines = |l: &[u64]| l.iter().map(u64::to_string).collect::<Vec<_>>().join(", ");
     if !report.skipped_no_wind_lines.is_empty() {
-        println!("skipped without wind: lines {}", lines(&report.skipped_no_wind_lines));
+        outln!("skipped without wind: lines {}", lines(&report.skipped_no_wind_lines));
     }
     if !report.skipped_no_height_lines.is_empty() {
-        println!("skipped without height: lines {}", lines(&report.skipped_no_height_lines));
+        outln!("skipped without height: lines {}", lines(&report.skipped_no_height_lines));
     }
-    println!("added id {} to wind_db {} as {}", entry.id, db.display(), db.join(&entry.file).display());
+    outln!("added id {} to wind_db {} as {}", entry.id, db.display(), db.join(&entry.file).display());
     Ok(())
 }
 
@@ -97,7 +113,7 @@ pub fn winds_export(config: &Path, out: &Path, count: Option<u64>, threads: Opti
     .build()
     .map_err(|e| Error::Input(format!("--threads: cannot start the threads: {e}")))?;
     let summary = export_ensemble(&setup, &ensemble, count.unwrap_or(ensemble.len()), &pool, out)?;
-    println!(
+    outln!(
         "winds export: {} of {} winds (seed {}): {} profile rows to {}, {} parameter rows to {}",
         summary.members,
         ensemble.len(),
@@ -124,28 +140,28 @@ pub fn validate(config: &Path, wind: &Path, tolerance: Option<f64>, json: bool) 
     let (_, reports) = run_validation(&setup, &plane);
     if json {
         let doc = serde_json::json!({ "tolerance": tolerance, "configured": setup.method.name(), "methods": reports });
-        println!("{}", serde_json::to_string_pretty(&doc).expect("report serialises"));
+        outln!("{}", serde_json::to_string_pretty(&doc).expect("report serialises"));
     } else {
-        println!(
+        outln!(
             "validate: {} subintervals, output step {} s; difference relative to each output's peak",
             setup.schedule.lengths.len(),
             setup.grid.step_s
         );
-        print!("{:<18} {:>10}", "quantity", "station_m");
+        out!("{:<18} {:>10}", "quantity", "station_m");
         for r in &reports {
-            print!(" {:>12} {:>12}", format!("{}", r.method), format!("{} peak", r.method));
+            out!(" {:>12} {:>12}", format!("{}", r.method), format!("{} peak", r.method));
         }
-        println!();
+        outln!();
         for (j, o) in reports[0].outputs.iter().enumerate() {
             let station = o.station_m.map_or("-".to_string(), |s| format!("{s}"));
-            print!("{:<18} {:>10}", o.quantity, station);
+            out!("{:<18} {:>10}", o.quantity, station);
             for r in &reports {
-                print!(" {:>12.3e} {:>12.3e}", r.outputs[j].history, r.outputs[j].peak);
+                out!(" {:>12.3e} {:>12.3e}", r.outputs[j].history, r.outputs[j].peak);
             }
-            println!();
+            outln!();
         }
         for r in &reports {
-            println!("{:<8} largest difference {:.3e}", r.method, r.worst());
+            outln!("{:<8} largest difference {:.3e}", r.method, r.worst());
         }
     }
     let worst = reports[0].worst();
@@ -219,50 +235,156 @@ impl Progress {
     }
 }
 
+/// Seconds between checkpoints of a run or shard.
+const CHECKPOINT_S: f64 = 10.0;
+
+fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
+    if threads == Some(0) {
+        return Err(Error::Input("--threads 0: give at least one thread".into()));
+    }
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.unwrap_or(0))
+        .build()
+        .map_err(|e| Error::Input(format!("cannot start {} worker threads: {e}", threads.unwrap_or(0))))
+}
+
+/// Run `blocks` into `state`, saving it to `path` at most every [`CHECKPOINT_S`] seconds.
+fn run_with_checkpoints(
+    engine: &Engine,
+    pool: &rayon::ThreadPool,
+    blocks: &[u64],
+    state: &mut RunState,
+    path: &Path,
+    identity: &partial::Identity,
+) -> Result<()> {
+    let done = state.blocks.len();
+    if done > 0 {
+        eprintln!("resuming from {}: {done} of {} blocks done", path.display(), blocks.len());
+    }
+    let progress = Progress::new(engine.blocks.winds);
+    let mut last = Instant::now();
+    let mut save = |s: &RunState| {
+        if last.elapsed().as_secs_f64() < CHECKPOINT_S {
+            return Ok(());
+        }
+        last = Instant::now();
+        partial::write(path, identity, s)
+    };
+    let chunk = 2 * pool.current_num_threads();
+    engine.run_blocks(pool, blocks, state, chunk, &mut save, &|done| progress.update(done))?;
+    progress.finish();
+    Ok(())
+}
+
 /// `windload run CONFIG --out DIR`: the ensemble through the vehicle, reduced to per-wind
-/// peaks, design loads and envelopes.
+/// peaks, design loads and envelopes. A checkpoint in DIR lets the same command, run
+/// again after a crash, skip the blocks already done.
 pub fn run(config: &Path, opts: &RunOptions) -> Result<()> {
     let setup = Setup::load(ConfigSource::File(config.to_path_buf()))?;
     if opts.winds == Some(0) {
         return Err(Error::Input("--winds 0: the ensemble needs at least one wind".into()));
     }
-    if opts.threads == Some(0) {
-        return Err(Error::Input("--threads 0: give at least one thread".into()));
-    }
-    if opts.out.exists() && !opts.force {
+    let pool = thread_pool(opts.threads)?;
+    let checkpoint = opts.out.join(".windload-run.part");
+    let resuming = checkpoint.exists() && !opts.force;
+    if opts.out.exists() && !opts.force && !resuming {
         return Err(Error::Input(format!(
             "output directory {} exists: choose another --out or pass --force to replace its files",
             opts.out.display()
         )));
     }
     let engine = Engine::new(&setup, opts.winds, opts.seed)?;
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(opts.threads.unwrap_or(0))
-        .build()
-        .map_err(|e| Error::Input(format!("cannot start {} worker threads: {e}", opts.threads.unwrap_or(0))))?;
     std::fs::create_dir_all(&opts.out).map_err(|e| Error::writing(&opts.out, e))?;
-    let progress = Progress::new(engine.blocks.winds);
-    let result = engine.run(&pool, &|done| progress.update(done));
-    progress.finish();
+    let start = Instant::now();
+    let layout = engine.layout(&pool);
+    let pilot_s = start.elapsed().as_secs_f64();
+    let identity = partial::identity(&engine, layout.as_ref());
+    let mut state = if resuming { partial::read(&checkpoint, &identity, layout)? } else { RunState::new(layout) };
+    let all: Vec<u64> = (0..engine.blocks.count()).collect();
+    run_with_checkpoints(&engine, &pool, &all, &mut state, &checkpoint, &identity)?;
+    let mut result = engine.finish(state);
+    result.pilot_s = pilot_s;
+    result.run_s = start.elapsed().as_secs_f64();
+    let outcome = write_and_report(&engine, &result, &opts.out, opts.json, pool.current_num_threads());
+    if checkpoint.exists() {
+        std::fs::remove_file(&checkpoint).map_err(|e| Error::writing(&checkpoint, e))?;
+    }
+    outcome
+}
 
+/// `windload run --plan DIR --shard K`: one shard of a plan, into `DIR/partials/`.
+pub fn run_shard(dir: &Path, shard: usize, threads: Option<usize>) -> Result<()> {
+    let (plan, setup) = read_plan(dir)?;
+    let planned = Planned::new(dir, plan, &setup)?;
+    let blocks = planned.shard_blocks(shard)?;
+    let pool = thread_pool(threads)?;
+    let path = shard_partial(dir, shard);
+    std::fs::create_dir_all(dir.join("partials")).map_err(|e| Error::writing(dir, e))?;
+    let mut state = planned.resume(&path)?;
+    run_with_checkpoints(&planned.engine, &pool, &blocks, &mut state, &path, &planned.identity)?;
+    partial::write(&path, &planned.identity, &state)?;
+    eprintln!("shard {shard}: blocks {}..{} written to {}", blocks[0], blocks[blocks.len() - 1] + 1, path.display());
+    Ok(())
+}
+
+/// `windload plan CONFIG --shards K --out DIR`.
+pub fn plan(config: &Path, shards: u64, out: &Path, winds: Option<u64>, seed: Option<u64>, threads: Option<usize>) -> Result<()> {
+    let setup = Setup::load(ConfigSource::File(config.to_path_buf()))?;
+    if out.join("plan.json").exists() {
+        return Err(Error::Input(format!("{} already holds a plan: choose another --out", out.display())));
+    }
+    let engine = Engine::new(&setup, winds, seed)?;
+    let pool = thread_pool(threads)?;
+    let plan = make_plan(&engine, &pool, config, shards, out)?;
+    outln!(
+        "planned {} winds (seed {}) in {} blocks of {} as {} shards in {}; submit with {}",
+        plan.winds,
+        plan.seed,
+        engine.blocks.count(),
+        plan.block_size,
+        plan.shards.len(),
+        out.display(),
+        out.join("submit.sh").display()
+    );
+    Ok(())
+}
+
+/// `windload merge DIR [--out OUT]`: the shards' partials into the outputs of `windload run`.
+pub fn merge(dir: &Path, out: Option<&Path>, force: bool, json: bool) -> Result<()> {
+    let start = Instant::now();
+    let (plan, setup) = read_plan(dir)?;
+    let planned = Planned::new(dir, plan, &setup)?;
+    let out = out.map_or_else(|| dir.join("out"), Path::to_path_buf);
+    if out.exists() && !force {
+        return Err(Error::Input(format!("output directory {} exists: pass --force to replace its files", out.display())));
+    }
+    let state = planned.merged(dir)?;
+    std::fs::create_dir_all(&out).map_err(|e| Error::writing(&out, e))?;
+    let mut result = planned.engine.finish(state);
+    result.run_s = start.elapsed().as_secs_f64();
+    write_and_report(&planned.engine, &result, &out, json, 1)
+}
+
+/// Write a finished run's outputs, print the summary, and fail when too many winds failed.
+fn write_and_report(engine: &Engine, result: &RunResult, out: &Path, json: bool, threads: usize) -> Result<()> {
     let write_start = Instant::now();
-    let loads = outputs::design_loads(&engine, &result);
-    let prov = outputs::provenance(&engine, "run");
-    outputs::write_peaks(&opts.out.join("peaks.parquet"), &engine, &result, &prov)?;
-    outputs::write_design_loads(&opts.out.join("design_loads.parquet"), &engine, &loads, &prov)?;
-    outputs::write_envelopes(&opts.out.join("envelopes.parquet"), &engine, &result, &prov)?;
+    let loads = outputs::design_loads(engine, result);
+    let prov = outputs::provenance(engine, "run");
+    outputs::write_peaks(&out.join("peaks.parquet"), engine, result, &prov)?;
+    outputs::write_design_loads(&out.join("design_loads.parquet"), engine, &loads, &prov)?;
+    outputs::write_envelopes(&out.join("envelopes.parquet"), engine, result, &prov)?;
     let write_s = write_start.elapsed().as_secs_f64();
 
     let failures: Vec<&(u64, String)> = result.outcomes.iter().flat_map(|b| &b.failures).collect();
     let n = engine.blocks.winds;
     let wall_s = result.run_s + write_s;
-    if opts.json {
+    if json {
         let doc = serde_json::json!({
             "winds": n,
             "failed": failures.len(),
             "seed": engine.ensemble.seed(),
             "block_size": engine.blocks.block_size,
-            "threads": pool.current_num_threads(),
+            "threads": threads,
             "wall_s": wall_s,
             "winds_per_s": n as f64 / wall_s,
             "pilot_s": result.pilot_s,
@@ -271,9 +393,9 @@ pub fn run(config: &Path, opts: &RunOptions) -> Result<()> {
             "failures": failures.iter().take(20).map(|(i, r)| serde_json::json!({"wind_index": i, "reason": r})).collect::<Vec<_>>(),
             "design_loads": loads,
         });
-        println!("{}", serde_json::to_string_pretty(&doc).expect("summary serialises"));
+        outln!("{}", serde_json::to_string_pretty(&doc).expect("summary serialises"));
     } else {
-        print_summary(&engine, &loads, failures.len(), wall_s, &result, write_s);
+        print_summary(engine, &loads, failures.len(), wall_s, result, write_s);
     }
     let fraction = failures.len() as f64 / n as f64;
     if fraction > engine.settings.max_failure_fraction {
@@ -294,18 +416,18 @@ fn print_summary(engine: &Engine, loads: &[outputs::DesignLoad], failed: usize, 
     let top = qs.len() - 1;
     let name = outputs::percentile_name(qs[top]);
     let conf = (engine.settings.confidence * 100.0).round();
-    println!(
+    outln!(
         "windload run: {} winds ({failed} failed), seed {}, {:.2} s, {:.0} winds/s",
         engine.blocks.winds,
         engine.ensemble.seed(),
         wall_s,
         engine.blocks.winds as f64 / wall_s
     );
-    println!(
+    outln!(
         "time (summed over threads): wind {:.2} s, propagation {:.2} s, reduction {:.2} s; pilot {:.2} s; writing {:.2} s",
         result.timing.wind_s, result.timing.propagate_s, result.timing.reduce_s, result.pilot_s, write_s
     );
-    println!(
+    outln!(
         "{:<16} {:>9} {:>8} {:>13} {:>13} {:>13} {:>13}",
         "quantity",
         "station_m",
@@ -318,7 +440,7 @@ fn print_summary(engine: &Engine, loads: &[outputs::DesignLoad], failed: usize, 
     let fmt = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.4e}"));
     for pair in loads.chunks(2) {
         let (hi, lo) = (&pair[0], &pair[1]);
-        println!(
+        outln!(
             "{:<16} {:>9} {:>8} {:>13} {:>13} {:>13} {:>13}",
             hi.quantity,
             hi.station_m.map_or("-".to_string(), |s| format!("{s}")),

@@ -38,12 +38,20 @@ enum Command {
     },
     /// The main job: the ensemble through the vehicle, reduced to per-wind peaks,
     /// design loads and envelopes in DIR.
+    #[command(group(clap::ArgGroup::new("what").required(true).args(["config", "plan"])))]
     Run {
         /// The config (TOML).
-        config: PathBuf,
+        #[arg(requires = "out")]
+        config: Option<PathBuf>,
         /// Output directory.
         #[arg(long)]
-        out: PathBuf,
+        out: Option<PathBuf>,
+        /// Run one shard of the plan in this directory (instead of CONFIG).
+        #[arg(long, requires = "shard", conflicts_with_all = ["out", "winds", "seed", "force", "json"])]
+        plan: Option<PathBuf>,
+        /// The shard to run (with --plan).
+        #[arg(long, requires = "plan")]
+        shard: Option<usize>,
         /// Ensemble size (default: the config's run.winds or its sources' counts).
         #[arg(long)]
         winds: Option<u64>,
@@ -53,6 +61,41 @@ enum Command {
         /// Worker threads (default: all cores).
         #[arg(long)]
         threads: Option<usize>,
+        /// Replace the files of an existing output directory.
+        #[arg(long)]
+        force: bool,
+        /// Print the summary as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Cut the ensemble into K shards of whole blocks; write the plan, its envelope
+    /// layout and a Slurm job array (plus a dependent merge job) into DIR.
+    Plan {
+        /// The config (TOML).
+        config: PathBuf,
+        /// Number of shards.
+        #[arg(long)]
+        shards: u64,
+        /// Plan directory.
+        #[arg(long)]
+        out: PathBuf,
+        /// Ensemble size (default: the config's).
+        #[arg(long)]
+        winds: Option<u64>,
+        /// Master seed (default: the config's).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Worker threads for the pilot (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+    },
+    /// Merge the shards of a plan into the outputs `windload run` writes.
+    Merge {
+        /// Plan directory.
+        dir: PathBuf,
+        /// Output directory (default: DIR/out).
+        #[arg(long)]
+        out: Option<PathBuf>,
         /// Replace the files of an existing output directory.
         #[arg(long)]
         force: bool,
@@ -126,9 +169,13 @@ fn main() -> ExitCode {
             };
             cli::simulate(&config, &wind, coverage, &out)
         }
-        Command::Run { config, out, winds, seed, threads, force, json } => {
-            cli::run(&config, &RunOptions { out, winds, seed, threads, force, json })
-        }
+        Command::Run { config, out, plan, shard, winds, seed, threads, force, json } => match (config, out, plan, shard) {
+            (Some(config), Some(out), _, _) => cli::run(&config, &RunOptions { out, winds, seed, threads, force, json }),
+            (_, _, Some(plan), Some(shard)) => cli::run_shard(&plan, shard, threads),
+            _ => unreachable!("clap requires CONFIG with --out, or --plan with --shard"),
+        },
+        Command::Plan { config, shards, out, winds, seed, threads } => cli::plan(&config, shards, &out, winds, seed, threads),
+        Command::Merge { dir, out, force, json } => cli::merge(&dir, out.as_deref(), force, json),
         Command::Validate { config, wind, tolerance, json } => cli::validate(&config, &wind, tolerance, json),
         Command::Winds { command: WindsCommand::Import { file, db, id, site, date } } => {
             cli::winds_import(&file, &db, &id, &site, &date)

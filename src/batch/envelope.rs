@@ -243,6 +243,20 @@ impl Tail {
         }
     }
 
+    /// A tail holding `values` (a saved partial), cut to `k`.
+    pub fn from_values(is_min: bool, values: Vec<f64>, k: usize) -> Tail {
+        let mut tail = Tail::new(is_min);
+        for v in values {
+            tail.push(v, k);
+        }
+        tail
+    }
+
+    /// The kept values (unordered).
+    pub fn values(&self) -> &[f64] {
+        &self.values
+    }
+
     fn merge(&mut self, other: &Tail, k: usize) {
         for &v in &other.values {
             self.push(v, k);

@@ -5,3 +5,5 @@ pub mod envelope;
 pub mod plan;
 pub mod run;
 pub mod outputs;
+pub mod partial;
+pub mod shard;

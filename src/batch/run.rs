@@ -15,7 +15,7 @@ use crate::simulate::plane_wind;
 use crate::wind::Ensemble;
 
 /// Where the time of a run goes, summed over worker threads.
-#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Timing {
     /// Generating profiles, projecting and sampling them on the output grid, s.
     pub wind_s: f64,
@@ -26,7 +26,8 @@ pub struct Timing {
 }
 
 impl Timing {
-    fn add(&mut self, other: &Timing) {
+    /// Add another's times.
+    pub fn add(&mut self, other: &Timing) {
         self.wind_s += other.wind_s;
         self.propagate_s += other.propagate_s;
         self.reduce_s += other.reduce_s;
@@ -237,92 +238,131 @@ impl<'a> Engine<'a> {
         pilot
     }
 
-    /// Run every block; `progress(winds_done)` is called as blocks finish.
+    /// The envelope layout from the pilot, or `None` when the ensemble is no larger than
+    /// the pilot and every value is kept (exact statistics).
+    pub fn layout(&self, threads: &rayon::ThreadPool) -> Option<CellLayout> {
+        (self.blocks.winds > self.pilot_winds).then(|| {
+            let mut pilot = self.pilot(threads);
+            CellLayout::from_pilot(&mut pilot, &self.settings.percentiles, self.blocks.winds)
+        })
+    }
+
+    /// Run every block in one go; `progress(winds_done)` is called as blocks finish.
     ///
     /// An ensemble no larger than the pilot keeps every cell value and its envelope
     /// statistics are exact; a larger one runs the pilot first, then counts values in the
     /// brackets the pilot gives (see [`super::envelope`]).
     pub fn run(&self, threads: &rayon::ThreadPool, progress: &(dyn Fn(u64) + Sync)) -> RunResult {
         let start = Instant::now();
-        let layout = (self.blocks.winds > self.pilot_winds).then(|| {
-            let mut pilot = self.pilot(threads);
-            CellLayout::from_pilot(&mut pilot, &self.settings.percentiles, self.blocks.winds)
-        });
+        let layout = self.layout(threads);
         let pilot_s = start.elapsed().as_secs_f64();
-        let accumulators: Vec<Mutex<(Option<EnvelopeCounts>, Timing)>> = (0..threads.current_num_threads())
-            .map(|_| Mutex::new((layout.as_ref().map(CellLayout::empty), Timing::default())))
-            .collect();
-        let done = AtomicU64::new(0);
+        let mut state = RunState::new(layout);
+        let all: Vec<u64> = (0..self.blocks.count()).collect();
+        self.run_blocks(threads, &all, &mut state, usize::MAX, &mut |_| Ok(()), progress)
+            .expect("no checkpoint to fail");
+        let mut result = self.finish(state);
+        result.pilot_s = pilot_s;
+        result.run_s = start.elapsed().as_secs_f64();
+        result
+    }
+
+    /// Run `blocks` (skipping those `state` has done) and add them to `state`; after every
+    /// `chunk` blocks, `checkpoint(state)` may save it, so an interrupted run loses at most
+    /// one chunk. The state is the same whatever the chunking, threads or scheduling.
+    pub fn run_blocks(
+        &self,
+        threads: &rayon::ThreadPool,
+        blocks: &[u64],
+        state: &mut RunState,
+        chunk: usize,
+        checkpoint: &mut dyn FnMut(&RunState) -> Result<()>,
+        progress: &(dyn Fn(u64) + Sync),
+    ) -> Result<()> {
+        let todo: Vec<u64> = blocks.iter().copied().filter(|b| !state.blocks.contains_key(b)).collect();
+        let done = AtomicU64::new(state.blocks.values().map(|b| b.0.sources.len() as u64).sum());
         let cells = self.cells();
-        let shift = |cell: usize| layout.as_ref().map_or(0.0, |l| l.shift[cell]);
-        let results: Vec<(BlockOutcome, Vec<Vec<f64>>)> = threads.install(|| {
-            (0..self.blocks.count())
-                .into_par_iter()
-                .map_init(
-                    || self.scratch(),
-                    |scratch, b| {
-                        let me = rayon::current_thread_index().expect("inside the pool");
-                        let mut guard = accumulators[me].lock().expect("one worker per accumulator");
-                        let (counts, timing) = &mut *guard;
-                        let mut sums = vec![[0.0; 2]; cells];
-                        let mut range = vec![[f64::INFINITY, f64::NEG_INFINITY]; cells];
-                        let mut kept = vec![Vec::new(); if layout.is_none() { cells } else { 0 }];
-                        let Scratch { lanes, staged } = scratch;
-                        let mut count = |staged: &mut Staged, timing: &mut Timing| {
-                            let t = Instant::now();
-                            for cell in 0..cells {
-                                let s = shift(cell);
-                                let (mut s1, mut s2) = (sums[cell][0], sums[cell][1]);
-                                let [mut lo, mut hi] = range[cell];
-                                for &v in staged.cell(cell) {
-                                    let d = v - s;
-                                    s1 += d;
-                                    s2 += d * d;
-                                    lo = lo.min(v);
-                                    hi = hi.max(v);
-                                }
-                                (sums[cell], range[cell]) = ([s1, s2], [lo, hi]);
-                                match (counts.as_mut(), &layout) {
-                                    (Some(counts), Some(layout)) => {
-                                        for &v in staged.cell(cell) {
-                                            layout.push(cell, v, counts);
-                                        }
+        let layout = state.layout.as_ref();
+        let shift = |cell: usize| layout.map_or(0.0, |l| l.shift[cell]);
+        for part in todo.chunks(chunk.max(1)) {
+            let accumulators: Vec<Mutex<(Option<EnvelopeCounts>, Timing)>> = (0..threads.current_num_threads())
+                .map(|_| Mutex::new((layout.map(CellLayout::empty), Timing::default())))
+                .collect();
+            let results: Vec<(BlockOutcome, Vec<Vec<f64>>)> = threads.install(|| {
+                part.par_iter()
+                    .map_init(
+                        || self.scratch(),
+                        |scratch, &b| {
+                            let me = rayon::current_thread_index().expect("inside the pool");
+                            let mut guard = accumulators[me].lock().expect("one worker per accumulator");
+                            let (counts, timing) = &mut *guard;
+                            let mut sums = vec![[0.0; 2]; cells];
+                            let mut range = vec![[f64::INFINITY, f64::NEG_INFINITY]; cells];
+                            let mut kept = vec![Vec::new(); if layout.is_none() { cells } else { 0 }];
+                            let Scratch { lanes, staged } = scratch;
+                            let mut count = |staged: &mut Staged, timing: &mut Timing| {
+                                let t = Instant::now();
+                                for cell in 0..cells {
+                                    let s = shift(cell);
+                                    let (mut s1, mut s2) = (sums[cell][0], sums[cell][1]);
+                                    let [mut lo, mut hi] = range[cell];
+                                    for &v in staged.cell(cell) {
+                                        let d = v - s;
+                                        s1 += d;
+                                        s2 += d * d;
+                                        lo = lo.min(v);
+                                        hi = hi.max(v);
                                     }
-                                    _ => kept[cell].extend_from_slice(staged.cell(cell)),
+                                    (sums[cell], range[cell]) = ([s1, s2], [lo, hi]);
+                                    match (counts.as_mut(), layout) {
+                                        (Some(counts), Some(layout)) => {
+                                            for &v in staged.cell(cell) {
+                                                layout.push(cell, v, counts);
+                                            }
+                                        }
+                                        _ => kept[cell].extend_from_slice(staged.cell(cell)),
+                                    }
                                 }
-                            }
-                            staged.winds = 0;
-                            timing.reduce_s += t.elapsed().as_secs_f64();
-                        };
-                        let indices: Vec<u64> = self.blocks.range(b).collect();
-                        let mut outcome = self.simulate(&indices, lanes, timing, |windows, ok, timing| {
-                            staged.add(windows, ok);
-                            if staged.full() {
-                                count(staged, timing);
-                            }
-                        });
-                        count(staged, timing);
-                        outcome.sums = sums;
-                        outcome.range = range;
-                        let n = self.blocks.range(b).count() as u64;
-                        progress(done.fetch_add(n, Ordering::Relaxed) + n);
-                        (outcome, kept)
-                    },
-                )
-                .collect()
-        });
-        let mut timing = Timing::default();
-        let mut counts = layout.as_ref().map(CellLayout::empty);
-        for acc in accumulators {
-            let (c, t) = acc.into_inner().expect("workers finished");
-            if let (Some(all), Some(c), Some(layout)) = (counts.as_mut(), c, &layout) {
-                all.merge(&c, layout);
+                                staged.winds = 0;
+                                timing.reduce_s += t.elapsed().as_secs_f64();
+                            };
+                            let indices: Vec<u64> = self.blocks.range(b).collect();
+                            let mut outcome = self.simulate(&indices, lanes, timing, |windows, ok, timing| {
+                                staged.add(windows, ok);
+                                if staged.full() {
+                                    count(staged, timing);
+                                }
+                            });
+                            count(staged, timing);
+                            outcome.sums = sums;
+                            outcome.range = range;
+                            let n = indices.len() as u64;
+                            progress(done.fetch_add(n, Ordering::Relaxed) + n);
+                            (outcome, kept)
+                        },
+                    )
+                    .collect()
+            });
+            for acc in accumulators {
+                let (c, t) = acc.into_inner().expect("workers finished");
+                if let (Some(all), Some(c), Some(layout)) = (state.counts.as_mut(), c, layout) {
+                    all.merge(&c, layout);
+                }
+                state.timing.add(&t);
             }
-            timing.add(&t);
+            for (outcome, kept) in results {
+                state.blocks.insert(outcome.block, (outcome, kept));
+            }
+            checkpoint(state)?;
         }
-        let mut outcomes = Vec::with_capacity(results.len());
-        let mut exact = layout.is_none().then(|| vec![Vec::new(); cells]);
-        for (outcome, kept) in results {
+        Ok(())
+    }
+
+    /// The statistics of a state holding every block.
+    pub fn finish(&self, state: RunState) -> RunResult {
+        let cells = self.cells();
+        let mut outcomes = Vec::with_capacity(state.blocks.len());
+        let mut exact = state.layout.is_none().then(|| vec![Vec::new(); cells]);
+        for (_, (outcome, kept)) in state.blocks {
             if let Some(exact) = exact.as_mut() {
                 for (cell, values) in kept.into_iter().enumerate() {
                     exact[cell].extend(values);
@@ -330,7 +370,7 @@ impl<'a> Engine<'a> {
             }
             outcomes.push(outcome);
         }
-        let envelope = match (layout, counts, exact) {
+        let envelope = match (state.layout, state.counts, exact) {
             (Some(layout), Some(counts), _) => EnvelopeData::Sketch { layout, counts },
             (_, _, Some(mut values)) => {
                 for v in &mut values {
@@ -340,7 +380,37 @@ impl<'a> Engine<'a> {
             }
             _ => unreachable!("a layout comes with its counts"),
         };
-        RunResult { envelope, outcomes, timing, pilot_s, run_s: start.elapsed().as_secs_f64() }
+        RunResult { envelope, outcomes, timing: state.timing, pilot_s: 0.0, run_s: 0.0 }
+    }
+}
+
+/// What a run (or a shard) has done so far: mergeable, and saved as a partial.
+#[derive(Debug, Clone)]
+pub struct RunState {
+    /// The envelope layout (`None`: exact, every value kept).
+    pub layout: Option<CellLayout>,
+    /// Envelope counts of the done blocks (with a layout).
+    pub counts: Option<EnvelopeCounts>,
+    /// Done blocks, by number: outcome and, without a layout, the kept cell values.
+    pub blocks: std::collections::BTreeMap<u64, (BlockOutcome, Vec<Vec<f64>>)>,
+    /// Time per phase so far.
+    pub timing: Timing,
+}
+
+impl RunState {
+    /// Nothing done yet.
+    pub fn new(layout: Option<CellLayout>) -> RunState {
+        let counts = layout.as_ref().map(CellLayout::empty);
+        RunState { layout, counts, blocks: Default::default(), timing: Timing::default() }
+    }
+
+    /// Add another state's blocks and counts (shards of one plan).
+    pub fn merge(&mut self, other: RunState) {
+        if let (Some(a), Some(b), Some(layout)) = (self.counts.as_mut(), other.counts.as_ref(), self.layout.as_ref()) {
+            a.merge(b, layout);
+        }
+        self.blocks.extend(other.blocks);
+        self.timing.add(&other.timing);
     }
 }
 

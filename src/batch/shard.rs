@@ -1,0 +1,228 @@
+//! Scale-out: a plan cut into shards of whole blocks, a Slurm job array that runs them,
+//! and the merge that turns their partials into the outputs `windload run` writes.
+//!
+//! A plan directory holds `plan.json` (the config, seed, ensemble size and each shard's
+//! blocks), `layout.json` (the envelope layout from the pilot, computed once so every
+//! shard counts alike), `windload.sbatch` and `merge.sbatch` (Slurm batch scripts) and
+//! `submit.sh` (submits the array, then the merge with `--dependency=afterok`). Shards
+//! write `partials/shard-K.part`; merging adds them up block by block in block order,
+//! so the outputs equal a single-process run's for any number of shards.
+
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+
+use super::envelope::CellLayout;
+use super::partial::{self, Identity};
+use super::run::{Engine, RunState};
+use crate::config::{ConfigSource, Setup};
+use crate::error::{Error, Result};
+
+/// `plan.json`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Plan {
+    /// Plan format version.
+    pub format_version: u32,
+    /// Engine version that made the plan.
+    pub engine_version: String,
+    /// The config, as an absolute path.
+    pub config: PathBuf,
+    /// SHA-256 of the config text when planned; shards refuse a changed config.
+    pub config_sha256: String,
+    /// Master seed.
+    pub seed: u64,
+    /// Ensemble size.
+    pub winds: u64,
+    /// Winds per block.
+    pub block_size: u64,
+    /// Blocks of each shard.
+    pub shards: Vec<Range<u64>>,
+}
+
+const PLAN: &str = "plan.json";
+const LAYOUT: &str = "layout.json";
+
+/// Partial file of shard `k`.
+pub fn shard_partial(dir: &Path, k: usize) -> PathBuf {
+    dir.join("partials").join(format!("shard-{k}.part"))
+}
+
+/// Cut `blocks` into `shards` contiguous runs of whole blocks, as even as possible.
+pub fn split(blocks: u64, shards: u64) -> Vec<Range<u64>> {
+    (0..shards).map(|k| (k * blocks / shards)..((k + 1) * blocks / shards)).collect()
+}
+
+/// `windload plan`: write the plan directory for `shards` shards.
+pub fn make_plan(engine: &Engine, threads: &rayon::ThreadPool, config: &Path, shards: u64, dir: &Path) -> Result<Plan> {
+    let blocks = engine.blocks.count();
+    if shards == 0 || shards > blocks {
+        return Err(Error::Input(format!(
+            "--shards {shards}: choose 1 to {blocks} (the ensemble has {blocks} blocks of {} winds)",
+            engine.blocks.block_size
+        )));
+    }
+    let config = std::fs::canonicalize(config).map_err(|e| Error::Input(format!("{}: {e}", config.display())))?;
+    let plan = Plan {
+        format_version: partial::FORMAT_VERSION,
+        engine_version: env!("CARGO_PKG_VERSION").into(),
+        config,
+        config_sha256: engine.setup.sha256.clone(),
+        seed: engine.ensemble.seed(),
+        winds: engine.blocks.winds,
+        block_size: engine.blocks.block_size,
+        shards: split(blocks, shards),
+    };
+    std::fs::create_dir_all(dir.join("partials")).map_err(|e| Error::writing(dir, e))?;
+    let layout = engine.layout(threads);
+    write_json(&dir.join(LAYOUT), &layout)?;
+    write_json(&dir.join(PLAN), &plan)?;
+    let exe = std::env::current_exe().map_err(|e| Error::Output(format!("cannot locate the windload binary: {e}")))?;
+    let dir_abs = std::fs::canonicalize(dir).map_err(|e| Error::writing(dir, e))?;
+    for (name, text) in slurm_scripts(&exe, &dir_abs, shards) {
+        let path = dir.join(name);
+        std::fs::write(&path, text).map_err(|e| Error::writing(&path, e))?;
+        make_executable(&path)?;
+    }
+    Ok(plan)
+}
+
+fn make_executable(path: &Path) -> Result<()> {
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o755)).map_err(|e| Error::writing(path, e))
+}
+
+fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<()> {
+    let text = serde_json::to_vec_pretty(value).expect("plan files serialise");
+    let tmp = path.with_extension("json.tmp");
+    std::fs::write(&tmp, text).map_err(|e| Error::writing(&tmp, e))?;
+    std::fs::rename(&tmp, path).map_err(|e| Error::writing(path, e))
+}
+
+/// The batch scripts of a plan. Site settings (partition, time limit, account) go in the
+/// `#SBATCH` lines; see the README's "Running on a cluster".
+fn slurm_scripts(exe: &Path, dir: &Path, shards: u64) -> [(&'static str, String); 3] {
+    let (exe, dir) = (exe.display(), dir.display());
+    let array = format!(
+        "#!/bin/bash\n\
+         #SBATCH --job-name=windload-shard\n\
+         #SBATCH --array=0-{last}\n\
+         #SBATCH --output={dir}/logs/shard-%a.log\n\
+         # Site settings, e.g.: #SBATCH --partition=batch  --time=02:00:00  --account=loads\n\
+         set -euo pipefail\n\
+         exec {exe} run --plan {dir} --shard \"$SLURM_ARRAY_TASK_ID\"\n",
+        last = shards - 1
+    );
+    let merge = format!(
+        "#!/bin/bash\n\
+         #SBATCH --job-name=windload-merge\n\
+         #SBATCH --output={dir}/logs/merge.log\n\
+         set -euo pipefail\n\
+         exec {exe} merge {dir}\n"
+    );
+    let submit = format!(
+        "#!/bin/bash\n\
+         # Submit the shards as a job array, then the merge once every shard has succeeded.\n\
+         set -euo pipefail\n\
+         mkdir -p {dir}/logs\n\
+         array=$(sbatch --parsable {dir}/windload.sbatch)\n\
+         merge=$(sbatch --parsable --kill-on-invalid-dep=yes --dependency=afterok:\"${{array%%;*}}\" {dir}/merge.sbatch)\n\
+         echo \"$array $merge\"\n"
+    );
+    [("windload.sbatch", array), ("merge.sbatch", merge), ("submit.sh", submit)]
+}
+
+/// A plan read back, with its engine and layout.
+pub struct Planned<'a> {
+    /// The plan.
+    pub plan: Plan,
+    /// Its engine.
+    pub engine: Engine<'a>,
+    /// The layout every shard counts with.
+    pub layout: Option<CellLayout>,
+    /// What partials of this plan must carry.
+    pub identity: Identity,
+}
+
+/// Read `plan.json` and load its config (which must not have changed).
+pub fn read_plan(dir: &Path) -> Result<(Plan, Setup)> {
+    let path = dir.join(PLAN);
+    let text = std::fs::read_to_string(&path).map_err(|e| Error::Input(format!("cannot read plan {}: {e}", path.display())))?;
+    let plan: Plan = serde_json::from_str(&text).map_err(|e| Error::Input(format!("{}: not a windload plan: {e}", path.display())))?;
+    if plan.format_version != partial::FORMAT_VERSION || plan.engine_version != env!("CARGO_PKG_VERSION") {
+        return Err(Error::Input(format!(
+            "{}: made by windload {} (format {}), this is {}: plan again",
+            path.display(),
+            plan.engine_version,
+            plan.format_version,
+            env!("CARGO_PKG_VERSION")
+        )));
+    }
+    let setup = Setup::load(ConfigSource::File(plan.config.clone()))?;
+    if setup.sha256 != plan.config_sha256 {
+        return Err(Error::Input(format!(
+            "{}: the config {} changed since it was planned (SHA-256 {} then, {} now): plan again",
+            path.display(),
+            plan.config.display(),
+            plan.config_sha256,
+            setup.sha256
+        )));
+    }
+    Ok((plan, setup))
+}
+
+impl<'a> Planned<'a> {
+    /// The engine and layout of a plan read by [`read_plan`].
+    pub fn new(dir: &Path, plan: Plan, setup: &'a Setup) -> Result<Planned<'a>> {
+        let engine = Engine::new(setup, Some(plan.winds), Some(plan.seed))?;
+        let path = dir.join(LAYOUT);
+        let text = std::fs::read(&path).map_err(|e| Error::Input(format!("cannot read {}: {e}", path.display())))?;
+        let layout: Option<CellLayout> =
+            serde_json::from_slice(&text).map_err(|e| Error::Input(format!("{}: not a windload layout: {e}", path.display())))?;
+        let identity = partial::identity(&engine, layout.as_ref());
+        Ok(Planned { plan, engine, layout, identity })
+    }
+
+    /// The blocks of shard `k`.
+    pub fn shard_blocks(&self, k: usize) -> Result<Vec<u64>> {
+        self.plan.shards.get(k).map(|r| r.clone().collect()).ok_or_else(|| {
+            Error::Input(format!("--shard {k}: the plan has shards 0 to {}", self.plan.shards.len() - 1))
+        })
+    }
+
+    /// The state saved in `path`, or a new one when there is none.
+    pub fn resume(&self, path: &Path) -> Result<RunState> {
+        if path.exists() {
+            partial::read(path, &self.identity, self.layout.clone())
+        } else {
+            Ok(RunState::new(self.layout.clone()))
+        }
+    }
+
+    /// Every shard's partial, merged; an error names the shards missing or incomplete.
+    pub fn merged(&self, dir: &Path) -> Result<RunState> {
+        let mut state = RunState::new(self.layout.clone());
+        let mut missing = Vec::new();
+        for (k, blocks) in self.plan.shards.iter().enumerate() {
+            let path = shard_partial(dir, k);
+            if !path.exists() {
+                missing.push(k);
+                continue;
+            }
+            let part = partial::read(&path, &self.identity, self.layout.clone())?;
+            if blocks.clone().any(|b| !part.blocks.contains_key(&b)) {
+                missing.push(k);
+                continue;
+            }
+            state.merge(part);
+        }
+        if !missing.is_empty() {
+            return Err(Error::Input(format!(
+                "{}: shards {missing:?} of {} have not finished (no complete partial in {}); run them, then merge",
+                dir.display(),
+                self.plan.shards.len(),
+                dir.join("partials").display()
+            )));
+        }
+        Ok(state)
+    }
+}
