@@ -189,6 +189,8 @@ pub struct RunOptions {
     pub force: bool,
     /// Print the summary as JSON.
     pub json: bool,
+    /// Least seconds between checkpoints.
+    pub checkpoint_s: f64,
 }
 
 /// Progress on stderr: a bar with winds/s and ETA on a terminal, a plain line every few
@@ -235,9 +237,6 @@ impl Progress {
     }
 }
 
-/// Seconds between checkpoints of a run or shard.
-const CHECKPOINT_S: f64 = 10.0;
-
 fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
     if threads == Some(0) {
         return Err(Error::Input("--threads 0: give at least one thread".into()));
@@ -248,7 +247,7 @@ fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
         .map_err(|e| Error::Input(format!("cannot start {} worker threads: {e}", threads.unwrap_or(0))))
 }
 
-/// Run `blocks` into `state`, saving it to `path` at most every [`CHECKPOINT_S`] seconds.
+/// Run `blocks` into `state`, saving it to `path` at most every `checkpoint_s` seconds.
 fn run_with_checkpoints(
     engine: &Engine,
     pool: &rayon::ThreadPool,
@@ -256,6 +255,7 @@ fn run_with_checkpoints(
     state: &mut RunState,
     path: &Path,
     identity: &partial::Identity,
+    checkpoint_s: f64,
 ) -> Result<()> {
     let done = state.blocks.len();
     if done > 0 {
@@ -264,7 +264,7 @@ fn run_with_checkpoints(
     let progress = Progress::new(engine.blocks.winds);
     let mut last = Instant::now();
     let mut save = |s: &RunState| {
-        if last.elapsed().as_secs_f64() < CHECKPOINT_S {
+        if last.elapsed().as_secs_f64() < checkpoint_s {
             return Ok(());
         }
         last = Instant::now();
@@ -301,7 +301,7 @@ pub fn run(config: &Path, opts: &RunOptions) -> Result<()> {
     let identity = partial::identity(&engine, layout.as_ref());
     let mut state = if resuming { partial::read(&checkpoint, &identity, layout)? } else { RunState::new(layout) };
     let all: Vec<u64> = (0..engine.blocks.count()).collect();
-    run_with_checkpoints(&engine, &pool, &all, &mut state, &checkpoint, &identity)?;
+    run_with_checkpoints(&engine, &pool, &all, &mut state, &checkpoint, &identity, opts.checkpoint_s)?;
     let mut result = engine.finish(state);
     result.pilot_s = pilot_s;
     result.run_s = start.elapsed().as_secs_f64();
@@ -313,7 +313,7 @@ pub fn run(config: &Path, opts: &RunOptions) -> Result<()> {
 }
 
 /// `windload run --plan DIR --shard K`: one shard of a plan, into `DIR/partials/`.
-pub fn run_shard(dir: &Path, shard: usize, threads: Option<usize>) -> Result<()> {
+pub fn run_shard(dir: &Path, shard: usize, threads: Option<usize>, checkpoint_s: f64) -> Result<()> {
     let (plan, setup) = read_plan(dir)?;
     let planned = Planned::new(dir, plan, &setup)?;
     let blocks = planned.shard_blocks(shard)?;
@@ -321,7 +321,7 @@ pub fn run_shard(dir: &Path, shard: usize, threads: Option<usize>) -> Result<()>
     let path = shard_partial(dir, shard);
     std::fs::create_dir_all(dir.join("partials")).map_err(|e| Error::writing(dir, e))?;
     let mut state = planned.resume(&path)?;
-    run_with_checkpoints(&planned.engine, &pool, &blocks, &mut state, &path, &planned.identity)?;
+    run_with_checkpoints(&planned.engine, &pool, &blocks, &mut state, &path, &planned.identity, checkpoint_s)?;
     partial::write(&path, &planned.identity, &state)?;
     eprintln!("shard {shard}: blocks {}..{} written to {}", blocks[0], blocks[blocks.len() - 1] + 1, path.display());
     Ok(())

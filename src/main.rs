@@ -67,6 +67,9 @@ enum Command {
         /// Print the summary as JSON.
         #[arg(long)]
         json: bool,
+        /// Least seconds between checkpoints, which let the same command resume after a crash.
+        #[arg(long, default_value_t = 10.0)]
+        checkpoint_s: f64,
     },
     /// Cut the ensemble into K shards of whole blocks; write the plan, its envelope
     /// layout and a Slurm job array (plus a dependent merge job) into DIR.
@@ -169,9 +172,11 @@ fn main() -> ExitCode {
             };
             cli::simulate(&config, &wind, coverage, &out)
         }
-        Command::Run { config, out, plan, shard, winds, seed, threads, force, json } => match (config, out, plan, shard) {
-            (Some(config), Some(out), _, _) => cli::run(&config, &RunOptions { out, winds, seed, threads, force, json }),
-            (_, _, Some(plan), Some(shard)) => cli::run_shard(&plan, shard, threads),
+        Command::Run { config, out, plan, shard, winds, seed, threads, force, json, checkpoint_s } => match (config, out, plan, shard) {
+            (Some(config), Some(out), _, _) => {
+                cli::run(&config, &RunOptions { out, winds, seed, threads, force, json, checkpoint_s })
+            }
+            (_, _, Some(plan), Some(shard)) => cli::run_shard(&plan, shard, threads, checkpoint_s),
             _ => unreachable!("clap requires CONFIG with --out, or --plan with --shard"),
         },
         Command::Plan { config, shards, out, winds, seed, threads } => cli::plan(&config, shards, &out, winds, seed, threads),
