@@ -330,3 +330,40 @@ fn print_summary(engine: &Engine, loads: &[outputs::DesignLoad], failed: usize, 
         );
     }
 }
+
+/// `windload check --baseline DIR --candidate DIR`: exits 1 when a statistic changed
+/// beyond the noise and the tolerance (see [`crate::check`]).
+pub fn check_runs(baseline: &Path, candidate: &Path, rtol: f64, top: usize, json: bool) -> Result<()> {
+    let comparison = crate::check::compare(baseline, candidate, rtol, top)?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&comparison).expect("comparison serialises"));
+    } else {
+        print!("{}", comparison.table());
+    }
+    if comparison.counts.changed > 0 {
+        return Err(Error::Check(format!(
+            "{} of {} statistics changed beyond the noise and --rtol {rtol}",
+            comparison.counts.changed, comparison.counts.compared
+        )));
+    }
+    Ok(())
+}
+
+/// `windload check --convergence DIR`: exits 1 when the halves of the ensemble disagree.
+pub fn check_convergence(dir: &Path, precision: f64, json: bool) -> Result<()> {
+    let report = crate::check::convergence(dir, precision)?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&report).expect("report serialises"));
+    } else {
+        print!("{}", report.table());
+    }
+    if !report.agree {
+        return Err(Error::Check(format!(
+            "the halves of {} disagree beyond the noise in {} of {} design-load statistics",
+            dir.display(),
+            report.disagreeing,
+            report.rows.len()
+        )));
+    }
+    Ok(())
+}

@@ -22,3 +22,4 @@ pub mod vehicle;
 pub mod cli;
 pub mod reduce;
 pub mod batch;
+pub mod check;

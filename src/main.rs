@@ -74,6 +74,32 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Compare two runs' design loads and envelopes beyond Monte Carlo noise (exit 1 when
+    /// changed, 2 when not comparable), or check one run's convergence.
+    #[command(group(ArgGroup::new("mode").required(true).args(["baseline", "convergence"])))]
+    Check {
+        /// The reference run directory.
+        #[arg(long, requires = "candidate")]
+        baseline: Option<PathBuf>,
+        /// The run directory judged against the baseline.
+        #[arg(long, requires = "baseline")]
+        candidate: Option<PathBuf>,
+        /// One run directory: split its winds by even and odd index and compare the halves.
+        #[arg(long, conflicts_with_all = ["baseline", "candidate", "rtol", "top"])]
+        convergence: Option<PathBuf>,
+        /// Smallest relative difference that counts as a change.
+        #[arg(long, default_value_t = 0.02)]
+        rtol: f64,
+        /// Relative precision for the needed-winds estimate (--convergence).
+        #[arg(long, default_value_t = 0.01, requires = "convergence")]
+        precision: f64,
+        /// Rows of the report, the most significant first.
+        #[arg(long, default_value_t = 20)]
+        top: usize,
+        /// Print the report as JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// Wind profiles: import soundings into a wind_db, export an ensemble.
     Winds {
         #[command(subcommand)]
@@ -130,6 +156,16 @@ fn main() -> ExitCode {
             cli::run(&config, &RunOptions { out, winds, seed, threads, force, json })
         }
         Command::Validate { config, wind, tolerance, json } => cli::validate(&config, &wind, tolerance, json),
+        Command::Check { baseline, candidate, convergence, rtol, precision, top, json } => match convergence {
+            Some(dir) => cli::check_convergence(&dir, precision, json),
+            None => cli::check_runs(
+                &baseline.expect("clap requires --baseline or --convergence"),
+                &candidate.expect("clap requires --candidate with --baseline"),
+                rtol,
+                top,
+                json,
+            ),
+        },
         Command::Winds { command: WindsCommand::Import { file, db, id, site, date } } => {
             cli::winds_import(&file, &db, &id, &site, &date)
         }

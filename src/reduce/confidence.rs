@@ -38,6 +38,26 @@ pub fn lower_bound_index(n: usize, q: f64, gamma: f64) -> Option<usize> {
     (r > 0).then(|| r - 1)
 }
 
+/// 0-based indices into the ascending sample (size `n`) of the two-sided
+/// `gamma`-confidence interval `[X_(lo), X_(hi)]` of the `p`-quantile, for any `p` in
+/// `(0, 1)`; `None` for a side that even the sample's extreme cannot bound (the interval is
+/// open there).
+///
+/// Each side is a one-sided bound at `(1 + gamma)/2`, so the interval misses `ξ_p` with
+/// probability at most `1 − gamma`. The upper side is [`upper_bound_index`]. The lower side
+/// is [`lower_bound_index`] for every `p`, not only small ones: `P(X_(k) ≤ ξ_p) =
+/// P(Bin(N, p) ≥ k)`, which is at least the side's level exactly when
+/// `P(Bin(N, p) ≤ k − 1)` is at most one minus it — the rule `lower_bound_index` applies.
+/// For a large `p` that sums about `N·p` binomial terms, still cheap for the ensembles
+/// compared here.
+///
+/// # Panics
+/// If `p` or `gamma` is outside `(0, 1)`.
+pub fn interval_indices(n: usize, p: f64, gamma: f64) -> (Option<usize>, Option<usize>) {
+    let side = 0.5 * (1.0 + gamma);
+    (lower_bound_index(n, p, side), upper_bound_index(n, p, side))
+}
+
 /// Smallest sample size `N` for which the sample maximum is an upper `gamma`-confidence
 /// bound of the `p`-quantile: `1 − p^N ≥ γ`, i.e. `N ≥ ln(1 − γ) / ln p`.
 /// (1705 for `p` = 0.99865 at `γ` = 0.90, 2218 at 0.95, 230 for `p` = 0.99 at 0.90.)
@@ -189,6 +209,28 @@ mod tests {
         // Lower bound of the 0.1-quantile from 7 values at 50 %: the minimum.
         assert_eq!(lower_bound_index(7, 0.1, 0.5), Some(0));
         assert_eq!(lower_bound_index(5, 0.1, 0.5), None);
+    }
+
+    #[test]
+    fn two_sided_intervals() {
+        // N = 10, median, 90 % two-sided: each side at 95 %. P(Bin(10, ½) ≤ 7) = 0.9453 <
+        // 0.95, ≤ 8: 0.9893 → upper k = 9 (index 8); the lower side mirrors it (index 1).
+        assert_eq!(interval_indices(10, 0.5, 0.9), (Some(1), Some(8)));
+        // A high quantile from few values: the lower side exists, the upper does not.
+        let (lo, hi) = interval_indices(100, 0.99, 0.9);
+        assert_eq!(hi, None);
+        // Lower side of ξ_0.99 from 100 values at 95 %: the largest k with
+        // P(Bin(100, 0.99) ≤ k − 1) ≤ 0.05; P(≤ 96) = 0.0184, P(≤ 97) = 0.0794 → k = 97.
+        assert_eq!(lo, Some(96));
+        // Mirror symmetry for every N and level: lo(p) + hi(1 − p) = N − 1.
+        for n in [50usize, 137, 1000] {
+            for p in [0.1, 0.3, 0.5] {
+                let (lo_p, hi_p) = interval_indices(n, p, 0.8);
+                let (lo_m, hi_m) = interval_indices(n, 1.0 - p, 0.8);
+                assert_eq!(lo_p.unwrap() + hi_m.unwrap(), n - 1, "n {n} p {p}");
+                assert_eq!(hi_p.unwrap() + lo_m.unwrap(), n - 1, "n {n} p {p}");
+            }
+        }
     }
 
     #[test]
