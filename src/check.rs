@@ -52,11 +52,21 @@
 //!
 //! # Convergence of one run (`--convergence DIR`)
 //!
-//! The winds are split by the parity of `wind_index`. Sources are contiguous ranges of
-//! indices, so a split into first and second half would put different sources in each
-//! half; even and odd indices interleave every source alike. The design-load percentiles of
-//! each half are recomputed with their order-statistic intervals, and the halves agree when
-//! every pair of intervals overlaps.
+//! The winds are split in two halves, A and B, by a hash of `wind_index` (the top bit of
+//! its SplitMix64 mix, [`half_of`]). The obvious splits are biased: sources are contiguous
+//! ranges of indices, so first versus second half puts different sources in each half; and
+//! sources cycle through their members, so even versus odd does too — the design sweep's
+//! member `j` has direction `j % n_directions`, and with the four default directions the
+//! even indices get every head wind and the odd ones every tail wind, which are the
+//! ensemble's largest loads of opposite sign. A hash is deterministic and unrelated to any
+//! such period. The design-load percentiles of each half are recomputed with their
+//! order-statistic intervals, and the halves agree when every pair of intervals overlaps.
+//! Unlike a comparison there is no tolerance to absorb the few pairs that noise alone puts
+//! beyond their intervals (about 2 % each at γ = 0.9), so the halves' intervals are
+//! Bonferroni-corrected over the `m` statistics reported: each is at confidence
+//! `1 − (1 − γ)/m`, and a disagreement anywhere has probability below about `1 − γ` when the
+//! halves come from one distribution. The price is that a tail the half cannot bound at that
+//! confidence stays open and cannot disagree; the report shows each half's interval.
 //!
 //! The winds needed for a relative precision ε are an **estimate**: the interval's
 //! half-width in ranks is about `z·√(q(1 − q)N)`, so in value it is about
@@ -377,6 +387,18 @@ impl Run {
     }
 }
 
+/// [`interval_indices`] remembered by (N, level, confidence): a comparison asks for a few
+/// distinct ones tens of thousands of times, and each costs a sum of about `N·level`
+/// binomial terms.
+#[derive(Default)]
+struct Intervals(HashMap<(usize, u64, u64), (Option<usize>, Option<usize>)>);
+
+impl Intervals {
+    fn get(&mut self, n: usize, level: f64, confidence: f64) -> (Option<usize>, Option<usize>) {
+        *self.0.entry((n, level.to_bits(), confidence.to_bits())).or_insert_with(|| interval_indices(n, level, confidence))
+    }
+}
+
 /// A statistic with its two-sided confidence interval (an open side is ±∞, `null` in JSON).
 #[derive(Debug, Clone, Copy, Serialize)]
 pub struct Estimate {
@@ -390,11 +412,11 @@ pub struct Estimate {
 
 impl Estimate {
     /// The percentile at `level` of an ascending sample with its order-statistic interval.
-    fn order_statistics(sorted: &[f64], level: f64, confidence: f64) -> Estimate {
+    fn order_statistics(sorted: &[f64], level: f64, confidence: f64, cache: &mut Intervals) -> Estimate {
         if sorted.is_empty() {
             return Estimate { value: f64::NAN, lower: f64::NEG_INFINITY, upper: f64::INFINITY };
         }
-        let (lo, hi) = interval_indices(sorted.len(), level, confidence);
+        let (lo, hi) = cache.get(sorted.len(), level, confidence);
         Estimate {
             value: percentile_sorted(sorted, level),
             lower: lo.map_or(f64::NEG_INFINITY, |i| sorted[i]),
@@ -404,12 +426,12 @@ impl Estimate {
 
     /// An envelope percentile: the order-statistic interval in ranks, mapped through the
     /// cell's points (see the module documentation).
-    fn envelope(cell: &EnvelopeCell, level: f64, value: f64, confidence: f64) -> Estimate {
+    fn envelope(cell: &EnvelopeCell, level: f64, value: f64, confidence: f64, cache: &mut Intervals) -> Estimate {
         let n = cell.n_winds as usize;
         if n < 2 {
             return Estimate { value, lower: f64::NEG_INFINITY, upper: f64::INFINITY };
         }
-        let (lo, hi) = interval_indices(n, level, confidence);
+        let (lo, hi) = cache.get(n, level, confidence);
         let at = |i: usize, shift: f64| interpolate(&cell.points, (i as f64 / (n - 1) as f64 + shift).clamp(0.0, 1.0));
         Estimate {
             value,
@@ -679,14 +701,15 @@ pub fn compare(baseline: &Path, candidate: &Path, rtol: f64, top: usize) -> Resu
     }
     let names: Vec<String> = base.percentiles.iter().map(|&q| percentile_name(q)).collect();
     let mut rows = Vec::new();
+    let mut cache = Intervals::default();
     let cand_design: HashMap<_, _> = cand.design.iter().map(|(k, _)| (k.id(), k)).collect();
     for (key, _) in &base.design {
         let ckey = cand_design[&key.id()];
         let (bs, cs) = (base.sorted_peaks(key, |_| true)?, cand.sorted_peaks(ckey, |_| true)?);
         for (&q, name) in base.percentiles.iter().zip(&names) {
             let l = level(&key.extreme, q);
-            let (b, c) =
-                (Estimate::order_statistics(&bs, l, base.confidence), Estimate::order_statistics(&cs, l, cand.confidence));
+            let b = Estimate::order_statistics(&bs, l, base.confidence, &mut cache);
+            let c = Estimate::order_statistics(&cs, l, cand.confidence, &mut cache);
             rows.push(judge("design_loads", key, name.clone(), b, c, rtol));
         }
     }
@@ -697,8 +720,8 @@ pub fn compare(baseline: &Path, candidate: &Path, rtol: f64, top: usize) -> Resu
         for (&q, name) in base.percentiles.iter().zip(&names) {
             let l = level(&bc.key.extreme, q);
             let value = |cell: &EnvelopeCell| interpolate(&cell.points, l);
-            let b = Estimate::envelope(bc, l, value(bc), base.confidence);
-            let c = Estimate::envelope(cc, l, value(cc), cand.confidence);
+            let b = Estimate::envelope(bc, l, value(bc), base.confidence, &mut cache);
+            let c = Estimate::envelope(cc, l, value(cc), cand.confidence, &mut cache);
             rows.push(judge("envelopes", &bc.key, name.clone(), b, c, rtol));
         }
     }
@@ -803,10 +826,10 @@ pub struct HalfAgreement {
     pub statistic: String,
     /// The whole run.
     pub all: Estimate,
-    /// Winds with an even index.
-    pub even: Estimate,
-    /// Winds with an odd index.
-    pub odd: Estimate,
+    /// The winds of half A ([`half_of`] false).
+    pub half_a: Estimate,
+    /// The winds of half B.
+    pub half_b: Estimate,
     /// Of the halves' intervals (above 1: disjoint).
     pub separation: f64,
     /// The halves' intervals overlap.
@@ -825,8 +848,10 @@ pub struct Convergence {
     pub run: PathBuf,
     /// Winds in the run (`windload.winds`).
     pub winds: u64,
-    /// Confidence of the intervals.
+    /// Confidence of the whole run's intervals (the run's), which the needed winds refer to.
     pub confidence: f64,
+    /// Confidence of each half's intervals, Bonferroni-corrected over the statistics.
+    pub half_confidence: f64,
     /// Requested relative precision.
     pub precision: f64,
     /// Every pair of halves agrees.
@@ -839,7 +864,16 @@ pub struct Convergence {
     pub rows: Vec<HalfAgreement>,
 }
 
-/// Split the run's winds by the parity of their index and compare the halves' design loads.
+/// Which half of the split a wind belongs to: the top bit of SplitMix64's finaliser of its
+/// index, a fixed pseudo-random assignment that no ordering of sources or members follows.
+pub fn half_of(wind_index: u64) -> bool {
+    let mut z = wind_index.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    (z ^ (z >> 31)) >> 63 == 1
+}
+
+/// Split the run's winds in two halves by [`half_of`] and compare the halves' design loads.
 ///
 /// # Errors
 /// [`Error::Input`] when a file is missing or unreadable or `precision` is not positive.
@@ -849,16 +883,19 @@ pub fn convergence(dir: &Path, precision: f64) -> Result<Convergence> {
     }
     let run = Run::read(dir)?;
     let mut rows = Vec::new();
+    let mut cache = Intervals::default();
+    let family = (run.design.len() * run.percentiles.len()).max(1) as f64;
+    let half_confidence = 1.0 - (1.0 - run.confidence) / family;
     for (key, _) in &run.design {
         let all = run.sorted_peaks(key, |_| true)?;
-        let even = run.sorted_peaks(key, |i| i % 2 == 0)?;
-        let odd = run.sorted_peaks(key, |i| i % 2 == 1)?;
+        let half_a = run.sorted_peaks(key, |i| !half_of(i))?;
+        let half_b = run.sorted_peaks(key, half_of)?;
         for &q in &run.percentiles {
             let l = level(&key.extreme, q);
-            let a = Estimate::order_statistics(&all, l, run.confidence);
-            let e = Estimate::order_statistics(&even, l, run.confidence);
-            let o = Estimate::order_statistics(&odd, l, run.confidence);
-            let separation = separation(&e, &o);
+            let a = Estimate::order_statistics(&all, l, run.confidence, &mut cache);
+            let a_half = Estimate::order_statistics(&half_a, l, half_confidence, &mut cache);
+            let b_half = Estimate::order_statistics(&half_b, l, half_confidence, &mut cache);
+            let separation = separation(&a_half, &b_half);
             let relative_half_width = a.half_width() / a.value.abs();
             let needed = (relative_half_width.is_finite())
                 .then(|| (all.len() as f64 * (relative_half_width / precision).powi(2)).ceil() as u64);
@@ -869,8 +906,8 @@ pub fn convergence(dir: &Path, precision: f64) -> Result<Convergence> {
                 extreme: key.extreme.clone(),
                 statistic: percentile_name(q),
                 all: a,
-                even: e,
-                odd: o,
+                half_a: a_half,
+                half_b: b_half,
                 separation,
                 agree: separation <= 1.0,
                 relative_half_width,
@@ -883,6 +920,7 @@ pub fn convergence(dir: &Path, precision: f64) -> Result<Convergence> {
         run: dir.to_path_buf(),
         winds: run.winds,
         confidence: run.confidence,
+        half_confidence,
         precision,
         agree: disagreeing == 0,
         disagreeing,
@@ -897,16 +935,17 @@ impl Convergence {
         let mut s = String::new();
         let _ = writeln!(
             s,
-            "check --convergence: {} ({} winds, even vs odd wind index, confidence {}), precision {}",
+            "check --convergence: {} ({} winds in halves A and B by a hash of the wind index; confidence {}, halves {:.6}), precision {}",
             self.run.display(),
             self.winds,
             self.confidence,
+            self.half_confidence,
             self.precision
         );
         let _ = writeln!(
             s,
             "{:<16} {:>9} {:>4} {:>9} {:>11} {:>11} {:>11} {:>6} {:>9} {:>14}",
-            "quantity", "station_m", "ext", "stat", "all", "even", "odd", "sep", "rel_hw", "N_needed (est)"
+            "quantity", "station_m", "ext", "stat", "all", "half A", "half B", "sep", "rel_hw", "N_needed (est)"
         );
         for r in &self.rows {
             let _ = writeln!(
@@ -917,8 +956,8 @@ impl Convergence {
                 r.extreme,
                 r.statistic,
                 r.all.value,
-                r.even.value,
-                r.odd.value,
+                r.half_a.value,
+                r.half_b.value,
                 r.separation,
                 r.relative_half_width,
                 r.needed_winds_estimate.map_or("-".to_string(), |n| n.to_string())
@@ -967,5 +1006,20 @@ mod tests {
         assert_eq!(major("0.1.0"), "0.1");
         assert_eq!(major("0.2.3"), "0.2");
         assert_eq!(major("1.4.0"), "1");
+    }
+
+    #[test]
+    fn halves_are_balanced_and_not_periodic() {
+        let b: Vec<bool> = (0..10_000u64).map(half_of).collect();
+        let share = b.iter().filter(|&&x| x).count();
+        assert!((4800..=5200).contains(&share), "{share} of 10000 in half B");
+        // Every residue of a period a source might cycle with is split too.
+        for period in [2usize, 4, 9] {
+            for r in 0..period {
+                let class: Vec<bool> = b.iter().skip(r).step_by(period).copied().collect();
+                let share = class.iter().filter(|&&x| x).count() as f64 / class.len() as f64;
+                assert!((0.4..=0.6).contains(&share), "period {period} residue {r}: {share}");
+            }
+        }
     }
 }

@@ -84,7 +84,7 @@ enum Command {
         /// The run directory judged against the baseline.
         #[arg(long, requires = "baseline")]
         candidate: Option<PathBuf>,
-        /// One run directory: split its winds by even and odd index and compare the halves.
+        /// One run directory: split its winds in two halves (by a hash of the wind index) and compare them.
         #[arg(long, conflicts_with_all = ["baseline", "candidate", "rtol", "top"])]
         convergence: Option<PathBuf>,
         /// Smallest relative difference that counts as a change.
