@@ -6,7 +6,8 @@
 //! (`envelopes.parquet`) is compared. A difference is **changed** only when both hold:
 //!
 //! * it is beyond the noise: the two runs' two-sided confidence intervals of the statistic,
-//!   each at its own run's `windload.confidence` γ, do not overlap;
+//!   each at its own run's `windload.confidence` γ corrected for the number of statistics
+//!   (see *Multiplicity*), do not overlap;
 //! * it is beyond the tolerance: `|candidate − baseline| > rtol·|baseline|`.
 //!
 //! A difference beyond the noise but within the tolerance is `within_tolerance`; one whose
@@ -28,20 +29,28 @@
 //! The interval is found in ranks the same way — the order-statistic indices `lo`, `hi` at
 //! the cell's `n_winds`, as levels `lo/(N − 1)` and `hi/(N − 1)` (numpy's linear convention),
 //! widened by the cell's `rank_error` when the run counted the envelope by sketch — and
-//! mapped to values by interpolating linearly in level through the cell's own points
-//! `(0, min), (q_k, p_k), (1, max)`. That mapping is an approximation: the rank interval
-//! is exact, but between the stored levels the quantile function is taken as straight,
-//! which understates the interval where it curves (toward the tail of a heavy-tailed
-//! cell) and overstates it elsewhere. The envelope verdicts are therefore a screen; the
-//! design loads carry the exact test. `min`, `max`, `mean` and `std` are not compared.
+//! mapped to values with the cell's own points of its quantile function
+//! `(0, min), (q_k, p_k), (1, max)`: each side's width in level times the **steeper** of
+//! the two chords adjacent to the percentile. Plain interpolation through the points is
+//! not conservative: where the quantile function is convex (the upper tail of maxima) the
+//! chord toward the centre is flatter than the function next to the percentile, and two
+//! seeds of one config were judged different by 11 % at P90. For a quantile function
+//! that is convex or concave around the percentile the steeper chord bounds its slope on
+//! both sides, so the interval is conservative; where it has an inflection it is an
+//! approximation. The envelope verdicts are therefore a screen; the design loads carry the
+//! exact test. `min`, `max`, `mean` and `std` are not compared.
 //!
 //! **Multiplicity.** Under no change, two independent γ = 0.9 intervals of a roughly
 //! normal estimate are disjoint with probability about 2 %, per statistic. A comparison
-//! covers thousands of statistics, strongly correlated (neighbouring windows, stations and
-//! percentiles), so occasional noise beyond the intervals is expected; `--rtol` is what
-//! keeps it from being called a change. A CI baseline should use enough winds that the
-//! noise at the percentiles that matter is below `--rtol` (`--convergence` estimates how
-//! many).
+//! covers thousands of statistics (190 design-load percentiles and 42,000 envelope
+//! percentiles for the default config), so at the run's γ itself noise alone is called a
+//! change somewhere nearly every time: two seeds of one config at 2000 winds differed by
+//! 12 % in sixteen P90 envelope cells, beyond their intervals and `--rtol`. The intervals
+//! are therefore Bonferroni-corrected within each file: with `m` statistics compared in
+//! it, each interval is at confidence `1 − (1 − γ)/m`, so a false change anywhere in the
+//! file has probability below about `1 − γ`. The price: a tail that the run cannot bound at
+//! that confidence (P99.865 from a few thousand winds) stays open, and only a change in
+//! the percentiles the run resolves is detected. The confidences used are in the report.
 //!
 //! **Comparability.** Two runs are compared only when they share the engine's major
 //! version (for 0.x versions, the minor too, as semver has it), the percentiles, the
@@ -432,11 +441,12 @@ impl Estimate {
             return Estimate { value, lower: f64::NEG_INFINITY, upper: f64::INFINITY };
         }
         let (lo, hi) = cache.get(n, level, confidence);
-        let at = |i: usize, shift: f64| interpolate(&cell.points, (i as f64 / (n - 1) as f64 + shift).clamp(0.0, 1.0));
+        let slope = steeper_chord(&cell.points, level);
+        let rank_level = |i: usize| i as f64 / (n - 1) as f64;
         Estimate {
             value,
-            lower: lo.map_or(f64::NEG_INFINITY, |i| at(i, -cell.rank_error)),
-            upper: hi.map_or(f64::INFINITY, |i| at(i, cell.rank_error)),
+            lower: lo.map_or(f64::NEG_INFINITY, |i| value - slope * ((level - rank_level(i)).max(0.0) + cell.rank_error)),
+            upper: hi.map_or(f64::INFINITY, |i| value + slope * ((rank_level(i) - level).max(0.0) + cell.rank_error)),
         }
     }
 
@@ -451,6 +461,14 @@ fn interpolate(points: &[(f64, f64)], level: f64) -> f64 {
     let k = points.partition_point(|p| p.0 < level).clamp(1, points.len() - 1);
     let ((l0, v0), (l1, v1)) = (points[k - 1], points[k]);
     if l1 == l0 { v1 } else { v0 + (v1 - v0) * (level - l0) / (l1 - l0) }
+}
+
+/// The larger slope (value per level) of the two chords of `points` that meet at `level`,
+/// one of the points' levels.
+fn steeper_chord(points: &[(f64, f64)], level: f64) -> f64 {
+    let k = points.partition_point(|p| p.0 < level).clamp(1, points.len() - 2);
+    let chord = |a: (f64, f64), b: (f64, f64)| if b.0 > a.0 { (b.1 - a.1) / (b.0 - a.0) } else { 0.0 };
+    chord(points[k - 1], points[k]).max(chord(points[k], points[k + 1]))
 }
 
 /// Gap between two estimates over their half-widths facing each other: above 1 exactly
@@ -536,6 +554,20 @@ pub struct Counts {
     pub within_noise: usize,
 }
 
+/// Per-interval confidences, `[baseline, candidate]`, of each file's statistics.
+#[derive(Debug, Clone, Serialize)]
+pub struct Confidences {
+    /// Of the design loads.
+    pub design_loads: [f64; 2],
+    /// Of the envelope percentiles.
+    pub envelopes: [f64; 2],
+}
+
+/// Confidence `gamma` Bonferroni-corrected for a family of `m` statistics.
+fn corrected(gamma: f64, m: usize) -> f64 {
+    1.0 - (1.0 - gamma) / m.max(1) as f64
+}
+
 /// The result of comparing two runs.
 #[derive(Debug, Clone, Serialize)]
 pub struct Comparison {
@@ -553,6 +585,8 @@ pub struct Comparison {
     pub baseline_confidence: f64,
     /// Confidence of the candidate's intervals.
     pub candidate_confidence: f64,
+    /// The Bonferroni-corrected confidence of each interval, per file.
+    pub interval_confidence: Confidences,
     /// `stable` or `changed`.
     pub verdict: &'static str,
     /// Verdict counts over all statistics.
@@ -573,8 +607,12 @@ fn major(version: &str) -> String {
     }
 }
 
-fn list(items: &BTreeSet<String>) -> String {
-    items.iter().cloned().collect::<Vec<_>>().join(", ")
+/// "A, B only in the baseline; C only in the candidate", leaving out an empty side.
+fn only_in(baseline: &BTreeSet<String>, candidate: &BTreeSet<String>) -> String {
+    let side = |items: &BTreeSet<String>, run: &str| {
+        (!items.is_empty()).then(|| format!("{} only in the {run}", items.iter().cloned().collect::<Vec<_>>().join(", ")))
+    };
+    [side(baseline, "baseline"), side(candidate, "candidate")].into_iter().flatten().collect::<Vec<_>>().join("; ")
 }
 
 /// The first reason the runs cannot be compared, if any.
@@ -591,11 +629,7 @@ fn incompatibility(base: &Run, cand: &Run) -> Option<String> {
     let (bq, cq) = (quantities(&bu), quantities(&cu));
     if bq != cq {
         let only = |a: &BTreeSet<String>, b: &BTreeSet<String>| a.difference(b).cloned().collect::<BTreeSet<_>>();
-        return Some(format!(
-            "quantities differ: only in the baseline [{}], only in the candidate [{}]",
-            list(&only(&bq, &cq)),
-            list(&only(&cq, &bq))
-        ));
+        return Some(format!("quantities differ: {}", only_in(&only(&bq, &cq), &only(&cq, &bq))));
     }
     if let Some((q, u)) = bu.difference(&cu).next() {
         let other = cu.iter().find(|(c, _)| c == q).map_or("?", |(_, u)| u.as_str());
@@ -610,11 +644,7 @@ fn incompatibility(base: &Run, cand: &Run) -> Option<String> {
             let show = |a: &BTreeSet<u64>, b: &BTreeSet<u64>| {
                 a.difference(b).map(|s| format!("{} m", f64::from_bits(*s))).collect::<BTreeSet<_>>()
             };
-            return Some(format!(
-                "stations of {q} differ: only in the baseline [{}], only in the candidate [{}]",
-                list(&show(&bs, &cs)),
-                list(&show(&cs, &bs))
-            ));
+            return Some(format!("stations of {q} differ: {}", only_in(&show(&bs, &cs), &show(&cs, &bs))));
         }
     }
     if base.design_columns != cand.design_columns {
@@ -702,14 +732,18 @@ pub fn compare(baseline: &Path, candidate: &Path, rtol: f64, top: usize) -> Resu
     let names: Vec<String> = base.percentiles.iter().map(|&q| percentile_name(q)).collect();
     let mut rows = Vec::new();
     let mut cache = Intervals::default();
+    let design_family = base.design.len() * names.len();
+    let envelope_family = base.envelopes.len() * names.len();
+    let (bd, cd) = (corrected(base.confidence, design_family), corrected(cand.confidence, design_family));
+    let (be, ce) = (corrected(base.confidence, envelope_family), corrected(cand.confidence, envelope_family));
     let cand_design: HashMap<_, _> = cand.design.iter().map(|(k, _)| (k.id(), k)).collect();
     for (key, _) in &base.design {
         let ckey = cand_design[&key.id()];
         let (bs, cs) = (base.sorted_peaks(key, |_| true)?, cand.sorted_peaks(ckey, |_| true)?);
         for (&q, name) in base.percentiles.iter().zip(&names) {
             let l = level(&key.extreme, q);
-            let b = Estimate::order_statistics(&bs, l, base.confidence, &mut cache);
-            let c = Estimate::order_statistics(&cs, l, cand.confidence, &mut cache);
+            let b = Estimate::order_statistics(&bs, l, bd, &mut cache);
+            let c = Estimate::order_statistics(&cs, l, cd, &mut cache);
             rows.push(judge("design_loads", key, name.clone(), b, c, rtol));
         }
     }
@@ -720,8 +754,8 @@ pub fn compare(baseline: &Path, candidate: &Path, rtol: f64, top: usize) -> Resu
         for (&q, name) in base.percentiles.iter().zip(&names) {
             let l = level(&bc.key.extreme, q);
             let value = |cell: &EnvelopeCell| interpolate(&cell.points, l);
-            let b = Estimate::envelope(bc, l, value(bc), base.confidence, &mut cache);
-            let c = Estimate::envelope(cc, l, value(cc), cand.confidence, &mut cache);
+            let b = Estimate::envelope(bc, l, value(bc), be, &mut cache);
+            let c = Estimate::envelope(cc, l, value(cc), ce, &mut cache);
             rows.push(judge("envelopes", &bc.key, name.clone(), b, c, rtol));
         }
     }
@@ -742,6 +776,7 @@ pub fn compare(baseline: &Path, candidate: &Path, rtol: f64, top: usize) -> Resu
         candidate_winds: cand.winds,
         baseline_confidence: base.confidence,
         candidate_confidence: cand.confidence,
+        interval_confidence: Confidences { design_loads: [bd, cd], envelopes: [be, ce] },
         verdict: if counts.changed > 0 { "changed" } else { "stable" },
         counts,
         design_load_counts,
@@ -773,6 +808,11 @@ impl Comparison {
             self.candidate_winds,
             self.candidate_confidence,
             self.rtol
+        );
+        let _ = writeln!(
+            s,
+            "intervals at confidence {:.6} (design loads) and {:.8} (envelopes), corrected for the number of statistics",
+            self.interval_confidence.design_loads[0], self.interval_confidence.envelopes[0]
         );
         let _ = writeln!(
             s,
@@ -884,8 +924,7 @@ pub fn convergence(dir: &Path, precision: f64) -> Result<Convergence> {
     let run = Run::read(dir)?;
     let mut rows = Vec::new();
     let mut cache = Intervals::default();
-    let family = (run.design.len() * run.percentiles.len()).max(1) as f64;
-    let half_confidence = 1.0 - (1.0 - run.confidence) / family;
+    let half_confidence = corrected(run.confidence, run.design.len() * run.percentiles.len());
     for (key, _) in &run.design {
         let all = run.sorted_peaks(key, |_| true)?;
         let half_a = run.sorted_peaks(key, |i| !half_of(i))?;
@@ -999,6 +1038,14 @@ mod tests {
         assert_eq!(interpolate(&points, 0.25), 0.0);
         assert!((interpolate(&points, 0.95) - 6.5).abs() < 1e-12);
         assert_eq!(interpolate(&points, 1.0), 10.0);
+    }
+
+    #[test]
+    fn the_steeper_chord() {
+        let points = [(0.0, -1.0), (0.5, 1.0), (0.9, 3.0), (1.0, 10.0)];
+        // At 0.9: chords of slope 5 (from 0.5) and 70 (to 1).
+        assert!((steeper_chord(&points, 0.9) - 70.0).abs() < 1e-9);
+        assert!((steeper_chord(&points, 0.5) - 5.0).abs() < 1e-9);
     }
 
     #[test]
