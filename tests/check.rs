@@ -221,3 +221,16 @@ fn convergence_of_a_run() {
     let text = windload(&["check", "--convergence", dir]);
     assert!(String::from_utf8_lossy(&text.stdout).contains("N_needed (est)"));
 }
+
+/// The recipe of the README's CI section: the committed baseline (default config, 3000
+/// winds, seed 1) against a fresh run with another seed.
+#[test]
+fn the_committed_baseline_is_stable_against_another_seed() {
+    let r = runs();
+    let candidate = run(&r.root, &common::default_config(), "ci_candidate", "3000", "2");
+    let committed = Path::new(env!("CARGO_MANIFEST_DIR")).join("ci/baseline");
+    let (code, doc) = check_json(&committed, &candidate, &[]);
+    assert_eq!(code, Some(0), "{:#}", doc["rows"]);
+    assert_eq!(doc["verdict"], "stable");
+    assert_eq!(doc["baseline_winds"], 3000);
+}
