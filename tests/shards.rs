@@ -1,0 +1,147 @@
+//! Scale-out: shards merged equal a single-process run, a killed run resumes to the same
+//! outputs, bad partials are refused, and (where Slurm is available) a real job array.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use common::{edited_default_config, windload};
+
+const FILES: [&str; 3] = ["peaks.parquet", "design_loads.parquet", "envelopes.parquet"];
+const WINDS: &str = "3000";
+
+/// The default config with blocks of 256 winds (12 blocks for 3000 winds).
+fn config(dir: &Path) -> PathBuf {
+    edited_default_config(dir, "small_blocks.toml", &[("block_size = 1024", "block_size = 256")])
+}
+
+fn ok(args: &[&str]) {
+    let out = windload(args);
+    assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+fn assert_same_outputs(a: &Path, b: &Path) {
+    for f in FILES {
+        assert!(std::fs::read(a.join(f)).unwrap() == std::fs::read(b.join(f)).unwrap(), "{f} differs: {} vs {}", a.display(), b.display());
+    }
+}
+
+/// Plan `shards` shards, run each, merge; the plan directory.
+fn sharded(dir: &Path, config: &Path, shards: usize) -> PathBuf {
+    let plan = dir.join(format!("plan{shards}"));
+    ok(&["plan", s(config), "--shards", &shards.to_string(), "--out", s(&plan), "--winds", WINDS]);
+    for k in 0..shards {
+        ok(&["run", "--plan", s(&plan), "--shard", &k.to_string(), "--threads", "1"]);
+    }
+    ok(&["merge", s(&plan)]);
+    plan
+}
+
+#[test]
+fn one_three_and_eight_shards_merge_to_the_single_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = config(dir.path());
+    let single = dir.path().join("single");
+    ok(&["run", s(&config), "--out", s(&single), "--winds", WINDS]);
+    for shards in [1, 3, 8] {
+        let plan = sharded(dir.path(), &config, shards);
+        assert_same_outputs(&plan.join("out"), &single);
+    }
+}
+
+#[test]
+fn a_killed_run_resumes_to_the_same_outputs() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = config(dir.path());
+    let whole = dir.path().join("whole");
+    ok(&["run", s(&config), "--out", s(&whole), "--winds", "6000"]);
+    let out = dir.path().join("killed");
+    let args = ["run", s(&config), "--out", s(&out), "--winds", "6000", "--checkpoint-s", "0"];
+    let mut child = Command::new(env!("CARGO_BIN_EXE_windload")).args(args).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
+    // Kill it once a checkpoint exists, mid-run.
+    let checkpoint = out.join(".windload-run.part");
+    let start = Instant::now();
+    while !checkpoint.exists() && start.elapsed() < Duration::from_secs(60) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    assert!(checkpoint.exists(), "no checkpoint was written before the kill");
+    assert!(!out.join(FILES[0]).exists(), "the run finished before it was killed: kill earlier");
+    let resumed = windload(&args);
+    let stderr = String::from_utf8_lossy(&resumed.stderr);
+    assert!(resumed.status.success(), "{stderr}");
+    assert!(stderr.contains("resuming from"), "the restart did not resume: {stderr}");
+    assert!(!checkpoint.exists(), "the checkpoint is removed when the run completes");
+    assert_same_outputs(&out, &whole);
+}
+
+#[test]
+fn corrupted_truncated_and_foreign_partials_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = config(dir.path());
+    let plan = sharded(dir.path(), &config, 3);
+    let part = plan.join("partials/shard-1.part");
+    let good = std::fs::read(&part).unwrap();
+    let merge_refused = |fragments: &[&str]| {
+        let out = windload(&["merge", s(&plan), "--force"]);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{stderr}");
+        for f in fragments {
+            assert!(stderr.contains(f), "`{f}` missing from: {stderr}");
+        }
+    };
+    std::fs::write(&part, &good[..good.len() / 2]).unwrap();
+    merge_refused(&[s(&part), "truncated or corrupted"]);
+    let mut flipped = good.clone();
+    flipped[good.len() / 3] ^= 0x40;
+    std::fs::write(&part, &flipped).unwrap();
+    merge_refused(&[s(&part), "truncated or corrupted"]);
+    // A shard of a plan with another seed.
+    let other = dir.path().join("other");
+    ok(&["plan", s(&config), "--shards", "3", "--out", s(&other), "--winds", WINDS, "--seed", "5"]);
+    ok(&["run", "--plan", s(&other), "--shard", "1"]);
+    std::fs::copy(other.join("partials/shard-1.part"), &part).unwrap();
+    merge_refused(&[s(&part), "another run", "seed"]);
+    std::fs::remove_file(&part).unwrap();
+    merge_refused(&["shards [1]", "have not finished"]);
+    std::fs::write(&part, &good).unwrap();
+    ok(&["merge", s(&plan), "--force"]);
+}
+
+/// The plan's job array and merge job through a real Slurm: runs where `sbatch` works
+/// (`.ci/run` starts a local cluster with scripts/local-slurm.sh).
+#[test]
+fn slurm_job_array_and_merge_match_the_single_run() {
+    let available = Command::new("sbatch").arg("--version").output().is_ok_and(|o| o.status.success())
+        && Command::new("sinfo").arg("-h").output().is_ok_and(|o| o.status.success() && !o.stdout.is_empty());
+    if !available {
+        eprintln!("skipping the Slurm test: no working sbatch/sinfo (start one with scripts/local-slurm.sh start)");
+        return;
+    }
+    let start = Instant::now();
+    let dir = tempfile::tempdir().unwrap();
+    let config = config(dir.path());
+    let single = dir.path().join("single");
+    ok(&["run", s(&config), "--out", s(&single), "--winds", WINDS]);
+    let plan = dir.path().join("plan");
+    ok(&["plan", s(&config), "--shards", "3", "--out", s(&plan), "--winds", WINDS]);
+    let submit = Command::new(plan.join("submit.sh")).output().unwrap();
+    assert!(submit.status.success(), "{}", String::from_utf8_lossy(&submit.stderr));
+    let ids = String::from_utf8(submit.stdout).unwrap();
+    let merge_id = ids.split_whitespace().last().unwrap().to_string();
+    while Command::new("squeue").args(["-h", "-j", &merge_id]).output().is_ok_and(|o| !o.stdout.is_empty()) {
+        assert!(start.elapsed() < Duration::from_secs(300), "the merge job did not finish in 5 minutes");
+        std::thread::sleep(Duration::from_millis(500));
+    }
+    let log = std::fs::read_to_string(plan.join("logs/merge.log")).unwrap_or_default();
+    assert!(plan.join("out").join(FILES[0]).exists(), "the merge job wrote no outputs; its log:\n{log}");
+    assert_same_outputs(&plan.join("out"), &single);
+    eprintln!("Slurm job array and merge: {:.1} s", start.elapsed().as_secs_f64());
+}
