@@ -11,7 +11,7 @@
 //!                                    cell, then per done block its sources, peaks,
 //!                                    failures, moment sums, ranges (and, for an exact
 //!                                    run, its cell values)
-//! SHA-256 of all the above           32 bytes: a truncated or corrupted file is refused
+//! XXH3-64 of all the above           8 bytes: a truncated or corrupted file is refused
 //! ```
 //!
 //! A partial written by another engine version, config, seed, ensemble size, block size
@@ -85,6 +85,12 @@ pub fn identity(engine: &Engine, layout: Option<&CellLayout>) -> Identity {
     }
 }
 
+/// Checksum of a partial's content: XXH3-64, fast enough not to weigh on merging many
+/// large partials, and certain to change with truncation or a flipped byte in practice.
+fn checksum(bytes: &[u8]) -> u64 {
+    twox_hash::XxHash3_64::oneshot(bytes)
+}
+
 struct Writer(Vec<u8>);
 
 impl Writer {
@@ -144,8 +150,8 @@ pub fn write(path: &Path, identity: &Identity, state: &RunState) -> Result<()> {
             w.f64s(values);
         }
     }
-    let digest = Sha256::digest(&w.0);
-    w.0.extend_from_slice(&digest);
+    let digest = checksum(&w.0);
+    w.0.extend_from_slice(&digest.to_le_bytes());
     let name = path.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
     let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
     std::fs::write(&tmp, &w.0).map_err(|e| Error::writing(&tmp, e))?;
@@ -191,11 +197,11 @@ impl Reader<'_> {
 pub fn read(path: &Path, expected: &Identity, layout: Option<CellLayout>) -> Result<RunState> {
     let bytes = std::fs::read(path).map_err(|e| Error::Input(format!("cannot read partial {}: {e}", path.display())))?;
     let mut r = Reader { path, bytes: &bytes, at: 0 };
-    if bytes.len() < MAGIC.len() + 8 + 32 || !bytes.starts_with(MAGIC) {
+    if bytes.len() < MAGIC.len() + 8 + 8 || !bytes.starts_with(MAGIC) {
         return Err(r.bad("no windload partial header"));
     }
-    let (content, digest) = bytes.split_at(bytes.len() - 32);
-    if Sha256::digest(content).as_slice() != digest {
+    let (content, digest) = bytes.split_at(bytes.len() - 8);
+    if checksum(content).to_le_bytes() != digest {
         return Err(r.bad("checksum mismatch: the file is truncated or corrupted"));
     }
     r.bytes = content;
