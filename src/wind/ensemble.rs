@@ -314,7 +314,7 @@ impl Ensemble {
                         .map(|id| db.get(id).map_err(|e| Error::Input(format!("{key}: {e}"))))
                         .collect::<Result<Vec<_>>>()?;
                     let size = size_of(&key, c.count, c.weight, Some(profiles.len() as u64))?;
-                    (Source::Measured { profiles, scale: c.scale, turbulence: c.turbulence }, size)
+                    (Source::Measured { profiles, scale: c.scale, turbulence: c.turbulence.clone() }, size)
                 }
                 SourceConfig::File(c) => {
                     if c.paths.is_empty() {
