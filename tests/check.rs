@@ -19,7 +19,7 @@ const SWEEP: &str = "[[winds.sources]]\nkind = \"design_sweep\"                #
 fn measured_source() -> String {
     let db = Path::new(env!("CARGO_MANIFEST_DIR")).join("wind_db");
     format!(
-        "[[winds.sources]]\nkind = \"measured\"\nwind_db = \"{}\"\ncount = 2000\nscale = {{ dist = \"uniform\", min = 0.8, max = 1.2 }}\nturbulence = {{ sigma_mps = 1.0 }}\n\n",
+        "[[winds.sources]]\nkind = \"measured\"                    # a fifth of what the design sweep leaves\nwind_db = \"{}\"\nweight = 0.2\nscale = {{ dist = \"uniform\", min = 0.8, max = 1.2 }}\nturbulence = {{ sigma_mps = 1.0 }}\n\n",
         db.display()
     )
 }

@@ -68,36 +68,8 @@ impl Propagator {
     /// Propagate the `LANES` winds in `buf.wind`, filling peaks, window extremes and the
     /// finiteness flags. `envelope_slot[j]` is the envelope index of output j, if any.
     pub fn run_lanes(&self, envelope_slot: &[Option<usize>], envelopes: usize, window_steps: usize, buf: &mut LaneBuffers) {
-        let tables = Tables {
-            n: self.n,
-            m: self.m,
-            p: self.p,
-            steps: self.grid.steps,
-            z0: &self.z0,
-            phi: &self.phi,
-            gamma0: &self.gamma0,
-            gamma1: &self.gamma1,
-            c: &self.c,
-            d: &self.d,
-            offset: &self.offset,
-        };
-        buf.finite = propagate_lanes(&tables, envelope_slot, envelopes, window_steps, &buf.wind, &mut buf.peaks, &mut buf.windows);
+        buf.finite = propagate_lanes(self, envelope_slot, envelopes, window_steps, &buf.wind, &mut buf.peaks, &mut buf.windows);
     }
-}
-
-/// The propagator's flat tables, borrowed (a multiversioned function cannot take `self`).
-struct Tables<'a> {
-    n: usize,
-    m: usize,
-    p: usize,
-    steps: usize,
-    z0: &'a [f64],
-    phi: &'a [f64],
-    gamma0: &'a [f64],
-    gamma1: &'a [f64],
-    c: &'a [f64],
-    d: &'a [f64],
-    offset: &'a [f64],
 }
 
 type Lanes = [f64; LANES];
@@ -130,7 +102,7 @@ impl Dim for Runtime {
 
 #[multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2+avx"))]
 fn propagate_lanes(
-    t: &Tables,
+    t: &Propagator,
     envelope_slot: &[Option<usize>],
     envelopes: usize,
     window_steps: usize,
@@ -150,7 +122,7 @@ fn propagate_lanes(
 fn kernel<DN: Dim, DM: Dim>(
     dn: DN,
     dm: DM,
-    t: &Tables,
+    t: &Propagator,
     envelope_slot: &[Option<usize>],
     envelopes: usize,
     window_steps: usize,
@@ -159,7 +131,7 @@ fn kernel<DN: Dim, DM: Dim>(
     windows: &mut [f64],
 ) -> [bool; LANES] {
     let (n, m, p) = (dn.get(), dm.get(), t.p);
-    let window_count = window_count(t.steps, window_steps);
+    let window_count = window_count(t.grid.steps, window_steps);
     let mut z: Vec<Lanes> = t.z0.iter().map(|&v| [v; LANES]).collect();
     let mut next: Vec<Lanes> = vec![[0.0; LANES]; n];
     // The state at the start of every window, to find the step of each peak afterwards.
@@ -176,7 +148,7 @@ fn kernel<DN: Dim, DM: Dim>(
     let lanes = |s: &[f64]| -> Lanes { s[..LANES].try_into().expect("LANES values") };
     let mut window = 0usize;
     window_start.extend_from_slice(&z);
-    for k in 0..=t.steps {
+    for k in 0..=t.grid.steps {
         let wk = &wind[k * m * LANES..(k + 1) * m * LANES];
         let zs = &z[..n];
         let rows = t.c[k * p * n..(k + 1) * p * n].chunks_exact(n);
@@ -205,7 +177,7 @@ fn kernel<DN: Dim, DM: Dim>(
             (win_max[j], win_min[j]) = (wmax, wmin);
         }
         // A window closes after its last step; the final time joins the last window.
-        let closes = k == t.steps || ((k + 1) % window_steps == 0 && k + 1 < t.steps);
+        let closes = k == t.grid.steps || ((k + 1) % window_steps == 0 && k + 1 < t.grid.steps);
         if closes {
             let wf = window as f64;
             for j in 0..p {
@@ -229,13 +201,13 @@ fn kernel<DN: Dim, DM: Dim>(
                 win_min[j] = [f64::INFINITY; LANES];
             }
             window += 1;
-            if k < t.steps {
+            if k < t.grid.steps {
                 window_start.extend_from_slice(next_state(dn, dm, t, k, &z, wk, &wind[(k + 1) * m * LANES..], &mut next));
                 std::mem::swap(&mut z, &mut next);
                 continue;
             }
         }
-        if k == t.steps {
+        if k == t.grid.steps {
             break;
         }
         next_state(dn, dm, t, k, &z, wk, &wind[(k + 1) * m * LANES..], &mut next);
@@ -266,7 +238,7 @@ fn kernel<DN: Dim, DM: Dim>(
 fn next_state<'a, DN: Dim, DM: Dim>(
     dn: DN,
     dm: DM,
-    t: &Tables,
+    t: &Propagator,
     k: usize,
     z: &[Lanes],
     wk: &[f64],
@@ -302,7 +274,7 @@ fn next_state<'a, DN: Dim, DM: Dim>(
 /// stored start state with the same arithmetic as the main pass, so the peak value recurs
 /// bit for bit at its first step. Returns `[max_step, min_step]` per output.
 fn peak_steps(
-    t: &Tables,
+    t: &Propagator,
     window_steps: usize,
     window_start: &[Lanes],
     wind: &[f64],
@@ -322,22 +294,15 @@ fn peak_steps(
             z[i] = window_start[w * n + i][l];
         }
         let first = w * window_steps;
-        let last = if (w + 1) * window_steps >= t.steps { t.steps } else { (w + 1) * window_steps - 1 };
+        let last = if (w + 1) * window_steps >= t.grid.steps { t.grid.steps } else { (w + 1) * window_steps - 1 };
+        let lane = |k: usize, q: usize| wind[(k * m + q) * LANES + l];
         for k in first..=last {
-            let c = &t.c[k * p * n..(k + 1) * p * n];
-            let d = &t.d[k * p * m..(k + 1) * p * m];
             for j in 0..p {
                 let [max, max_w, min, min_w] = peaks_of(j);
                 if max_w as usize != w && min_w as usize != w {
                     continue;
                 }
-                let mut u = t.offset[k * p + j];
-                for i in 0..n {
-                    u += c[j * n + i] * z[i];
-                }
-                for i in 0..m {
-                    u += d[j * m + i] * wind[(k * m + i) * LANES + l];
-                }
+                let u = t.output_one(k, j, &z, |q| lane(k, q));
                 // Keep the first step that reaches the peak.
                 if max_w as usize == w && u == max && steps[2 * j] == usize::MAX {
                     steps[2 * j] = k;
@@ -346,22 +311,10 @@ fn peak_steps(
                     steps[2 * j + 1] = k;
                 }
             }
-            if k == t.steps {
+            if k == t.grid.steps {
                 break;
             }
-            let phi = &t.phi[k * n * n..(k + 1) * n * n];
-            let g0 = &t.gamma0[k * n * m..(k + 1) * n * m];
-            let g1 = &t.gamma1[k * n * m..(k + 1) * n * m];
-            for i in 0..n {
-                let mut acc = 0.0;
-                for q in 0..n {
-                    acc += phi[i * n + q] * z[q];
-                }
-                for q in 0..m {
-                    acc += g0[i * m + q] * wind[(k * m + q) * LANES + l] + g1[i * m + q] * wind[((k + 1) * m + q) * LANES + l];
-                }
-                next[i] = acc;
-            }
+            t.step_one(k, &z, |q| lane(k, q), |q| lane(k + 1, q), &mut next);
             std::mem::swap(&mut z, &mut next);
         }
     }

@@ -266,43 +266,57 @@ impl Propagator {
         }
     }
 
+    /// Output j at output time k of one wind with state `z` and wind `w(input)`:
+    /// `offset + Σ C z + Σ D w`, added in that order. The lane kernel adds in the same
+    /// order, so every path gives the same bits for the same wind.
+    #[inline]
+    pub(crate) fn output_one(&self, k: usize, j: usize, z: &[f64], w: impl Fn(usize) -> f64) -> f64 {
+        let (n, m, p) = (self.n, self.m, self.p);
+        let c = &self.c[(k * p + j) * n..(k * p + j + 1) * n];
+        let d = &self.d[(k * p + j) * m..(k * p + j + 1) * m];
+        let mut u = self.offset[k * p + j];
+        for (ci, zi) in c.iter().zip(z) {
+            u += ci * zi;
+        }
+        for (i, di) in d.iter().enumerate() {
+            u += di * w(i);
+        }
+        u
+    }
+
+    /// The state after step k of one wind: `Φ_k z + Σ (Γ0_k w_k + Γ1_k w_{k+1})`, added in
+    /// the lane kernel's order.
+    #[inline]
+    pub(crate) fn step_one(&self, k: usize, z: &[f64], wk: impl Fn(usize) -> f64, wn: impl Fn(usize) -> f64, next: &mut [f64]) {
+        let (n, m) = (self.n, self.m);
+        let phi = &self.phi[k * n * n..(k + 1) * n * n];
+        let g0 = &self.gamma0[k * n * m..(k + 1) * n * m];
+        let g1 = &self.gamma1[k * n * m..(k + 1) * n * m];
+        for (i, out) in next.iter_mut().enumerate().take(n) {
+            let mut acc = 0.0;
+            for (a, zq) in phi[i * n..(i + 1) * n].iter().zip(z) {
+                acc += a * zq;
+            }
+            for q in 0..m {
+                acc += g0[i * m + q] * wk(q) + g1[i * m + q] * wn(q);
+            }
+            *out = acc;
+        }
+    }
+
     /// Propagate one wind: `w` is (K+1)×m row-major, `out` receives (K+1)×p row-major.
     pub fn run(&self, w: &[f64], out: &mut [f64]) {
-        let (n, m, p) = (self.n, self.m, self.p);
+        let (m, p) = (self.m, self.p);
         let mut z = self.z0.clone();
-        let mut next = vec![0.0; n];
+        let mut next = vec![0.0; self.n];
         for k in 0..self.times() {
-            let wk = &w[k * m..(k + 1) * m];
-            let c = &self.c[k * p * n..(k + 1) * p * n];
-            let d = &self.d[k * p * m..(k + 1) * p * m];
-            let off = &self.offset[k * p..(k + 1) * p];
-            for (i, u) in out[k * p..(k + 1) * p].iter_mut().enumerate() {
-                let mut acc = off[i];
-                for j in 0..n {
-                    acc += c[i * n + j] * z[j];
-                }
-                for j in 0..m {
-                    acc += d[i * m + j] * wk[j];
-                }
-                *u = acc;
+            for (j, u) in out[k * p..(k + 1) * p].iter_mut().enumerate() {
+                *u = self.output_one(k, j, &z, |i| w[k * m + i]);
             }
             if k == self.grid.steps {
                 break;
             }
-            let wn = &w[(k + 1) * m..(k + 2) * m];
-            let phi = &self.phi[k * n * n..(k + 1) * n * n];
-            let g0 = &self.gamma0[k * n * m..(k + 1) * n * m];
-            let g1 = &self.gamma1[k * n * m..(k + 1) * n * m];
-            for i in 0..n {
-                let mut acc = 0.0;
-                for j in 0..n {
-                    acc += phi[i * n + j] * z[j];
-                }
-                for j in 0..m {
-                    acc += g0[i * m + j] * wk[j] + g1[i * m + j] * wn[j];
-                }
-                next[i] = acc;
-            }
+            self.step_one(k, &z, |q| w[k * m + q], |q| w[(k + 1) * m + q], &mut next);
             std::mem::swap(&mut z, &mut next);
         }
     }
