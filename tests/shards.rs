@@ -122,6 +122,8 @@ fn slurm_job_array_and_merge_match_the_single_run() {
     let available = Command::new("sbatch").arg("--version").output().is_ok_and(|o| o.status.success())
         && Command::new("sinfo").arg("-h").output().is_ok_and(|o| o.status.success() && !o.stdout.is_empty());
     if !available {
+        // CI starts a local cluster first (.ci/run), so there the test must run.
+        assert!(std::env::var_os("CI").is_none(), "CI=true but no working sbatch/sinfo: .ci/run should have started Slurm");
         eprintln!("skipping the Slurm test: no working sbatch/sinfo (start one with scripts/local-slurm.sh start)");
         return;
     }

@@ -74,7 +74,15 @@ impl CellLayout {
     /// Layout from the pilot values of every cell (`pilot[cell]`, sorted in place); odd
     /// cells are minima.
     pub fn from_pilot(pilot: &mut [Vec<f64>], percentiles: &[f64], winds: u64) -> CellLayout {
-        let cells = pilot.len();
+        use rayon::prelude::*;
+        // Each cell's brackets on its own (in parallel: sorting the pilot is most of it),
+        // then laid out one after the other.
+        let per_cell: Vec<(f64, u32, Vec<f64>, Vec<usize>)> = pilot
+            .par_iter_mut()
+            .enumerate()
+            .map(|(cell, values)| Self::cell_brackets(values, percentiles, winds, cell % 2 == 1))
+            .collect();
+        let cells = per_cell.len();
         let mut layout = CellLayout {
             winds,
             edges: Vec::new(),
@@ -85,46 +93,58 @@ impl CellLayout {
             shift: Vec::with_capacity(cells),
             counters: 0,
         };
-        for (cell, values) in pilot.iter_mut().enumerate() {
-            values.sort_by(f64::total_cmp);
-            let is_min = cell % 2 == 1;
-            let n = values.len() as f64;
-            layout.shift.push(values.iter().sum::<f64>() / n);
-            let mut tail = 0;
-            // Intervals in probability, joined where they overlap.
-            let mut intervals: Vec<(f64, f64, usize)> = Vec::new();
-            for q in levels(percentiles, is_min) {
-                let k = tail_size(q, winds, is_min);
-                if k <= TAIL_MAX {
-                    tail = tail.max(k as u32);
-                    continue;
-                }
-                let half = 4.0 * (q * (1.0 - q) / n).sqrt() + 2.0 / n;
-                let (a, b) = (q - half, q + half);
-                match intervals.last_mut() {
-                    Some(last) if a <= last.1 => {
-                        last.1 = b;
-                        last.2 += 1;
-                    }
-                    _ => intervals.push((a, b, 1)),
-                }
-            }
+        for (shift, tail, edges, bins) in per_cell {
+            layout.shift.push(shift);
+            layout.tail.push(tail);
             layout.first_bracket.push((layout.edges.len() / 2) as u32);
             layout.first_gap.push(layout.counters as u32);
-            layout.counters += intervals.len() + 1;
-            let mut previous = f64::NEG_INFINITY;
-            for (a, b, k) in intervals {
-                let lo = percentile_sorted(values, a.max(0.0)).max(previous);
-                let hi = percentile_sorted(values, b.min(1.0)).max(lo);
-                previous = hi;
-                layout.edges.extend([lo, hi]);
-                layout.bracket_bins.push(((BINS * k) as u32, layout.counters as u32));
-                layout.counters += BINS * k;
+            layout.counters += bins.len() + 1;
+            layout.edges.extend(edges);
+            for b in bins {
+                layout.bracket_bins.push((b as u32, layout.counters as u32));
+                layout.counters += b;
             }
-            layout.tail.push(tail);
         }
         layout.first_bracket.push((layout.edges.len() / 2) as u32);
         layout
+    }
+
+    /// One cell's moment shift, tail size, bracket edges and bins per bracket, from its
+    /// pilot values (sorted in place).
+    fn cell_brackets(values: &mut [f64], percentiles: &[f64], winds: u64, is_min: bool) -> (f64, u32, Vec<f64>, Vec<usize>) {
+        values.sort_by(f64::total_cmp);
+        let n = values.len() as f64;
+        let shift = values.iter().sum::<f64>() / n;
+        let mut tail = 0;
+        // Intervals in probability, joined where they overlap.
+        let mut intervals: Vec<(f64, f64, usize)> = Vec::new();
+        for q in levels(percentiles, is_min) {
+            let k = tail_size(q, winds, is_min);
+            if k <= TAIL_MAX {
+                tail = tail.max(k as u32);
+                continue;
+            }
+            let half = 4.0 * (q * (1.0 - q) / n).sqrt() + 2.0 / n;
+            let (a, b) = (q - half, q + half);
+            match intervals.last_mut() {
+                Some(last) if a <= last.1 => {
+                    last.1 = b;
+                    last.2 += 1;
+                }
+                _ => intervals.push((a, b, 1)),
+            }
+        }
+        let mut edges = Vec::with_capacity(2 * intervals.len());
+        let mut bins = Vec::with_capacity(intervals.len());
+        let mut previous = f64::NEG_INFINITY;
+        for (a, b, k) in intervals {
+            let lo = percentile_sorted(values, a.max(0.0)).max(previous);
+            let hi = percentile_sorted(values, b.min(1.0)).max(lo);
+            previous = hi;
+            edges.extend([lo, hi]);
+            bins.push(BINS * k);
+        }
+        (shift, tail, edges, bins)
     }
 
     /// Empty counters and tails for this layout.

@@ -243,7 +243,7 @@ impl<'a> Engine<'a> {
     pub fn layout(&self, threads: &rayon::ThreadPool) -> Option<CellLayout> {
         (self.blocks.winds > self.pilot_winds).then(|| {
             let mut pilot = self.pilot(threads);
-            CellLayout::from_pilot(&mut pilot, &self.settings.percentiles, self.blocks.winds)
+            threads.install(|| CellLayout::from_pilot(&mut pilot, &self.settings.percentiles, self.blocks.winds))
         })
     }
 
