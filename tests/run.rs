@@ -215,3 +215,21 @@ fn an_existing_output_directory_needs_force() {
     ok(&run(&config, &out, &["--winds", "100", "--force"]));
     assert!(FILES.iter().all(|f| out.join(f).exists()));
 }
+
+#[test]
+fn per_wind_results_do_not_depend_on_the_block_size() {
+    let dir = tempfile::tempdir().unwrap();
+    let small = edited_default_config(dir.path(), "small.toml", &[("block_size = 1024", "block_size = 128")]);
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    ok(&run(&common::default_config(), &a, &["--winds", "2500"]));
+    ok(&run(&small, &b, &["--winds", "2500"]));
+    let ((_, pa), (_, pb)) = (read_parquet(&a.join("peaks.parquet")), read_parquet(&b.join("peaks.parquet")));
+    for column in ["max", "max_time_s", "min", "min_time_s"] {
+        assert_eq!(f64_column(&pa, column), f64_column(&pb, column), "peaks.{column}");
+    }
+    assert_eq!(u64_column(&pa, "wind_index"), u64_column(&pb, "wind_index"));
+    let ((_, da), (_, db)) = (read_parquet(&a.join("design_loads.parquet")), read_parquet(&b.join("design_loads.parquet")));
+    for column in ["p50", "p99", "p99_865", "p99_865_bound"] {
+        assert_eq!(f64_column(&da, column), f64_column(&db, column), "design_loads.{column}");
+    }
+}
