@@ -187,17 +187,9 @@ pub fn u64_column(batch: &arrow_array::RecordBatch, name: &str) -> Vec<u64> {
         .to_vec()
 }
 
-/// A Utf8 column by name.
+/// A Utf8 column without nulls, by name.
 pub fn str_column(batch: &arrow_array::RecordBatch, name: &str) -> Vec<String> {
-    batch
-        .column_by_name(name)
-        .unwrap()
-        .as_any()
-        .downcast_ref::<arrow_array::StringArray>()
-        .unwrap()
-        .iter()
-        .map(|s| s.unwrap().to_string())
-        .collect()
+    opt_str_column(batch, name).into_iter().map(|s| s.expect("no nulls in this column")).collect()
 }
 
 /// A nullable Utf8 column by name.
