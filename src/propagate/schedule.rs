@@ -46,11 +46,6 @@ impl Grid {
     pub fn end_s(&self) -> f64 {
         self.time(self.steps)
     }
-
-    /// Index of the output time nearest to `t` (clamped to the grid).
-    pub fn nearest_index(&self, t: f64) -> usize {
-        (((t - self.start_s) / self.step_s).round().max(0.0) as usize).min(self.steps)
-    }
 }
 
 /// `len / step` when it is a whole number (to 1e-9 relative), else `None`.

@@ -119,10 +119,6 @@ impl PlaneWind {
         self.table.eval_into(h, out);
     }
 
-    /// Number of model inputs.
-    pub fn inputs(&self) -> usize {
-        self.table.columns.len()
-    }
 }
 
 #[cfg(test)]
