@@ -53,8 +53,12 @@ fn design_loads_are_percentiles_of_the_peaks_with_order_statistic_bounds() {
     assert_eq!(meta.get("windload.winds").map(String::as_str), Some("1800"));
     assert_eq!(meta.get("windload.seed").map(String::as_str), Some("20261213"));
     assert_eq!(meta.get("windload.block_size").map(String::as_str), Some("1024"));
-    let (pq, ps, pmax, pmin) =
-        (str_column(&peaks, "quantity"), f64_column(&peaks, "station_m"), f64_column(&peaks, "max"), f64_column(&peaks, "min"));
+    let (pq, ps, pmax, pmin) = (
+        str_column(&peaks, "quantity"),
+        f64_column(&peaks, "station_m"),
+        f64_column(&peaks, "max"),
+        f64_column(&peaks, "min"),
+    );
     let (lq, ls, lx) = (str_column(&loads, "quantity"), f64_column(&loads, "station_m"), str_column(&loads, "extreme"));
     let n_winds = u64_column(&loads, "n_winds");
     let mut checked = 0;
@@ -98,7 +102,8 @@ fn run_and_simulate_agree_on_a_wind() {
     // belongs to depends on the ensemble size, and `simulate` uses the config's.
     ok(&run(&config, &out, &[]));
     let (_, peaks) = read_parquet(&out.join("peaks.parquet"));
-    let (wi, q, st) = (u64_column(&peaks, "wind_index"), str_column(&peaks, "quantity"), f64_column(&peaks, "station_m"));
+    let (wi, q, st) =
+        (u64_column(&peaks, "wind_index"), str_column(&peaks, "quantity"), f64_column(&peaks, "station_m"));
     let (max, tmax, min) = (f64_column(&peaks, "max"), f64_column(&peaks, "max_time_s"), f64_column(&peaks, "min"));
     // A design-sweep wind, a measured one and a stochastic one.
     for k in [3u64, 500, 9000] {
@@ -113,10 +118,17 @@ fn run_and_simulate_agree_on_a_wind() {
         ]);
         ok(&sim);
         let (_, h) = read_parquet(&history);
-        let (hq, hs, ht, hv) = (str_column(&h, "quantity"), f64_column(&h, "station_m"), f64_column(&h, "time_s"), f64_column(&h, "value"));
+        let (hq, hs, ht, hv) = (
+            str_column(&h, "quantity"),
+            f64_column(&h, "station_m"),
+            f64_column(&h, "time_s"),
+            f64_column(&h, "value"),
+        );
         for r in (0..wi.len()).filter(|&r| wi[r] == k) {
-            let values: Vec<(f64, f64)> =
-                (0..hq.len()).filter(|&i| hq[i] == q[r] && hs[i] == st[r]).map(|i| (ht[i].unwrap(), hv[i].unwrap())).collect();
+            let values: Vec<(f64, f64)> = (0..hq.len())
+                .filter(|&i| hq[i] == q[r] && hs[i] == st[r])
+                .map(|i| (ht[i].unwrap(), hv[i].unwrap()))
+                .collect();
             let top = values.iter().copied().fold((f64::NAN, f64::NEG_INFINITY), |a, b| if b.1 > a.1 { b } else { a });
             let bottom = values.iter().map(|v| v.1).fold(f64::INFINITY, f64::min);
             assert_eq!(max[r].unwrap(), top.1, "wind {k} {} {:?}", q[r], st[r]);
@@ -128,12 +140,9 @@ fn run_and_simulate_agree_on_a_wind() {
 
 #[test]
 fn envelope_percentiles_match_exact_sorting_within_the_rank_error() {
-    let dir = tempfile::tempdir().unwrap();
-    let config = edited_default_config(
-        dir.path(),
-        "qalpha.toml",
-        &[("envelope_quantities = [\"bending_moment\", \"angle_of_attack\", \"control_angle\", \"q_alpha\"]", "envelope_quantities = [\"q_alpha\"]")],
-    );
+    // The default mixed ensemble, every envelope output: it has cells where many winds
+    // give nearly the same extreme (narrow spikes in the distribution).
+    let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/saturn_v_rigid.toml");
     let setup = Setup::load(ConfigSource::File(config)).unwrap();
     let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
     let n = 20_000u64;
@@ -148,14 +157,22 @@ fn envelope_percentiles_match_exact_sorting_within_the_rank_error() {
     let mut worst: f64 = 0.0;
     for (cell, sorted) in values.iter().enumerate() {
         assert_eq!(sorted.len() as u64, n);
-        for q in windload::batch::envelope::levels(percentiles, cell % 2 == 1) {
-            let (v, bound) = layout.quantile(cell, counts, n, q);
+        let levels = windload::batch::envelope::levels(percentiles, cell % 2 == 1);
+        let range = [sorted[0], sorted[sorted.len() - 1]];
+        for (&q, &(v, bound)) in levels.iter().zip(&layout.quantiles(cell, counts, n, range, &levels)) {
             let rank = q * (n as f64 - 1.0);
             let below = sorted.partition_point(|&x| x < v) as f64;
             let upto = sorted.partition_point(|&x| x <= v) as f64;
-            let err = if rank < below { below - rank } else if rank > upto { rank - upto } else { 0.0 };
+            let err = if rank < below {
+                below - rank
+            } else if rank > upto {
+                rank - upto
+            } else {
+                0.0
+            };
             assert!(err <= bound as f64 + 1.0, "cell {cell} q {q}: error {err} above its bound {bound}");
             assert!(err <= 0.001 * n as f64, "cell {cell} q {q}: rank error {err}");
+            assert!(bound as f64 <= 0.001 * n as f64, "cell {cell} q {q}: reported bound {bound}");
             if bound == 0 {
                 assert_eq!(v, percentile_sorted(sorted, q), "exact tail, cell {cell} q {q}");
             }
@@ -172,7 +189,10 @@ fn failed_winds_are_recorded_and_end_the_run_non_zero() {
     std::fs::write(dir.path().join("short.csv"), "altitude_m,wind_mps\n0,0\n10000,30\n").unwrap();
     let edits = [
         ("coverage = { taper = { length_m = 2000.0 } }", "coverage = \"error\""),
-        ("[[winds.sources]]\nkind = \"measured\"", "[[winds.sources]]\nkind = \"file\"\npaths = [\"short.csv\"]\n\n[[winds.sources]]\nkind = \"measured\""),
+        (
+            "[[winds.sources]]\nkind = \"measured\"",
+            "[[winds.sources]]\nkind = \"file\"\npaths = [\"short.csv\"]\n\n[[winds.sources]]\nkind = \"measured\"",
+        ),
     ];
     let config = edited_default_config(dir.path(), "failing.toml", &edits);
     let out = dir.path().join("out");
@@ -197,7 +217,11 @@ fn failed_winds_are_recorded_and_end_the_run_non_zero() {
     let (_, loads) = read_parquet(&out.join("design_loads.parquet"));
     assert!(u64_column(&loads, "n_winds").iter().all(|&n| n == 300 - failed.len() as u64));
 
-    let tolerant = edited_default_config(dir.path(), "tolerant.toml", &[edits[0], edits[1], ("max_failure_fraction = 0.0", "max_failure_fraction = 0.5")]);
+    let tolerant = edited_default_config(
+        dir.path(),
+        "tolerant.toml",
+        &[edits[0], edits[1], ("max_failure_fraction = 0.0", "max_failure_fraction = 0.5")],
+    );
     ok(&run(&tolerant, &dir.path().join("out2"), &["--winds", "300"]));
 }
 
@@ -228,7 +252,8 @@ fn per_wind_results_do_not_depend_on_the_block_size() {
         assert_eq!(f64_column(&pa, column), f64_column(&pb, column), "peaks.{column}");
     }
     assert_eq!(u64_column(&pa, "wind_index"), u64_column(&pb, "wind_index"));
-    let ((_, da), (_, db)) = (read_parquet(&a.join("design_loads.parquet")), read_parquet(&b.join("design_loads.parquet")));
+    let ((_, da), (_, db)) =
+        (read_parquet(&a.join("design_loads.parquet")), read_parquet(&b.join("design_loads.parquet")));
     for column in ["p50", "p99", "p99_865", "p99_865_bound"] {
         assert_eq!(f64_column(&da, column), f64_column(&db, column), "design_loads.{column}");
     }

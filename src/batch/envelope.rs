@@ -10,26 +10,31 @@
 //!   sample's end (P99.865 of maxima for N up to about 370,000; for minima the lower tail)
 //!   is exact: each cell keeps its largest (maxima) or smallest (minima) values.
 //! - **Brackets.** For the other percentiles q (for minima the lower tail 1 − q), the
-//!   pilot gives a bracket of values around the q-quantile, wide enough (±(4σ + 2/P) in
-//!   probability, σ = √(q(1−q)/P)) that the true quantile falls inside it. Overlapping
-//!   brackets are joined. Each bracket is cut into [`BINS`] equal bins per percentile it
-//!   holds, and the main pass counts values per bin and per gap between brackets.
+//!   pilot gives a bracket around the q-quantile, wide enough (±(4σ + 2/P) in probability,
+//!   σ = √(q(1−q)/P)) that the true quantile falls inside it. Overlapping brackets are
+//!   joined. The pilot values inside a bracket are its edges, and each spacing between two
+//!   of them is cut into [`SUB_BINS`] equal bins. Bins therefore follow the distribution:
+//!   each holds about 1/(P·[`SUB_BINS`]) of the sample wherever the density is, also in a
+//!   narrow spike of nearly equal values. A value the pilot holds more than once (an atom,
+//!   such as an exactly zero response) gets a bin of its own. The main pass counts values
+//!   per bin and per gap below, between and above the brackets.
 //! - **Query.** The percentile at numpy's rank r = q(N−1) is read from the cumulative
-//!   counts and placed inside its bin by rank. The true order statistic lies in the same
-//!   bin, so the rank error is at most that bin's count, which is reported with every row
-//!   (`rank_error`, as a fraction of N; zero where exact). Tests against exact sorting
-//!   at N = 20,000 keep it below 0.001.
+//!   counts and placed inside its bin (clipped to the cell's min and max) by rank. The
+//!   true order statistic lies in the same bin, so the rank error is at most that bin's
+//!   count, which is reported with every row (`rank_error`, as a fraction of N; zero where
+//!   exact, and where every value of the bin is the same number). Tests against exact
+//!   sorting keep it below 0.001 at N = 20,000.
 //! - **Determinism.** Counts are integers and tails keep the same multiset of values
 //!   whatever the order of pushes and merges, so both merge the same in any order.
 //!   Mean and standard deviation come from sums of `x − shift` and `(x − shift)²`
 //!   (shift = the pilot mean, for accuracy) per block in wind order, merged in block order.
 
-use crate::reduce::percentile_sorted;
+use crate::reduce::percentile::lerp;
 
 /// Winds in the pilot.
 pub const PILOT_WINDS: u64 = 2048;
-/// Bins per percentile inside a bracket.
-pub const BINS: usize = 512;
+/// Bins per spacing between two consecutive pilot values inside a bracket.
+pub const SUB_BINS: usize = 8;
 /// Largest tail (values from the sample's end) kept exactly per cell.
 pub const TAIL_MAX: u64 = 512;
 
@@ -50,24 +55,43 @@ fn tail_size(q: f64, n: u64, is_min: bool) -> u64 {
 
 /// Where each cell counts its values, fixed from the pilot for an ensemble of `winds`.
 /// Flat arrays, so that pushing touches few cache lines.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+///
+/// Cell c's edges are `edges[first_edge[c] .. first_edge[c + 1]]`, strictly increasing,
+/// and its counters `first_counter[c] .. first_counter[c + 1]`: the first counts values
+/// below the first edge; then each edge g starts a spacing `[edges[g], edges[g + 1])`
+/// (the last one is unbounded above) counted from `edge_counter[g]` in one bin (a gap or
+/// an atom) or in [`SUB_BINS`] equal bins (inside a bracket). Each bracket is a run of
+/// edges `bracket_edges[b]` (first and last); the spacing its last edge starts is a gap.
+#[derive(Debug, Clone, PartialEq)]
 pub struct CellLayout {
     /// Ensemble size the layout was made for.
     pub winds: u64,
-    /// Bracket edges of all cells, `[lo_0, hi_0, lo_1, hi_1, ...]` per cell, increasing.
+    /// Edges of all cells.
     pub edges: Vec<f64>,
-    /// Cell c's brackets are `edges[2·first_bracket[c] .. 2·first_bracket[c + 1]]`.
+    /// First edge of each cell, and the end (`cells + 1` entries).
+    pub first_edge: Vec<u32>,
+    /// First counter of the spacing each edge starts.
+    pub edge_counter: Vec<u32>,
+    /// First counter of each cell, and the end (`cells + 1` entries).
+    pub first_counter: Vec<u32>,
+    /// First and last edge of every bracket.
+    pub bracket_edges: Vec<[u32; 2]>,
+    /// First bracket of each cell, and the end (`cells + 1` entries).
     pub first_bracket: Vec<u32>,
-    /// Per bracket: its number of bins and the counter of its first bin.
-    pub bracket_bins: Vec<(u32, u32)>,
-    /// Per cell: the counter of its first gap (gaps: below, between and above brackets).
-    pub first_gap: Vec<u32>,
     /// Exact tail size per cell (0: none).
     pub tail: Vec<u32>,
     /// Shift of each cell's moment sums (the pilot mean).
     pub shift: Vec<f64>,
-    /// Total counters.
-    pub counters: usize,
+}
+
+/// One cell's layout before it is laid out with the others: shift, tail size, and its
+/// edges with whether the spacing each starts is cut into bins, and its brackets (first
+/// and last edge).
+struct CellPlan {
+    shift: f64,
+    tail: u32,
+    edges: Vec<(f64, bool)>,
+    brackets: Vec<[u32; 2]>,
 }
 
 impl CellLayout {
@@ -77,149 +101,244 @@ impl CellLayout {
         use rayon::prelude::*;
         // Each cell's brackets on its own (in parallel: sorting the pilot is most of it),
         // then laid out one after the other.
-        let per_cell: Vec<(f64, u32, Vec<f64>, Vec<usize>)> = pilot
+        let plans: Vec<CellPlan> = pilot
             .par_iter_mut()
             .enumerate()
-            .map(|(cell, values)| Self::cell_brackets(values, percentiles, winds, cell % 2 == 1))
+            .map(|(cell, values)| Self::cell_plan(values, percentiles, winds, cell % 2 == 1))
             .collect();
-        let cells = per_cell.len();
+        let cells = plans.len();
         let mut layout = CellLayout {
             winds,
             edges: Vec::new(),
+            first_edge: Vec::with_capacity(cells + 1),
+            edge_counter: Vec::new(),
+            first_counter: Vec::with_capacity(cells + 1),
+            bracket_edges: Vec::new(),
             first_bracket: Vec::with_capacity(cells + 1),
-            bracket_bins: Vec::new(),
-            first_gap: Vec::with_capacity(cells),
             tail: Vec::with_capacity(cells),
             shift: Vec::with_capacity(cells),
-            counters: 0,
         };
-        for (shift, tail, edges, bins) in per_cell {
-            layout.shift.push(shift);
-            layout.tail.push(tail);
-            layout.first_bracket.push((layout.edges.len() / 2) as u32);
-            layout.first_gap.push(layout.counters as u32);
-            layout.counters += bins.len() + 1;
-            layout.edges.extend(edges);
-            for b in bins {
-                layout.bracket_bins.push((b as u32, layout.counters as u32));
-                layout.counters += b;
+        let mut counter = 0u32;
+        for plan in plans {
+            layout.shift.push(plan.shift);
+            layout.tail.push(plan.tail);
+            let e0 = layout.edges.len() as u32;
+            layout.first_edge.push(e0);
+            layout.first_counter.push(counter);
+            layout.first_bracket.push(layout.bracket_edges.len() as u32);
+            layout.bracket_edges.extend(plan.brackets.iter().map(|&[a, b]| [e0 + a, e0 + b]));
+            counter += 1;
+            for (edge, binned) in plan.edges {
+                layout.edges.push(edge);
+                layout.edge_counter.push(counter);
+                counter += if binned { SUB_BINS as u32 } else { 1 };
             }
         }
-        layout.first_bracket.push((layout.edges.len() / 2) as u32);
+        layout.first_edge.push(layout.edges.len() as u32);
+        layout.first_counter.push(counter);
+        layout.first_bracket.push(layout.bracket_edges.len() as u32);
         layout
     }
 
-    /// One cell's moment shift, tail size, bracket edges and bins per bracket, from its
-    /// pilot values (sorted in place).
-    fn cell_brackets(values: &mut [f64], percentiles: &[f64], winds: u64, is_min: bool) -> (f64, u32, Vec<f64>, Vec<usize>) {
+    /// One cell's layout from its pilot values (sorted in place).
+    fn cell_plan(values: &mut [f64], percentiles: &[f64], winds: u64, is_min: bool) -> CellPlan {
         values.sort_by(f64::total_cmp);
-        let n = values.len() as f64;
-        let shift = values.iter().sum::<f64>() / n;
+        let n = values.len();
+        let shift = values.iter().sum::<f64>() / n as f64;
         let mut tail = 0;
         // Intervals in probability, joined where they overlap.
-        let mut intervals: Vec<(f64, f64, usize)> = Vec::new();
+        let mut intervals: Vec<(f64, f64)> = Vec::new();
         for q in levels(percentiles, is_min) {
             let k = tail_size(q, winds, is_min);
             if k <= TAIL_MAX {
                 tail = tail.max(k as u32);
                 continue;
             }
-            let half = 4.0 * (q * (1.0 - q) / n).sqrt() + 2.0 / n;
+            let half = 4.0 * (q * (1.0 - q) / n as f64).sqrt() + 2.0 / n as f64;
             let (a, b) = (q - half, q + half);
             match intervals.last_mut() {
-                Some(last) if a <= last.1 => {
-                    last.1 = b;
-                    last.2 += 1;
-                }
-                _ => intervals.push((a, b, 1)),
+                Some(last) if a <= last.1 => last.1 = b,
+                _ => intervals.push((a, b)),
             }
         }
-        let mut edges = Vec::with_capacity(2 * intervals.len());
-        let mut bins = Vec::with_capacity(intervals.len());
-        let mut previous = f64::NEG_INFINITY;
-        for (a, b, k) in intervals {
-            let lo = percentile_sorted(values, a.max(0.0)).max(previous);
-            let hi = percentile_sorted(values, b.min(1.0)).max(lo);
-            previous = hi;
-            edges.extend([lo, hi]);
-            bins.push(BINS * k);
+        let mut edges: Vec<(f64, bool)> = Vec::new();
+        let mut brackets = Vec::new();
+        let last = (n - 1) as f64;
+        for (a, b) in intervals {
+            let start = edges.len();
+            let from = (a.max(0.0) * last).floor() as usize;
+            let to = (b.min(1.0) * last).ceil() as usize;
+            for &v in &values[from..=to] {
+                match edges.last_mut() {
+                    Some(e) if v < e.0 => {}
+                    // A repeated pilot value: the spacing it starts holds it alone.
+                    Some(e) if v == e.0 => {
+                        e.1 = false;
+                        edges.push((v.next_up(), true));
+                    }
+                    _ => edges.push((v, true)),
+                }
+            }
+            // The spacing after a bracket is a gap.
+            if edges.len() > start {
+                edges.last_mut().expect("a new edge").1 = false;
+                brackets.push([start as u32, (edges.len() - 1) as u32]);
+            }
         }
-        (shift, tail, edges, bins)
+        CellPlan { shift, tail, edges, brackets }
+    }
+
+    /// Number of counters.
+    pub fn counters(&self) -> usize {
+        *self.first_counter.last().expect("an end entry") as usize
     }
 
     /// Empty counters and tails for this layout.
     pub fn empty(&self) -> EnvelopeCounts {
         EnvelopeCounts {
-            counts: vec![0; self.counters],
+            counts: vec![0; self.counters()],
             tails: (0..self.tail.len()).map(|cell| Tail::new(cell % 2 == 1)).collect(),
         }
     }
 
-    /// Count `v` in `cell`: in the bin of the bracket holding it, or in the gap below,
-    /// between or above the brackets; and in the cell's tail when it has one.
-    #[inline]
-    pub fn push(&self, cell: usize, v: f64, acc: &mut EnvelopeCounts) {
+    /// Count `values` of `cell`: each in its bin, and in the cell's tail when it has one.
+    pub fn push_all(&self, cell: usize, values: &[f64], acc: &mut EnvelopeCounts) {
         let k = self.tail[cell] as usize;
         if k > 0 {
-            acc.tails[cell].push(v, k);
-        }
-        let brackets = self.first_bracket[cell] as usize..self.first_bracket[cell + 1] as usize;
-        let mut gap = 0;
-        for b in brackets {
-            let (lo, hi) = (self.edges[2 * b], self.edges[2 * b + 1]);
-            if v < lo {
-                break;
+            let tail = &mut acc.tails[cell];
+            for &v in values {
+                tail.push(v, k);
             }
-            if v <= hi {
-                let (bins, first) = self.bracket_bins[b];
-                let bin = if hi > lo { (((v - lo) / (hi - lo)) * bins as f64) as usize } else { 0 };
-                acc.counts[first as usize + bin.min(bins as usize - 1)] += 1;
-                return;
-            }
-            gap += 1;
         }
-        acc.counts[self.first_gap[cell] as usize + gap] += 1;
+        let (e0, e1) = (self.first_edge[cell] as usize, self.first_edge[cell + 1] as usize);
+        let edges = &self.edges[e0..e1];
+        let edge_counter = &self.edge_counter[e0..e1];
+        let brackets = &self.bracket_edges[self.first_bracket[cell] as usize..self.first_bracket[cell + 1] as usize];
+        let below = self.first_counter[cell];
+        let counts = &mut acc.counts;
+        // The cell's edges and counters are read once in order first: streamed from memory
+        // at full bandwidth, they are then in cache for the random accesses below, which
+        // would otherwise each wait for memory.
+        let (c0, c1) = (below as usize, self.first_counter[cell + 1] as usize);
+        let warm = counts[c0..c1].iter().chain(edge_counter).fold(0, |a, &x| a ^ x);
+        let warm = edges.iter().fold(warm as f64, |a, &x| a + x);
+        std::hint::black_box(warm);
+        for &v in values {
+            // The bracket at or below v, without branches on the data (they are random):
+            // most values fall in the gaps, and only those inside a bracket search its edges.
+            let at = brackets.iter().map(|&[first, _]| (v >= self.edges[first as usize]) as usize).sum::<usize>();
+            let counter = if at == 0 {
+                below
+            } else {
+                let [first, last] = brackets[at - 1];
+                let (first, last) = (first as usize - e0, last as usize - e0);
+                if v >= edges[last] {
+                    edge_counter[last]
+                } else {
+                    let g = first + edges_at_or_below(&edges[first..last], v) - 1;
+                    let (start, next) = (edge_counter[g], edge_counter[g + 1]);
+                    if next - start > 1 {
+                        let bin = (((v - edges[g]) / (edges[g + 1] - edges[g])) * SUB_BINS as f64) as u32;
+                        start + bin.min(SUB_BINS as u32 - 1)
+                    } else {
+                        start
+                    }
+                }
+            };
+            counts[counter as usize] += 1;
+        }
     }
 
-    /// The q-quantile of `cell` (numpy's rank convention) over `n` values, and the bound
-    /// on its rank error (a number of values; 0 where exact).
-    pub fn quantile(&self, cell: usize, acc: &EnvelopeCounts, n: u64, q: f64) -> (f64, u64) {
+    /// The quantiles of `cell` at `levels` (increasing; numpy's rank convention) over `n`
+    /// values whose smallest and largest are `range`, each with the bound on its rank
+    /// error (a number of values; 0 where exact).
+    pub fn quantiles(
+        &self,
+        cell: usize,
+        acc: &EnvelopeCounts,
+        n: u64,
+        range: [f64; 2],
+        levels: &[f64],
+    ) -> Vec<(f64, u64)> {
         let is_min = cell % 2 == 1;
-        if tail_size(q, n, is_min) <= self.tail[cell] as u64 {
-            return (acc.tails[cell].quantile(q, n, self.tail[cell] as usize), 0);
-        }
-        let first = self.first_bracket[cell] as usize;
-        let brackets = self.first_bracket[cell + 1] as usize - first;
-        let gaps = self.first_gap[cell] as usize;
-        let rank = q * (n as f64 - 1.0);
-        let mut below = 0u64;
-        for g in 0..=brackets {
-            let gap = acc.counts[gaps + g] as u64;
-            if rank < (below + gap) as f64 {
-                // Inside a gap: the nearest edge, off by at most the gap's count.
-                let at = if g == 0 { 2 * first } else { 2 * (first + g) - 1 };
-                return (self.edges.get(at).copied().unwrap_or(f64::NAN), gap);
+        let mut out = vec![(f64::NAN, n); levels.len()];
+        let mut pending: Vec<(usize, f64)> = Vec::new();
+        for (i, &q) in levels.iter().enumerate() {
+            if tail_size(q, n, is_min) <= self.tail[cell] as u64 {
+                out[i] = (acc.tails[cell].quantile(q, n, self.tail[cell] as usize), 0);
+            } else {
+                pending.push((i, q * (n as f64 - 1.0)));
             }
-            below += gap;
-            if g == brackets {
+        }
+        let mut pending = pending.into_iter().peekable();
+        let mut below = 0u64;
+        for (lo, hi, c) in self.bins(cell, acc, range) {
+            if pending.peek().is_none() {
                 break;
             }
-            let b = first + g;
-            let (lo, hi) = (self.edges[2 * b], self.edges[2 * b + 1]);
-            let (bins, first_bin) = self.bracket_bins[b];
-            let width = (hi - lo) / bins as f64;
-            for j in 0..bins as usize {
-                let c = acc.counts[first_bin as usize + j] as u64;
-                if c > 0 && rank < (below + c) as f64 {
-                    let inside = ((rank - below as f64 + 0.5) / c as f64).min(1.0);
-                    let bound = if width > 0.0 { c } else { 0 };
-                    return (lo + (j as f64 + inside) * width, bound);
+            while let Some(&(i, rank)) = pending.peek() {
+                if rank >= (below + c) as f64 {
+                    break;
                 }
-                below += c;
+                let inside = ((rank - below as f64 + 0.5) / c as f64).min(1.0);
+                out[i] = if lo == hi { (lo, 0) } else { (lo + inside * (hi - lo), c) };
+                pending.next();
             }
+            below += c;
         }
-        (f64::NAN, n)
+        out
     }
+
+    /// The non-empty bins of `cell` in increasing order: the smallest and largest value
+    /// each can hold (inside the cell's `range`) and its count.
+    fn bins<'a>(
+        &'a self,
+        cell: usize,
+        acc: &'a EnvelopeCounts,
+        range: [f64; 2],
+    ) -> impl Iterator<Item = (f64, f64, u64)> + 'a {
+        let (e0, e1) = (self.first_edge[cell] as usize, self.first_edge[cell + 1] as usize);
+        let (c0, c1) = (self.first_counter[cell] as usize, self.first_counter[cell + 1] as usize);
+        let edges = &self.edges[e0..e1];
+        let edge_counter = &self.edge_counter[e0..e1];
+        let below = std::iter::once((f64::NEG_INFINITY, edges.first().copied().unwrap_or(f64::INFINITY), c0));
+        let spacings = (0..edges.len()).flat_map(move |g| {
+            let first = edge_counter[g] as usize;
+            let next = edge_counter.get(g + 1).map_or(c1, |&x| x as usize);
+            let (bottom, top) = (edges[g], edges.get(g + 1).copied().unwrap_or(f64::INFINITY));
+            let sub = next - first;
+            (0..sub).map(move |j| {
+                if sub == 1 {
+                    return (bottom, top, first);
+                }
+                let at = |j: usize| {
+                    if j == sub { top } else { bottom + j as f64 / sub as f64 * (top - bottom) }
+                };
+                (at(j), at(j + 1), first + j)
+            })
+        });
+        below.chain(spacings).filter(move |&(_, _, c)| acc.counts[c] > 0).map(move |(lo, hi, c)| {
+            // Half-open [lo, hi), clipped to the values the cell holds.
+            (lo.max(range[0]), hi.next_down().min(range[1]), acc.counts[c] as u64)
+        })
+    }
+}
+
+/// Number of `edges` (increasing) at or below `v`: a binary search without branches on
+/// the data, which are random.
+#[inline]
+fn edges_at_or_below(edges: &[f64], v: f64) -> usize {
+    let mut size = edges.len();
+    if size == 0 {
+        return 0;
+    }
+    let mut base = 0;
+    while size > 1 {
+        let half = size / 2;
+        base += (edges[base + half] <= v) as usize * half;
+        size -= half;
+    }
+    base + (edges[base] <= v) as usize
 }
 
 /// A cell's most extreme values (largest for maxima, smallest for minima), kept exactly:
@@ -263,22 +382,20 @@ impl Tail {
         }
     }
 
-    /// A tail holding `values` (a saved partial), cut to `k`.
-    pub fn from_values(is_min: bool, values: Vec<f64>, k: usize) -> Tail {
-        let mut tail = Tail::new(is_min);
-        for v in values {
-            tail.push(v, k);
-        }
-        tail
+    fn clear(&mut self) {
+        *self = Tail::new(self.is_min);
     }
 
-    /// The kept values (unordered).
-    pub fn values(&self) -> &[f64] {
-        &self.values
+    /// The `k` most extreme kept values (unordered): all a tail of size `k` needs.
+    pub fn most_extreme(&self, k: usize) -> Vec<f64> {
+        let mut tail = self.clone();
+        tail.cut(k);
+        tail.values
     }
 
-    fn merge(&mut self, other: &Tail, k: usize) {
-        for &v in &other.values {
+    /// Add `values` (another tail's, or a saved partial's) to a tail of size `k`.
+    pub fn merge_values(&mut self, values: &[f64], k: usize) {
+        for &v in values {
             self.push(v, k);
         }
     }
@@ -296,13 +413,15 @@ impl Tail {
         let rank = q * (n as f64 - 1.0);
         let lo = rank.floor() as usize;
         let f = rank - lo as f64;
-        if lo + 1 >= n as usize || f == 0.0 { at(lo) } else { at(lo) + f * (at(lo + 1) - at(lo)) }
+        if lo + 1 >= n as usize || f == 0.0 { at(lo) } else { lerp(at(lo), at(lo + 1), f) }
     }
 }
 
 /// Ordering with the kept end first: ascending for minima, descending for maxima.
 fn extreme_first(is_min: bool) -> impl Fn(&f64, &f64) -> std::cmp::Ordering + Copy {
-    move |a: &f64, b: &f64| if is_min { a.total_cmp(b) } else { b.total_cmp(a) }
+    move |a: &f64, b: &f64| {
+        if is_min { a.total_cmp(b) } else { b.total_cmp(a) }
+    }
 }
 
 /// Counters and tails of some winds, mergeable in any order.
@@ -315,13 +434,21 @@ pub struct EnvelopeCounts {
 }
 
 impl EnvelopeCounts {
+    /// Back to no winds, keeping the allocations.
+    pub fn clear(&mut self) {
+        self.counts.fill(0);
+        for tail in &mut self.tails {
+            tail.clear();
+        }
+    }
+
     /// Add `other`'s counts and tails.
     pub fn merge(&mut self, other: &EnvelopeCounts, layout: &CellLayout) {
         for (a, b) in self.counts.iter_mut().zip(&other.counts) {
             *a += b;
         }
         for (cell, (a, b)) in self.tails.iter_mut().zip(&other.tails).enumerate() {
-            a.merge(b, layout.tail[cell] as usize);
+            a.merge_values(&b.values, layout.tail[cell] as usize);
         }
     }
 }
@@ -329,6 +456,7 @@ impl EnvelopeCounts {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::reduce::percentile_sorted;
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
     use rand_distr::{Distribution, LogNormal, Normal};
@@ -359,19 +487,19 @@ mod tests {
         let mut groups = [layout.empty(), layout.empty()];
         for (b, block) in values.chunks(1000).enumerate() {
             let mut acc = layout.empty();
-            for &v in block {
-                layout.push(0, v, &mut acc);
-                layout.push(1, v, &mut acc);
-            }
+            layout.push_all(0, block, &mut acc);
+            layout.push_all(1, block, &mut acc);
             groups[b % 2].merge(&acc, &layout);
         }
         let [mut acc, odd] = groups;
         acc.merge(&odd, &layout);
         let mut sorted = values.clone();
         sorted.sort_by(f64::total_cmp);
+        let range = [sorted[0], sorted[sorted.len() - 1]];
         for (cell, is_min) in [(0, false), (1, true)] {
-            for q in levels(&percentiles, is_min) {
-                let (v, bound) = layout.quantile(cell, &acc, n, q);
+            let levels = levels(&percentiles, is_min);
+            let quantiles = layout.quantiles(cell, &acc, n, range, &levels);
+            for (&q, &(v, bound)) in levels.iter().zip(&quantiles) {
                 let rank = q * (n as f64 - 1.0);
                 let err = rank_error(&sorted, v, rank);
                 let exact = percentile_sorted(&sorted, q);
@@ -380,7 +508,10 @@ mod tests {
                 }
                 assert!(err <= bound as f64 + 1.0, "{name} q={q}: error {err} above bound {bound}");
                 if continuous {
-                    assert!(err <= 0.001 * n as f64, "{name} q={q}: rank error {err} of {n} (estimate {v}, exact {exact})");
+                    assert!(
+                        err <= 0.001 * n as f64,
+                        "{name} q={q}: rank error {err} of {n} (estimate {v}, exact {exact})"
+                    );
                     assert!((bound as f64) <= 0.001 * n as f64, "{name} q={q}: bound {bound} of {n}");
                 }
             }
@@ -402,6 +533,17 @@ mod tests {
         check("ties", (0..n).map(|_| (normal.sample(&mut rng) / 1e6).round()).collect(), false);
         let heavy = LogNormal::new(0.0, 2.0).unwrap();
         check("heavy tail", (0..n).map(|_| heavy.sample(&mut rng)).collect(), true);
+        // A narrow spike of nearly equal values holding 8 % of the sample at the median,
+        // as in windows where many winds barely load the vehicle: bins follow the pilot
+        // into the spike.
+        let spike: Vec<f64> = (0..n)
+            .map(|i| if i % 25 < 2 { normal.sample(&mut rng) * 1e-9 } else { normal.sample(&mut rng) - 3e7 })
+            .collect();
+        check("spike", spike, true);
+        // An atom: a quarter of the values exactly zero. Its own bin makes the quantiles
+        // inside it exact.
+        let atom: Vec<f64> = (0..n).map(|i| if i % 4 == 1 { 0.0 } else { normal.sample(&mut rng) - 3e7 }).collect();
+        check("atom", atom, true);
     }
 
     #[test]
@@ -409,11 +551,7 @@ mod tests {
         let mut pilot = vec![vec![0.0; PILOT_WINDS as usize]; 2];
         let layout = CellLayout::from_pilot(&mut pilot, &[0.5, 0.9], 5000);
         let mut acc = layout.empty();
-        for _ in 0..5000 {
-            layout.push(0, 0.0, &mut acc);
-        }
-        for q in [0.5, 0.9] {
-            assert_eq!(layout.quantile(0, &acc, 5000, q), (0.0, 0));
-        }
+        layout.push_all(0, &[0.0; 5000], &mut acc);
+        assert_eq!(layout.quantiles(0, &acc, 5000, [0.0, 0.0], &[0.5, 0.9]), vec![(0.0, 0); 2]);
     }
 }

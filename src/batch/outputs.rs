@@ -3,9 +3,9 @@
 use std::path::Path;
 
 use super::envelope::levels;
-use super::run::{Engine, EnvelopeData, RunResult};
+use super::run::{BlockOutcome, Engine, EnvelopeData, RunResult};
 use crate::error::Result;
-use crate::io::{write_parquet, Column, Provenance};
+use crate::io::{Column, Provenance, write_parquet, write_parquet_batches};
 use crate::reduce::{lower_bound_index, min_n_for_bound, percentile_sorted, upper_bound_index};
 
 /// Column name of a percentile: 0.99865 → `p99_865`.
@@ -97,87 +97,39 @@ pub fn provenance(engine: &Engine, command: &str) -> Provenance {
 
 /// `peaks.parquet`: one row per wind and output.
 pub fn write_peaks(path: &Path, engine: &Engine, result: &RunResult, prov: &Provenance) -> Result<()> {
+    write_parquet_batches(path, result.outcomes.iter().map(|outcome| peak_columns(engine, outcome)), prov)
+}
+
+/// The rows of `peaks.parquet` for one block: per wind, one row per output.
+fn peak_columns(engine: &Engine, outcome: &BlockOutcome) -> Vec<Column> {
     let outputs = &engine.setup.model.outputs;
     let p = outputs.len();
-    let rows = engine.blocks.winds as usize * p;
     let grid = &engine.setup.grid;
-    let mut c = PeakColumns::with_capacity(rows);
-    for outcome in &result.outcomes {
-        let first = engine.blocks.range(outcome.block).start;
-        let mut failures = outcome.failures.iter().peekable();
-        for (w, peaks) in outcome.peaks.chunks(p).enumerate() {
-            let index = first + w as u64;
-            let failure = match failures.peek() {
-                Some((i, reason)) if *i == index => {
-                    failures.next();
-                    Some(reason.clone())
-                }
-                _ => None,
-            };
-            let source = engine.ensemble.source_label(outcome.sources[w] as usize).to_string();
-            for (j, peak) in peaks.iter().enumerate() {
-                let ok = failure.is_none();
-                c.wind_index.push(index);
-                c.source.push(source.clone());
-                c.status.push(if ok { "ok" } else { "failed" }.to_string());
-                c.failure.push(failure.clone());
-                c.quantity.push(outputs[j].quantity.clone());
-                c.station.push(outputs[j].station_m);
-                c.unit.push(outputs[j].unit.clone());
-                c.max.push(ok.then_some(peak.max));
-                c.max_time.push(ok.then(|| grid.time(peak.max_step)));
-                c.min.push(ok.then_some(peak.min));
-                c.min_time.push(ok.then(|| grid.time(peak.min_step)));
-            }
-        }
+    let first = engine.blocks.range(outcome.block).start;
+    let winds = outcome.sources.len();
+    // Per wind: its failure, if any (failures are sorted by index).
+    let mut failure: Vec<Option<&str>> = vec![None; winds];
+    for (index, reason) in &outcome.failures {
+        failure[(index - first) as usize] = Some(reason);
     }
-    let columns = vec![
-        Column::u64("wind_index", "", c.wind_index),
-        Column::utf8("source", c.source),
-        Column::utf8("status", c.status),
-        Column::utf8_opt("failure", c.failure),
-        Column::utf8("quantity", c.quantity),
-        Column::f64_opt("station_m", "m", c.station),
-        Column::utf8("unit", c.unit),
-        Column::f64_opt("max", "see column `unit`", c.max),
-        Column::f64_opt("max_time_s", "s", c.max_time),
-        Column::f64_opt("min", "see column `unit`", c.min),
-        Column::f64_opt("min_time_s", "s", c.min_time),
-    ];
-    write_parquet(path, columns, prov)
-}
-
-#[derive(Default)]
-struct PeakColumns {
-    wind_index: Vec<u64>,
-    source: Vec<String>,
-    status: Vec<String>,
-    failure: Vec<Option<String>>,
-    quantity: Vec<String>,
-    station: Vec<Option<f64>>,
-    unit: Vec<String>,
-    max: Vec<Option<f64>>,
-    max_time: Vec<Option<f64>>,
-    min: Vec<Option<f64>>,
-    min_time: Vec<Option<f64>>,
-}
-
-impl PeakColumns {
-    fn with_capacity(n: usize) -> PeakColumns {
-        PeakColumns {
-            wind_index: Vec::with_capacity(n),
-            source: Vec::with_capacity(n),
-            status: Vec::with_capacity(n),
-            failure: Vec::with_capacity(n),
-            quantity: Vec::with_capacity(n),
-            station: Vec::with_capacity(n),
-            unit: Vec::with_capacity(n),
-            max: Vec::with_capacity(n),
-            max_time: Vec::with_capacity(n),
-            min: Vec::with_capacity(n),
-            min_time: Vec::with_capacity(n),
-        }
-    }
+    let rows = || (0..winds).flat_map(move |w| (0..p).map(move |j| (w, j)));
+    let ok = |w: usize| failure[w].is_none();
+    let peak = |w: usize, j: usize| &outcome.peaks[w * p + j];
+    let value =
+        |f: &dyn Fn(usize, usize) -> f64| -> Vec<Option<f64>> { rows().map(|(w, j)| ok(w).then(|| f(w, j))).collect() };
+    vec![
+        Column::u64("wind_index", "", rows().map(|(w, _)| first + w as u64).collect()),
+        Column::utf8_from("source", rows().map(|(w, _)| engine.ensemble.source_label(outcome.sources[w] as usize))),
+        Column::utf8_from("status", rows().map(|(w, _)| if ok(w) { "ok" } else { "failed" })),
+        Column::utf8_opt_from("failure", rows().map(|(w, _)| failure[w])),
+        Column::utf8_from("quantity", rows().map(|(_, j)| outputs[j].quantity.as_str())),
+        Column::f64_opt("station_m", "m", rows().map(|(_, j)| outputs[j].station_m).collect()),
+        Column::utf8_from("unit", rows().map(|(_, j)| outputs[j].unit.as_str())),
+        Column::f64_opt("max", "see column `unit`", value(&|w, j| peak(w, j).max)),
+        Column::f64_opt("max_time_s", "s", value(&|w, j| grid.time(peak(w, j).max_step))),
+        Column::f64_opt("min", "see column `unit`", value(&|w, j| peak(w, j).min)),
+        Column::f64_opt("min_time_s", "s", value(&|w, j| grid.time(peak(w, j).min_step))),
+    ]
 }
 
 /// Columns shared by the statistics files: which output and extreme a row is about.
@@ -246,7 +198,8 @@ pub fn write_envelopes(path: &Path, engine: &Engine, result: &RunResult, prov: &
     let qs = &engine.settings.percentiles;
     let mut keys = RowKeys::new();
     let (mut start, mut end, mut winds) = (Vec::new(), Vec::new(), Vec::new());
-    let (mut min, mut max, mut mean, mut std, mut rank_error) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut min, mut max, mut mean, mut std, mut rank_error) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let mut pct = vec![Vec::new(); qs.len()];
     for (e, &j) in engine.settings.envelope_outputs.iter().enumerate() {
         for w in 0..engine.windows {
@@ -274,13 +227,16 @@ pub fn write_envelopes(path: &Path, engine: &Engine, result: &RunResult, prov: &
                 mean.push(shift + s1 / nf);
                 std.push(if n > 1 { ((s2 - s1 * s1 / nf) / (nf - 1.0)).max(0.0).sqrt() } else { f64::NAN });
                 let mut worst = worst;
-                for (k, q) in levels(qs, x == 1).into_iter().enumerate() {
+                let levels = levels(qs, x == 1);
+                let quantiles = match &result.envelope {
+                    EnvelopeData::Exact(values) => {
+                        levels.iter().map(|&q| (percentile_sorted(&values[cell], q), 0)).collect()
+                    }
+                    EnvelopeData::Sketch { layout, counts } => layout.quantiles(cell, counts, n, [lo, hi], &levels),
+                };
+                for (k, (v, bound)) in quantiles.into_iter().enumerate() {
                     // `levels` sorts: for minima the highest percentile comes first.
                     let column = if x == 1 { qs.len() - 1 - k } else { k };
-                    let (v, bound) = match &result.envelope {
-                        EnvelopeData::Exact(values) => (percentile_sorted(&values[cell], q), 0),
-                        EnvelopeData::Sketch { layout, counts } => layout.quantile(cell, counts, n, q),
-                    };
                     worst = worst.max(bound);
                     pct[column].push(v);
                 }

@@ -5,31 +5,39 @@
 //! ```text
 //! WINDLOAD-PARTIAL\n                 magic
 //! u64 header length, header          JSON: format version, engine version, config SHA-256,
-//!                                    seed, winds, block size, layout SHA-256, cells,
+//!                                    seed, winds, block size, layout hash, cells,
 //!                                    counters, outputs, the done blocks, timing
-//! body                               little-endian: envelope counts (u32), exact tails per
-//!                                    cell, then per done block its sources, peaks,
-//!                                    failures, moment sums, ranges (and, for an exact
-//!                                    run, its cell values)
+//! body                               little-endian: the non-zero envelope counters (their
+//!                                    number, then per counter the LEB128 varints of its
+//!                                    index's distance from the previous one and its
+//!                                    count), exact tails per cell, then per done block its
+//!                                    sources, peaks, failures, moment sums, ranges (and,
+//!                                    for an exact run, its cell values)
 //! XXH3-64 of all the above           8 bytes: a truncated or corrupted file is refused
 //! ```
+//!
+//! A shard counts a few thousand winds into millions of counters, so most are zero and
+//! the sparse counts keep partials small and quick to merge.
+//!
+//! The envelope layout of a plan is stored the same way (`layout.bin`: magic, the
+//! layout's arrays, XXH3-64), and its hash is part of every partial's identity.
 //!
 //! A partial written by another engine version, config, seed, ensemble size, block size
 //! or envelope layout is refused with the path and the field that differs.
 
 use std::path::Path;
 
-use sha2::{Digest, Sha256};
+use std::sync::Arc;
 
-use super::envelope::{CellLayout, Tail};
+use super::envelope::CellLayout;
 use super::run::{BlockOutcome, Engine, RunState, Timing};
-use crate::config::hex;
 use crate::error::{Error, Result};
 use crate::propagate::Peak;
 
 const MAGIC: &[u8] = b"WINDLOAD-PARTIAL\n";
-/// Version of the partial format.
-pub const FORMAT_VERSION: u32 = 1;
+const LAYOUT_MAGIC: &[u8] = b"WINDLOAD-LAYOUT\n";
+/// Version of the partial and layout formats.
+pub const FORMAT_VERSION: u32 = 2;
 
 /// What a partial must agree on with the run that reads it.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -46,8 +54,8 @@ pub struct Identity {
     pub winds: u64,
     /// Winds per block.
     pub block_size: u64,
-    /// SHA-256 of the envelope layout (or `exact`).
-    pub layout_sha256: String,
+    /// XXH3-64 of the envelope layout's bytes (or `exact`).
+    pub layout_hash: String,
     /// Envelope cells.
     pub cells: usize,
     /// Model outputs.
@@ -62,12 +70,75 @@ struct Header {
     timing: Timing,
 }
 
-/// SHA-256 of a layout (its JSON), or `exact` for none.
-pub fn layout_sha256(layout: Option<&CellLayout>) -> String {
+/// Hash of a layout (XXH3-64 of [`layout_bytes`]), or `exact` for none.
+pub fn layout_hash(layout: Option<&CellLayout>) -> String {
     match layout {
-        Some(l) => hex(&Sha256::digest(serde_json::to_vec(l).expect("layout serialises"))),
+        Some(l) => format!("{:016x}", checksum(&layout_bytes(l))),
         None => "exact".into(),
     }
+}
+
+/// A layout's bytes: magic, its arrays, XXH3-64 of the above.
+pub fn layout_bytes(layout: &CellLayout) -> Vec<u8> {
+    let mut w = Writer(Vec::with_capacity(16 * layout.edges.len() + (1 << 16)));
+    w.0.extend_from_slice(LAYOUT_MAGIC);
+    w.u64(FORMAT_VERSION as u64);
+    w.u64(layout.winds);
+    w.f64s(&layout.edges);
+    w.u32s(&layout.first_edge);
+    w.u32s(&layout.edge_counter);
+    w.u32s(&layout.first_counter);
+    w.u32s(&layout.bracket_edges.iter().flatten().copied().collect::<Vec<u32>>());
+    w.u32s(&layout.first_bracket);
+    w.u32s(&layout.tail);
+    w.f64s(&layout.shift);
+    let digest = checksum(&w.0);
+    w.0.extend_from_slice(&digest.to_le_bytes());
+    w.0
+}
+
+/// Write `layout` (or, for an exact run, an empty file) atomically to `path`.
+pub fn write_layout(path: &Path, layout: Option<&CellLayout>) -> Result<()> {
+    write_atomic(path, &layout.map(layout_bytes).unwrap_or_default())
+}
+
+/// Read a layout written by [`write_layout`].
+pub fn read_layout(path: &Path) -> Result<Option<CellLayout>> {
+    let bytes = std::fs::read(path).map_err(|e| Error::Input(format!("cannot read {}: {e}", path.display())))?;
+    if bytes.is_empty() {
+        return Ok(None);
+    }
+    let mut r = Reader { path, kind: "layout", bytes: &bytes, at: 0 };
+    let content = r.checked(LAYOUT_MAGIC)?;
+    r.bytes = content;
+    r.take(LAYOUT_MAGIC.len())?;
+    if r.u64()? != FORMAT_VERSION as u64 {
+        return Err(r.bad("another format version"));
+    }
+    let layout = CellLayout {
+        winds: r.u64()?,
+        edges: r.f64s()?,
+        first_edge: r.u32s()?,
+        edge_counter: r.u32s()?,
+        first_counter: r.u32s()?,
+        bracket_edges: r.u32s()?.chunks_exact(2).map(|c| [c[0], c[1]]).collect(),
+        first_bracket: r.u32s()?,
+        tail: r.u32s()?,
+        shift: r.f64s()?,
+    };
+    let cells = layout.tail.len();
+    let consistent = layout.first_edge.len() == cells + 1
+        && layout.first_counter.len() == cells + 1
+        && layout.first_bracket.len() == cells + 1
+        && layout.first_bracket.last().is_some_and(|&b| b as usize == layout.bracket_edges.len())
+        && layout.bracket_edges.iter().flatten().all(|&e| (e as usize) < layout.edges.len())
+        && layout.shift.len() == cells
+        && layout.edge_counter.len() == layout.edges.len()
+        && layout.first_edge.last().is_some_and(|&e| e as usize == layout.edges.len());
+    if !consistent || r.at != r.bytes.len() {
+        return Err(r.bad("inconsistent arrays"));
+    }
+    Ok(Some(layout))
 }
 
 /// The identity a run's partials must have.
@@ -79,7 +150,7 @@ pub fn identity(engine: &Engine, layout: Option<&CellLayout>) -> Identity {
         seed: engine.ensemble.seed(),
         winds: engine.blocks.winds,
         block_size: engine.blocks.block_size,
-        layout_sha256: layout_sha256(layout),
+        layout_hash: layout_hash(layout),
         cells: engine.cells(),
         outputs: engine.propagator.p,
     }
@@ -103,6 +174,39 @@ impl Writer {
             self.0.extend_from_slice(&x.to_le_bytes());
         }
     }
+    fn u32s(&mut self, v: &[u32]) {
+        self.u64(v.len() as u64);
+        for x in v {
+            self.0.extend_from_slice(&x.to_le_bytes());
+        }
+    }
+    /// LEB128: seven bits per byte, low first, the high bit set on all but the last.
+    fn varint(&mut self, mut v: u64) {
+        while v >= 0x80 {
+            self.0.push((v as u8) | 0x80);
+            v >>= 7;
+        }
+        self.0.push(v as u8);
+    }
+    /// The non-zero counters: their number, then (distance from the previous index, count).
+    fn sparse(&mut self, counts: &[u32]) {
+        let nonzero = counts.iter().filter(|&&c| c > 0).count();
+        self.u64(nonzero as u64);
+        let mut previous = 0;
+        for (i, &c) in counts.iter().enumerate().filter(|(_, c)| **c > 0) {
+            self.varint((i - previous) as u64);
+            self.varint(c as u64);
+            previous = i;
+        }
+    }
+}
+
+/// Write `bytes` to a temporary name beside `path`, then rename it.
+fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let name = path.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
+    std::fs::write(&tmp, bytes).map_err(|e| Error::writing(&tmp, e))?;
+    std::fs::rename(&tmp, path).map_err(|e| Error::writing(path, e))
 }
 
 /// Write `state` atomically (temporary name, then rename).
@@ -119,11 +223,10 @@ pub fn write(path: &Path, identity: &Identity, state: &RunState) -> Result<()> {
     w.u64(header.len() as u64);
     w.0.extend_from_slice(&header);
     if let Some(c) = &state.counts {
-        for x in &c.counts {
-            w.0.extend_from_slice(&x.to_le_bytes());
-        }
-        for t in &c.tails {
-            w.f64s(t.values());
+        w.sparse(&c.counts);
+        let layout = state.layout.as_deref().expect("counts come with a layout");
+        for (cell, t) in c.tails.iter().enumerate() {
+            w.f64s(&t.most_extreme(layout.tail[cell] as usize));
         }
     }
     for (outcome, kept) in state.blocks.values() {
@@ -152,21 +255,49 @@ pub fn write(path: &Path, identity: &Identity, state: &RunState) -> Result<()> {
     }
     let digest = checksum(&w.0);
     w.0.extend_from_slice(&digest.to_le_bytes());
-    let name = path.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
-    let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
-    std::fs::write(&tmp, &w.0).map_err(|e| Error::writing(&tmp, e))?;
-    std::fs::rename(&tmp, path).map_err(|e| Error::writing(path, e))
+    write_atomic(path, &w.0)
 }
 
 struct Reader<'a> {
     path: &'a Path,
+    /// What the file is, for messages: `partial` or `layout`.
+    kind: &'static str,
     bytes: &'a [u8],
     at: usize,
 }
 
-impl Reader<'_> {
+impl<'a> Reader<'a> {
     fn bad(&self, what: &str) -> Error {
-        Error::Input(format!("{}: not a readable windload partial ({what}); delete it to recompute its blocks", self.path.display()))
+        let fix = if self.kind == "partial" { "delete it to recompute its blocks" } else { "plan again" };
+        Error::Input(format!("{}: not a readable windload {} ({what}); {fix}", self.path.display(), self.kind))
+    }
+    /// The content before the checksum, once magic and checksum are right.
+    fn checked(&self, magic: &[u8]) -> Result<&'a [u8]> {
+        let bytes = self.bytes;
+        if bytes.len() < magic.len() + 8 + 8 || !bytes.starts_with(magic) {
+            return Err(self.bad(&format!("no windload {} header", self.kind)));
+        }
+        let (content, digest) = bytes.split_at(bytes.len() - 8);
+        if checksum(content).to_le_bytes() != digest {
+            return Err(self.bad("checksum mismatch: the file is truncated or corrupted"));
+        }
+        Ok(content)
+    }
+    fn varint(&mut self) -> Result<u64> {
+        let mut v = 0u64;
+        for shift in (0..64).step_by(7) {
+            let b = *self.bytes.get(self.at).ok_or_else(|| self.bad("truncated"))?;
+            self.at += 1;
+            v |= ((b & 0x7f) as u64) << shift;
+            if b < 0x80 {
+                return Ok(v);
+            }
+        }
+        Err(self.bad("a varint longer than 64 bits"))
+    }
+    fn u32s(&mut self) -> Result<Vec<u32>> {
+        let n = self.len()?;
+        Ok(self.take(4 * n)?.chunks_exact(4).map(|c| u32::from_le_bytes(c.try_into().expect("4 bytes"))).collect())
     }
     fn take(&mut self, n: usize) -> Result<&[u8]> {
         let end = self.at.checked_add(n).filter(|&e| e <= self.bytes.len()).ok_or_else(|| self.bad("truncated"))?;
@@ -194,17 +325,20 @@ impl Reader<'_> {
 }
 
 /// Read a partial and check that it belongs to the run with `expected` identity.
-pub fn read(path: &Path, expected: &Identity, layout: Option<CellLayout>) -> Result<RunState> {
-    let bytes = std::fs::read(path).map_err(|e| Error::Input(format!("cannot read partial {}: {e}", path.display())))?;
-    let mut r = Reader { path, bytes: &bytes, at: 0 };
-    if bytes.len() < MAGIC.len() + 8 + 8 || !bytes.starts_with(MAGIC) {
-        return Err(r.bad("no windload partial header"));
-    }
-    let (content, digest) = bytes.split_at(bytes.len() - 8);
-    if checksum(content).to_le_bytes() != digest {
-        return Err(r.bad("checksum mismatch: the file is truncated or corrupted"));
-    }
-    r.bytes = content;
+pub fn read(path: &Path, expected: &Identity, layout: Option<Arc<CellLayout>>) -> Result<RunState> {
+    let mut state = RunState::new(layout);
+    read_into(path, expected, &mut state)?;
+    Ok(state)
+}
+
+/// Read a partial, check that it belongs to the run with `expected` identity, and add
+/// it to `state` (counts in place, so merging many partials allocates nothing per
+/// partial). On an error `state` is incomplete and must be dropped.
+pub fn read_into(path: &Path, expected: &Identity, state: &mut RunState) -> Result<()> {
+    let bytes =
+        std::fs::read(path).map_err(|e| Error::Input(format!("cannot read partial {}: {e}", path.display())))?;
+    let mut r = Reader { path, kind: "partial", bytes: &bytes, at: 0 };
+    r.bytes = r.checked(MAGIC)?;
     r.take(MAGIC.len())?;
     let n = r.len()?;
     let header: Header = serde_json::from_slice(r.take(n)?).map_err(|e| r.bad(&format!("header: {e}")))?;
@@ -229,32 +363,40 @@ pub fn read(path: &Path, expected: &Identity, layout: Option<CellLayout>) -> Res
     same!(seed);
     same!(winds);
     same!(block_size);
-    same!(layout_sha256);
+    same!(layout_hash);
     same!(cells);
     same!(outputs);
-    let mut state = RunState::new(layout);
-    if let Some(c) = state.counts.as_mut() {
+    if let (Some(c), Some(layout)) = (state.counts.as_mut(), state.layout.as_deref()) {
         if header.counters != c.counts.len() {
             return Err(r.bad("counter count"));
         }
-        let raw = r.take(4 * header.counters)?;
-        for (x, b) in c.counts.iter_mut().zip(raw.chunks_exact(4)) {
-            *x = u32::from_le_bytes(b.try_into().expect("4 bytes"));
+        let nonzero = r.len()?;
+        let mut at = 0usize;
+        for _ in 0..nonzero {
+            at = at
+                .checked_add(r.varint()? as usize)
+                .filter(|&i| i < c.counts.len())
+                .ok_or_else(|| r.bad("a counter index beyond the layout"))?;
+            let count = u32::try_from(r.varint()?).map_err(|_| r.bad("a count above u32"))?;
+            c.counts[at] += count;
         }
-        let layout = state.layout.as_ref().expect("counts come with a layout");
-        let mut tails = Vec::with_capacity(id.cells);
-        for cell in 0..id.cells {
-            tails.push(Tail::from_values(cell % 2 == 1, r.f64s()?, layout.tail[cell] as usize));
+        for (cell, tail) in c.tails.iter_mut().enumerate() {
+            tail.merge_values(&r.f64s()?, layout.tail[cell] as usize);
         }
-        c.tails = tails;
     }
     for &block in &header.blocks {
         let len = r.len()?;
-        let sources = r.take(4 * len)?.chunks_exact(4).map(|b| u32::from_le_bytes(b.try_into().expect("4 bytes"))).collect();
+        let sources =
+            r.take(4 * len)?.chunks_exact(4).map(|b| u32::from_le_bytes(b.try_into().expect("4 bytes"))).collect();
         let mut peaks = Vec::with_capacity(len * id.outputs);
         for _ in 0..len * id.outputs {
             let (max, max_step, min, min_step) = (r.u64()?, r.u64()?, r.u64()?, r.u64()?);
-            peaks.push(Peak { max: f64::from_bits(max), max_step: max_step as usize, min: f64::from_bits(min), min_step: min_step as usize });
+            peaks.push(Peak {
+                max: f64::from_bits(max),
+                max_step: max_step as usize,
+                min: f64::from_bits(min),
+                min_step: min_step as usize,
+            });
         }
         let nfail = r.len()?;
         let mut failures = Vec::with_capacity(nfail);
@@ -274,7 +416,6 @@ pub fn read(path: &Path, expected: &Identity, layout: Option<CellLayout>) -> Res
     if r.at != r.bytes.len() {
         return Err(r.bad("trailing bytes"));
     }
-    state.timing = header.timing;
-    Ok(state)
+    state.timing.add(&header.timing);
+    Ok(())
 }
-

@@ -1,7 +1,7 @@
 //! Running blocks of winds through the shared propagator on a rayon pool.
 
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use rayon::prelude::*;
@@ -10,7 +10,7 @@ use super::envelope::{CellLayout, EnvelopeCounts, PILOT_WINDS};
 use super::plan::Blocks;
 use crate::config::{RunSettings, Setup};
 use crate::error::Result;
-use crate::propagate::{window_count, LaneBuffers, Peak, Propagator, LANES};
+use crate::propagate::{LANES, LaneBuffers, Peak, Propagator, window_count};
 use crate::simulate::plane_wind;
 use crate::wind::Ensemble;
 
@@ -77,8 +77,16 @@ struct Scratch {
     staged: Staged,
 }
 
+/// What one worker thread of [`Engine::run_blocks`] holds: its scratch, and the counts
+/// and times of the blocks it ran.
+struct Worker {
+    counts: Option<EnvelopeCounts>,
+    timing: Timing,
+    scratch: Scratch,
+}
+
 /// Winds per cell staged before they are counted.
-const STAGED_WINDS: usize = 8 * LANES;
+const STAGED_WINDS: usize = 64 * LANES;
 
 /// Cell values of up to [`STAGED_WINDS`] good winds, cell-major, so that counting visits
 /// each cell's counters once per batch of winds instead of once per wind (the counters of
@@ -138,7 +146,11 @@ impl<'a> Engine<'a> {
 
     fn scratch(&self) -> Scratch {
         Scratch {
-            lanes: LaneBuffers::new(&self.propagator, self.settings.envelope_outputs.len(), self.settings.envelope_steps),
+            lanes: LaneBuffers::new(
+                &self.propagator,
+                self.settings.envelope_outputs.len(),
+                self.settings.envelope_steps,
+            ),
             staged: Staged::new(self.cells()),
         }
     }
@@ -240,10 +252,12 @@ impl<'a> Engine<'a> {
 
     /// The envelope layout from the pilot, or `None` when the ensemble is no larger than
     /// the pilot and every value is kept (exact statistics).
-    pub fn layout(&self, threads: &rayon::ThreadPool) -> Option<CellLayout> {
+    pub fn layout(&self, threads: &rayon::ThreadPool) -> Option<Arc<CellLayout>> {
         (self.blocks.winds > self.pilot_winds).then(|| {
             let mut pilot = self.pilot(threads);
-            threads.install(|| CellLayout::from_pilot(&mut pilot, &self.settings.percentiles, self.blocks.winds))
+            Arc::new(
+                threads.install(|| CellLayout::from_pilot(&mut pilot, &self.settings.percentiles, self.blocks.winds)),
+            )
         })
     }
 
@@ -281,74 +295,83 @@ impl<'a> Engine<'a> {
         let todo: Vec<u64> = blocks.iter().copied().filter(|b| !state.blocks.contains_key(b)).collect();
         let done = AtomicU64::new(state.blocks.values().map(|b| b.0.sources.len() as u64).sum());
         let cells = self.cells();
-        let layout = state.layout.as_ref();
+        let layout = state.layout.as_deref();
         let shift = |cell: usize| layout.map_or(0.0, |l| l.shift[cell]);
+        // One worker per thread, each with its scratch and counts: the state's own counts
+        // and T − 1 more, merged into the state's after every chunk and cleared for the next.
+        let mut spare: Vec<Option<EnvelopeCounts>> =
+            (1..threads.current_num_threads()).map(|_| layout.map(CellLayout::empty)).collect();
+        let mut scratch: Vec<Scratch> = (0..threads.current_num_threads()).map(|_| self.scratch()).collect();
         for part in todo.chunks(chunk.max(1)) {
-            let accumulators: Vec<Mutex<(Option<EnvelopeCounts>, Timing)>> = (0..threads.current_num_threads())
-                .map(|_| Mutex::new((layout.map(CellLayout::empty), Timing::default())))
+            let mut slots = vec![state.counts.take()];
+            slots.append(&mut spare);
+            let workers: Vec<Mutex<Worker>> = slots
+                .into_iter()
+                .zip(scratch.drain(..))
+                .map(|(counts, scratch)| Mutex::new(Worker { counts, timing: Timing::default(), scratch }))
                 .collect();
             let results: Vec<(BlockOutcome, Vec<Vec<f64>>)> = threads.install(|| {
                 part.par_iter()
-                    .map_init(
-                        || self.scratch(),
-                        |scratch, &b| {
-                            let me = rayon::current_thread_index().expect("inside the pool");
-                            let mut guard = accumulators[me].lock().expect("one worker per accumulator");
-                            let (counts, timing) = &mut *guard;
-                            let mut sums = vec![[0.0; 2]; cells];
-                            let mut range = vec![[f64::INFINITY, f64::NEG_INFINITY]; cells];
-                            let mut kept = vec![Vec::new(); if layout.is_none() { cells } else { 0 }];
-                            let Scratch { lanes, staged } = scratch;
-                            let mut count = |staged: &mut Staged, timing: &mut Timing| {
-                                let t = Instant::now();
-                                for cell in 0..cells {
-                                    let s = shift(cell);
-                                    let (mut s1, mut s2) = (sums[cell][0], sums[cell][1]);
-                                    let [mut lo, mut hi] = range[cell];
-                                    for &v in staged.cell(cell) {
-                                        let d = v - s;
-                                        s1 += d;
-                                        s2 += d * d;
-                                        lo = lo.min(v);
-                                        hi = hi.max(v);
-                                    }
-                                    (sums[cell], range[cell]) = ([s1, s2], [lo, hi]);
-                                    match (counts.as_mut(), layout) {
-                                        (Some(counts), Some(layout)) => {
-                                            for &v in staged.cell(cell) {
-                                                layout.push(cell, v, counts);
-                                            }
-                                        }
-                                        _ => kept[cell].extend_from_slice(staged.cell(cell)),
-                                    }
+                    .map(|&b| {
+                        let me = rayon::current_thread_index().expect("inside the pool");
+                        let mut guard = workers[me].lock().expect("one worker per thread");
+                        let Worker { counts, timing, scratch } = &mut *guard;
+                        let mut sums = vec![[0.0; 2]; cells];
+                        let mut range = vec![[f64::INFINITY, f64::NEG_INFINITY]; cells];
+                        let mut kept = vec![Vec::new(); if layout.is_none() { cells } else { 0 }];
+                        let Scratch { lanes, staged } = scratch;
+                        let mut count = |staged: &mut Staged, timing: &mut Timing| {
+                            let t = Instant::now();
+                            for cell in 0..cells {
+                                let s = shift(cell);
+                                let (mut s1, mut s2) = (sums[cell][0], sums[cell][1]);
+                                let [mut lo, mut hi] = range[cell];
+                                for &v in staged.cell(cell) {
+                                    let d = v - s;
+                                    s1 += d;
+                                    s2 += d * d;
+                                    lo = lo.min(v);
+                                    hi = hi.max(v);
                                 }
-                                staged.winds = 0;
-                                timing.reduce_s += t.elapsed().as_secs_f64();
-                            };
-                            let indices: Vec<u64> = self.blocks.range(b).collect();
-                            let mut outcome = self.simulate(&indices, lanes, timing, |windows, ok, timing| {
-                                staged.add(windows, ok);
-                                if staged.full() {
-                                    count(staged, timing);
+                                (sums[cell], range[cell]) = ([s1, s2], [lo, hi]);
+                                match (counts.as_mut(), layout) {
+                                    (Some(counts), Some(layout)) => layout.push_all(cell, staged.cell(cell), counts),
+                                    _ => kept[cell].extend_from_slice(staged.cell(cell)),
                                 }
-                            });
-                            count(staged, timing);
-                            outcome.sums = sums;
-                            outcome.range = range;
-                            let n = indices.len() as u64;
-                            progress(done.fetch_add(n, Ordering::Relaxed) + n);
-                            (outcome, kept)
-                        },
-                    )
+                            }
+                            staged.winds = 0;
+                            timing.reduce_s += t.elapsed().as_secs_f64();
+                        };
+                        let indices: Vec<u64> = self.blocks.range(b).collect();
+                        let mut outcome = self.simulate(&indices, lanes, timing, |windows, ok, timing| {
+                            staged.add(windows, ok);
+                            if staged.full() {
+                                count(staged, timing);
+                            }
+                        });
+                        count(staged, timing);
+                        outcome.sums = sums;
+                        outcome.range = range;
+                        let n = indices.len() as u64;
+                        progress(done.fetch_add(n, Ordering::Relaxed) + n);
+                        (outcome, kept)
+                    })
                     .collect()
             });
-            for acc in accumulators {
-                let (c, t) = acc.into_inner().expect("workers finished");
-                if let (Some(all), Some(c), Some(layout)) = (state.counts.as_mut(), c, layout) {
-                    all.merge(&c, layout);
+            let mut workers = workers.into_iter().map(|w| w.into_inner().expect("workers finished"));
+            let Worker { counts: mut all, timing, scratch: s } = workers.next().expect("one worker per thread");
+            state.timing.add(&timing);
+            scratch.push(s);
+            for Worker { mut counts, timing, scratch: s } in workers {
+                scratch.push(s);
+                if let (Some(all), Some(c), Some(layout)) = (all.as_mut(), counts.as_mut(), layout) {
+                    all.merge(c, layout);
+                    c.clear();
                 }
-                state.timing.add(&t);
+                spare.push(counts);
+                state.timing.add(&timing);
             }
+            state.counts = all;
             for (outcome, kept) in results {
                 state.blocks.insert(outcome.block, (outcome, kept));
             }
@@ -388,7 +411,7 @@ impl<'a> Engine<'a> {
 #[derive(Debug, Clone)]
 pub struct RunState {
     /// The envelope layout (`None`: exact, every value kept).
-    pub layout: Option<CellLayout>,
+    pub layout: Option<Arc<CellLayout>>,
     /// Envelope counts of the done blocks (with a layout).
     pub counts: Option<EnvelopeCounts>,
     /// Done blocks, by number: outcome and, without a layout, the kept cell values.
@@ -399,14 +422,15 @@ pub struct RunState {
 
 impl RunState {
     /// Nothing done yet.
-    pub fn new(layout: Option<CellLayout>) -> RunState {
-        let counts = layout.as_ref().map(CellLayout::empty);
+    pub fn new(layout: Option<Arc<CellLayout>>) -> RunState {
+        let counts = layout.as_deref().map(CellLayout::empty);
         RunState { layout, counts, blocks: Default::default(), timing: Timing::default() }
     }
 
-    /// Add another state's blocks and counts (shards of one plan).
-    pub fn merge(&mut self, other: RunState) {
-        if let (Some(a), Some(b), Some(layout)) = (self.counts.as_mut(), other.counts.as_ref(), self.layout.as_ref()) {
+    /// Add another state of the same layout (shards of one plan read apart).
+    pub fn absorb(&mut self, other: RunState) {
+        if let (Some(a), Some(b), Some(layout)) = (self.counts.as_mut(), other.counts.as_ref(), self.layout.as_deref())
+        {
             a.merge(b, layout);
         }
         self.blocks.extend(other.blocks);
@@ -421,7 +445,7 @@ pub enum EnvelopeData {
     /// Brackets and counts.
     Sketch {
         /// Where values were counted.
-        layout: CellLayout,
+        layout: Arc<CellLayout>,
         /// The counts and exact tails of every wind.
         counts: EnvelopeCounts,
     },

@@ -2,7 +2,7 @@
 //! and the merge that turns their partials into the outputs `windload run` writes.
 //!
 //! A plan directory holds `plan.json` (the config, seed, ensemble size and each shard's
-//! blocks), `layout.json` (the envelope layout from the pilot, computed once so every
+//! blocks), `layout.bin` (the envelope layout from the pilot, computed once so every
 //! shard counts alike), `windload.sbatch` and `merge.sbatch` (Slurm batch scripts) and
 //! `submit.sh` (submits the array, then the merge with `--dependency=afterok`). Shards
 //! write `partials/shard-K.part`; merging adds them up block by block in block order,
@@ -10,6 +10,7 @@
 
 use std::ops::Range;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use super::envelope::CellLayout;
 use super::partial::{self, Identity};
@@ -40,7 +41,7 @@ pub struct Plan {
 }
 
 const PLAN: &str = "plan.json";
-const LAYOUT: &str = "layout.json";
+const LAYOUT: &str = "layout.bin";
 
 /// Partial file of shard `k`.
 pub fn shard_partial(dir: &Path, k: usize) -> PathBuf {
@@ -74,7 +75,7 @@ pub fn make_plan(engine: &Engine, threads: &rayon::ThreadPool, config: &Path, sh
     };
     std::fs::create_dir_all(dir.join("partials")).map_err(|e| Error::writing(dir, e))?;
     let layout = engine.layout(threads);
-    write_json(&dir.join(LAYOUT), &layout)?;
+    partial::write_layout(&dir.join(LAYOUT), layout.as_deref())?;
     write_json(&dir.join(PLAN), &plan)?;
     let exe = std::env::current_exe().map_err(|e| Error::Output(format!("cannot locate the windload binary: {e}")))?;
     let dir_abs = std::fs::canonicalize(dir).map_err(|e| Error::writing(dir, e))?;
@@ -138,7 +139,7 @@ pub struct Planned<'a> {
     /// Its engine.
     pub engine: Engine<'a>,
     /// The layout every shard counts with.
-    pub layout: Option<CellLayout>,
+    pub layout: Option<Arc<CellLayout>>,
     /// What partials of this plan must carry.
     pub identity: Identity,
 }
@@ -146,8 +147,10 @@ pub struct Planned<'a> {
 /// Read `plan.json` and load its config (which must not have changed).
 pub fn read_plan(dir: &Path) -> Result<(Plan, Setup)> {
     let path = dir.join(PLAN);
-    let text = std::fs::read_to_string(&path).map_err(|e| Error::Input(format!("cannot read plan {}: {e}", path.display())))?;
-    let plan: Plan = serde_json::from_str(&text).map_err(|e| Error::Input(format!("{}: not a windload plan: {e}", path.display())))?;
+    let text = std::fs::read_to_string(&path)
+        .map_err(|e| Error::Input(format!("cannot read plan {}: {e}", path.display())))?;
+    let plan: Plan = serde_json::from_str(&text)
+        .map_err(|e| Error::Input(format!("{}: not a windload plan: {e}", path.display())))?;
     if plan.format_version != partial::FORMAT_VERSION || plan.engine_version != env!("CARGO_PKG_VERSION") {
         return Err(Error::Input(format!(
             "{}: made by windload {} (format {}), this is {}: plan again",
@@ -175,10 +178,15 @@ impl<'a> Planned<'a> {
     pub fn new(dir: &Path, plan: Plan, setup: &'a Setup) -> Result<Planned<'a>> {
         let engine = Engine::new(setup, Some(plan.winds), Some(plan.seed))?;
         let path = dir.join(LAYOUT);
-        let text = std::fs::read(&path).map_err(|e| Error::Input(format!("cannot read {}: {e}", path.display())))?;
-        let layout: Option<CellLayout> =
-            serde_json::from_slice(&text).map_err(|e| Error::Input(format!("{}: not a windload layout: {e}", path.display())))?;
-        let identity = partial::identity(&engine, layout.as_ref());
+        let layout = partial::read_layout(&path)?.map(Arc::new);
+        if layout.is_some() != (engine.blocks.winds > engine.pilot_winds) {
+            return Err(Error::Input(format!(
+                "{}: the layout does not fit the plan's {} winds: plan again",
+                path.display(),
+                engine.blocks.winds
+            )));
+        }
+        let identity = partial::identity(&engine, layout.as_deref());
         Ok(Planned { plan, engine, layout, identity })
     }
 
@@ -199,21 +207,39 @@ impl<'a> Planned<'a> {
     }
 
     /// Every shard's partial, merged; an error names the shards missing or incomplete.
+    /// Read on all cores: each thread adds a contiguous run of shards into its own state,
+    /// and the states are then added up (counts and tails merge the same in any order).
     pub fn merged(&self, dir: &Path) -> Result<RunState> {
-        let mut state = RunState::new(self.layout.clone());
-        let mut missing = Vec::new();
-        for (k, blocks) in self.plan.shards.iter().enumerate() {
-            let path = shard_partial(dir, k);
-            if !path.exists() {
-                missing.push(k);
-                continue;
-            }
-            let part = partial::read(&path, &self.identity, self.layout.clone())?;
-            if blocks.clone().any(|b| !part.blocks.contains_key(&b)) {
-                missing.push(k);
-                continue;
-            }
-            state.merge(part);
+        use rayon::prelude::*;
+        let shards: Vec<(usize, &Range<u64>)> = self.plan.shards.iter().enumerate().collect();
+        let per_thread = shards.len().div_ceil(rayon::current_num_threads()).max(1);
+        let parts: Vec<(RunState, Vec<usize>)> = shards
+            .par_chunks(per_thread)
+            .map(|group| {
+                let mut state = RunState::new(self.layout.clone());
+                let mut missing = Vec::new();
+                for &(k, blocks) in group {
+                    let path = shard_partial(dir, k);
+                    if !path.exists() {
+                        missing.push(k);
+                        continue;
+                    }
+                    let before = state.blocks.len();
+                    partial::read_into(&path, &self.identity, &mut state)?;
+                    if state.blocks.len() - before != blocks.clone().count()
+                        || blocks.clone().any(|b| !state.blocks.contains_key(&b))
+                    {
+                        missing.push(k);
+                    }
+                }
+                Ok((state, missing))
+            })
+            .collect::<Result<_>>()?;
+        let mut parts = parts.into_iter();
+        let (mut state, mut missing) = parts.next().expect("a plan has shards");
+        for (part, part_missing) in parts {
+            state.absorb(part);
+            missing.extend(part_missing);
         }
         if !missing.is_empty() {
             return Err(Error::Input(format!(

@@ -2,4 +2,4 @@
 
 pub mod parquet;
 
-pub use parquet::{write_parquet, Column, Provenance};
+pub use parquet::{write_parquet, write_parquet_batches, Column, Provenance};

@@ -86,10 +86,74 @@ impl Column {
     pub fn utf8(name: &str, values: Vec<String>) -> Column {
         Column { name: name.into(), unit: String::new(), nullable: false, array: Arc::new(StringArray::from(values)) }
     }
+    /// A string column from borrowed values.
+    pub fn utf8_from<'a>(name: &str, values: impl IntoIterator<Item = &'a str>) -> Column {
+        Column {
+            name: name.into(),
+            unit: String::new(),
+            nullable: false,
+            array: Arc::new(StringArray::from_iter_values(values)),
+        }
+    }
+    /// A nullable string column from borrowed values.
+    pub fn utf8_opt_from<'a>(name: &str, values: impl IntoIterator<Item = Option<&'a str>>) -> Column {
+        Column {
+            name: name.into(),
+            unit: String::new(),
+            nullable: true,
+            array: Arc::new(values.into_iter().collect::<StringArray>()),
+        }
+    }
 }
 
 /// Write `columns` as one Parquet file at `path` (atomically: temporary name, then rename).
 pub fn write_parquet(path: &Path, columns: Vec<Column>, provenance: &Provenance) -> Result<()> {
+    write_parquet_batches(path, std::iter::once(columns), provenance)
+}
+
+/// Write the column batches of `batches` (the same names, types and units in each) as one
+/// Parquet file at `path`, atomically. Batch by batch, so a large table never sits in
+/// memory whole; the writer cuts row groups as usual.
+pub fn write_parquet_batches(
+    path: &Path,
+    batches: impl IntoIterator<Item = Vec<Column>>,
+    provenance: &Provenance,
+) -> Result<()> {
+    let file_name = path.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{file_name}.tmp-{}", std::process::id()));
+    let result = (|| -> Result<()> {
+        let file = File::create(&tmp).map_err(|e| Error::writing(&tmp, e))?;
+        let mut writer: Option<ArrowWriter<File>> = None;
+        let mut file = Some(file);
+        for columns in batches {
+            let schema = schema(&columns, provenance);
+            let w = match writer.as_mut() {
+                Some(w) => w,
+                None => {
+                    let props = WriterProperties::builder().set_compression(Compression::SNAPPY).build();
+                    let file = file.take().expect("the file, once");
+                    writer.insert(
+                        ArrowWriter::try_new(file, schema.clone(), Some(props)).map_err(|e| Error::writing(path, e))?,
+                    )
+                }
+            };
+            let batch = RecordBatch::try_new(schema, columns.into_iter().map(|c| c.array).collect())
+                .map_err(|e| Error::writing(path, e))?;
+            w.write(&batch).map_err(|e| Error::writing(path, e))?;
+        }
+        let writer = writer.ok_or_else(|| Error::Output(format!("{}: no columns to write", path.display())))?;
+        let file = writer.into_inner().map_err(|e| Error::writing(path, e))?;
+        file.sync_all().map_err(|e| Error::writing(path, e))?;
+        std::fs::rename(&tmp, path).map_err(|e| Error::writing(path, e))
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
+}
+
+/// The Arrow schema of `columns`: units in field metadata, provenance in the schema's.
+fn schema(columns: &[Column], provenance: &Provenance) -> Arc<Schema> {
     let fields: Vec<Field> = columns
         .iter()
         .map(|c| {
@@ -100,22 +164,5 @@ pub fn write_parquet(path: &Path, columns: Vec<Column>, provenance: &Provenance)
             f
         })
         .collect();
-    let schema = Arc::new(Schema::new_with_metadata(fields, provenance.to_map()));
-    let batch = RecordBatch::try_new(schema.clone(), columns.into_iter().map(|c| c.array).collect())
-        .map_err(|e| Error::writing(path, e))?;
-    let file_name = path.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
-    let tmp = path.with_file_name(format!(".{file_name}.tmp-{}", std::process::id()));
-    let result = (|| -> Result<()> {
-        let file = File::create(&tmp).map_err(|e| Error::writing(&tmp, e))?;
-        let props = WriterProperties::builder().set_compression(Compression::SNAPPY).build();
-        let mut writer = ArrowWriter::try_new(file, schema, Some(props)).map_err(|e| Error::writing(path, e))?;
-        writer.write(&batch).map_err(|e| Error::writing(path, e))?;
-        let file = writer.into_inner().map_err(|e| Error::writing(path, e))?;
-        file.sync_all().map_err(|e| Error::writing(path, e))?;
-        std::fs::rename(&tmp, path).map_err(|e| Error::writing(path, e))
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result
+    Arc::new(Schema::new_with_metadata(fields, provenance.to_map()))
 }
