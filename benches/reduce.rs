@@ -16,14 +16,33 @@ fn reduce(c: &mut Criterion) {
     // One maximum cell and one minimum cell, as in every window of every envelope output.
     let pilot = sample(PILOT_WINDS as usize);
     let layout = CellLayout::from_pilot(&mut [pilot.clone(), pilot], &percentiles, winds);
-    let staged = sample(1024);
+    // Fresh values each time (a pool larger than what a branch predictor could learn).
+    let staged: Vec<Vec<f64>> = (0..64).map(|_| sample(1024)).collect();
     let mut counts = layout.empty();
     let mut group = c.benchmark_group("reduce");
-    group.throughput(Throughput::Elements(2 * staged.len() as u64));
+    group.throughput(Throughput::Elements(2 * 1024));
+    let mut next = 0;
     group.bench_function("push_all (1024 values into a max and a min cell)", |b| {
         b.iter(|| {
-            layout.push_all(0, &staged, &mut counts);
-            layout.push_all(1, &staged, &mut counts);
+            next = (next + 1) % staged.len();
+            layout.push_all(0, &staged[next], &mut counts);
+            layout.push_all(1, &staged[next], &mut counts);
+        })
+    });
+    // All of W1's 8,400 cells (280 windows × 15 outputs × {max, min}), each counting a
+    // block's 1,024 values: the layout and counters no longer fit in cache.
+    let cells = 8400;
+    let mut pilots: Vec<Vec<f64>> = (0..cells).map(|_| sample(PILOT_WINDS as usize)).collect();
+    let all = CellLayout::from_pilot(&mut pilots, &percentiles, winds);
+    let block: Vec<Vec<f64>> = (0..cells).map(|_| sample(1024)).collect();
+    let mut all_counts = all.empty();
+    group.throughput(Throughput::Elements((cells * 1024) as u64));
+    group.sample_size(10);
+    group.bench_function("push_all (a block of 1024 winds into 8400 cells)", |b| {
+        b.iter(|| {
+            for (cell, values) in block.iter().enumerate() {
+                all.push_all(cell, values, &mut all_counts);
+            }
         })
     });
     group.finish();

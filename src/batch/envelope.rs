@@ -56,12 +56,12 @@ fn tail_size(q: f64, n: u64, is_min: bool) -> u64 {
 /// Where each cell counts its values, fixed from the pilot for an ensemble of `winds`.
 /// Flat arrays, so that pushing touches few cache lines.
 ///
-/// Cell c's edges are `edges[first_edge[c] .. first_edge[c + 1]]`, strictly increasing,
-/// and its counters `first_counter[c] .. first_counter[c + 1]`: the first counts values
-/// below the first edge; then each edge g starts a spacing `[edges[g], edges[g + 1])`
-/// (the last one is unbounded above) counted from `edge_counter[g]` in one bin (a gap or
-/// an atom) or in [`SUB_BINS`] equal bins (inside a bracket). Each bracket is a run of
-/// edges `bracket_edges[b]` (first and last); the spacing its last edge starts is a gap.
+/// Cell c's edges are `edges[first_edge[c] .. first_edge[c + 1]]`, strictly increasing
+/// from −∞ to +∞. Each edge but the last starts a spacing `[edges[g], edges[g + 1])`
+/// whose values are counted from `edge_counter[g]` up to the next edge's counter: in one
+/// bin (the gaps below, between and above the brackets, and atoms) or in [`SUB_BINS`]
+/// equal bins (inside a bracket). The last edge's counter is the cell's end. With the
+/// infinite edges every value has a spacing, so pushing needs no branch on its value.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CellLayout {
     /// Ensemble size the layout was made for.
@@ -72,12 +72,6 @@ pub struct CellLayout {
     pub first_edge: Vec<u32>,
     /// First counter of the spacing each edge starts.
     pub edge_counter: Vec<u32>,
-    /// First counter of each cell, and the end (`cells + 1` entries).
-    pub first_counter: Vec<u32>,
-    /// First and last edge of every bracket.
-    pub bracket_edges: Vec<[u32; 2]>,
-    /// First bracket of each cell, and the end (`cells + 1` entries).
-    pub first_bracket: Vec<u32>,
     /// Exact tail size per cell (0: none).
     pub tail: Vec<u32>,
     /// Shift of each cell's moment sums (the pilot mean).
@@ -85,13 +79,11 @@ pub struct CellLayout {
 }
 
 /// One cell's layout before it is laid out with the others: shift, tail size, and its
-/// edges with whether the spacing each starts is cut into bins, and its brackets (first
-/// and last edge).
+/// finite edges with whether the spacing each starts is cut into bins.
 struct CellPlan {
     shift: f64,
     tail: u32,
     edges: Vec<(f64, bool)>,
-    brackets: Vec<[u32; 2]>,
 }
 
 impl CellLayout {
@@ -112,9 +104,6 @@ impl CellLayout {
             edges: Vec::new(),
             first_edge: Vec::with_capacity(cells + 1),
             edge_counter: Vec::new(),
-            first_counter: Vec::with_capacity(cells + 1),
-            bracket_edges: Vec::new(),
-            first_bracket: Vec::with_capacity(cells + 1),
             tail: Vec::with_capacity(cells),
             shift: Vec::with_capacity(cells),
         };
@@ -122,21 +111,17 @@ impl CellLayout {
         for plan in plans {
             layout.shift.push(plan.shift);
             layout.tail.push(plan.tail);
-            let e0 = layout.edges.len() as u32;
-            layout.first_edge.push(e0);
-            layout.first_counter.push(counter);
-            layout.first_bracket.push(layout.bracket_edges.len() as u32);
-            layout.bracket_edges.extend(plan.brackets.iter().map(|&[a, b]| [e0 + a, e0 + b]));
-            counter += 1;
-            for (edge, binned) in plan.edges {
+            layout.first_edge.push(layout.edges.len() as u32);
+            let gap_below = std::iter::once((f64::NEG_INFINITY, false));
+            for (edge, binned) in gap_below.chain(plan.edges) {
                 layout.edges.push(edge);
                 layout.edge_counter.push(counter);
                 counter += if binned { SUB_BINS as u32 } else { 1 };
             }
+            layout.edges.push(f64::INFINITY);
+            layout.edge_counter.push(counter);
         }
         layout.first_edge.push(layout.edges.len() as u32);
-        layout.first_counter.push(counter);
-        layout.first_bracket.push(layout.bracket_edges.len() as u32);
         layout
     }
 
@@ -162,10 +147,8 @@ impl CellLayout {
             }
         }
         let mut edges: Vec<(f64, bool)> = Vec::new();
-        let mut brackets = Vec::new();
         let last = (n - 1) as f64;
         for (a, b) in intervals {
-            let start = edges.len();
             let from = (a.max(0.0) * last).floor() as usize;
             let to = (b.min(1.0) * last).ceil() as usize;
             for &v in &values[from..=to] {
@@ -180,17 +163,16 @@ impl CellLayout {
                 }
             }
             // The spacing after a bracket is a gap.
-            if edges.len() > start {
-                edges.last_mut().expect("a new edge").1 = false;
-                brackets.push([start as u32, (edges.len() - 1) as u32]);
+            if let Some(e) = edges.last_mut() {
+                e.1 = false;
             }
         }
-        CellPlan { shift, tail, edges, brackets }
+        CellPlan { shift, tail, edges }
     }
 
     /// Number of counters.
     pub fn counters(&self) -> usize {
-        *self.first_counter.last().expect("an end entry") as usize
+        self.edge_counter.last().map_or(0, |&c| c as usize)
     }
 
     /// Empty counters and tails for this layout.
@@ -213,39 +195,32 @@ impl CellLayout {
         let (e0, e1) = (self.first_edge[cell] as usize, self.first_edge[cell + 1] as usize);
         let edges = &self.edges[e0..e1];
         let edge_counter = &self.edge_counter[e0..e1];
-        let brackets = &self.bracket_edges[self.first_bracket[cell] as usize..self.first_bracket[cell + 1] as usize];
-        let below = self.first_counter[cell];
         let counts = &mut acc.counts;
         // The cell's edges and counters are read once in order first: streamed from memory
-        // at full bandwidth, they are then in cache for the random accesses below, which
-        // would otherwise each wait for memory.
-        let (c0, c1) = (below as usize, self.first_counter[cell + 1] as usize);
+        // at full bandwidth, they are then in cache for the random accesses below.
+        let (c0, c1) = (edge_counter[0] as usize, edge_counter[edge_counter.len() - 1] as usize);
         let warm = counts[c0..c1].iter().chain(edge_counter).fold(0, |a, &x| a ^ x);
-        let warm = edges.iter().fold(warm as f64, |a, &x| a + x);
         std::hint::black_box(warm);
-        for &v in values {
-            // The bracket at or below v, without branches on the data (they are random):
-            // most values fall in the gaps, and only those inside a bracket search its edges.
-            let at = brackets.iter().map(|&[first, _]| (v >= self.edges[first as usize]) as usize).sum::<usize>();
-            let counter = if at == 0 {
-                below
-            } else {
-                let [first, last] = brackets[at - 1];
-                let (first, last) = (first as usize - e0, last as usize - e0);
-                if v >= edges[last] {
-                    edge_counter[last]
-                } else {
-                    let g = first + edges_at_or_below(&edges[first..last], v) - 1;
-                    let (start, next) = (edge_counter[g], edge_counter[g + 1]);
-                    if next - start > 1 {
-                        let bin = (((v - edges[g]) / (edges[g + 1] - edges[g])) * SUB_BINS as f64) as u32;
-                        start + bin.min(SUB_BINS as u32 - 1)
-                    } else {
-                        start
-                    }
-                }
-            };
-            counts[counter as usize] += 1;
+        // The spacing of v (−∞ ≤ v < +∞), and its bin: (v − lo)/(hi − lo) is NaN or 0 in
+        // the infinite gaps, which the cast takes to bin 0; single-bin spacings clamp to
+        // it. Values are searched [`SEARCH_LANES`] at a time: the steps of one search
+        // depend on each other, those of different values do not.
+        let mut count = |v: f64, at: usize| {
+            let g = at.saturating_sub(1);
+            let (first, next) = (edge_counter[g], edge_counter[g + 1]);
+            let bin = (((v - edges[g]) / (edges[g + 1] - edges[g])) * SUB_BINS as f64) as u32;
+            let last = next - first - 1;
+            counts[(first + std::hint::select_unpredictable(bin < last, bin, last)) as usize] += 1;
+        };
+        let mut groups = values.chunks_exact(SEARCH_LANES);
+        for group in &mut groups {
+            let v: &[f64; SEARCH_LANES] = group.try_into().expect("SEARCH_LANES values");
+            for (&v, at) in v.iter().zip(edges_at_or_below_lanes(edges, v)) {
+                count(v, at);
+            }
+        }
+        for &v in groups.remainder() {
+            count(v, edges_at_or_below_lanes(edges, &[v; SEARCH_LANES])[0]);
         }
     }
 
@@ -298,47 +273,56 @@ impl CellLayout {
         range: [f64; 2],
     ) -> impl Iterator<Item = (f64, f64, u64)> + 'a {
         let (e0, e1) = (self.first_edge[cell] as usize, self.first_edge[cell + 1] as usize);
-        let (c0, c1) = (self.first_counter[cell] as usize, self.first_counter[cell + 1] as usize);
         let edges = &self.edges[e0..e1];
         let edge_counter = &self.edge_counter[e0..e1];
-        let below = std::iter::once((f64::NEG_INFINITY, edges.first().copied().unwrap_or(f64::INFINITY), c0));
-        let spacings = (0..edges.len()).flat_map(move |g| {
-            let first = edge_counter[g] as usize;
-            let next = edge_counter.get(g + 1).map_or(c1, |&x| x as usize);
-            let (bottom, top) = (edges[g], edges.get(g + 1).copied().unwrap_or(f64::INFINITY));
-            let sub = next - first;
-            (0..sub).map(move |j| {
-                if sub == 1 {
-                    return (bottom, top, first);
-                }
-                let at = |j: usize| {
-                    if j == sub { top } else { bottom + j as f64 / sub as f64 * (top - bottom) }
+        (0..edges.len() - 1)
+            .flat_map(move |g| {
+                let first = edge_counter[g] as usize;
+                let sub = edge_counter[g + 1] as usize - first;
+                let (bottom, top) = (edges[g], edges[g + 1]);
+                let at = move |j: usize| {
+                    if j == 0 {
+                        bottom
+                    } else if j == sub {
+                        top
+                    } else {
+                        bottom + j as f64 / sub as f64 * (top - bottom)
+                    }
                 };
-                (at(j), at(j + 1), first + j)
+                (0..sub).map(move |j| (at(j), at(j + 1), first + j))
             })
-        });
-        below.chain(spacings).filter(move |&(_, _, c)| acc.counts[c] > 0).map(move |(lo, hi, c)| {
-            // Half-open [lo, hi), clipped to the values the cell holds.
-            (lo.max(range[0]), hi.next_down().min(range[1]), acc.counts[c] as u64)
-        })
+            .filter(move |&(_, _, c)| acc.counts[c] > 0)
+            .map(move |(lo, hi, c)| {
+                // Half-open [lo, hi), clipped to the values the cell holds.
+                (lo.max(range[0]), hi.next_down().min(range[1]), acc.counts[c] as u64)
+            })
     }
 }
 
-/// Number of `edges` (increasing) at or below `v`: a binary search without branches on
-/// the data, which are random.
+/// Values whose searches [`CellLayout::push_all`] interleaves.
+const SEARCH_LANES: usize = 16;
+
+/// Number of `edges` (increasing) at or below each of `v`: binary searches without
+/// branches on the data (they are random), side by side.
 #[inline]
-fn edges_at_or_below(edges: &[f64], v: f64) -> usize {
+fn edges_at_or_below_lanes(edges: &[f64], v: &[f64; SEARCH_LANES]) -> [usize; SEARCH_LANES] {
+    let mut base = [0usize; SEARCH_LANES];
     let mut size = edges.len();
     if size == 0 {
-        return 0;
+        return base;
     }
-    let mut base = 0;
     while size > 1 {
         let half = size / 2;
-        base += (edges[base + half] <= v) as usize * half;
+        for (b, &v) in base.iter_mut().zip(v) {
+            // A conditional move: a branch here would be mispredicted half the time.
+            *b = std::hint::select_unpredictable(edges[*b + half] <= v, *b + half, *b);
+        }
         size -= half;
     }
-    base + (edges[base] <= v) as usize
+    for (b, &v) in base.iter_mut().zip(v) {
+        *b += (edges[*b] <= v) as usize;
+    }
+    base
 }
 
 /// A cell's most extreme values (largest for maxima, smallest for minima), kept exactly:
