@@ -127,7 +127,7 @@ impl CellLayout {
 
     /// One cell's layout from its pilot values (sorted in place).
     fn cell_plan(values: &mut [f64], percentiles: &[f64], winds: u64, is_min: bool) -> CellPlan {
-        values.sort_by(f64::total_cmp);
+        values.sort_unstable_by(f64::total_cmp);
         let n = values.len();
         let shift = values.iter().sum::<f64>() / n as f64;
         let mut tail = 0;
@@ -196,11 +196,10 @@ impl CellLayout {
         let edges = &self.edges[e0..e1];
         let edge_counter = &self.edge_counter[e0..e1];
         let counts = &mut acc.counts;
-        // The cell's edges and counters are read once in order first: streamed from memory
-        // at full bandwidth, they are then in cache for the random accesses below.
-        let (c0, c1) = (edge_counter[0] as usize, edge_counter[edge_counter.len() - 1] as usize);
-        let warm = counts[c0..c1].iter().chain(edge_counter).fold(0, |a, &x| a ^ x);
-        std::hint::black_box(warm);
+        // The cell's edge counters are read once in order first: streamed from memory at
+        // full bandwidth, they are then in cache for the random accesses below. (Not the
+        // counts: a read before the first write of a fresh page costs a page fault more.)
+        std::hint::black_box(edge_counter.iter().fold(0, |a, &x| a ^ x));
         // The spacing of v (−∞ ≤ v < +∞), and its bin: (v − lo)/(hi − lo) is NaN or 0 in
         // the infinite gaps, which the cast takes to bin 0; single-bin spacings clamp to
         // it. Values are searched [`SEARCH_LANES`] at a time: the steps of one search

@@ -103,15 +103,18 @@ impl Staged {
 
     /// Add the good lanes of a group; `cells[cell · LANES + lane]`.
     fn add(&mut self, cells: &[f64], ok: &[bool; LANES]) {
+        let good = ok.iter().filter(|&&ok| ok).count();
         for (cell, lanes) in cells.chunks_exact(LANES).enumerate() {
-            let row = &mut self.values[cell * STAGED_WINDS..(cell + 1) * STAGED_WINDS];
-            let mut at = self.winds;
-            for (&v, _) in lanes.iter().zip(ok).filter(|(_, ok)| **ok) {
-                row[at] = v;
-                at += 1;
+            let row = &mut self.values[cell * STAGED_WINDS + self.winds..(cell + 1) * STAGED_WINDS];
+            if good == LANES {
+                row[..LANES].copy_from_slice(lanes);
+            } else {
+                for (slot, (&v, _)) in row.iter_mut().zip(lanes.iter().zip(ok).filter(|(_, ok)| **ok)) {
+                    *slot = v;
+                }
             }
         }
-        self.winds += ok.iter().filter(|&&ok| ok).count();
+        self.winds += good;
     }
 
     fn full(&self) -> bool {

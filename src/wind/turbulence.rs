@@ -100,13 +100,21 @@ impl Dryden {
     pub fn sample<R: Rng + ?Sized>(&self, altitude_m: &[f64], rng: &mut R) -> Vec<f64> {
         let mut out = Vec::with_capacity(altitude_m.len());
         let mut x = 0.0;
+        // The correlation and innovation weight of the last step: on a uniform grid every
+        // step has the same, so the exponential and root are computed once, not per point.
+        let (mut step, mut rho, mut innovation) = (f64::NAN, 0.0, 0.0);
         for (k, &h) in altitude_m.iter().enumerate() {
             let e: f64 = rng.sample(StandardNormal);
             x = if k == 0 {
                 e
             } else {
-                let rho = (-(h - altitude_m[k - 1]) / self.scale_length_m).exp();
-                rho * x + (1.0 - rho * rho).sqrt() * e
+                let dh = h - altitude_m[k - 1];
+                if dh != step {
+                    step = dh;
+                    rho = (-dh / self.scale_length_m).exp();
+                    innovation = (1.0 - rho * rho).sqrt();
+                }
+                rho * x + innovation * e
             };
             out.push(self.sigma_at(h) * x);
         }
