@@ -3,9 +3,9 @@
 
 use std::path::Path;
 
-use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use windload::config::{ConfigSource, Setup};
-use windload::propagate::{LaneBuffers, LANES};
+use windload::propagate::{LANES, LaneBuffers};
 
 fn kernel(c: &mut Criterion) {
     let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/w1.toml");
@@ -22,7 +22,7 @@ fn kernel(c: &mut Criterion) {
     }
     let mut group = c.benchmark_group("propagate");
     group.throughput(Throughput::Elements(LANES as u64));
-    group.bench_function("run_lanes (8 winds, 7001 steps, 19 outputs)", |b| {
+    group.bench_function("run_lanes (LANES winds, 7001 steps, 19 outputs)", |b| {
         b.iter(|| prop.run_lanes(&slot, envelopes.len(), setup.run.envelope_steps, &mut buf))
     });
     group.finish();

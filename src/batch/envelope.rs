@@ -62,6 +62,9 @@ fn tail_size(q: f64, n: u64, is_min: bool) -> u64 {
 /// bin (the gaps below, between and above the brackets, and atoms) or in [`SUB_BINS`]
 /// equal bins (inside a bracket). The last edge's counter is the cell's end. With the
 /// infinite edges every value has a spacing, so pushing needs no branch on its value.
+/// The cell's brackets, `brackets[first_bracket[c] .. first_bracket[c + 1]]`, are its
+/// first and last edge (numbered inside the cell): values from the last edge on are in
+/// the gap after the bracket.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CellLayout {
     /// Ensemble size the layout was made for.
@@ -72,6 +75,10 @@ pub struct CellLayout {
     pub first_edge: Vec<u32>,
     /// First counter of the spacing each edge starts.
     pub edge_counter: Vec<u32>,
+    /// First and last edge of every bracket, numbered from its cell's first edge.
+    pub brackets: Vec<[u32; 2]>,
+    /// First bracket of each cell, and the end (`cells + 1` entries).
+    pub first_bracket: Vec<u32>,
     /// Exact tail size per cell (0: none).
     pub tail: Vec<u32>,
     /// Shift of each cell's moment sums (the pilot mean).
@@ -79,11 +86,13 @@ pub struct CellLayout {
 }
 
 /// One cell's layout before it is laid out with the others: shift, tail size, and its
-/// finite edges with whether the spacing each starts is cut into bins.
+/// finite edges with whether the spacing each starts is cut into bins, and its brackets
+/// (first and last of those edges).
 struct CellPlan {
     shift: f64,
     tail: u32,
     edges: Vec<(f64, bool)>,
+    brackets: Vec<[u32; 2]>,
 }
 
 impl CellLayout {
@@ -104,6 +113,8 @@ impl CellLayout {
             edges: Vec::new(),
             first_edge: Vec::with_capacity(cells + 1),
             edge_counter: Vec::new(),
+            brackets: Vec::new(),
+            first_bracket: Vec::with_capacity(cells + 1),
             tail: Vec::with_capacity(cells),
             shift: Vec::with_capacity(cells),
         };
@@ -112,6 +123,9 @@ impl CellLayout {
             layout.shift.push(plan.shift);
             layout.tail.push(plan.tail);
             layout.first_edge.push(layout.edges.len() as u32);
+            layout.first_bracket.push(layout.brackets.len() as u32);
+            // Edges are numbered after the −∞ one.
+            layout.brackets.extend(plan.brackets.iter().map(|&[a, b]| [a + 1, b + 1]));
             let gap_below = std::iter::once((f64::NEG_INFINITY, false));
             for (edge, binned) in gap_below.chain(plan.edges) {
                 layout.edges.push(edge);
@@ -122,6 +136,7 @@ impl CellLayout {
             layout.edge_counter.push(counter);
         }
         layout.first_edge.push(layout.edges.len() as u32);
+        layout.first_bracket.push(layout.brackets.len() as u32);
         layout
     }
 
@@ -147,8 +162,10 @@ impl CellLayout {
             }
         }
         let mut edges: Vec<(f64, bool)> = Vec::new();
+        let mut brackets = Vec::new();
         let last = (n - 1) as f64;
         for (a, b) in intervals {
+            let start = edges.len();
             let from = (a.max(0.0) * last).floor() as usize;
             let to = (b.min(1.0) * last).ceil() as usize;
             for &v in &values[from..=to] {
@@ -163,11 +180,12 @@ impl CellLayout {
                 }
             }
             // The spacing after a bracket is a gap.
-            if let Some(e) = edges.last_mut() {
-                e.1 = false;
+            if edges.len() > start {
+                edges.last_mut().expect("a new edge").1 = false;
+                brackets.push([start as u32, (edges.len() - 1) as u32]);
             }
         }
-        CellPlan { shift, tail, edges }
+        CellPlan { shift, tail, edges, brackets }
     }
 
     /// Number of counters.
@@ -195,6 +213,7 @@ impl CellLayout {
         let (e0, e1) = (self.first_edge[cell] as usize, self.first_edge[cell + 1] as usize);
         let edges = &self.edges[e0..e1];
         let edge_counter = &self.edge_counter[e0..e1];
+        let brackets = &self.brackets[self.first_bracket[cell] as usize..self.first_bracket[cell + 1] as usize];
         let counts = &mut acc.counts;
         // The cell's edge counters are read once in order first: streamed from memory at
         // full bandwidth, they are then in cache for the random accesses below. (Not the
@@ -204,22 +223,45 @@ impl CellLayout {
         // the infinite gaps, which the cast takes to bin 0; single-bin spacings clamp to
         // it. Values are searched [`SEARCH_LANES`] at a time: the steps of one search
         // depend on each other, those of different values do not.
-        let mut count = |v: f64, at: usize| {
+        let counter = |v: f64, at: usize| {
             let g = at.saturating_sub(1);
             let (first, next) = (edge_counter[g], edge_counter[g + 1]);
             let bin = (((v - edges[g]) / (edges[g + 1] - edges[g])) * SUB_BINS as f64) as u32;
             let last = next - first - 1;
-            counts[(first + std::hint::select_unpredictable(bin < last, bin, last)) as usize] += 1;
+            (first + std::hint::select_unpredictable(bin < last, bin, last)) as usize
         };
-        let mut groups = values.chunks_exact(SEARCH_LANES);
-        for group in &mut groups {
-            let v: &[f64; SEARCH_LANES] = group.try_into().expect("SEARCH_LANES values");
-            for (&v, at) in v.iter().zip(edges_at_or_below_lanes(edges, v)) {
-                count(v, at);
+        // Most values fall in the gaps around the brackets. Those are counted from how many
+        // values lie at or above each bracket's ends (sums that vectorise); only the values
+        // inside a bracket, gathered without branches, are searched.
+        let mut inside = [0.0; SEARCH_CHUNK];
+        for chunk in values.chunks(SEARCH_CHUNK) {
+            let at_or_above = |x: f64| chunk.iter().filter(|&&v| v >= x).count() as u32;
+            let mut below_next = chunk.len() as u32;
+            counts[edge_counter[0] as usize] +=
+                below_next - brackets.first().map_or(0, |&[s, _]| at_or_above(edges[s as usize]));
+            for (b, &[_, end]) in brackets.iter().enumerate() {
+                below_next = brackets.get(b + 1).map_or(0, |&[s, _]| at_or_above(edges[s as usize]));
+                counts[edge_counter[end as usize] as usize] += at_or_above(edges[end as usize]) - below_next;
             }
-        }
-        for &v in groups.remainder() {
-            count(v, edges_at_or_below_lanes(edges, &[v; SEARCH_LANES])[0]);
+            let mut n = 0;
+            for &v in chunk {
+                let within = brackets
+                    .iter()
+                    .map(|&[s, e]| (v >= edges[s as usize]) as usize - (v >= edges[e as usize]) as usize)
+                    .sum::<usize>();
+                inside[n] = v;
+                n += within;
+            }
+            let mut groups = inside[..n].chunks_exact(SEARCH_LANES);
+            for group in &mut groups {
+                let v: &[f64; SEARCH_LANES] = group.try_into().expect("SEARCH_LANES values");
+                for (&v, at) in v.iter().zip(edges_at_or_below_lanes(edges, v)) {
+                    counts[counter(v, at)] += 1;
+                }
+            }
+            for &v in groups.remainder() {
+                counts[counter(v, edges_at_or_below_lanes(edges, &[v; SEARCH_LANES])[0])] += 1;
+            }
         }
     }
 
@@ -300,6 +342,8 @@ impl CellLayout {
 
 /// Values whose searches [`CellLayout::push_all`] interleaves.
 const SEARCH_LANES: usize = 16;
+/// Values [`CellLayout::push_all`] sorts into gaps and brackets at a time.
+const SEARCH_CHUNK: usize = 1024;
 
 /// Number of `edges` (increasing) at or below each of `v`: binary searches without
 /// branches on the data (they are random), side by side.

@@ -87,6 +87,8 @@ pub fn layout_bytes(layout: &CellLayout) -> Vec<u8> {
     w.f64s(&layout.edges);
     w.u32s(&layout.first_edge);
     w.u32s(&layout.edge_counter);
+    w.u32s(&layout.brackets.iter().flatten().copied().collect::<Vec<u32>>());
+    w.u32s(&layout.first_bracket);
     w.u32s(&layout.tail);
     w.f64s(&layout.shift);
     let digest = checksum(&w.0);
@@ -117,12 +119,22 @@ pub fn read_layout(path: &Path) -> Result<Option<CellLayout>> {
         edges: r.f64s()?,
         first_edge: r.u32s()?,
         edge_counter: r.u32s()?,
+        brackets: r.u32s()?.chunks_exact(2).map(|c| [c[0], c[1]]).collect(),
+        first_bracket: r.u32s()?,
         tail: r.u32s()?,
         shift: r.f64s()?,
     };
     let cells = layout.tail.len();
     let consistent = layout.first_edge.len() == cells + 1
         && layout.first_edge.windows(2).all(|w| w[1] >= w[0] + 2)
+        && layout.first_bracket.len() == cells + 1
+        && layout.first_bracket.last().is_some_and(|&b| b as usize == layout.brackets.len())
+        && layout.first_bracket.windows(2).all(|w| w[1] >= w[0])
+        && (0..cells).all(|c| {
+            let size = layout.first_edge[c + 1] - layout.first_edge[c];
+            let brackets = &layout.brackets[layout.first_bracket[c] as usize..layout.first_bracket[c + 1] as usize];
+            brackets.iter().all(|&[s, e]| 0 < s && s <= e && e + 1 < size)
+        })
         && layout.edge_counter.windows(2).all(|w| w[1] >= w[0])
         && layout.shift.len() == cells
         && layout.edge_counter.len() == layout.edges.len()

@@ -66,7 +66,9 @@ impl Dryden {
         positive(key, "sigma_mps", self.sigma_mps)?;
         if let Some(table) = &self.sigma_table_mps {
             if table.is_empty() {
-                return Err(Error::Input(format!("{key}.sigma_table_mps is empty: give [[altitude_m, sigma_mps], ...]")));
+                return Err(Error::Input(format!(
+                    "{key}.sigma_table_mps is empty: give [[altitude_m, sigma_mps], ...]"
+                )));
             }
             for (i, &[h, sigma]) in table.iter().enumerate() {
                 if !h.is_finite() || (i > 0 && h <= table[i - 1][0]) {
@@ -75,7 +77,9 @@ impl Dryden {
                     )));
                 }
                 if !(sigma.is_finite() && sigma >= 0.0) {
-                    return Err(Error::Input(format!("{key}.sigma_table_mps[{i}]: sigma {sigma} m/s must be a finite number ≥ 0")));
+                    return Err(Error::Input(format!(
+                        "{key}.sigma_table_mps[{i}]: sigma {sigma} m/s must be a finite number ≥ 0"
+                    )));
                 }
             }
         }
