@@ -22,6 +22,9 @@ use super::grid::AltitudeGrid;
 use super::profile::{Components, Profile};
 use super::turbulence::Dryden;
 
+/// ln(1e-15): where the jet's Gaussian falls below this exponent it is taken as zero.
+const JET_NEGLIGIBLE_EXPONENT: f64 = -34.538776394910684;
+
 /// A distribution for one drawn parameter, written in TOML as e.g.
 /// `{ dist = "normal", mean = 50.0, std_dev = 10.0, min = 0.0 }`.
 ///
@@ -321,7 +324,13 @@ impl StochasticWind {
         let speed: Vec<f64> = altitude_m
             .iter()
             .map(|&h| {
-                let jet_mps = jet.map_or(0.0, |(v, hp, t)| v * (-4.0 * std::f64::consts::LN_2 * ((h - hp) / t).powi(2)).exp());
+                let jet_mps = jet.map_or(0.0, |(v, hp, t)| {
+                    let exponent = -4.0 * std::f64::consts::LN_2 * ((h - hp) / t).powi(2);
+                    // Below 1e-15 of its peak the jet is dropped: it would change no wind by
+                    // more than an ulp, and most of the grid lies there (one exponential
+                    // per point is most of the profile's cost).
+                    if exponent < JET_NEGLIGIBLE_EXPONENT { 0.0 } else { v * exponent.exp() }
+                });
                 jet_mps + gust.map_or(0.0, |g| g.speed_mps(h))
             })
             .collect();

@@ -1,0 +1,33 @@
+//! Wind generation for W1: one stochastic member (jet, 1-cosine gust and Dryden
+//! turbulence on the 25 m altitude grid), projected on the pitch plane and sampled at the
+//! 7,001 output times, as a worker does for every wind.
+
+use std::path::Path;
+
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use windload::config::{ConfigSource, Setup};
+use windload::propagate::LANES;
+use windload::simulate::plane_wind;
+
+fn wind(c: &mut Criterion) {
+    let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/w1.toml");
+    let setup = Setup::load(ConfigSource::File(config)).expect("configs/w1.toml loads");
+    let ensemble = setup.ensemble(None, None).expect("the W1 ensemble");
+    let prop = setup.propagator(setup.method);
+    let mut lanes = vec![0.0; prop.times() * prop.m * LANES];
+    let mut index = 0u64;
+    let mut group = c.benchmark_group("wind");
+    group.throughput(Throughput::Elements(1));
+    group.bench_function("member + plane wind + sampling (one W1 wind)", |b| {
+        b.iter(|| {
+            index = (index + 1) % ensemble.len();
+            let member = ensemble.member(index).expect("a member");
+            let wind = plane_wind(&setup, &member.profile, ensemble.coverage()).expect("covers the flight");
+            prop.sample_wind_strided(&wind, &mut lanes, LANES, 0);
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, wind);
+criterion_main!(benches);
