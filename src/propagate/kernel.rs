@@ -220,10 +220,10 @@ fn kernel<DN: Dim, DM: Dim>(
         }
     }
     for l in 0..LANES {
-        let peaks_of = |j: usize| [peak_max[j][l], peak_max_w[j][l], peak_min[j][l], peak_min_w[j][l]];
-        let steps = peak_steps(t, window_steps, &window_start, wind, l, p, &peaks_of);
-        for j in 0..p {
-            let [max, _, min, _] = peaks_of(j);
+        let lane_peaks: Vec<[f64; 4]> =
+            (0..p).map(|j| [peak_max[j][l], peak_max_w[j][l], peak_min[j][l], peak_min_w[j][l]]).collect();
+        let steps = peak_steps(t, window_steps, &window_start, wind, l, &lane_peaks);
+        for (j, &[max, _, min, _]) in lane_peaks.iter().enumerate() {
             for (q, v) in [max, steps[2 * j] as f64, min, steps[2 * j + 1] as f64].into_iter().enumerate() {
                 peaks[(j * 4 + q) * LANES + l] = v;
             }
@@ -270,48 +270,41 @@ fn next_state<'a, DN: Dim, DM: Dim>(
     next
 }
 
-/// The output step of every peak of lane `l`: each peak's window is re-run from its
-/// stored start state with the same arithmetic as the main pass, so the peak value recurs
-/// bit for bit at its first step. Returns `[max_step, min_step]` per output.
-fn peak_steps(
-    t: &Propagator,
-    window_steps: usize,
-    window_start: &[Lanes],
-    wind: &[f64],
-    l: usize,
-    p: usize,
-    peaks_of: &dyn Fn(usize) -> [f64; 4],
-) -> Vec<usize> {
+/// The output step of every peak of lane `l` (`peaks[j]`: max, its window, min, its
+/// window): each peak's window is re-run from its stored start state with the same
+/// arithmetic as the main pass, so the peak value recurs bit for bit at its first step;
+/// a window's re-run stops once all its peaks are found. Returns `[max_step, min_step]`
+/// per output.
+fn peak_steps(t: &Propagator, window_steps: usize, window_start: &[Lanes], wind: &[f64], l: usize, peaks: &[[f64; 4]]) -> Vec<usize> {
     let (n, m) = (t.n, t.m);
-    let mut steps = vec![usize::MAX; 2 * p];
-    let mut windows: Vec<usize> = (0..p).flat_map(|j| [peaks_of(j)[1] as usize, peaks_of(j)[3] as usize]).collect();
-    windows.sort_unstable();
-    windows.dedup();
+    let mut steps = vec![usize::MAX; 2 * peaks.len()];
+    // (window, output, value, slot in `steps`), grouped by window.
+    let mut targets: Vec<(usize, usize, f64, usize)> = peaks
+        .iter()
+        .enumerate()
+        .flat_map(|(j, &[max, max_w, min, min_w])| [(max_w as usize, j, max, 2 * j), (min_w as usize, j, min, 2 * j + 1)])
+        .collect();
+    targets.sort_unstable_by_key(|&(w, _, _, slot)| (w, slot));
     let mut z = vec![0.0; n];
     let mut next = vec![0.0; n];
-    for w in windows {
+    for group in targets.chunk_by(|a, b| a.0 == b.0) {
+        let w = group[0].0;
         for i in 0..n {
             z[i] = window_start[w * n + i][l];
         }
         let first = w * window_steps;
         let last = if (w + 1) * window_steps >= t.grid.steps { t.grid.steps } else { (w + 1) * window_steps - 1 };
         let lane = |k: usize, q: usize| wind[(k * m + q) * LANES + l];
+        let mut left = group.len();
         for k in first..=last {
-            for j in 0..p {
-                let [max, max_w, min, min_w] = peaks_of(j);
-                if max_w as usize != w && min_w as usize != w {
-                    continue;
-                }
-                let u = t.output_one(k, j, &z, |q| lane(k, q));
+            for &(_, j, value, slot) in group {
                 // Keep the first step that reaches the peak.
-                if max_w as usize == w && u == max && steps[2 * j] == usize::MAX {
-                    steps[2 * j] = k;
-                }
-                if min_w as usize == w && u == min && steps[2 * j + 1] == usize::MAX {
-                    steps[2 * j + 1] = k;
+                if steps[slot] == usize::MAX && t.output_one(k, j, &z, |q| lane(k, q)) == value {
+                    steps[slot] = k;
+                    left -= 1;
                 }
             }
-            if k == t.grid.steps {
+            if left == 0 || k == t.grid.steps {
                 break;
             }
             t.step_one(k, &z, |q| lane(k, q), |q| lane(k + 1, q), &mut next);
