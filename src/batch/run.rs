@@ -21,7 +21,7 @@ pub struct Timing {
     pub wind_s: f64,
     /// The propagation kernel, s.
     pub propagate_s: f64,
-    /// Pushing window extremes into the envelope statistics, s.
+    /// Staging window extremes cell by cell and counting them into the envelope statistics, s.
     pub reduce_s: f64,
 }
 
@@ -347,7 +347,9 @@ impl<'a> Engine<'a> {
                         };
                         let indices: Vec<u64> = self.blocks.range(b).collect();
                         let mut outcome = self.simulate(&indices, lanes, timing, |windows, ok, timing| {
+                            let t = Instant::now();
                             staged.add(windows, ok);
+                            timing.reduce_s += t.elapsed().as_secs_f64();
                             if staged.full() {
                                 count(staged, timing);
                             }
