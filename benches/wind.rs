@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use windload::config::{ConfigSource, Setup};
 use windload::propagate::LANES;
 use windload::simulate::plane_wind;

@@ -8,7 +8,7 @@ use std::time::Instant;
 
 use crate::batch::outputs;
 use crate::batch::partial;
-use crate::batch::run::{Engine, RunResult, RunState};
+use crate::batch::run::{Checkpoint, Engine, RunResult, RunState};
 use crate::batch::shard::{make_plan, read_plan, shard_partial, Planned};
 use crate::config::{ConfigSource, Setup};
 use crate::error::{Error, Result};
@@ -247,6 +247,24 @@ fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
         .map_err(|e| Error::Input(format!("cannot start {} worker threads: {e}", threads.unwrap_or(0))))
 }
 
+/// Saves a run's state to `path` at most every `every_s` seconds.
+struct Saver<'a> {
+    path: &'a Path,
+    identity: &'a partial::Identity,
+    every_s: f64,
+    last: Instant,
+}
+
+impl Checkpoint for Saver<'_> {
+    fn due(&self) -> bool {
+        self.last.elapsed().as_secs_f64() >= self.every_s
+    }
+    fn save(&mut self, state: &RunState) -> Result<()> {
+        self.last = Instant::now();
+        partial::write(self.path, self.identity, state)
+    }
+}
+
 /// Run `blocks` into `state`, saving it to `path` at most every `checkpoint_s` seconds.
 fn run_with_checkpoints(
     engine: &Engine,
@@ -262,16 +280,11 @@ fn run_with_checkpoints(
         eprintln!("resuming from {}: {done} of {} blocks done", path.display(), blocks.len());
     }
     let progress = Progress::new(engine.blocks.winds);
-    let mut last = Instant::now();
-    let mut save = |s: &RunState| {
-        if last.elapsed().as_secs_f64() < checkpoint_s {
-            return Ok(());
-        }
-        last = Instant::now();
-        partial::write(path, identity, s)
-    };
-    let chunk = 2 * pool.current_num_threads();
-    engine.run_blocks(pool, blocks, state, chunk, &mut save, &|done| progress.update(done))?;
+    let mut saver = Saver { path, identity, every_s: checkpoint_s, last: Instant::now() };
+    // Chunks of a few blocks per thread: a save can only come between chunks, and each
+    // chunk's end waits for its slowest block.
+    let chunk = 4 * pool.current_num_threads();
+    engine.run_blocks(pool, blocks, state, chunk, &mut saver, &|done| progress.update(done))?;
     progress.finish();
     Ok(())
 }
@@ -305,7 +318,7 @@ pub fn run(config: &Path, opts: &RunOptions) -> Result<()> {
     let mut result = engine.finish(state);
     result.pilot_s = pilot_s;
     result.run_s = start.elapsed().as_secs_f64();
-    let outcome = write_and_report(&engine, &result, &opts.out, opts.json, pool.current_num_threads());
+    let outcome = write_and_report(&engine, &result, &opts.out, opts.json, &pool);
     if checkpoint.exists() {
         std::fs::remove_file(&checkpoint).map_err(|e| Error::writing(&checkpoint, e))?;
     }
@@ -362,18 +375,33 @@ pub fn merge(dir: &Path, out: Option<&Path>, force: bool, json: bool) -> Result<
     std::fs::create_dir_all(&out).map_err(|e| Error::writing(&out, e))?;
     let mut result = planned.engine.finish(state);
     result.run_s = start.elapsed().as_secs_f64();
-    write_and_report(&planned.engine, &result, &out, json, 1)
+    write_and_report(&planned.engine, &result, &out, json, &thread_pool(None)?)
 }
 
 /// Write a finished run's outputs, print the summary, and fail when too many winds failed.
-fn write_and_report(engine: &Engine, result: &RunResult, out: &Path, json: bool, threads: usize) -> Result<()> {
+fn write_and_report(engine: &Engine, result: &RunResult, out: &Path, json: bool, pool: &rayon::ThreadPool) -> Result<()> {
     let write_start = Instant::now();
-    let loads = outputs::design_loads(engine, result);
     let prov = outputs::provenance(engine, "run");
-    outputs::write_peaks(&out.join("peaks.parquet"), engine, result, &prov)?;
-    outputs::write_design_loads(&out.join("design_loads.parquet"), engine, &loads, &prov)?;
-    outputs::write_envelopes(&out.join("envelopes.parquet"), engine, result, &prov)?;
+    // The three files are independent: written side by side on the run's threads.
+    let (peaks, (loads, envelopes)) = pool.install(|| {
+        rayon::join(
+            || outputs::write_peaks(&out.join("peaks.parquet"), engine, result, &prov),
+            || {
+                rayon::join(
+                    || {
+                        let loads = outputs::design_loads(engine, result);
+                        outputs::write_design_loads(&out.join("design_loads.parquet"), engine, &loads, &prov).map(|()| loads)
+                    },
+                    || outputs::write_envelopes(&out.join("envelopes.parquet"), engine, result, &prov),
+                )
+            },
+        )
+    });
+    peaks?;
+    let loads = loads?;
+    envelopes?;
     let write_s = write_start.elapsed().as_secs_f64();
+    let threads = pool.current_num_threads();
 
     let failures: Vec<&(u64, String)> = result.outcomes.iter().flat_map(|b| &b.failures).collect();
     let n = engine.blocks.winds;

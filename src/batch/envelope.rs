@@ -421,8 +421,8 @@ impl Tail {
     }
 
     /// Add `values` (another tail's, or a saved partial's) to a tail of size `k`.
-    pub fn merge_values(&mut self, values: &[f64], k: usize) {
-        for &v in values {
+    pub fn merge_values(&mut self, values: impl IntoIterator<Item = f64>, k: usize) {
+        for v in values {
             self.push(v, k);
         }
     }
@@ -475,7 +475,7 @@ impl EnvelopeCounts {
             *a += b;
         }
         for (cell, (a, b)) in self.tails.iter_mut().zip(&other.tails).enumerate() {
-            a.merge_values(&b.values, layout.tail[cell] as usize);
+            a.merge_values(b.values.iter().copied(), layout.tail[cell] as usize);
         }
     }
 }

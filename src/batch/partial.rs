@@ -287,6 +287,27 @@ impl<'a> Reader<'a> {
         }
         Ok(content)
     }
+    /// Add `entries` sparse counters (see [`Writer::sparse`]) into `counts`. The common
+    /// entry, a short distance and a count below 128, takes one byte each and is read
+    /// without the general varint loop.
+    fn add_sparse(&mut self, entries: usize, counts: &mut [u32]) -> Result<()> {
+        let mut at = 0usize;
+        for _ in 0..entries {
+            let (distance, count) = match self.bytes.get(self.at..self.at + 2) {
+                Some(&[d, c]) if d < 0x80 && c < 0x80 => {
+                    self.at += 2;
+                    (d as u64, c as u64)
+                }
+                _ => (self.varint()?, self.varint()?),
+            };
+            at = at
+                .checked_add(distance as usize)
+                .filter(|&i| i < counts.len())
+                .ok_or_else(|| self.bad("a counter index beyond the layout"))?;
+            counts[at] += u32::try_from(count).map_err(|_| self.bad("a count above u32"))?;
+        }
+        Ok(())
+    }
     fn varint(&mut self) -> Result<u64> {
         let mut v = 0u64;
         for shift in (0..64).step_by(7) {
@@ -303,7 +324,7 @@ impl<'a> Reader<'a> {
         let n = self.len()?;
         Ok(self.take(4 * n)?.chunks_exact(4).map(|c| u32::from_le_bytes(c.try_into().expect("4 bytes"))).collect())
     }
-    fn take(&mut self, n: usize) -> Result<&[u8]> {
+    fn take(&mut self, n: usize) -> Result<&'a [u8]> {
         let end = self.at.checked_add(n).filter(|&e| e <= self.bytes.len()).ok_or_else(|| self.bad("truncated"))?;
         let s = &self.bytes[self.at..end];
         self.at = end;
@@ -320,8 +341,12 @@ impl<'a> Reader<'a> {
         Ok(n)
     }
     fn f64s(&mut self) -> Result<Vec<f64>> {
+        Ok(self.f64_iter()?.collect())
+    }
+    /// A length-prefixed run of f64, read as it is used.
+    fn f64_iter(&mut self) -> Result<impl Iterator<Item = f64> + 'a> {
         let n = self.len()?;
-        Ok(self.take(8 * n)?.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes"))).collect())
+        Ok(self.take(8 * n)?.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes"))))
     }
     fn pairs(&mut self) -> Result<Vec<[f64; 2]>> {
         Ok(self.f64s()?.chunks_exact(2).map(|c| [c[0], c[1]]).collect())
@@ -375,17 +400,9 @@ pub fn read_into(path: &Path, expected: &Identity, state: &mut RunState) -> Resu
             return Err(r.bad("counter count"));
         }
         let nonzero = r.len()?;
-        let mut at = 0usize;
-        for _ in 0..nonzero {
-            at = at
-                .checked_add(r.varint()? as usize)
-                .filter(|&i| i < c.counts.len())
-                .ok_or_else(|| r.bad("a counter index beyond the layout"))?;
-            let count = u32::try_from(r.varint()?).map_err(|_| r.bad("a count above u32"))?;
-            c.counts[at] += count;
-        }
+        r.add_sparse(nonzero, &mut c.counts)?;
         for (cell, tail) in c.tails.iter_mut().enumerate() {
-            tail.merge_values(&r.f64s()?, layout.tail[cell] as usize);
+            tail.merge_values(r.f64_iter()?, layout.tail[cell] as usize);
         }
     }
     for &block in &header.blocks {

@@ -77,6 +77,26 @@ struct Scratch {
     staged: Staged,
 }
 
+/// When and how [`Engine::run_blocks`] saves its state.
+pub trait Checkpoint {
+    /// Whether a save is due now (asked after every chunk of blocks).
+    fn due(&self) -> bool;
+    /// Save `state`, which is then up to date with every block run.
+    fn save(&mut self, state: &RunState) -> Result<()>;
+}
+
+/// Never save.
+pub struct NoCheckpoint;
+
+impl Checkpoint for NoCheckpoint {
+    fn due(&self) -> bool {
+        false
+    }
+    fn save(&mut self, _: &RunState) -> Result<()> {
+        Ok(())
+    }
+}
+
 /// What one worker thread of [`Engine::run_blocks`] holds: its scratch, and the counts
 /// and times of the blocks it ran.
 struct Worker {
@@ -275,7 +295,7 @@ impl<'a> Engine<'a> {
         let pilot_s = start.elapsed().as_secs_f64();
         let mut state = RunState::new(layout);
         let all: Vec<u64> = (0..self.blocks.count()).collect();
-        self.run_blocks(threads, &all, &mut state, usize::MAX, &mut |_| Ok(()), progress)
+        self.run_blocks(threads, &all, &mut state, usize::MAX, &mut NoCheckpoint, progress)
             .expect("no checkpoint to fail");
         let mut result = self.finish(state);
         result.pilot_s = pilot_s;
@@ -284,15 +304,16 @@ impl<'a> Engine<'a> {
     }
 
     /// Run `blocks` (skipping those `state` has done) and add them to `state`; after every
-    /// `chunk` blocks, `checkpoint(state)` may save it, so an interrupted run loses at most
-    /// one chunk. The state is the same whatever the chunking, threads or scheduling.
+    /// `chunk` blocks but the last, when `checkpoint` says a save is due, the state is
+    /// brought up to date and saved, so an interrupted run loses at most what ran since. The state is the same
+    /// whatever the chunking, threads or scheduling.
     pub fn run_blocks(
         &self,
         threads: &rayon::ThreadPool,
         blocks: &[u64],
         state: &mut RunState,
         chunk: usize,
-        checkpoint: &mut dyn FnMut(&RunState) -> Result<()>,
+        checkpoint: &mut dyn Checkpoint,
         progress: &(dyn Fn(u64) + Sync),
     ) -> Result<()> {
         let todo: Vec<u64> = blocks.iter().copied().filter(|b| !state.blocks.contains_key(b)).collect();
@@ -300,19 +321,21 @@ impl<'a> Engine<'a> {
         let cells = self.cells();
         let layout = state.layout.as_deref();
         let shift = |cell: usize| layout.map_or(0.0, |l| l.shift[cell]);
+        if todo.is_empty() {
+            return Ok(());
+        }
         // One worker per thread, each with its scratch and counts: the state's own counts
-        // and T − 1 more, merged into the state's after every chunk and cleared for the next.
-        let mut spare: Vec<Option<EnvelopeCounts>> =
-            (1..threads.current_num_threads()).map(|_| layout.map(CellLayout::empty)).collect();
-        let mut scratch: Vec<Scratch> = (0..threads.current_num_threads()).map(|_| self.scratch()).collect();
-        for part in todo.chunks(chunk.max(1)) {
-            let mut slots = vec![state.counts.take()];
-            slots.append(&mut spare);
-            let workers: Vec<Mutex<Worker>> = slots
-                .into_iter()
-                .zip(scratch.drain(..))
-                .map(|(counts, scratch)| Mutex::new(Worker { counts, timing: Timing::default(), scratch }))
-                .collect();
+        // and T − 1 more, merged into the state's (and cleared) when it is saved or done.
+        let mut idle: Vec<Worker> = (0..threads.current_num_threads())
+            .map(|t| Worker {
+                counts: if t == 0 { state.counts.take() } else { layout.map(CellLayout::empty) },
+                timing: Timing::default(),
+                scratch: self.scratch(),
+            })
+            .collect();
+        let parts: Vec<&[u64]> = todo.chunks(chunk.max(1)).collect();
+        for (p, part) in parts.iter().enumerate() {
+            let workers: Vec<Mutex<Worker>> = idle.drain(..).map(Mutex::new).collect();
             let results: Vec<(BlockOutcome, Vec<Vec<f64>>)> = threads.install(|| {
                 part.par_iter()
                     .map(|&b| {
@@ -363,24 +386,29 @@ impl<'a> Engine<'a> {
                     })
                     .collect()
             });
-            let mut workers = workers.into_iter().map(|w| w.into_inner().expect("workers finished"));
-            let Worker { counts: mut all, timing, scratch: s } = workers.next().expect("one worker per thread");
-            state.timing.add(&timing);
-            scratch.push(s);
-            for Worker { mut counts, timing, scratch: s } in workers {
-                scratch.push(s);
-                if let (Some(all), Some(c), Some(layout)) = (all.as_mut(), counts.as_mut(), layout) {
-                    all.merge(c, layout);
-                    c.clear();
-                }
-                spare.push(counts);
-                state.timing.add(&timing);
-            }
-            state.counts = all;
+            idle = workers.into_iter().map(|w| w.into_inner().expect("workers finished")).collect();
             for (outcome, kept) in results {
                 state.blocks.insert(outcome.block, (outcome, kept));
             }
-            checkpoint(state)?;
+            let last = p + 1 == parts.len();
+            if last || checkpoint.due() {
+                let (first, others) = idle.split_first_mut().expect("one worker per thread");
+                for w in std::iter::once(&mut *first).chain(others.iter_mut()) {
+                    state.timing.add(&std::mem::take(&mut w.timing));
+                }
+                for w in others {
+                    if let (Some(all), Some(c), Some(layout)) = (first.counts.as_mut(), w.counts.as_mut(), layout) {
+                        all.merge(c, layout);
+                        c.clear();
+                    }
+                }
+                state.counts = first.counts.take();
+                // After the last chunk the caller has the finished state.
+                if !last {
+                    checkpoint.save(state)?;
+                    first.counts = state.counts.take();
+                }
+            }
         }
         Ok(())
     }

@@ -67,8 +67,15 @@ impl LaneBuffers {
 impl Propagator {
     /// Propagate the `LANES` winds in `buf.wind`, filling peaks, window extremes and the
     /// finiteness flags. `envelope_slot[j]` is the envelope index of output j, if any.
-    pub fn run_lanes(&self, envelope_slot: &[Option<usize>], envelopes: usize, window_steps: usize, buf: &mut LaneBuffers) {
-        buf.finite = propagate_lanes(self, envelope_slot, envelopes, window_steps, &buf.wind, &mut buf.peaks, &mut buf.windows);
+    pub fn run_lanes(
+        &self,
+        envelope_slot: &[Option<usize>],
+        envelopes: usize,
+        window_steps: usize,
+        buf: &mut LaneBuffers,
+    ) {
+        buf.finite =
+            propagate_lanes(self, envelope_slot, envelopes, window_steps, &buf.wind, &mut buf.peaks, &mut buf.windows);
     }
 }
 
@@ -187,7 +194,8 @@ fn kernel<DN: Dim, DM: Dim>(
                     windows[at..at + LANES].copy_from_slice(&wmax);
                     windows[at + LANES..at + 2 * LANES].copy_from_slice(&wmin);
                 }
-                let (mut pmax, mut pmin, mut pmax_w, mut pmin_w) = (peak_max[j], peak_min[j], peak_max_w[j], peak_min_w[j]);
+                let (mut pmax, mut pmin, mut pmax_w, mut pmin_w) =
+                    (peak_max[j], peak_min[j], peak_max_w[j], peak_min_w[j]);
                 for l in 0..LANES {
                     let up = wmax[l] > pmax[l];
                     pmax[l] = if up { wmax[l] } else { pmax[l] };
@@ -202,7 +210,16 @@ fn kernel<DN: Dim, DM: Dim>(
             }
             window += 1;
             if k < t.grid.steps {
-                window_start.extend_from_slice(next_state(dn, dm, t, k, &z, wk, &wind[(k + 1) * m * LANES..], &mut next));
+                window_start.extend_from_slice(next_state(
+                    dn,
+                    dm,
+                    t,
+                    k,
+                    &z,
+                    wk,
+                    &wind[(k + 1) * m * LANES..],
+                    &mut next,
+                ));
                 std::mem::swap(&mut z, &mut next);
                 continue;
             }
@@ -275,14 +292,23 @@ fn next_state<'a, DN: Dim, DM: Dim>(
 /// arithmetic as the main pass, so the peak value recurs bit for bit at its first step;
 /// a window's re-run stops once all its peaks are found. Returns `[max_step, min_step]`
 /// per output.
-fn peak_steps(t: &Propagator, window_steps: usize, window_start: &[Lanes], wind: &[f64], l: usize, peaks: &[[f64; 4]]) -> Vec<usize> {
+fn peak_steps(
+    t: &Propagator,
+    window_steps: usize,
+    window_start: &[Lanes],
+    wind: &[f64],
+    l: usize,
+    peaks: &[[f64; 4]],
+) -> Vec<usize> {
     let (n, m) = (t.n, t.m);
     let mut steps = vec![usize::MAX; 2 * peaks.len()];
     // (window, output, value, slot in `steps`), grouped by window.
     let mut targets: Vec<(usize, usize, f64, usize)> = peaks
         .iter()
         .enumerate()
-        .flat_map(|(j, &[max, max_w, min, min_w])| [(max_w as usize, j, max, 2 * j), (min_w as usize, j, min, 2 * j + 1)])
+        .flat_map(|(j, &[max, max_w, min, min_w])| {
+            [(max_w as usize, j, max, 2 * j), (min_w as usize, j, min, 2 * j + 1)]
+        })
         .collect();
     targets.sort_unstable_by_key(|&(w, _, _, slot)| (w, slot));
     let mut z = vec![0.0; n];

@@ -17,8 +17,8 @@ use rand_distr::StandardNormal;
 use crate::error::{Error, Result};
 use crate::table::LinearTable;
 
-use super::gust::{Gust, GustShape};
 use super::grid::AltitudeGrid;
+use super::gust::{Gust, GustShape};
 use super::profile::{Components, Profile};
 use super::turbulence::Dryden;
 
@@ -67,7 +67,8 @@ const MAX_ATTEMPTS: usize = 1_000_000;
 pub fn standard_normal_cdf(z: f64) -> f64 {
     let x = z.abs() / std::f64::consts::SQRT_2;
     let t = 1.0 / (1.0 + 0.327_591_1 * x);
-    let poly = t * (0.254_829_592 + t * (-0.284_496_736 + t * (1.421_413_741 + t * (-1.453_152_027 + t * 1.061_405_429))));
+    let poly =
+        t * (0.254_829_592 + t * (-0.284_496_736 + t * (1.421_413_741 + t * (-1.453_152_027 + t * 1.061_405_429))));
     let erf = 1.0 - poly * (-x * x).exp();
     if z >= 0.0 { 0.5 * (1.0 + erf) } else { 0.5 * (1.0 - erf) }
 }
@@ -96,7 +97,11 @@ impl Dist {
             Dist::Uniform { min, max } => ((x - min) / (max - min)).clamp(0.0, 1.0),
             Dist::Normal { mean, std_dev, .. } => standard_normal_cdf((x - mean) / std_dev),
             Dist::LogNormal { mu, sigma, .. } => {
-                if x <= 0.0 { 0.0 } else { standard_normal_cdf((x.ln() - mu) / sigma) }
+                if x <= 0.0 {
+                    0.0
+                } else {
+                    standard_normal_cdf((x.ln() - mu) / sigma)
+                }
             }
         }
     }
@@ -189,7 +194,9 @@ impl Dist {
                 return Ok(x);
             }
         }
-        Err(Error::Input(format!("{self:?}: no draw fell in [{lo}, {hi}] in {MAX_ATTEMPTS} tries; widen the truncation")))
+        Err(Error::Input(format!(
+            "{self:?}: no draw fell in [{lo}, {hi}] in {MAX_ATTEMPTS} tries; widen the truncation"
+        )))
     }
 }
 
@@ -289,14 +296,24 @@ impl StochasticWind {
 
     /// One wind on `grid` (plus the jet's peak and the gust's breakpoints), with its drawn
     /// parameters.
-    pub fn generate<R: Rng + ?Sized>(&self, grid: &AltitudeGrid, rng: &mut R, source: String) -> Result<(Profile, Parameters)> {
+    pub fn generate<R: Rng + ?Sized>(
+        &self,
+        grid: &AltitudeGrid,
+        rng: &mut R,
+        source: String,
+    ) -> Result<(Profile, Parameters)> {
         let from_deg = self.direction_from_deg.sample(rng)?;
         let mut params = vec![("wind_from_deg".to_string(), from_deg)];
         let mut extra = Vec::new();
         let jet = match &self.jet {
             Some(j) => {
-                let (v, h, t) = (j.peak_speed_mps.sample(rng)?, j.peak_altitude_m.sample(rng)?, j.thickness_m.sample(rng)?);
-                params.extend([("jet_peak_speed_mps".into(), v), ("jet_peak_altitude_m".into(), h), ("jet_thickness_m".into(), t)]);
+                let (v, h, t) =
+                    (j.peak_speed_mps.sample(rng)?, j.peak_altitude_m.sample(rng)?, j.thickness_m.sample(rng)?);
+                params.extend([
+                    ("jet_peak_speed_mps".into(), v),
+                    ("jet_peak_altitude_m".into(), h),
+                    ("jet_thickness_m".into(), t),
+                ]);
                 extra.push(h);
                 Some((v, h, t))
             }
@@ -415,7 +432,10 @@ mod tests {
         let t: T = toml::from_str("d = { dist = \"normal\", mean = 50.0, std_dev = 10.0, min = 0.0 }").unwrap();
         assert_eq!(t.d, Dist::Normal { mean: 50.0, std_dev: 10.0, min: Some(0.0), max: None });
         assert!(toml::from_str::<T>("d = { dist = \"normal\", mean = 5.0, sd = 1.0 }").is_err());
-        let e = Dist::Normal { mean: 0.0, std_dev: 1.0, min: Some(5.0), max: None }.validate("winds.x").unwrap_err().to_string();
+        let e = Dist::Normal { mean: 0.0, std_dev: 1.0, min: Some(5.0), max: None }
+            .validate("winds.x")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("winds.x") && e.contains("widen"), "{e}");
         let e = Dist::Uniform { min: -1.0, max: 5.0 }.validate_positive("winds.len").unwrap_err().to_string();
         assert!(e.contains("must be > 0"), "{e}");
