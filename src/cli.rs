@@ -281,9 +281,9 @@ fn run_with_checkpoints(
     }
     let progress = Progress::new(engine.blocks.winds);
     let mut saver = Saver { path, identity, every_s: checkpoint_s, last: Instant::now() };
-    // Chunks of a few blocks per thread: a save can only come between chunks, and each
-    // chunk's end waits for its slowest block.
-    let chunk = 4 * pool.current_num_threads();
+    // Chunks of several blocks per thread (a few seconds of work): a save can only come
+    // between chunks, and each chunk's end waits for its slowest block.
+    let chunk = 16 * pool.current_num_threads();
     engine.run_blocks(pool, blocks, state, chunk, &mut saver, &|done| progress.update(done))?;
     progress.finish();
     Ok(())
