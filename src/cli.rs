@@ -9,7 +9,7 @@ use std::time::Instant;
 use crate::batch::outputs;
 use crate::batch::partial;
 use crate::batch::run::{Checkpoint, Engine, RunResult, RunState};
-use crate::batch::shard::{make_plan, read_plan, shard_partial, Planned};
+use crate::batch::shard::{Planned, make_plan, read_plan, shard_partial};
 use crate::config::{ConfigSource, Setup};
 use crate::error::{Error, Result};
 use crate::io::Provenance;
@@ -281,9 +281,10 @@ fn run_with_checkpoints(
     }
     let progress = Progress::new(engine.blocks.winds);
     let mut saver = Saver { path, identity, every_s: checkpoint_s, last: Instant::now() };
-    // Chunks of several blocks per thread (a few seconds of work): a save can only come
-    // between chunks, and each chunk's end waits for its slowest block.
-    let chunk = 16 * pool.current_num_threads();
+    // A save can only come between chunks, and each chunk's end waits for its slowest
+    // block: about eight chunks per run, of one to sixteen blocks per thread.
+    let threads = pool.current_num_threads();
+    let chunk = blocks.len().div_ceil(8).clamp(threads, 16 * threads);
     engine.run_blocks(pool, blocks, state, chunk, &mut saver, &|done| progress.update(done))?;
     progress.finish();
     Ok(())
@@ -341,7 +342,14 @@ pub fn run_shard(dir: &Path, shard: usize, threads: Option<usize>, checkpoint_s:
 }
 
 /// `windload plan CONFIG --shards K --out DIR`.
-pub fn plan(config: &Path, shards: u64, out: &Path, winds: Option<u64>, seed: Option<u64>, threads: Option<usize>) -> Result<()> {
+pub fn plan(
+    config: &Path,
+    shards: u64,
+    out: &Path,
+    winds: Option<u64>,
+    seed: Option<u64>,
+    threads: Option<usize>,
+) -> Result<()> {
     let setup = Setup::load(ConfigSource::File(config.to_path_buf()))?;
     if out.join("plan.json").exists() {
         return Err(Error::Input(format!("{} already holds a plan: choose another --out", out.display())));
@@ -369,7 +377,10 @@ pub fn merge(dir: &Path, out: Option<&Path>, force: bool, json: bool) -> Result<
     let planned = Planned::new(dir, plan, &setup)?;
     let out = out.map_or_else(|| dir.join("out"), Path::to_path_buf);
     if out.exists() && !force {
-        return Err(Error::Input(format!("output directory {} exists: pass --force to replace its files", out.display())));
+        return Err(Error::Input(format!(
+            "output directory {} exists: pass --force to replace its files",
+            out.display()
+        )));
     }
     let state = planned.merged(dir)?;
     std::fs::create_dir_all(&out).map_err(|e| Error::writing(&out, e))?;
@@ -379,7 +390,13 @@ pub fn merge(dir: &Path, out: Option<&Path>, force: bool, json: bool) -> Result<
 }
 
 /// Write a finished run's outputs, print the summary, and fail when too many winds failed.
-fn write_and_report(engine: &Engine, result: &RunResult, out: &Path, json: bool, pool: &rayon::ThreadPool) -> Result<()> {
+fn write_and_report(
+    engine: &Engine,
+    result: &RunResult,
+    out: &Path,
+    json: bool,
+    pool: &rayon::ThreadPool,
+) -> Result<()> {
     let write_start = Instant::now();
     let prov = outputs::provenance(engine, "run");
     // The three files are independent: written side by side on the run's threads.
@@ -390,7 +407,8 @@ fn write_and_report(engine: &Engine, result: &RunResult, out: &Path, json: bool,
                 rayon::join(
                     || {
                         let loads = outputs::design_loads(engine, result);
-                        outputs::write_design_loads(&out.join("design_loads.parquet"), engine, &loads, &prov).map(|()| loads)
+                        outputs::write_design_loads(&out.join("design_loads.parquet"), engine, &loads, &prov)
+                            .map(|()| loads)
                     },
                     || outputs::write_envelopes(&out.join("envelopes.parquet"), engine, result, &prov),
                 )
@@ -439,7 +457,14 @@ fn write_and_report(engine: &Engine, result: &RunResult, out: &Path, json: bool,
 }
 
 /// The per-station table at the end of a run.
-fn print_summary(engine: &Engine, loads: &[outputs::DesignLoad], failed: usize, wall_s: f64, result: &RunResult, write_s: f64) {
+fn print_summary(
+    engine: &Engine,
+    loads: &[outputs::DesignLoad],
+    failed: usize,
+    wall_s: f64,
+    result: &RunResult,
+    write_s: f64,
+) {
     let qs = &engine.settings.percentiles;
     let top = qs.len() - 1;
     let name = outputs::percentile_name(qs[top]);
@@ -453,7 +478,11 @@ fn print_summary(engine: &Engine, loads: &[outputs::DesignLoad], failed: usize, 
     );
     outln!(
         "time (summed over threads): wind {:.2} s, propagation {:.2} s, reduction {:.2} s; pilot {:.2} s; writing {:.2} s",
-        result.timing.wind_s, result.timing.propagate_s, result.timing.reduce_s, result.pilot_s, write_s
+        result.timing.wind_s,
+        result.timing.propagate_s,
+        result.timing.reduce_s,
+        result.pilot_s,
+        write_s
     );
     outln!(
         "{:<16} {:>9} {:>8} {:>13} {:>13} {:>13} {:>13}",

@@ -195,10 +195,12 @@ impl CellLayout {
 
     /// Empty counters and tails for this layout.
     pub fn empty(&self) -> EnvelopeCounts {
-        EnvelopeCounts {
-            counts: vec![0; self.counters()],
-            tails: (0..self.tail.len()).map(|cell| Tail::new(cell % 2 == 1)).collect(),
-        }
+        EnvelopeCounts { counts: vec![0; self.counters()], tails: self.empty_tails() }
+    }
+
+    /// Empty tails for this layout.
+    pub fn empty_tails(&self) -> Vec<Tail> {
+        (0..self.tail.len()).map(|cell| Tail::new(cell % 2 == 1)).collect()
     }
 
     /// Count `values` of `cell`: each in its bin, and in the cell's tail when it has one.

@@ -192,16 +192,55 @@ impl Writer {
         }
         self.0.push(v as u8);
     }
-    /// The non-zero counters: their number, then (distance from the previous index, count).
+    /// The non-zero counters in [`SECTIONS`] ranges of indices, each: its number of
+    /// entries and bytes, then per counter (distance from the previous index or the
+    /// section's start, count).
     fn sparse(&mut self, counts: &[u32]) {
-        let nonzero = counts.iter().filter(|&&c| c > 0).count();
-        self.u64(nonzero as u64);
-        let mut previous = 0;
-        for (i, &c) in counts.iter().enumerate().filter(|(_, c)| **c > 0) {
-            self.varint((i - previous) as u64);
-            self.varint(c as u64);
-            previous = i;
+        for section in 0..SECTIONS {
+            let counts = &counts[section_range(counts.len(), section)];
+            let mut entries = Writer(Vec::new());
+            let mut previous = 0;
+            let mut n = 0;
+            for (i, &c) in counts.iter().enumerate().filter(|(_, c)| **c > 0) {
+                entries.varint((i - previous) as u64);
+                entries.varint(c as u64);
+                previous = i;
+                n += 1;
+            }
+            self.u64(n);
+            self.u64(entries.0.len() as u64);
+            self.0.extend_from_slice(&entries.0);
         }
+    }
+}
+
+/// Sections of the sparse counts: merging adds one section of every partial at a time,
+/// into a slice of the counters that stays in cache.
+pub const SECTIONS: usize = 64;
+
+/// The counter indices of `section` out of `len` counters.
+pub fn section_range(len: usize, section: usize) -> std::ops::Range<usize> {
+    (section * len / SECTIONS)..((section + 1) * len / SECTIONS)
+}
+
+/// A partial's sparse counts, read and checked but not yet added: each section's entries
+/// and bytes.
+pub struct SparseCounts {
+    path: std::path::PathBuf,
+    bytes: Vec<u8>,
+    sections: Vec<(usize, std::ops::Range<usize>)>,
+}
+
+impl SparseCounts {
+    /// Add section `section` into `counts`, the counters of that section.
+    pub fn add_section(&self, section: usize, counts: &mut [u32]) -> Result<()> {
+        let (entries, range) = &self.sections[section];
+        let mut r = Reader { path: &self.path, kind: "partial", bytes: &self.bytes[range.clone()], at: 0 };
+        r.add_sparse(*entries, counts)?;
+        if r.at != r.bytes.len() {
+            return Err(r.bad("trailing bytes in a counter section"));
+        }
+        Ok(())
     }
 }
 
@@ -364,6 +403,19 @@ pub fn read(path: &Path, expected: &Identity, layout: Option<Arc<CellLayout>>) -
 /// it to `state` (counts in place, so merging many partials allocates nothing per
 /// partial). On an error `state` is incomplete and must be dropped.
 pub fn read_into(path: &Path, expected: &Identity, state: &mut RunState) -> Result<()> {
+    let sparse = read_deferred(path, expected, state)?;
+    if let (Some(sparse), Some(c)) = (sparse, state.counts.as_mut()) {
+        let len = c.counts.len();
+        for section in 0..SECTIONS {
+            sparse.add_section(section, &mut c.counts[section_range(len, section)])?;
+        }
+    }
+    Ok(())
+}
+
+/// Like [`read_into`], but the envelope counts are returned to be added later (see
+/// [`SparseCounts`]) instead of added to `state`, which may then hold tails alone.
+pub fn read_deferred(path: &Path, expected: &Identity, state: &mut RunState) -> Result<Option<SparseCounts>> {
     let bytes =
         std::fs::read(path).map_err(|e| Error::Input(format!("cannot read partial {}: {e}", path.display())))?;
     let mut r = Reader { path, kind: "partial", bytes: &bytes, at: 0 };
@@ -395,12 +447,21 @@ pub fn read_into(path: &Path, expected: &Identity, state: &mut RunState) -> Resu
     same!(layout_hash);
     same!(cells);
     same!(outputs);
+    let mut sparse = None;
     if let (Some(c), Some(layout)) = (state.counts.as_mut(), state.layout.as_deref()) {
-        if header.counters != c.counts.len() {
+        if header.counters != layout.counters() {
             return Err(r.bad("counter count"));
         }
-        let nonzero = r.len()?;
-        r.add_sparse(nonzero, &mut c.counts)?;
+        let mut sections = Vec::with_capacity(SECTIONS);
+        let first = r.at;
+        for _ in 0..SECTIONS {
+            let entries = r.len()?;
+            let n = r.len()?;
+            let start = r.at - first;
+            r.take(n)?;
+            sections.push((entries, start..start + n));
+        }
+        sparse = Some(SparseCounts { path: path.to_path_buf(), bytes: r.bytes[first..r.at].to_vec(), sections });
         for (cell, tail) in c.tails.iter_mut().enumerate() {
             tail.merge_values(r.f64_iter()?, layout.tail[cell] as usize);
         }
@@ -438,5 +499,5 @@ pub fn read_into(path: &Path, expected: &Identity, state: &mut RunState) -> Resu
         return Err(r.bad("trailing bytes"));
     }
     state.timing.add(&header.timing);
-    Ok(())
+    Ok(sparse)
 }

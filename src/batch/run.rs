@@ -460,6 +460,13 @@ impl RunState {
         RunState { layout, counts, blocks: Default::default(), timing: Timing::default() }
     }
 
+    /// Nothing done yet, with exact tails but no envelope counters (see
+    /// [`crate::batch::partial::read_deferred`]).
+    pub fn without_counters(layout: Option<Arc<CellLayout>>) -> RunState {
+        let counts = layout.as_deref().map(|l| EnvelopeCounts { counts: Vec::new(), tails: l.empty_tails() });
+        RunState { layout, counts, blocks: Default::default(), timing: Timing::default() }
+    }
+
     /// Add another state of the same layout (shards of one plan read apart).
     pub fn absorb(&mut self, other: RunState) {
         if let (Some(a), Some(b), Some(layout)) = (self.counts.as_mut(), other.counts.as_ref(), self.layout.as_deref())

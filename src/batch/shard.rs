@@ -207,17 +207,21 @@ impl<'a> Planned<'a> {
     }
 
     /// Every shard's partial, merged; an error names the shards missing or incomplete.
-    /// Read on all cores: each thread adds a contiguous run of shards into its own state,
-    /// and the states are then added up (counts and tails merge the same in any order).
+    /// Read on all cores: each thread reads a contiguous run of shards into its own state
+    /// (blocks and tails), and the states are then added up. The envelope counts, the
+    /// bulk, are added last, one section of the counters at a time across every partial,
+    /// so that the counters being added to stay in cache. Counts and tails merge the same
+    /// in any order.
     pub fn merged(&self, dir: &Path) -> Result<RunState> {
         use rayon::prelude::*;
         let shards: Vec<(usize, &Range<u64>)> = self.plan.shards.iter().enumerate().collect();
         let per_thread = shards.len().div_ceil(rayon::current_num_threads()).max(1);
-        let parts: Vec<(RunState, Vec<usize>)> = shards
+        let parts: Vec<(RunState, Vec<usize>, Vec<partial::SparseCounts>)> = shards
             .par_chunks(per_thread)
             .map(|group| {
-                let mut state = RunState::new(self.layout.clone());
+                let mut state = RunState::without_counters(self.layout.clone());
                 let mut missing = Vec::new();
+                let mut sparse = Vec::new();
                 for &(k, blocks) in group {
                     let path = shard_partial(dir, k);
                     if !path.exists() {
@@ -225,21 +229,37 @@ impl<'a> Planned<'a> {
                         continue;
                     }
                     let before = state.blocks.len();
-                    partial::read_into(&path, &self.identity, &mut state)?;
+                    sparse.extend(partial::read_deferred(&path, &self.identity, &mut state)?);
                     if state.blocks.len() - before != blocks.clone().count()
                         || blocks.clone().any(|b| !state.blocks.contains_key(&b))
                     {
                         missing.push(k);
                     }
                 }
-                Ok((state, missing))
+                Ok((state, missing, sparse))
             })
             .collect::<Result<_>>()?;
         let mut parts = parts.into_iter();
-        let (mut state, mut missing) = parts.next().expect("a plan has shards");
-        for (part, part_missing) in parts {
+        let (mut state, mut missing, mut sparse) = parts.next().expect("a plan has shards");
+        for (part, part_missing, part_sparse) in parts {
             state.absorb(part);
             missing.extend(part_missing);
+            sparse.extend(part_sparse);
+        }
+        if let (Some(c), Some(layout)) = (state.counts.as_mut(), self.layout.as_deref()) {
+            c.counts = vec![0; layout.counters()];
+            let len = c.counts.len();
+            let mut sections = Vec::with_capacity(partial::SECTIONS);
+            let mut rest = c.counts.as_mut_slice();
+            for section in 0..partial::SECTIONS {
+                let (this, next) = rest.split_at_mut(partial::section_range(len, section).len());
+                sections.push(this);
+                rest = next;
+            }
+            sections
+                .into_par_iter()
+                .enumerate()
+                .try_for_each(|(section, counts)| sparse.iter().try_for_each(|p| p.add_section(section, counts)))?;
         }
         if !missing.is_empty() {
             return Err(Error::Input(format!(
