@@ -217,10 +217,6 @@ impl CellLayout {
         let edge_counter = &self.edge_counter[e0..e1];
         let brackets = &self.brackets[self.first_bracket[cell] as usize..self.first_bracket[cell + 1] as usize];
         let counts = &mut acc.counts;
-        // The cell's edge counters are read once in order first: streamed from memory at
-        // full bandwidth, they are then in cache for the random accesses below. (Not the
-        // counts: a read before the first write of a fresh page costs a page fault more.)
-        std::hint::black_box(edge_counter.iter().fold(0, |a, &x| a ^ x));
         // The spacing of v (−∞ ≤ v < +∞), and its bin: (v − lo)/(hi − lo) is NaN or 0 in
         // the infinite gaps, which the cast takes to bin 0; single-bin spacings clamp to
         // it. Values are searched [`SEARCH_LANES`] at a time: the steps of one search
@@ -238,12 +234,11 @@ impl CellLayout {
         let mut inside = [0.0; SEARCH_CHUNK];
         for chunk in values.chunks(SEARCH_CHUNK) {
             let at_or_above = |x: f64| chunk.iter().filter(|&&v| v >= x).count() as u32;
-            let mut below_next = chunk.len() as u32;
-            counts[edge_counter[0] as usize] +=
-                below_next - brackets.first().map_or(0, |&[s, _]| at_or_above(edges[s as usize]));
+            // Values at or above bracket b's first edge (after the last bracket: none).
+            let from_bracket = |b: usize| brackets.get(b).map_or(0, |&[s, _]| at_or_above(edges[s as usize]));
+            counts[edge_counter[0] as usize] += chunk.len() as u32 - from_bracket(0);
             for (b, &[_, end]) in brackets.iter().enumerate() {
-                below_next = brackets.get(b + 1).map_or(0, |&[s, _]| at_or_above(edges[s as usize]));
-                counts[edge_counter[end as usize] as usize] += at_or_above(edges[end as usize]) - below_next;
+                counts[edge_counter[end as usize] as usize] += at_or_above(edges[end as usize]) - from_bracket(b + 1);
             }
             let mut n = 0;
             for &v in chunk {
@@ -261,8 +256,14 @@ impl CellLayout {
                     counts[counter(v, at)] += 1;
                 }
             }
-            for &v in groups.remainder() {
-                counts[counter(v, edges_at_or_below_lanes(edges, &[v; SEARCH_LANES])[0])] += 1;
+            // The rest in one search, padded with copies that are not counted.
+            let rest = groups.remainder();
+            if let Some(&pad) = rest.first() {
+                let mut v = [pad; SEARCH_LANES];
+                v[..rest.len()].copy_from_slice(rest);
+                for (&v, at) in rest.iter().zip(edges_at_or_below_lanes(edges, &v)) {
+                    counts[counter(v, at)] += 1;
+                }
             }
         }
     }

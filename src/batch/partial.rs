@@ -7,10 +7,13 @@
 //! u64 header length, header          JSON: format version, engine version, config SHA-256,
 //!                                    seed, winds, block size, layout hash, cells,
 //!                                    counters, outputs, the done blocks, timing
-//! body                               little-endian: the non-zero envelope counters (their
-//!                                    number, then per counter the LEB128 varints of its
-//!                                    index's distance from the previous one and its
-//!                                    count), exact tails per cell, then per done block its
+//! body                               little-endian: the non-zero envelope counters in
+//!                                    64 ranges of the counters, SECTIONS (per section its
+//!                                    number of entries and bytes, then per counter the
+//!                                    LEB128 varints of its index's distance from the
+//!                                    previous one, or the section's start, and its
+//!                                    count), exact tails per cell
+//!                                    (cut to the tail size), then per done block its
 //!                                    sources, peaks, failures, moment sums, ranges (and,
 //!                                    for an exact run, its cell values)
 //! XXH3-64 of all the above           8 bytes: a truncated or corrupted file is refused

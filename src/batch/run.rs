@@ -305,8 +305,8 @@ impl<'a> Engine<'a> {
 
     /// Run `blocks` (skipping those `state` has done) and add them to `state`; after every
     /// `chunk` blocks but the last, when `checkpoint` says a save is due, the state is
-    /// brought up to date and saved, so an interrupted run loses at most what ran since. The state is the same
-    /// whatever the chunking, threads or scheduling.
+    /// brought up to date and saved, so an interrupted run loses at most what ran since.
+    /// The state is the same whatever the chunking, threads or scheduling.
     pub fn run_blocks(
         &self,
         threads: &rayon::ThreadPool,
