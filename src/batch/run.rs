@@ -65,7 +65,7 @@ pub struct BlockOutcome {
     pub peaks: Vec<Peak>,
     /// Failed winds: index and reason.
     pub failures: Vec<(u64, String)>,
-    /// Per cell: Σ(x − shift) and Σ(x − shift)² over the block's winds, in wind order.
+    /// Per cell: Σ(x − shift) and Σ(x − shift)² over the block's winds (see [`add_moments`]).
     pub sums: Vec<[f64; 2]>,
     /// Per cell: smallest and largest value.
     pub range: Vec<[f64; 2]>,
@@ -105,46 +105,109 @@ struct Worker {
     scratch: Scratch,
 }
 
-/// Winds per cell staged before they are counted.
-const STAGED_WINDS: usize = 64 * LANES;
+/// Lane groups staged before their values are counted.
+const STAGED_GROUPS: usize = 64;
+/// Cells whose staged values are gathered together into one cache-sized tile.
+const TILE_CELLS: usize = 32;
 
-/// Cell values of up to [`STAGED_WINDS`] good winds, cell-major, so that counting visits
-/// each cell's counters once per batch of winds instead of once per wind (the counters of
-/// all cells are far larger than a core's cache).
+/// Window extremes of up to [`STAGED_GROUPS`] lane groups, kept as the kernel wrote them
+/// (`[group][cell][lane]`, so staging is one sequential copy), and counted cell by cell:
+/// counting visits each cell's counters once per batch of winds instead of once per wind
+/// (the counters of all cells are far larger than a core's cache). The values are
+/// gathered into cell-major rows [`TILE_CELLS`] cells at a time, so the gather reads a
+/// few long runs per group instead of one short run per cell and page.
 struct Staged {
-    values: Vec<f64>,
-    winds: usize,
+    cells: usize,
+    groups: Vec<f64>,
+    ok: Vec<[bool; LANES]>,
+    tile: Vec<f64>,
 }
 
 impl Staged {
     fn new(cells: usize) -> Staged {
-        Staged { values: vec![0.0; cells * STAGED_WINDS], winds: 0 }
+        Staged {
+            cells,
+            groups: Vec::with_capacity(STAGED_GROUPS * cells * LANES),
+            ok: Vec::with_capacity(STAGED_GROUPS),
+            tile: vec![0.0; TILE_CELLS * STAGED_GROUPS * LANES],
+        }
     }
 
-    /// Add the good lanes of a group; `cells[cell · LANES + lane]`.
+    /// Add a group; `cells[cell · LANES + lane]`, `ok[lane]`: whether the lane holds a good wind.
     fn add(&mut self, cells: &[f64], ok: &[bool; LANES]) {
-        let good = ok.iter().filter(|&&ok| ok).count();
-        for (cell, lanes) in cells.chunks_exact(LANES).enumerate() {
-            let row = &mut self.values[cell * STAGED_WINDS + self.winds..(cell + 1) * STAGED_WINDS];
-            if good == LANES {
-                row[..LANES].copy_from_slice(lanes);
-            } else {
-                for (slot, (&v, _)) in row.iter_mut().zip(lanes.iter().zip(ok).filter(|(_, ok)| **ok)) {
-                    *slot = v;
-                }
-            }
-        }
-        self.winds += good;
+        self.groups.extend_from_slice(&cells[..self.cells * LANES]);
+        self.ok.push(*ok);
     }
 
     fn full(&self) -> bool {
-        self.winds + LANES > STAGED_WINDS
+        self.ok.len() == STAGED_GROUPS
     }
 
-    /// The staged values of `cell`, in wind order.
-    fn cell(&self, cell: usize) -> &[f64] {
-        &self.values[cell * STAGED_WINDS..cell * STAGED_WINDS + self.winds]
+    /// Call `each(cell, values)` for every cell with its staged good values in wind
+    /// order, then empty the stage.
+    fn drain(&mut self, mut each: impl FnMut(usize, &[f64])) {
+        if self.ok.is_empty() {
+            return;
+        }
+        let block = self.cells * LANES;
+        let winds: usize = self.ok.iter().map(|ok| ok.iter().filter(|&&ok| ok).count()).sum();
+        for first in (0..self.cells).step_by(TILE_CELLS) {
+            let tile_cells = TILE_CELLS.min(self.cells - first);
+            let mut at = 0;
+            for (g, ok) in self.ok.iter().enumerate() {
+                let lanes = &self.groups[g * block + first * LANES..g * block + (first + tile_cells) * LANES];
+                let good = ok.iter().filter(|&&ok| ok).count();
+                for (c, lanes) in lanes.chunks_exact(LANES).enumerate() {
+                    let row = &mut self.tile[c * winds + at..c * winds + at + good];
+                    if good == LANES {
+                        row.copy_from_slice(lanes);
+                    } else {
+                        for (slot, (&v, _)) in row.iter_mut().zip(lanes.iter().zip(ok).filter(|(_, ok)| **ok)) {
+                            *slot = v;
+                        }
+                    }
+                }
+                at += good;
+            }
+            for c in 0..tile_cells {
+                each(first + c, &self.tile[c * winds..(c + 1) * winds]);
+            }
+        }
+        self.groups.clear();
+        self.ok.clear();
     }
+}
+
+/// Σ(x − shift), Σ(x − shift)², and the smallest and largest of `values`, added to
+/// `sums` and `range`. Eight interleaved sums keep the additions independent (they
+/// vectorise); which value goes to which sum depends on its place in `values` alone, so
+/// the result is the same for any threads or scheduling.
+fn add_moments(values: &[f64], shift: f64, sums: &mut [f64; 2], range: &mut [f64; 2]) {
+    const WAYS: usize = 8;
+    let (mut s1, mut s2) = ([0.0; WAYS], [0.0; WAYS]);
+    let (mut lo, mut hi) = ([range[0]; WAYS], [range[1]; WAYS]);
+    let mut chunks = values.chunks_exact(WAYS);
+    for chunk in &mut chunks {
+        for l in 0..WAYS {
+            let (v, d) = (chunk[l], chunk[l] - shift);
+            s1[l] += d;
+            s2[l] += d * d;
+            // Comparisons rather than `f64::min` (no NaN here: failed winds are not staged).
+            lo[l] = if v < lo[l] { v } else { lo[l] };
+            hi[l] = if v > hi[l] { v } else { hi[l] };
+        }
+    }
+    for (l, &v) in chunks.remainder().iter().enumerate() {
+        let d = v - shift;
+        s1[l] += d;
+        s2[l] += d * d;
+        lo[l] = if v < lo[l] { v } else { lo[l] };
+        hi[l] = if v > hi[l] { v } else { hi[l] };
+    }
+    sums[0] += s1.iter().sum::<f64>();
+    sums[1] += s2.iter().sum::<f64>();
+    range[0] = lo.into_iter().fold(range[0], f64::min);
+    range[1] = hi.into_iter().fold(range[1], f64::max);
 }
 
 impl<'a> Engine<'a> {
@@ -348,24 +411,13 @@ impl<'a> Engine<'a> {
                         let Scratch { lanes, staged } = scratch;
                         let mut count = |staged: &mut Staged, timing: &mut Timing| {
                             let t = Instant::now();
-                            for cell in 0..cells {
-                                let s = shift(cell);
-                                let (mut s1, mut s2) = (sums[cell][0], sums[cell][1]);
-                                let [mut lo, mut hi] = range[cell];
-                                for &v in staged.cell(cell) {
-                                    let d = v - s;
-                                    s1 += d;
-                                    s2 += d * d;
-                                    lo = lo.min(v);
-                                    hi = hi.max(v);
-                                }
-                                (sums[cell], range[cell]) = ([s1, s2], [lo, hi]);
+                            staged.drain(|cell, values| {
+                                add_moments(values, shift(cell), &mut sums[cell], &mut range[cell]);
                                 match (counts.as_mut(), layout) {
-                                    (Some(counts), Some(layout)) => layout.push_all(cell, staged.cell(cell), counts),
-                                    _ => kept[cell].extend_from_slice(staged.cell(cell)),
+                                    (Some(counts), Some(layout)) => layout.push_all(cell, values, counts),
+                                    _ => kept[cell].extend_from_slice(values),
                                 }
-                            }
-                            staged.winds = 0;
+                            });
                             timing.reduce_s += t.elapsed().as_secs_f64();
                         };
                         let indices: Vec<u64> = self.blocks.range(b).collect();
