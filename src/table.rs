@@ -128,9 +128,9 @@ impl CsvTable {
 
 /// Parse one field as a finite `f64`.
 pub fn parse_finite(path: &Path, line: u64, column: &str, field: &str) -> Result<f64> {
-    let v: f64 = field.parse().map_err(|_| {
-        Error::in_file(path, Some(line), format!("column `{column}`: `{field}` is not a number"))
-    })?;
+    let v: f64 = field
+        .parse()
+        .map_err(|_| Error::in_file(path, Some(line), format!("column `{column}`: `{field}` is not a number")))?;
     if !v.is_finite() {
         return Err(Error::in_file(
             path,
@@ -224,6 +224,11 @@ impl LinearTable {
             } else if xk >= x[last] {
                 col[last]
             } else {
+                // Along an ascent the cursor moves by a row or two per sample, by a number
+                // of rows that changes from sample to sample: two steps without branches,
+                // then loops that are rarely entered (so their branches predict well).
+                i += (x[i + 1] <= xk) as usize;
+                i += (x[i + 1] <= xk) as usize;
                 while x[i + 1] <= xk {
                     i += 1;
                 }

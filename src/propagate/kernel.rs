@@ -6,6 +6,11 @@
 //! chosen at run time ([`multiversion`]), so one binary runs on any x86-64 node and uses
 //! the wide vectors where they exist. No fused multiply-add is used (Rust does not
 //! contract `a * b + c`), so every variant gives the same bits.
+//!
+//! Time is walked window by window (the envelope windows): first the states of the
+//! window's steps, then each output over the window with its running extremes in
+//! registers, so the per-step work stores nothing but states; the few dozen states and
+//! coefficient rows of a window stay in the first-level cache between the two passes.
 
 use multiversion::multiversion;
 
@@ -138,121 +143,106 @@ fn kernel<DN: Dim, DM: Dim>(
     windows: &mut [f64],
 ) -> [bool; LANES] {
     let (n, m, p) = (dn.get(), dm.get(), t.p);
-    let window_count = window_count(t.grid.steps, window_steps);
-    let mut z: Vec<Lanes> = t.z0.iter().map(|&v| [v; LANES]).collect();
-    let mut next: Vec<Lanes> = vec![[0.0; LANES]; n];
-    // The state at the start of every window, to find the step of each peak afterwards.
-    let mut window_start: Vec<Lanes> = Vec::with_capacity(window_count * n);
-    // Extremes of every output inside the current window, and the running peaks with the
-    // window they occurred in. Per step only max and min are updated; the window of a peak
-    // is noted when a window closes.
-    let mut win_max: Vec<Lanes> = vec![[f64::NEG_INFINITY; LANES]; p];
-    let mut win_min: Vec<Lanes> = vec![[f64::INFINITY; LANES]; p];
-    let mut peak_max: Vec<Lanes> = vec![[f64::NEG_INFINITY; LANES]; p];
-    let mut peak_min: Vec<Lanes> = vec![[f64::INFINITY; LANES]; p];
-    let mut peak_max_w: Vec<Lanes> = vec![[0.0; LANES]; p];
-    let mut peak_min_w: Vec<Lanes> = vec![[0.0; LANES]; p];
+    let steps = t.grid.steps;
     let lanes = |s: &[f64]| -> Lanes { s[..LANES].try_into().expect("LANES values") };
-    let mut window = 0usize;
-    window_start.extend_from_slice(&z);
-    for k in 0..=t.grid.steps {
-        let wk = &wind[k * m * LANES..(k + 1) * m * LANES];
-        let zs = &z[..n];
-        let rows = t.c[k * p * n..(k + 1) * p * n].chunks_exact(n);
-        let feeds = t.d[k * p * m..(k + 1) * p * m].chunks_exact(m);
-        let offsets = &t.offset[k * p..(k + 1) * p];
-        for (j, ((cj, dj), &off)) in rows.zip(feeds).zip(offsets).enumerate() {
-            let mut u = [off; LANES];
-            for (&cji, zi) in cj[..n].iter().zip(zs) {
+    // The states of the current window's steps, `states[(k − first) · n + i]`.
+    let mut states: Vec<Lanes> = vec![[0.0; LANES]; (window_steps + 2) * n];
+    states[..n].iter_mut().zip(&t.z0).for_each(|(s, &v)| *s = [v; LANES]);
+    // The state at the start of every window, to find the step of each peak afterwards.
+    let mut window_start: Vec<Lanes> = Vec::with_capacity(window_count(steps, window_steps) * n);
+    // Running peaks of every output and the window of each (as f64, like the lanes).
+    let mut peak = vec![[[0.0; LANES]; 4]; p];
+    for pk in &mut peak {
+        (pk[0], pk[2]) = ([f64::NEG_INFINITY; LANES], [f64::INFINITY; LANES]);
+    }
+    for window in 0..window_count(steps, window_steps) {
+        // A window holds `window_steps` output steps; the last one also the final time.
+        let first = window * window_steps;
+        let last = if (window + 1) * window_steps >= steps { steps } else { (window + 1) * window_steps - 1 };
+        let len = last - first + 1;
+        // The window's states first (and the next window's first state), then each output
+        // over the window with its extremes in registers.
+        window_start.extend_from_slice(&states[..n]);
+        for k in first..(last + 1).min(steps) {
+            let i = k - first;
+            let (now, next) = states[i * n..(i + 2) * n].split_at_mut(n);
+            next_state(dn, dm, t, k, now, &wind[k * m * LANES..], &wind[(k + 1) * m * LANES..], next);
+        }
+        for j in 0..p {
+            let mut max = [f64::NEG_INFINITY; LANES];
+            let mut min = [f64::INFINITY; LANES];
+            for i in 0..len {
+                let k = first + i;
+                let z = &states[i * n..(i + 1) * n];
+                let wk = &wind[k * m * LANES..(k + 1) * m * LANES];
+                let cj = &t.c[(k * p + j) * n..(k * p + j + 1) * n];
+                let dj = &t.d[(k * p + j) * m..(k * p + j + 1) * m];
+                let mut u = [t.offset[k * p + j]; LANES];
+                for (&cji, zi) in cj[..n].iter().zip(&z[..n]) {
+                    for l in 0..LANES {
+                        u[l] += cji * zi[l];
+                    }
+                }
+                for (q, &djq) in dj[..m].iter().enumerate() {
+                    let wq = lanes(&wk[q * LANES..]);
+                    for l in 0..LANES {
+                        u[l] += djq * wq[l];
+                    }
+                }
+                // Written as selects so the lane loops stay vector code (`f64::max` would
+                // add NaN handling; a response that is not finite is caught below).
                 for l in 0..LANES {
-                    u[l] += cji * zi[l];
+                    max[l] = if u[l] > max[l] { u[l] } else { max[l] };
+                    min[l] = if u[l] < min[l] { u[l] } else { min[l] };
                 }
             }
-            for (i, &dji) in dj[..m].iter().enumerate() {
-                let wi = lanes(&wk[i * LANES..]);
-                for l in 0..LANES {
-                    u[l] += dji * wi[l];
-                }
+            if let Some(e) = envelope_slot[j] {
+                let at = ((window * envelopes + e) * 2) * LANES;
+                windows[at..at + LANES].copy_from_slice(&max);
+                windows[at + LANES..at + 2 * LANES].copy_from_slice(&min);
             }
-            // Copies in and out keep the lane loops free of aliasing, so they stay vector
-            // selects (written as comparisons: `f64::max` would add NaN handling).
-            let (mut wmax, mut wmin) = (win_max[j], win_min[j]);
+            // A later window with an equal extreme does not replace the first.
+            let (pk, wf) = (&mut peak[j], window as f64);
             for l in 0..LANES {
-                wmax[l] = if u[l] > wmax[l] { u[l] } else { wmax[l] };
-                wmin[l] = if u[l] < wmin[l] { u[l] } else { wmin[l] };
+                let up = max[l] > pk[0][l];
+                pk[0][l] = if up { max[l] } else { pk[0][l] };
+                pk[1][l] = if up { wf } else { pk[1][l] };
+                let down = min[l] < pk[2][l];
+                pk[2][l] = if down { min[l] } else { pk[2][l] };
+                pk[3][l] = if down { wf } else { pk[3][l] };
             }
-            (win_max[j], win_min[j]) = (wmax, wmin);
         }
-        // A window closes after its last step; the final time joins the last window.
-        let closes = k == t.grid.steps || ((k + 1) % window_steps == 0 && k + 1 < t.grid.steps);
-        if closes {
-            let wf = window as f64;
-            for j in 0..p {
-                let (wmax, wmin) = (win_max[j], win_min[j]);
-                if let Some(e) = envelope_slot[j] {
-                    let at = ((window * envelopes + e) * 2) * LANES;
-                    windows[at..at + LANES].copy_from_slice(&wmax);
-                    windows[at + LANES..at + 2 * LANES].copy_from_slice(&wmin);
-                }
-                let (mut pmax, mut pmin, mut pmax_w, mut pmin_w) =
-                    (peak_max[j], peak_min[j], peak_max_w[j], peak_min_w[j]);
+        // The next window starts from the state after this one's last step.
+        if last < steps {
+            let (head, tail) = states.split_at_mut(len * n);
+            head[..n].copy_from_slice(&tail[..n]);
+        } else {
+            let end = &states[(len - 1) * n..len * n];
+            let mut finite = [true; LANES];
+            for zi in end {
                 for l in 0..LANES {
-                    let up = wmax[l] > pmax[l];
-                    pmax[l] = if up { wmax[l] } else { pmax[l] };
-                    pmax_w[l] = if up { wf } else { pmax_w[l] };
-                    let down = wmin[l] < pmin[l];
-                    pmin[l] = if down { wmin[l] } else { pmin[l] };
-                    pmin_w[l] = if down { wf } else { pmin_w[l] };
+                    finite[l] &= zi[l].is_finite();
                 }
-                (peak_max[j], peak_min[j], peak_max_w[j], peak_min_w[j]) = (pmax, pmin, pmax_w, pmin_w);
-                win_max[j] = [f64::NEG_INFINITY; LANES];
-                win_min[j] = [f64::INFINITY; LANES];
             }
-            window += 1;
-            if k < t.grid.steps {
-                window_start.extend_from_slice(next_state(
-                    dn,
-                    dm,
-                    t,
-                    k,
-                    &z,
-                    wk,
-                    &wind[(k + 1) * m * LANES..],
-                    &mut next,
-                ));
-                std::mem::swap(&mut z, &mut next);
-                continue;
+            for l in 0..LANES {
+                let lane_peaks: Vec<[f64; 4]> = peak.iter().map(|pk| std::array::from_fn(|q| pk[q][l])).collect();
+                let at = peak_steps(t, window_steps, &window_start, wind, l, &lane_peaks);
+                for (j, &[max, _, min, _]) in lane_peaks.iter().enumerate() {
+                    for (q, v) in [max, at[2 * j] as f64, min, at[2 * j + 1] as f64].into_iter().enumerate() {
+                        peaks[(j * 4 + q) * LANES + l] = v;
+                    }
+                }
             }
-        }
-        if k == t.grid.steps {
-            break;
-        }
-        next_state(dn, dm, t, k, &z, wk, &wind[(k + 1) * m * LANES..], &mut next);
-        std::mem::swap(&mut z, &mut next);
-    }
-    let mut finite = [true; LANES];
-    for zi in &z {
-        for l in 0..LANES {
-            finite[l] &= zi[l].is_finite();
+            return finite;
         }
     }
-    for l in 0..LANES {
-        let lane_peaks: Vec<[f64; 4]> =
-            (0..p).map(|j| [peak_max[j][l], peak_max_w[j][l], peak_min[j][l], peak_min_w[j][l]]).collect();
-        let steps = peak_steps(t, window_steps, &window_start, wind, l, &lane_peaks);
-        for (j, &[max, _, min, _]) in lane_peaks.iter().enumerate() {
-            for (q, v) in [max, steps[2 * j] as f64, min, steps[2 * j + 1] as f64].into_iter().enumerate() {
-                peaks[(j * 4 + q) * LANES + l] = v;
-            }
-        }
-    }
-    finite
+    unreachable!("the last window ends at the final time")
 }
 
-/// One state step for all lanes: `next = Φ_k z + Γ0_k w_k + Γ1_k w_{k+1}`; returns `next`.
+/// One state step for all lanes: `next = Φ_k z + Γ0_k w_k + Γ1_k w_{k+1}`.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn next_state<'a, DN: Dim, DM: Dim>(
+fn next_state<DN: Dim, DM: Dim>(
     dn: DN,
     dm: DM,
     t: &Propagator,
@@ -260,8 +250,8 @@ fn next_state<'a, DN: Dim, DM: Dim>(
     z: &[Lanes],
     wk: &[f64],
     wn: &[f64],
-    next: &'a mut [Lanes],
-) -> &'a [Lanes] {
+    next: &mut [Lanes],
+) {
     let (n, m) = (dn.get(), dm.get());
     let lanes = |s: &[f64]| -> Lanes { s[..LANES].try_into().expect("LANES values") };
     let zs = &z[..n];
@@ -284,7 +274,6 @@ fn next_state<'a, DN: Dim, DM: Dim>(
         }
         *out = acc;
     }
-    next
 }
 
 /// The output step of every peak of lane `l` (`peaks[j]`: max, its window, min, its

@@ -44,20 +44,24 @@ impl AltitudeGrid {
 
     /// Grid points and `extra_m` inside `[lo_m, hi_m]`, merged and sorted, repeats removed.
     pub fn merged(&self, lo_m: f64, hi_m: f64, extra_m: &[f64]) -> Vec<f64> {
-        let inside = |h: &f64| *h >= lo_m && *h <= hi_m;
-        let mut extra: Vec<f64> = extra_m.iter().copied().filter(inside).collect();
+        let mut extra: Vec<f64> = extra_m.iter().copied().filter(|&h| h >= lo_m && h <= hi_m).collect();
         extra.sort_by(f64::total_cmp);
-        // The grid is sorted already: merge the few extra points in, in one pass.
-        let mut all = Vec::with_capacity(self.points_m.len() + extra.len());
-        let mut rest = extra.into_iter().peekable();
-        for h in self.points_m.iter().copied().filter(inside) {
-            while let Some(e) = rest.next_if(|&e| e.total_cmp(&h).is_lt()) {
+        extra.dedup();
+        // The grid is sorted already: copy the runs of grid points between the few extra
+        // points, found by bisection.
+        let points = &self.points_m;
+        let grid = &points[points.partition_point(|&h| h < lo_m)..points.partition_point(|&h| h <= hi_m)];
+        let mut all = Vec::with_capacity(grid.len() + extra.len());
+        let mut from = 0;
+        for e in extra {
+            let below = from + grid[from..].partition_point(|&h| h < e);
+            all.extend_from_slice(&grid[from..below]);
+            from = below;
+            if grid.get(from) != Some(&e) {
                 all.push(e);
             }
-            all.push(h);
         }
-        all.extend(rest);
-        all.dedup();
+        all.extend_from_slice(&grid[from..]);
         all
     }
 }

@@ -367,13 +367,11 @@ impl StochasticWind {
 
 /// Add independent turbulence realisations to each component (east then north).
 fn add_turbulence<R: Rng + ?Sized>(profile: &mut Profile, turbulence: &Dryden, rng: &mut R) {
-    let columns: Vec<&mut Vec<f64>> = match &mut profile.components {
-        Components::InPlane { w_mps } => vec![w_mps],
-        Components::Horizontal { east_mps, north_mps } => vec![east_mps, north_mps],
-    };
-    for column in columns {
-        for (w, x) in column.iter_mut().zip(turbulence.sample(&profile.altitude_m, rng)) {
-            *w += x;
+    let h = &profile.altitude_m;
+    match &mut profile.components {
+        Components::InPlane { w_mps } => turbulence.add_to(h, [w_mps.as_mut_slice()], rng),
+        Components::Horizontal { east_mps, north_mps } => {
+            turbulence.add_to(h, [east_mps.as_mut_slice(), north_mps.as_mut_slice()], rng)
         }
     }
 }

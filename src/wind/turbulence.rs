@@ -102,15 +102,28 @@ impl Dryden {
 
     /// One realisation at the strictly increasing altitudes `altitude_m`, m/s.
     pub fn sample<R: Rng + ?Sized>(&self, altitude_m: &[f64], rng: &mut R) -> Vec<f64> {
-        let mut out = Vec::with_capacity(altitude_m.len());
-        let mut x = 0.0;
+        let mut out = vec![0.0; altitude_m.len()];
+        self.add_to(altitude_m, [out.as_mut_slice()], rng);
+        out
+    }
+
+    /// Add independent realisations at `altitude_m` to each of `columns` (m/s), the same
+    /// as [`Self::sample`] for each column in turn: the normals are drawn column after
+    /// column, then the recurrences run side by side (each is a chain of dependent
+    /// multiply-adds; two chains at once take the time of one).
+    pub fn add_to<R: Rng + ?Sized, const C: usize>(&self, altitude_m: &[f64], columns: [&mut [f64]; C], rng: &mut R) {
+        let n = altitude_m.len();
+        let normals: Vec<Vec<f64>> =
+            (0..C).map(|_| (0..n).map(|_| rng.sample::<f64, _>(StandardNormal)).collect()).collect();
+        let mut x = [0.0; C];
         // The correlation and innovation weight of the last step: on a uniform grid every
         // step has the same, so the exponential and root are computed once, not per point.
         let (mut step, mut rho, mut innovation) = (f64::NAN, 0.0, 0.0);
         for (k, &h) in altitude_m.iter().enumerate() {
-            let e: f64 = rng.sample(StandardNormal);
-            x = if k == 0 {
-                e
+            if k == 0 {
+                for c in 0..C {
+                    x[c] = normals[c][0];
+                }
             } else {
                 let dh = h - altitude_m[k - 1];
                 if dh != step {
@@ -118,11 +131,15 @@ impl Dryden {
                     rho = (-dh / self.scale_length_m).exp();
                     innovation = (1.0 - rho * rho).sqrt();
                 }
-                rho * x + innovation * e
-            };
-            out.push(self.sigma_at(h) * x);
+                for c in 0..C {
+                    x[c] = rho * x[c] + innovation * normals[c][k];
+                }
+            }
+            let sigma = self.sigma_at(h);
+            for c in 0..C {
+                columns[c][k] += sigma * x[c];
+            }
         }
-        out
     }
 }
 
