@@ -5,7 +5,7 @@ use std::path::Path;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use windload::config::{ConfigSource, Setup};
-use windload::propagate::{LANES, LaneBuffers};
+use windload::propagate::{GROUPS, LANES, LaneBuffers};
 
 fn kernel(c: &mut Criterion) {
     let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/w1.toml");
@@ -21,10 +21,14 @@ fn kernel(c: &mut Criterion) {
         *w = 10.0 * ((i / LANES) as f64 * 0.01).sin();
     }
     let mut group = c.benchmark_group("propagate");
-    group.throughput(Throughput::Elements(LANES as u64));
-    group.bench_function("run_lanes (LANES winds, 7001 steps, 19 outputs)", |b| {
-        b.iter(|| prop.run_lanes(&slot, envelopes.len(), setup.run.envelope_steps, &mut buf))
-    });
+    // One lane group alone, and the groups a worker runs together (sharing each window's
+    // coefficients while they are in cache).
+    for groups in [1, GROUPS] {
+        group.throughput(Throughput::Elements((groups * LANES) as u64));
+        group.bench_function(format!("run_lanes ({groups} × LANES winds, 7001 steps, 19 outputs)"), |b| {
+            b.iter(|| prop.run_lanes(&slot, envelopes.len(), setup.run.envelope_steps, groups, &mut buf))
+        });
+    }
     group.finish();
 }
 

@@ -29,6 +29,8 @@
 //!   Mean and standard deviation come from sums of `x − shift` and `(x − shift)²`
 //!   (shift = the pilot mean, for accuracy) per block in wind order, merged in block order.
 
+use multiversion::multiversion;
+
 use crate::reduce::percentile::lerp;
 
 /// Winds in the pilot.
@@ -207,65 +209,11 @@ impl CellLayout {
     pub fn push_all(&self, cell: usize, values: &[f64], acc: &mut EnvelopeCounts) {
         let k = self.tail[cell] as usize;
         if k > 0 {
-            let tail = &mut acc.tails[cell];
-            for &v in values {
-                tail.push(v, k);
-            }
+            acc.tails[cell].push_all(values, k);
         }
         let (e0, e1) = (self.first_edge[cell] as usize, self.first_edge[cell + 1] as usize);
-        let edges = &self.edges[e0..e1];
-        let edge_counter = &self.edge_counter[e0..e1];
         let brackets = &self.brackets[self.first_bracket[cell] as usize..self.first_bracket[cell + 1] as usize];
-        let counts = &mut acc.counts;
-        // The spacing of v (−∞ ≤ v < +∞), and its bin: (v − lo)/(hi − lo) is NaN or 0 in
-        // the infinite gaps, which the cast takes to bin 0; single-bin spacings clamp to
-        // it. Values are searched [`SEARCH_LANES`] at a time: the steps of one search
-        // depend on each other, those of different values do not.
-        let counter = |v: f64, at: usize| {
-            let g = at.saturating_sub(1);
-            let (first, next) = (edge_counter[g], edge_counter[g + 1]);
-            let bin = (((v - edges[g]) / (edges[g + 1] - edges[g])) * SUB_BINS as f64) as u32;
-            let last = next - first - 1;
-            (first + std::hint::select_unpredictable(bin < last, bin, last)) as usize
-        };
-        // Most values fall in the gaps around the brackets. Those are counted from how many
-        // values lie at or above each bracket's ends (sums that vectorise); only the values
-        // inside a bracket, gathered without branches, are searched.
-        let mut inside = [0.0; SEARCH_CHUNK];
-        for chunk in values.chunks(SEARCH_CHUNK) {
-            let at_or_above = |x: f64| chunk.iter().filter(|&&v| v >= x).count() as u32;
-            // Values at or above bracket b's first edge (after the last bracket: none).
-            let from_bracket = |b: usize| brackets.get(b).map_or(0, |&[s, _]| at_or_above(edges[s as usize]));
-            counts[edge_counter[0] as usize] += chunk.len() as u32 - from_bracket(0);
-            for (b, &[_, end]) in brackets.iter().enumerate() {
-                counts[edge_counter[end as usize] as usize] += at_or_above(edges[end as usize]) - from_bracket(b + 1);
-            }
-            let mut n = 0;
-            for &v in chunk {
-                let within = brackets
-                    .iter()
-                    .map(|&[s, e]| (v >= edges[s as usize]) as usize - (v >= edges[e as usize]) as usize)
-                    .sum::<usize>();
-                inside[n] = v;
-                n += within;
-            }
-            let mut groups = inside[..n].chunks_exact(SEARCH_LANES);
-            for group in &mut groups {
-                let v: &[f64; SEARCH_LANES] = group.try_into().expect("SEARCH_LANES values");
-                for (&v, at) in v.iter().zip(edges_at_or_below_lanes(edges, v)) {
-                    counts[counter(v, at)] += 1;
-                }
-            }
-            // The rest in one search, padded with copies that are not counted.
-            let rest = groups.remainder();
-            if let Some(&pad) = rest.first() {
-                let mut v = [pad; SEARCH_LANES];
-                v[..rest.len()].copy_from_slice(rest);
-                for (&v, at) in rest.iter().zip(edges_at_or_below_lanes(edges, &v)) {
-                    counts[counter(v, at)] += 1;
-                }
-            }
-        }
+        count_bins(&self.edges[e0..e1], &self.edge_counter[e0..e1], brackets, values, &mut acc.counts);
     }
 
     /// The quantiles of `cell` at `levels` (increasing; numpy's rank convention) over `n`
@@ -343,10 +291,88 @@ impl CellLayout {
     }
 }
 
-/// Values whose searches [`CellLayout::push_all`] interleaves.
+/// Values whose searches [`count_bins`] interleaves.
 const SEARCH_LANES: usize = 16;
-/// Values [`CellLayout::push_all`] sorts into gaps and brackets at a time.
+/// Values [`count_bins`] sorts into gaps and brackets at a time.
 const SEARCH_CHUNK: usize = 1024;
+/// Values [`count_bins`] compares with the bracket ends side by side.
+const CLASSIFY_LANES: usize = 8;
+
+/// Count `values` into one cell's spacings and bins (`edges`, `edge_counter` and
+/// `brackets` of [`CellLayout`], numbered inside the cell). Compiled for AVX-512, AVX2 and
+/// baseline x86-64 and chosen at run time, like the propagation kernel: all of it is
+/// comparisons and counting, which the wide vectors do several values at a time.
+#[multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2+avx"))]
+fn count_bins(edges: &[f64], edge_counter: &[u32], brackets: &[[u32; 2]], values: &[f64], counts: &mut [u32]) {
+    // The spacing of v (−∞ ≤ v < +∞), and its bin: (v − lo)/(hi − lo) is NaN or 0 in the
+    // infinite gaps, which the cast takes to bin 0; single-bin spacings clamp to it.
+    let counter = |v: f64, at: usize| {
+        let g = at.saturating_sub(1);
+        let (first, next) = (edge_counter[g], edge_counter[g + 1]);
+        let bin = (((v - edges[g]) / (edges[g + 1] - edges[g])) * SUB_BINS as f64) as u32;
+        let last = next - first - 1;
+        (first + std::hint::select_unpredictable(bin < last, bin, last)) as usize
+    };
+    // Most values fall in the gaps around the brackets. Those are counted from how many
+    // values lie at or above each bracket end: ends[2b] is bracket b's first edge,
+    // ends[2b + 1] its last (from which on values are in the gap after it). A value is
+    // inside a bracket when an odd number of ends lie at or below it; only those values,
+    // gathered without branches, are searched, [`SEARCH_LANES`] at a time (the steps of
+    // one search depend on each other, those of different values do not).
+    let ends: Vec<f64> = brackets.iter().flat_map(|&[s, e]| [edges[s as usize], edges[e as usize]]).collect();
+    let mut at_or_above = vec![[0u32; CLASSIFY_LANES]; ends.len()];
+    let mut inside = [0.0; SEARCH_CHUNK];
+    for chunk in values.chunks(SEARCH_CHUNK) {
+        let mut n = 0;
+        let mut classify = |v: &[f64; CLASSIFY_LANES], lanes: usize| {
+            let mut ends_below = [0u32; CLASSIFY_LANES];
+            for (&e, above) in ends.iter().zip(at_or_above.iter_mut()) {
+                for l in 0..CLASSIFY_LANES {
+                    let ge = (v[l] >= e) as u32;
+                    ends_below[l] += ge;
+                    above[l] += ge;
+                }
+            }
+            for l in 0..lanes {
+                inside[n] = v[l];
+                n += (ends_below[l] & 1) as usize;
+            }
+        };
+        let mut groups = chunk.chunks_exact(CLASSIFY_LANES);
+        for group in &mut groups {
+            classify(group.try_into().expect("CLASSIFY_LANES values"), CLASSIFY_LANES);
+        }
+        // The rest padded with −∞, which is below every bracket and counted nowhere.
+        let rest = groups.remainder();
+        if !rest.is_empty() {
+            let mut v = [f64::NEG_INFINITY; CLASSIFY_LANES];
+            v[..rest.len()].copy_from_slice(rest);
+            classify(&v, rest.len());
+        }
+        let mut groups = inside[..n].chunks_exact(SEARCH_LANES);
+        for group in &mut groups {
+            let v: &[f64; SEARCH_LANES] = group.try_into().expect("SEARCH_LANES values");
+            for (&v, at) in v.iter().zip(edges_at_or_below_lanes(edges, v)) {
+                counts[counter(v, at)] += 1;
+            }
+        }
+        // The rest in one search, padded with copies that are not counted.
+        let rest = groups.remainder();
+        if let Some(&pad) = rest.first() {
+            let mut v = [pad; SEARCH_LANES];
+            v[..rest.len()].copy_from_slice(rest);
+            for (&v, at) in rest.iter().zip(edges_at_or_below_lanes(edges, &v)) {
+                counts[counter(v, at)] += 1;
+            }
+        }
+    }
+    // The gaps: below the first bracket, and after each bracket up to the next one.
+    let above = |j: usize| at_or_above.get(j).map_or(0, |lanes| lanes.iter().sum::<u32>());
+    counts[edge_counter[0] as usize] += values.len() as u32 - above(0);
+    for (b, &[_, end]) in brackets.iter().enumerate() {
+        counts[edge_counter[end as usize] as usize] += above(2 * b + 1) - above(2 * b + 2);
+    }
+}
 
 /// Number of `edges` (increasing) at or below each of `v`: binary searches without
 /// branches on the data (they are random), side by side.
@@ -395,6 +421,26 @@ impl Tail {
             self.values.push(v);
             if self.values.len() >= 2 * k {
                 self.cut(k);
+            }
+        }
+    }
+
+    /// Push every value. Once the tail is full few values pass its threshold, so runs of
+    /// values are first checked all at once (a comparison that vectorises) and skipped
+    /// when none does.
+    fn push_all(&mut self, values: &[f64], k: usize) {
+        const RUN: usize = 32;
+        for run in values.chunks(RUN) {
+            let t = self.threshold;
+            let any = if self.is_min {
+                run.iter().fold(false, |any, &v| any | (v <= t))
+            } else {
+                run.iter().fold(false, |any, &v| any | (v >= t))
+            };
+            if any {
+                for &v in run {
+                    self.push(v, k);
+                }
             }
         }
     }

@@ -10,7 +10,7 @@ use super::envelope::{CellLayout, EnvelopeCounts, PILOT_WINDS};
 use super::plan::Blocks;
 use crate::config::{RunSettings, Setup};
 use crate::error::Result;
-use crate::propagate::{LANES, LaneBuffers, Peak, Propagator, window_count};
+use crate::propagate::{GROUPS, LANES, LaneBuffers, Peak, Propagator, window_count};
 use crate::simulate::plane_wind;
 use crate::wind::Ensemble;
 
@@ -241,7 +241,8 @@ impl<'a> Engine<'a> {
         }
     }
 
-    /// Simulate winds `indices` (increasing), `LANES` at a time; after each group call
+    /// Simulate winds `indices` (increasing), [`GROUPS`] groups of `LANES` at a time; after
+    /// each group call
     /// `each(cells, good)` with the group's window extremes (`cells[cell · LANES + lane]`,
     /// cell = (window · E + envelope) · 2 + {0 max, 1 min}) and which lanes hold good winds.
     fn simulate<F>(&self, indices: &[u64], lanes: &mut LaneBuffers, timing: &mut Timing, mut each: F) -> BlockOutcome
@@ -261,36 +262,42 @@ impl<'a> Engine<'a> {
         };
         let nan = Peak { max: f64::NAN, max_step: 0, min: f64::NAN, min_step: 0 };
         let coverage = self.ensemble.coverage();
-        for members in indices.chunks(LANES) {
+        for batch in indices.chunks(GROUPS * LANES) {
             let t0 = Instant::now();
-            let mut ok = [false; LANES];
-            for (lane, &index) in members.iter().enumerate() {
-                out.sources.push(self.ensemble.source_of(index).expect("index inside the ensemble") as u32);
-                match self.ensemble.member(index).and_then(|m| plane_wind(self.setup, &m.profile, coverage)) {
-                    Ok(wind) => {
-                        self.propagator.sample_wind_strided(&wind, &mut lanes.wind, LANES, lane);
-                        ok[lane] = true;
+            let mut ok = [[false; LANES]; GROUPS];
+            for (g, members) in batch.chunks(LANES).enumerate() {
+                for (lane, &index) in members.iter().enumerate() {
+                    out.sources.push(self.ensemble.source_of(index).expect("index inside the ensemble") as u32);
+                    match self.ensemble.member(index).and_then(|m| plane_wind(self.setup, &m.profile, coverage)) {
+                        Ok(wind) => {
+                            self.propagator.sample_wind_strided(&wind, lanes.wind_mut(g), LANES, lane);
+                            ok[g][lane] = true;
+                        }
+                        Err(e) => out.failures.push((index, format!("invalid profile: {e}"))),
                     }
-                    Err(e) => out.failures.push((index, format!("invalid profile: {e}"))),
                 }
             }
+            let groups = batch.len().div_ceil(LANES);
             let t1 = Instant::now();
-            self.propagator.run_lanes(&self.envelope_slot, envelopes, self.settings.envelope_steps, lanes);
+            self.propagator.run_lanes(&self.envelope_slot, envelopes, self.settings.envelope_steps, groups, lanes);
             let t2 = Instant::now();
             timing.wind_s += (t1 - t0).as_secs_f64();
             timing.propagate_s += (t2 - t1).as_secs_f64();
-            for (lane, &index) in members.iter().enumerate() {
-                if ok[lane] && !lanes.finite[lane] {
-                    ok[lane] = false;
-                    out.failures.push((index, "response not finite".into()));
+            for (g, members) in batch.chunks(LANES).enumerate() {
+                let ok = &mut ok[g];
+                for (lane, &index) in members.iter().enumerate() {
+                    if ok[lane] && !lanes.finite[g][lane] {
+                        ok[lane] = false;
+                        out.failures.push((index, "response not finite".into()));
+                    }
+                    if ok[lane] {
+                        out.peaks.extend((0..p).map(|j| lanes.peak(g, j, lane)));
+                    } else {
+                        out.peaks.extend(std::iter::repeat_n(nan, p));
+                    }
                 }
-                if ok[lane] {
-                    out.peaks.extend((0..p).map(|j| lanes.peak(j, lane)));
-                } else {
-                    out.peaks.extend(std::iter::repeat_n(nan, p));
-                }
+                each(lanes.windows(g), ok, timing);
             }
-            each(&lanes.windows, &ok, timing);
         }
         out.failures.sort_by_key(|f| f.0);
         out

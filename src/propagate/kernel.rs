@@ -32,17 +32,27 @@ pub struct Peak {
     pub min_step: usize,
 }
 
-/// Reusable buffers of one worker thread for a group of `LANES` winds.
+/// Lane groups run together, window by window: the coefficients of a window, read from
+/// memory for the first group, serve the others from cache (the coefficients of a whole
+/// flight are megabytes, and read once per window for all groups instead of once per group).
+pub const GROUPS: usize = 4;
+
+/// Reusable buffers of one worker thread for up to [`GROUPS`] groups of `LANES` winds.
 #[derive(Debug, Clone)]
 pub struct LaneBuffers {
-    /// Winds, `[(k · m + input) · LANES + lane]`.
+    /// Winds; group g's are `[(k · m + input) · LANES + lane]` from `g · wind_len`.
     pub wind: Vec<f64>,
-    /// Peaks, `[(output · 4 + {max, max_step, min, min_step}) · LANES + lane]`.
+    /// Peaks; group g's are `[(output · 4 + {max, max_step, min, min_step}) · LANES + lane]`
+    /// from `g · peaks_len`.
     pub peaks: Vec<f64>,
-    /// Window extremes of the envelope outputs, `[((window · E + e) · 2 + {max, min}) · LANES + lane]`.
+    /// Window extremes of the envelope outputs; group g's are
+    /// `[((window · E + e) · 2 + {max, min}) · LANES + lane]` from `g · windows_len`.
     pub windows: Vec<f64>,
-    /// Whether each lane's state stayed finite.
-    pub finite: [bool; LANES],
+    /// Whether each lane's state stayed finite, per group.
+    pub finite: [[bool; LANES]; GROUPS],
+    wind_len: usize,
+    peaks_len: usize,
+    windows_len: usize,
 }
 
 /// Output windows of `window_steps` output steps; the last one also holds the final time.
@@ -54,34 +64,60 @@ impl LaneBuffers {
     /// Buffers for `prop` with `envelope_outputs` envelopes on windows of `window_steps`.
     pub fn new(prop: &Propagator, envelope_outputs: usize, window_steps: usize) -> LaneBuffers {
         let windows = window_count(prop.grid.steps, window_steps);
+        let (wind_len, peaks_len) = (prop.times() * prop.m * LANES, prop.p * 4 * LANES);
+        let windows_len = windows * envelope_outputs * 2 * LANES;
         LaneBuffers {
-            wind: vec![0.0; prop.times() * prop.m * LANES],
-            peaks: vec![0.0; prop.p * 4 * LANES],
-            windows: vec![0.0; windows * envelope_outputs * 2 * LANES],
-            finite: [true; LANES],
+            wind: vec![0.0; GROUPS * wind_len],
+            peaks: vec![0.0; GROUPS * peaks_len],
+            windows: vec![0.0; GROUPS * windows_len],
+            finite: [[true; LANES]; GROUPS],
+            wind_len,
+            peaks_len,
+            windows_len,
         }
     }
 
-    /// Peak of `output` for `lane`.
-    pub fn peak(&self, output: usize, lane: usize) -> Peak {
-        let at = |q: usize| self.peaks[(output * 4 + q) * LANES + lane];
+    /// The winds of group `g`.
+    pub fn wind_mut(&mut self, g: usize) -> &mut [f64] {
+        &mut self.wind[g * self.wind_len..(g + 1) * self.wind_len]
+    }
+
+    /// The window extremes of group `g`.
+    pub fn windows(&self, g: usize) -> &[f64] {
+        &self.windows[g * self.windows_len..(g + 1) * self.windows_len]
+    }
+
+    /// Peak of `output` for `lane` of group `g`.
+    pub fn peak(&self, g: usize, output: usize, lane: usize) -> Peak {
+        let at = |q: usize| self.peaks[g * self.peaks_len + (output * 4 + q) * LANES + lane];
         Peak { max: at(0), max_step: at(1) as usize, min: at(2), min_step: at(3) as usize }
     }
 }
 
 impl Propagator {
-    /// Propagate the `LANES` winds in `buf.wind`, filling peaks, window extremes and the
-    /// finiteness flags. `envelope_slot[j]` is the envelope index of output j, if any.
+    /// Propagate the first `groups` lane groups in `buf.wind`, filling their peaks, window
+    /// extremes and finiteness flags. `envelope_slot[j]` is the envelope index of output
+    /// j, if any.
     pub fn run_lanes(
         &self,
         envelope_slot: &[Option<usize>],
         envelopes: usize,
         window_steps: usize,
+        groups: usize,
         buf: &mut LaneBuffers,
     ) {
-        buf.finite =
-            propagate_lanes(self, envelope_slot, envelopes, window_steps, &buf.wind, &mut buf.peaks, &mut buf.windows);
+        assert!(groups <= GROUPS, "at most {GROUPS} lane groups");
+        let lens = [buf.wind_len, buf.peaks_len, buf.windows_len];
+        let out = Out { peaks: &mut buf.peaks, windows: &mut buf.windows, finite: &mut buf.finite };
+        propagate_lanes(self, envelope_slot, envelopes, window_steps, groups, lens, &buf.wind, out);
     }
+}
+
+/// Where the kernel writes.
+struct Out<'a> {
+    peaks: &'a mut [f64],
+    windows: &'a mut [f64],
+    finite: &'a mut [[bool; LANES]; GROUPS],
 }
 
 type Lanes = [f64; LANES];
@@ -113,19 +149,21 @@ impl Dim for Runtime {
 }
 
 #[multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2+avx"))]
+#[allow(clippy::too_many_arguments)]
 fn propagate_lanes(
     t: &Propagator,
     envelope_slot: &[Option<usize>],
     envelopes: usize,
     window_steps: usize,
+    groups: usize,
+    lens: [usize; 3],
     wind: &[f64],
-    peaks: &mut [f64],
-    windows: &mut [f64],
-) -> [bool; LANES] {
+    out: Out,
+) {
     // The rigid-body pitch plane (3 states, 1 wind) gets its own unrolled copy.
     match (t.n, t.m) {
-        (3, 1) => kernel(Fixed::<3>, Fixed::<1>, t, envelope_slot, envelopes, window_steps, wind, peaks, windows),
-        (n, m) => kernel(Runtime(n), Runtime(m), t, envelope_slot, envelopes, window_steps, wind, peaks, windows),
+        (3, 1) => kernel(Fixed::<3>, Fixed::<1>, t, envelope_slot, envelopes, window_steps, groups, lens, wind, out),
+        (n, m) => kernel(Runtime(n), Runtime(m), t, envelope_slot, envelopes, window_steps, groups, lens, wind, out),
     }
 }
 
@@ -138,105 +176,119 @@ fn kernel<DN: Dim, DM: Dim>(
     envelope_slot: &[Option<usize>],
     envelopes: usize,
     window_steps: usize,
+    groups: usize,
+    [wind_len, peaks_len, windows_len]: [usize; 3],
     wind: &[f64],
-    peaks: &mut [f64],
-    windows: &mut [f64],
-) -> [bool; LANES] {
+    out: Out,
+) {
     let (n, m, p) = (dn.get(), dm.get(), t.p);
     let steps = t.grid.steps;
+    let window_total = window_count(steps, window_steps);
     let lanes = |s: &[f64]| -> Lanes { s[..LANES].try_into().expect("LANES values") };
-    // The states of the current window's steps, `states[(k − first) · n + i]`.
-    let mut states: Vec<Lanes> = vec![[0.0; LANES]; (window_steps + 2) * n];
-    states[..n].iter_mut().zip(&t.z0).for_each(|(s, &v)| *s = [v; LANES]);
-    // The state at the start of every window, to find the step of each peak afterwards.
-    let mut window_start: Vec<Lanes> = Vec::with_capacity(window_count(steps, window_steps) * n);
-    // Running peaks of every output and the window of each (as f64, like the lanes).
-    let mut peak = vec![[[0.0; LANES]; 4]; p];
+    // Per group: the states of the current window's steps (`[(k − first) · n + i]`), the
+    // state at the start of every window (to find the step of each peak afterwards), and
+    // the running peaks of every output with the window of each (as f64, like the lanes).
+    let span = (window_steps + 2) * n;
+    let mut states: Vec<Lanes> = vec![[0.0; LANES]; groups * span];
+    for g in 0..groups {
+        states[g * span..g * span + n].iter_mut().zip(&t.z0).for_each(|(s, &v)| *s = [v; LANES]);
+    }
+    let mut window_start: Vec<Vec<Lanes>> = vec![Vec::with_capacity(window_total * n); groups];
+    let mut peak = vec![[[0.0; LANES]; 4]; groups * p];
     for pk in &mut peak {
         (pk[0], pk[2]) = ([f64::NEG_INFINITY; LANES], [f64::INFINITY; LANES]);
     }
-    for window in 0..window_count(steps, window_steps) {
+    for window in 0..window_total {
         // A window holds `window_steps` output steps; the last one also the final time.
         let first = window * window_steps;
         let last = if (window + 1) * window_steps >= steps { steps } else { (window + 1) * window_steps - 1 };
         let len = last - first + 1;
-        // The window's states first (and the next window's first state), then each output
-        // over the window with its extremes in registers.
-        window_start.extend_from_slice(&states[..n]);
-        for k in first..(last + 1).min(steps) {
-            let i = k - first;
-            let (now, next) = states[i * n..(i + 2) * n].split_at_mut(n);
-            next_state(dn, dm, t, k, now, &wind[k * m * LANES..], &wind[(k + 1) * m * LANES..], next);
-        }
-        for j in 0..p {
-            let mut max = [f64::NEG_INFINITY; LANES];
-            let mut min = [f64::INFINITY; LANES];
-            for i in 0..len {
-                let k = first + i;
-                let z = &states[i * n..(i + 1) * n];
-                let wk = &wind[k * m * LANES..(k + 1) * m * LANES];
-                let cj = &t.c[(k * p + j) * n..(k * p + j + 1) * n];
-                let dj = &t.d[(k * p + j) * m..(k * p + j + 1) * m];
-                let mut u = [t.offset[k * p + j]; LANES];
-                for (&cji, zi) in cj[..n].iter().zip(&z[..n]) {
+        for g in 0..groups {
+            let wind = &wind[g * wind_len..(g + 1) * wind_len];
+            let states = &mut states[g * span..(g + 1) * span];
+            // The window's states first (and the next window's first state), then each
+            // output over the window with its extremes in registers.
+            window_start[g].extend_from_slice(&states[..n]);
+            for k in first..(last + 1).min(steps) {
+                let i = k - first;
+                let (now, next) = states[i * n..(i + 2) * n].split_at_mut(n);
+                next_state(dn, dm, t, k, now, &wind[k * m * LANES..], &wind[(k + 1) * m * LANES..], next);
+            }
+            for j in 0..p {
+                let mut max = [f64::NEG_INFINITY; LANES];
+                let mut min = [f64::INFINITY; LANES];
+                for i in 0..len {
+                    let k = first + i;
+                    let z = &states[i * n..(i + 1) * n];
+                    let wk = &wind[k * m * LANES..(k + 1) * m * LANES];
+                    let cj = &t.c[(k * p + j) * n..(k * p + j + 1) * n];
+                    let dj = &t.d[(k * p + j) * m..(k * p + j + 1) * m];
+                    let mut u = [t.offset[k * p + j]; LANES];
+                    for (&cji, zi) in cj[..n].iter().zip(&z[..n]) {
+                        for l in 0..LANES {
+                            u[l] += cji * zi[l];
+                        }
+                    }
+                    for (q, &djq) in dj[..m].iter().enumerate() {
+                        let wq = lanes(&wk[q * LANES..]);
+                        for l in 0..LANES {
+                            u[l] += djq * wq[l];
+                        }
+                    }
+                    // Written as selects so the lane loops stay vector code (`f64::max`
+                    // would add NaN handling; a response that is not finite is caught below).
                     for l in 0..LANES {
-                        u[l] += cji * zi[l];
+                        max[l] = if u[l] > max[l] { u[l] } else { max[l] };
+                        min[l] = if u[l] < min[l] { u[l] } else { min[l] };
                     }
                 }
-                for (q, &djq) in dj[..m].iter().enumerate() {
-                    let wq = lanes(&wk[q * LANES..]);
-                    for l in 0..LANES {
-                        u[l] += djq * wq[l];
-                    }
+                if let Some(e) = envelope_slot[j] {
+                    let at = g * windows_len + ((window * envelopes + e) * 2) * LANES;
+                    out.windows[at..at + LANES].copy_from_slice(&max);
+                    out.windows[at + LANES..at + 2 * LANES].copy_from_slice(&min);
                 }
-                // Written as selects so the lane loops stay vector code (`f64::max` would
-                // add NaN handling; a response that is not finite is caught below).
+                // A later window with an equal extreme does not replace the first.
+                let (pk, wf) = (&mut peak[g * p + j], window as f64);
                 for l in 0..LANES {
-                    max[l] = if u[l] > max[l] { u[l] } else { max[l] };
-                    min[l] = if u[l] < min[l] { u[l] } else { min[l] };
+                    let up = max[l] > pk[0][l];
+                    pk[0][l] = if up { max[l] } else { pk[0][l] };
+                    pk[1][l] = if up { wf } else { pk[1][l] };
+                    let down = min[l] < pk[2][l];
+                    pk[2][l] = if down { min[l] } else { pk[2][l] };
+                    pk[3][l] = if down { wf } else { pk[3][l] };
                 }
             }
-            if let Some(e) = envelope_slot[j] {
-                let at = ((window * envelopes + e) * 2) * LANES;
-                windows[at..at + LANES].copy_from_slice(&max);
-                windows[at + LANES..at + 2 * LANES].copy_from_slice(&min);
+            // The next window starts from the state after this one's last step.
+            if last < steps {
+                let (head, tail) = states.split_at_mut(len * n);
+                head[..n].copy_from_slice(&tail[..n]);
             }
-            // A later window with an equal extreme does not replace the first.
-            let (pk, wf) = (&mut peak[j], window as f64);
-            for l in 0..LANES {
-                let up = max[l] > pk[0][l];
-                pk[0][l] = if up { max[l] } else { pk[0][l] };
-                pk[1][l] = if up { wf } else { pk[1][l] };
-                let down = min[l] < pk[2][l];
-                pk[2][l] = if down { min[l] } else { pk[2][l] };
-                pk[3][l] = if down { wf } else { pk[3][l] };
-            }
-        }
-        // The next window starts from the state after this one's last step.
-        if last < steps {
-            let (head, tail) = states.split_at_mut(len * n);
-            head[..n].copy_from_slice(&tail[..n]);
-        } else {
-            let end = &states[(len - 1) * n..len * n];
-            let mut finite = [true; LANES];
-            for zi in end {
-                for l in 0..LANES {
-                    finite[l] &= zi[l].is_finite();
-                }
-            }
-            for l in 0..LANES {
-                let lane_peaks: Vec<[f64; 4]> = peak.iter().map(|pk| std::array::from_fn(|q| pk[q][l])).collect();
-                let at = peak_steps(t, window_steps, &window_start, wind, l, &lane_peaks);
-                for (j, &[max, _, min, _]) in lane_peaks.iter().enumerate() {
-                    for (q, v) in [max, at[2 * j] as f64, min, at[2 * j + 1] as f64].into_iter().enumerate() {
-                        peaks[(j * 4 + q) * LANES + l] = v;
-                    }
-                }
-            }
-            return finite;
         }
     }
-    unreachable!("the last window ends at the final time")
+    // After the final time: finiteness, and the step of every peak.
+    let end = window_total - 1;
+    let end_len = steps - end * window_steps + 1;
+    for g in 0..groups {
+        let wind = &wind[g * wind_len..(g + 1) * wind_len];
+        let mut finite = [true; LANES];
+        for zi in &states[g * span + (end_len - 1) * n..g * span + end_len * n] {
+            for l in 0..LANES {
+                finite[l] &= zi[l].is_finite();
+            }
+        }
+        out.finite[g] = finite;
+        let peaks = &mut out.peaks[g * peaks_len..(g + 1) * peaks_len];
+        for l in 0..LANES {
+            let lane_peaks: Vec<[f64; 4]> =
+                peak[g * p..(g + 1) * p].iter().map(|pk| std::array::from_fn(|q| pk[q][l])).collect();
+            let at = peak_steps(t, window_steps, &window_start[g], wind, l, &lane_peaks);
+            for (j, &[max, _, min, _]) in lane_peaks.iter().enumerate() {
+                for (q, v) in [max, at[2 * j] as f64, min, at[2 * j + 1] as f64].into_iter().enumerate() {
+                    peaks[(j * 4 + q) * LANES + l] = v;
+                }
+            }
+        }
+    }
 }
 
 /// One state step for all lanes: `next = Φ_k z + Γ0_k w_k + Γ1_k w_{k+1}`.

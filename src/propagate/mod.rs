@@ -16,7 +16,7 @@ mod schedule;
 
 use nalgebra::DMatrix;
 
-pub use kernel::{window_count, LaneBuffers, Peak, LANES};
+pub use kernel::{GROUPS, LANES, LaneBuffers, Peak, window_count};
 pub use schedule::{Grid, Schedule, Segment};
 
 use crate::vehicle::LtvModel;
