@@ -1,6 +1,6 @@
-//! Wind generation for W1: one stochastic member (jet, 1-cosine gust and Dryden
-//! turbulence on the 25 m altitude grid), projected on the pitch plane and sampled at the
-//! 7,001 output times, as a worker does for every wind.
+//! Wind generation for W1: a lane group of stochastic members (jet, 1-cosine gust and
+//! Dryden turbulence on the 25 m altitude grid), projected on the pitch plane and sampled
+//! at the 7,001 output times into the kernel's layout, as a worker does for every group.
 
 use std::path::Path;
 
@@ -17,13 +17,15 @@ fn wind(c: &mut Criterion) {
     let mut lanes = vec![0.0; prop.times() * prop.m * LANES];
     let mut index = 0u64;
     let mut group = c.benchmark_group("wind");
-    group.throughput(Throughput::Elements(1));
-    group.bench_function("member + plane wind + sampling (one W1 wind)", |b| {
+    group.throughput(Throughput::Elements(LANES as u64));
+    group.bench_function("members + plane winds + sampling (one lane group of W1 winds)", |b| {
         b.iter(|| {
-            index = (index + 1) % ensemble.len();
-            let member = ensemble.member(index).expect("a member");
-            let wind = plane_wind(&setup, &member.profile, ensemble.coverage()).expect("covers the flight");
-            prop.sample_wind_strided(&wind, &mut lanes, LANES, 0);
+            let winds: [_; LANES] = std::array::from_fn(|_| {
+                index = (index + 1) % ensemble.len();
+                let member = ensemble.member(index).expect("a member");
+                Some(plane_wind(&setup, &member.profile, ensemble.coverage()).expect("covers the flight"))
+            });
+            prop.sample_winds(&winds.each_ref().map(Option::as_ref), &mut lanes);
         })
     });
     group.finish();

@@ -212,14 +212,25 @@ impl LinearTable {
     }
 
     /// `column` at every `xs[k]`, into `out[k * stride]`: the same values as [`Self::eval`],
-    /// but a cursor walks from the previous abscissa, so increasing (or nearly increasing)
-    /// `xs` — altitude along an ascent — cost O(1) each instead of a binary search.
-    pub fn sample_column(&self, column: usize, xs: &[f64], out: &mut [f64], stride: usize) {
+    /// but cursors walk from the previous abscissa, so increasing (or nearly increasing)
+    /// `xs` — altitude along an ascent — cost O(1) each instead of a binary search. Each
+    /// step of a cursor waits for the comparison before it, so `xs` is cut into
+    /// [`CURSORS`] runs walked side by side (each started by bisection; the first at row
+    /// `from`, any row: it only saves walking). Returns the cursor at the end, so a long
+    /// `xs` can be sampled piece by piece.
+    pub fn sample_column(&self, column: usize, xs: &[f64], out: &mut [f64], stride: usize, from: usize) -> usize {
+        const CURSORS: usize = 4;
         let (x, col) = (&self.x, &self.columns[column]);
         let last = x.len() - 1;
-        let mut i = 0usize;
-        for (k, &xk) in xs.iter().enumerate() {
-            out[k * stride] = if last == 0 || xk <= x[0] {
+        let run = xs.len().div_ceil(CURSORS);
+        let mut cursors = [from.min(last.saturating_sub(1)); CURSORS];
+        for (c, cursor) in cursors.iter_mut().enumerate().skip(1) {
+            if let Some(&xk) = xs.get(c * run) {
+                *cursor = x.partition_point(|&v| v <= xk).clamp(1, last.max(1)) - 1;
+            }
+        }
+        let sample = |i: &mut usize, xk: f64| -> f64 {
+            if last == 0 || xk <= x[0] {
                 col[0]
             } else if xk >= x[last] {
                 col[last]
@@ -227,18 +238,28 @@ impl LinearTable {
                 // Along an ascent the cursor moves by a row or two per sample, by a number
                 // of rows that changes from sample to sample: two steps without branches,
                 // then loops that are rarely entered (so their branches predict well).
-                i += (x[i + 1] <= xk) as usize;
-                i += (x[i + 1] <= xk) as usize;
-                while x[i + 1] <= xk {
-                    i += 1;
+                *i += (x[*i + 1] <= xk) as usize;
+                *i += (x[*i + 1] <= xk) as usize;
+                while x[*i + 1] <= xk {
+                    *i += 1;
                 }
-                while x[i] > xk {
-                    i -= 1;
+                while x[*i] > xk {
+                    *i -= 1;
                 }
-                let f = (xk - x[i]) / (x[i + 1] - x[i]);
-                if f == 0.0 { col[i] } else { col[i] + f * (col[i + 1] - col[i]) }
-            };
+                let f = (xk - x[*i]) / (x[*i + 1] - x[*i]);
+                if f == 0.0 { col[*i] } else { col[*i] + f * (col[*i + 1] - col[*i]) }
+            }
+        };
+        for k in 0..run {
+            for (c, cursor) in cursors.iter_mut().enumerate() {
+                let at = c * run + k;
+                if at < xs.len() {
+                    out[at * stride] = sample(cursor, xs[at]);
+                }
+            }
         }
+        // The cursor of the run holding the last abscissa.
+        cursors[(xs.len().max(1) - 1) / run.max(1)]
     }
 
     /// Smallest and largest value of a column over `[a, b]`: the extremes of a
@@ -306,10 +327,17 @@ mod tests {
     fn walking_sample_equals_eval() {
         let t = LinearTable::new(vec![0.0, 1.0, 3.0, 3.5, 7.0], vec![vec![0.3, 2.0, -2.0, 5.0, 1.0]]);
         let xs = [-1.0, 0.0, 0.2, 1.0, 2.9, 3.2, 3.1, 0.5, 6.9, 7.0, 8.0, 3.5];
-        let mut out = vec![0.0; xs.len() * 2];
-        t.sample_column(0, &xs, &mut out, 2);
-        for (k, &x) in xs.iter().enumerate() {
-            assert_eq!(out[2 * k].to_bits(), t.eval(0, x).to_bits(), "x = {x}");
+        // Whole, and in pieces with the cursor carried over or started anywhere.
+        for (piece, restart) in [(xs.len(), None), (5, None), (1, Some(3)), (4, Some(99))] {
+            let mut out = vec![0.0; xs.len() * 2];
+            let mut cursor = 0;
+            for (i, part) in xs.chunks(piece).enumerate() {
+                let from = restart.unwrap_or(cursor);
+                cursor = t.sample_column(0, part, &mut out[i * piece * 2..], 2, from);
+            }
+            for (k, &x) in xs.iter().enumerate() {
+                assert_eq!(out[2 * k].to_bits(), t.eval(0, x).to_bits(), "x = {x}, pieces of {piece}");
+            }
         }
     }
 

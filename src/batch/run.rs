@@ -13,6 +13,7 @@ use crate::error::Result;
 use crate::propagate::{GROUPS, LANES, LaneBuffers, Peak, Propagator, window_count};
 use crate::simulate::plane_wind;
 use crate::wind::Ensemble;
+use crate::wind::PlaneWind;
 
 /// Where the time of a run goes, summed over worker threads.
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -266,16 +267,18 @@ impl<'a> Engine<'a> {
             let t0 = Instant::now();
             let mut ok = [[false; LANES]; GROUPS];
             for (g, members) in batch.chunks(LANES).enumerate() {
+                let mut winds: [Option<PlaneWind>; LANES] = Default::default();
                 for (lane, &index) in members.iter().enumerate() {
                     out.sources.push(self.ensemble.source_of(index).expect("index inside the ensemble") as u32);
                     match self.ensemble.member(index).and_then(|m| plane_wind(self.setup, &m.profile, coverage)) {
                         Ok(wind) => {
-                            self.propagator.sample_wind_strided(&wind, lanes.wind_mut(g), LANES, lane);
+                            winds[lane] = Some(wind);
                             ok[g][lane] = true;
                         }
                         Err(e) => out.failures.push((index, format!("invalid profile: {e}"))),
                     }
                 }
+                self.propagator.sample_winds(&winds.each_ref().map(Option::as_ref), lanes.wind_mut(g));
             }
             let groups = batch.len().div_ceil(LANES);
             let t1 = Instant::now();

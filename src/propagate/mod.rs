@@ -118,7 +118,12 @@ impl StepIntegrals {
 /// β(s) = β0 + β̇ s: with μ = e^{−αs} β e^{αs}, μ^{(i)}(0) = L^i β0 + i L^{i−1} β̇ where
 /// L X = Xα − αX, and ψ' = μψ gives ψ^{(j+1)} = Σ_i C(j, i) μ^{(i)} ψ^{(j−i)} (Leibniz).
 /// Order 2 reproduces eq. 22: ψ'' = β0² + β0α − αβ0 + β̇.
-fn psi_derivatives(alpha: &DMatrix<f64>, beta0: &DMatrix<f64>, beta_dot: &DMatrix<f64>, order: usize) -> Vec<DMatrix<f64>> {
+fn psi_derivatives(
+    alpha: &DMatrix<f64>,
+    beta0: &DMatrix<f64>,
+    beta_dot: &DMatrix<f64>,
+    order: usize,
+) -> Vec<DMatrix<f64>> {
     let n = alpha.nrows();
     let bracket = |x: &DMatrix<f64>| x * alpha - alpha * x;
     // L^i β0 and L^i β̇ for i = 0..order.
@@ -254,15 +259,28 @@ impl Propagator {
 
     /// The wind at each output time, `w_k = W(h(t_k))`, row-major (K+1)×m.
     pub fn sample_wind(&self, wind: &PlaneWind, out: &mut [f64]) {
-        self.sample_wind_strided(wind, out, 1, 0);
+        self.sample_winds(&[Some(wind)], out);
     }
 
-    /// The wind at each output time into `out[(k · m + input) · lanes + lane]`: one lane of
-    /// the structure-of-arrays layout of [`LaneBuffers::wind`].
-    pub fn sample_wind_strided(&self, wind: &PlaneWind, out: &mut [f64], lanes: usize, lane: usize) {
-        for input in 0..self.m {
-            let start = input * lanes + lane;
-            wind.table.sample_column(input, &self.altitude_m, &mut out[start..], self.m * lanes);
+    /// The winds of several lanes at each output time into `out[(k · m + input) · L + lane]`
+    /// (L = `winds.len()`; lanes without a wind are left as they are): the
+    /// structure-of-arrays layout of [`LaneBuffers::wind`]. Time is taken in pieces, each
+    /// sampled for every lane before the next, so the piece of `out` being written stays
+    /// in cache (lane by lane over the whole flight, every write would touch a new line).
+    pub fn sample_winds(&self, winds: &[Option<&PlaneWind>], out: &mut [f64]) {
+        const PIECE: usize = 512;
+        let (m, lanes) = (self.m, winds.len());
+        let mut cursors = vec![0; lanes * m];
+        for (piece, xs) in self.altitude_m.chunks(PIECE).enumerate() {
+            let start = piece * PIECE * m * lanes;
+            for (lane, wind) in winds.iter().enumerate() {
+                let Some(wind) = wind else { continue };
+                for input in 0..m {
+                    let at = start + input * lanes + lane;
+                    let cursor = &mut cursors[lane * m + input];
+                    *cursor = wind.table.sample_column(input, xs, &mut out[at..], m * lanes, *cursor);
+                }
+            }
         }
     }
 
@@ -287,7 +305,14 @@ impl Propagator {
     /// The state after step k of one wind: `Φ_k z + Σ (Γ0_k w_k + Γ1_k w_{k+1})`, added in
     /// the lane kernel's order.
     #[inline]
-    pub(crate) fn step_one(&self, k: usize, z: &[f64], wk: impl Fn(usize) -> f64, wn: impl Fn(usize) -> f64, next: &mut [f64]) {
+    pub(crate) fn step_one(
+        &self,
+        k: usize,
+        z: &[f64],
+        wk: impl Fn(usize) -> f64,
+        wn: impl Fn(usize) -> f64,
+        next: &mut [f64],
+    ) {
         let (n, m) = (self.n, self.m);
         let phi = &self.phi[k * n * n..(k + 1) * n * n];
         let g0 = &self.gamma0[k * n * m..(k + 1) * n * m];
