@@ -268,7 +268,7 @@ impl Propagator {
     /// sampled for every lane before the next, so the piece of `out` being written stays
     /// in cache (lane by lane over the whole flight, every write would touch a new line).
     pub fn sample_winds(&self, winds: &[Option<&PlaneWind>], out: &mut [f64]) {
-        const PIECE: usize = 512;
+        const PIECE: usize = 256;
         let (m, lanes) = (self.m, winds.len());
         let mut cursors = vec![0; lanes * m];
         for (piece, xs) in self.altitude_m.chunks(PIECE).enumerate() {
