@@ -17,6 +17,7 @@ fn kernel(c: &mut Criterion) {
         slot[j] = Some(e);
     }
     let mut buf = LaneBuffers::new(&prop, envelopes.len(), setup.run.envelope_steps);
+    let mut windows = vec![0.0; GROUPS * buf.windows_len()];
     for (i, w) in buf.wind.iter_mut().enumerate() {
         *w = 10.0 * ((i / LANES) as f64 * 0.01).sin();
     }
@@ -26,7 +27,7 @@ fn kernel(c: &mut Criterion) {
     for groups in [1, GROUPS] {
         group.throughput(Throughput::Elements((groups * LANES) as u64));
         group.bench_function(format!("run_lanes ({groups} × LANES winds, 7001 steps, 19 outputs)"), |b| {
-            b.iter(|| prop.run_lanes(&slot, envelopes.len(), setup.run.envelope_steps, groups, &mut buf))
+            b.iter(|| prop.run_lanes(&slot, envelopes.len(), setup.run.envelope_steps, groups, &mut buf, &mut windows))
         });
     }
     group.finish();

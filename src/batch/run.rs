@@ -111,8 +111,8 @@ const STAGED_GROUPS: usize = 64;
 /// Cells whose staged values are gathered together into one cache-sized tile.
 const TILE_CELLS: usize = 32;
 
-/// Window extremes of up to [`STAGED_GROUPS`] lane groups, kept as the kernel wrote them
-/// (`[group][cell][lane]`, so staging is one sequential copy), and counted cell by cell:
+/// Window extremes of up to [`STAGED_GROUPS`] lane groups, written there by the kernel
+/// (`[group][cell][lane]`), and counted cell by cell:
 /// counting visits each cell's counters once per batch of winds instead of once per wind
 /// (the counters of all cells are far larger than a core's cache). The values are
 /// gathered into cell-major rows [`TILE_CELLS`] cells at a time, so the gather reads a
@@ -128,20 +128,20 @@ impl Staged {
     fn new(cells: usize) -> Staged {
         Staged {
             cells,
-            groups: Vec::with_capacity(STAGED_GROUPS * cells * LANES),
+            groups: vec![0.0; STAGED_GROUPS * cells * LANES],
             ok: Vec::with_capacity(STAGED_GROUPS),
             tile: vec![0.0; TILE_CELLS * STAGED_GROUPS * LANES],
         }
     }
 
-    /// Add a group; `cells[cell · LANES + lane]`, `ok[lane]`: whether the lane holds a good wind.
-    fn add(&mut self, cells: &[f64], ok: &[bool; LANES]) {
-        self.groups.extend_from_slice(&cells[..self.cells * LANES]);
-        self.ok.push(*ok);
+    fn has_room(&self, groups: usize) -> bool {
+        self.ok.len() + groups <= STAGED_GROUPS
     }
 
-    fn full(&self) -> bool {
-        self.ok.len() == STAGED_GROUPS
+    /// Room for the next `groups` groups (`cells[cell · LANES + lane]` each).
+    fn room(&mut self, groups: usize) -> &mut [f64] {
+        let block = self.cells * LANES;
+        &mut self.groups[self.ok.len() * block..(self.ok.len() + groups) * block]
     }
 
     /// Call `each(cell, values)` for every cell with its staged good values in wind
@@ -174,8 +174,80 @@ impl Staged {
                 each(first + c, &self.tile[c * winds..(c + 1) * winds]);
             }
         }
-        self.groups.clear();
         self.ok.clear();
+    }
+}
+
+/// Where [`Engine::simulate`] puts the window extremes of the lane groups it runs: the
+/// kernel writes them straight into the room a sink gives (no copy per group).
+trait Sink {
+    /// Room for the window extremes of `groups` lane groups.
+    fn room(&mut self, groups: usize, timing: &mut Timing) -> &mut [f64];
+    /// The groups last given room are written; `ok[g][lane]`: whether the lane holds a good wind.
+    fn filled(&mut self, ok: &[[bool; LANES]]);
+}
+
+/// The pilot's sink: every good value of every cell, kept.
+struct PilotValues {
+    windows: Vec<f64>,
+    windows_len: usize,
+    kept: Vec<Vec<f64>>,
+}
+
+impl Sink for PilotValues {
+    fn room(&mut self, groups: usize, _: &mut Timing) -> &mut [f64] {
+        &mut self.windows[..groups * self.windows_len]
+    }
+
+    fn filled(&mut self, ok: &[[bool; LANES]]) {
+        for (g, ok) in ok.iter().enumerate() {
+            let windows = &self.windows[g * self.windows_len..(g + 1) * self.windows_len];
+            for (values, lanes) in self.kept.iter_mut().zip(windows.chunks_exact(LANES)) {
+                values.extend(lanes.iter().zip(ok).filter(|(_, ok)| **ok).map(|(&v, _)| v));
+            }
+        }
+    }
+}
+
+/// A block's sink: values are staged, then counted into the worker's envelope counts (or
+/// kept, without a layout) and the block's moment sums.
+struct BlockCount<'a> {
+    staged: &'a mut Staged,
+    layout: Option<&'a CellLayout>,
+    counts: Option<&'a mut EnvelopeCounts>,
+    sums: Vec<[f64; 2]>,
+    range: Vec<[f64; 2]>,
+    kept: Vec<Vec<f64>>,
+}
+
+impl BlockCount<'_> {
+    /// Count what is staged and empty the stage.
+    fn count(&mut self, timing: &mut Timing) {
+        let t = Instant::now();
+        let BlockCount { staged, layout, counts, sums, range, kept } = self;
+        let layout = *layout;
+        staged.drain(|cell, values| {
+            let shift = layout.map_or(0.0, |l| l.shift[cell]);
+            add_moments(values, shift, &mut sums[cell], &mut range[cell]);
+            match (counts.as_deref_mut(), layout) {
+                (Some(counts), Some(layout)) => layout.push_all(cell, values, counts),
+                _ => kept[cell].extend_from_slice(values),
+            }
+        });
+        timing.reduce_s += t.elapsed().as_secs_f64();
+    }
+}
+
+impl Sink for BlockCount<'_> {
+    fn room(&mut self, groups: usize, timing: &mut Timing) -> &mut [f64] {
+        if !self.staged.has_room(groups) {
+            self.count(timing);
+        }
+        self.staged.room(groups)
+    }
+
+    fn filled(&mut self, ok: &[[bool; LANES]]) {
+        self.staged.ok.extend_from_slice(ok);
     }
 }
 
@@ -231,25 +303,24 @@ impl<'a> Engine<'a> {
         self.settings.envelope_outputs.len() * self.windows * 2
     }
 
-    fn scratch(&self) -> Scratch {
-        Scratch {
-            lanes: LaneBuffers::new(
-                &self.propagator,
-                self.settings.envelope_outputs.len(),
-                self.settings.envelope_steps,
-            ),
-            staged: Staged::new(self.cells()),
-        }
+    fn lane_buffers(&self) -> LaneBuffers {
+        LaneBuffers::new(&self.propagator, self.settings.envelope_outputs.len(), self.settings.envelope_steps)
     }
 
-    /// Simulate winds `indices` (increasing), [`GROUPS`] groups of `LANES` at a time; after
-    /// each group call
-    /// `each(cells, good)` with the group's window extremes (`cells[cell · LANES + lane]`,
-    /// cell = (window · E + envelope) · 2 + {0 max, 1 min}) and which lanes hold good winds.
-    fn simulate<F>(&self, indices: &[u64], lanes: &mut LaneBuffers, timing: &mut Timing, mut each: F) -> BlockOutcome
-    where
-        F: FnMut(&[f64], &[bool; LANES], &mut Timing),
-    {
+    fn scratch(&self) -> Scratch {
+        Scratch { lanes: self.lane_buffers(), staged: Staged::new(self.cells()) }
+    }
+
+    /// Simulate winds `indices` (increasing), [`GROUPS`] groups of `LANES` at a time, the
+    /// window extremes of each group (`cells[cell · LANES + lane]`, cell = (window · E +
+    /// envelope) · 2 + {0 max, 1 min}) written into the room `sink` gives.
+    fn simulate(
+        &self,
+        indices: &[u64],
+        lanes: &mut LaneBuffers,
+        timing: &mut Timing,
+        sink: &mut dyn Sink,
+    ) -> BlockOutcome {
         let p = self.propagator.p;
         let envelopes = self.settings.envelope_outputs.len();
         let len = indices.len();
@@ -281,11 +352,12 @@ impl<'a> Engine<'a> {
                 self.propagator.sample_winds(&winds.each_ref().map(Option::as_ref), lanes.wind_mut(g));
             }
             let groups = batch.len().div_ceil(LANES);
+            timing.wind_s += t0.elapsed().as_secs_f64();
+            let windows = sink.room(groups, timing);
             let t1 = Instant::now();
-            self.propagator.run_lanes(&self.envelope_slot, envelopes, self.settings.envelope_steps, groups, lanes);
-            let t2 = Instant::now();
-            timing.wind_s += (t1 - t0).as_secs_f64();
-            timing.propagate_s += (t2 - t1).as_secs_f64();
+            let steps = self.settings.envelope_steps;
+            self.propagator.run_lanes(&self.envelope_slot, envelopes, steps, groups, lanes, windows);
+            timing.propagate_s += t1.elapsed().as_secs_f64();
             for (g, members) in batch.chunks(LANES).enumerate() {
                 let ok = &mut ok[g];
                 for (lane, &index) in members.iter().enumerate() {
@@ -299,8 +371,8 @@ impl<'a> Engine<'a> {
                         out.peaks.extend(std::iter::repeat_n(nan, p));
                     }
                 }
-                each(lanes.windows(g), ok, timing);
             }
+            sink.filled(&ok[..groups]);
         }
         out.failures.sort_by_key(|f| f.0);
         out
@@ -322,17 +394,13 @@ impl<'a> Engine<'a> {
             indices
                 .par_chunks(self.blocks.block_size as usize)
                 .map_init(
-                    || self.scratch(),
-                    |scratch, chunk| {
-                        let mut kept = vec![Vec::new(); cells];
-                        let mut timing = Timing::default();
-                        self.simulate(chunk, &mut scratch.lanes, &mut timing, |windows, ok, _| {
-                            for (cell, values) in kept.iter_mut().enumerate() {
-                                let lanes = &windows[cell * LANES..(cell + 1) * LANES];
-                                values.extend(lanes.iter().zip(ok).filter(|(_, ok)| **ok).map(|(&v, _)| v));
-                            }
-                        });
-                        kept
+                    || self.lane_buffers(),
+                    |lanes, chunk| {
+                        let windows_len = lanes.windows_len();
+                        let windows = vec![0.0; GROUPS * windows_len];
+                        let mut sink = PilotValues { windows, windows_len, kept: vec![Vec::new(); cells] };
+                        self.simulate(chunk, lanes, &mut Timing::default(), &mut sink);
+                        sink.kept
                     },
                 )
                 .collect()
@@ -393,7 +461,6 @@ impl<'a> Engine<'a> {
         let done = AtomicU64::new(state.blocks.values().map(|b| b.0.sources.len() as u64).sum());
         let cells = self.cells();
         let layout = state.layout.as_deref();
-        let shift = |cell: usize| layout.map_or(0.0, |l| l.shift[cell]);
         if todo.is_empty() {
             return Ok(());
         }
@@ -415,31 +482,19 @@ impl<'a> Engine<'a> {
                         let me = rayon::current_thread_index().expect("inside the pool");
                         let mut guard = workers[me].lock().expect("one worker per thread");
                         let Worker { counts, timing, scratch } = &mut *guard;
-                        let mut sums = vec![[0.0; 2]; cells];
-                        let mut range = vec![[f64::INFINITY, f64::NEG_INFINITY]; cells];
-                        let mut kept = vec![Vec::new(); if layout.is_none() { cells } else { 0 }];
                         let Scratch { lanes, staged } = scratch;
-                        let mut count = |staged: &mut Staged, timing: &mut Timing| {
-                            let t = Instant::now();
-                            staged.drain(|cell, values| {
-                                add_moments(values, shift(cell), &mut sums[cell], &mut range[cell]);
-                                match (counts.as_mut(), layout) {
-                                    (Some(counts), Some(layout)) => layout.push_all(cell, values, counts),
-                                    _ => kept[cell].extend_from_slice(values),
-                                }
-                            });
-                            timing.reduce_s += t.elapsed().as_secs_f64();
+                        let mut sink = BlockCount {
+                            staged,
+                            layout,
+                            counts: counts.as_mut(),
+                            sums: vec![[0.0; 2]; cells],
+                            range: vec![[f64::INFINITY, f64::NEG_INFINITY]; cells],
+                            kept: vec![Vec::new(); if layout.is_none() { cells } else { 0 }],
                         };
                         let indices: Vec<u64> = self.blocks.range(b).collect();
-                        let mut outcome = self.simulate(&indices, lanes, timing, |windows, ok, timing| {
-                            let t = Instant::now();
-                            staged.add(windows, ok);
-                            timing.reduce_s += t.elapsed().as_secs_f64();
-                            if staged.full() {
-                                count(staged, timing);
-                            }
-                        });
-                        count(staged, timing);
+                        let mut outcome = self.simulate(&indices, lanes, timing, &mut sink);
+                        sink.count(timing);
+                        let BlockCount { sums, range, kept, .. } = sink;
                         outcome.sums = sums;
                         outcome.range = range;
                         let n = indices.len() as u64;

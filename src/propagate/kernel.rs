@@ -45,9 +45,6 @@ pub struct LaneBuffers {
     /// Peaks; group g's are `[(output · 4 + {max, max_step, min, min_step}) · LANES + lane]`
     /// from `g · peaks_len`.
     pub peaks: Vec<f64>,
-    /// Window extremes of the envelope outputs; group g's are
-    /// `[((window · E + e) · 2 + {max, min}) · LANES + lane]` from `g · windows_len`.
-    pub windows: Vec<f64>,
     /// Whether each lane's state stayed finite, per group.
     pub finite: [[bool; LANES]; GROUPS],
     wind_len: usize,
@@ -69,7 +66,6 @@ impl LaneBuffers {
         LaneBuffers {
             wind: vec![0.0; GROUPS * wind_len],
             peaks: vec![0.0; GROUPS * peaks_len],
-            windows: vec![0.0; GROUPS * windows_len],
             finite: [[true; LANES]; GROUPS],
             wind_len,
             peaks_len,
@@ -82,9 +78,9 @@ impl LaneBuffers {
         &mut self.wind[g * self.wind_len..(g + 1) * self.wind_len]
     }
 
-    /// The window extremes of group `g`.
-    pub fn windows(&self, g: usize) -> &[f64] {
-        &self.windows[g * self.windows_len..(g + 1) * self.windows_len]
+    /// Values of the window extremes of one group (see [`Propagator::run_lanes`]).
+    pub fn windows_len(&self) -> usize {
+        self.windows_len
     }
 
     /// Peak of `output` for `lane` of group `g`.
@@ -95,9 +91,10 @@ impl LaneBuffers {
 }
 
 impl Propagator {
-    /// Propagate the first `groups` lane groups in `buf.wind`, filling their peaks, window
-    /// extremes and finiteness flags. `envelope_slot[j]` is the envelope index of output
-    /// j, if any.
+    /// Propagate the first `groups` lane groups in `buf.wind`, filling their peaks and
+    /// finiteness flags, and their window extremes into `windows` (wherever the caller
+    /// keeps them: group g's are `[((window · E + e) · 2 + {max, min}) · LANES + lane]` from
+    /// `g · buf.windows_len()`). `envelope_slot[j]` is the envelope index of output j, if any.
     pub fn run_lanes(
         &self,
         envelope_slot: &[Option<usize>],
@@ -105,10 +102,12 @@ impl Propagator {
         window_steps: usize,
         groups: usize,
         buf: &mut LaneBuffers,
+        windows: &mut [f64],
     ) {
         assert!(groups <= GROUPS, "at most {GROUPS} lane groups");
+        assert!(windows.len() >= groups * buf.windows_len, "room for the window extremes of {groups} groups");
         let lens = [buf.wind_len, buf.peaks_len, buf.windows_len];
-        let out = Out { peaks: &mut buf.peaks, windows: &mut buf.windows, finite: &mut buf.finite };
+        let out = Out { peaks: &mut buf.peaks, windows, finite: &mut buf.finite };
         propagate_lanes(self, envelope_slot, envelopes, window_steps, groups, lens, &buf.wind, out);
     }
 }
