@@ -27,7 +27,8 @@
 //! - **Determinism.** Counts are integers and tails keep the same multiset of values
 //!   whatever the order of pushes and merges, so both merge the same in any order.
 //!   Mean and standard deviation come from sums of `x − shift` and `(x − shift)²`
-//!   (shift = the pilot mean, for accuracy) per block in wind order, merged in block order.
+//!   (shift = the pilot mean, for accuracy) per block, added in an order fixed by each
+//!   value's place in the block, and merged in block order.
 
 use multiversion::multiversion;
 

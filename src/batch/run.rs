@@ -22,7 +22,8 @@ pub struct Timing {
     pub wind_s: f64,
     /// The propagation kernel, s.
     pub propagate_s: f64,
-    /// Staging window extremes cell by cell and counting them into the envelope statistics, s.
+    /// Gathering the staged window extremes cell by cell and counting them into the
+    /// envelope statistics, s.
     pub reduce_s: f64,
 }
 
