@@ -57,6 +57,13 @@ pub fn window_count(steps: usize, window_steps: usize) -> usize {
     steps.div_ceil(window_steps).max(1)
 }
 
+/// First and last output step of `window` (see [`window_count`]) on a grid of `steps`.
+fn window_bounds(window: usize, window_steps: usize, steps: usize) -> (usize, usize) {
+    let first = window * window_steps;
+    let last = if (window + 1) * window_steps >= steps { steps } else { (window + 1) * window_steps - 1 };
+    (first, last)
+}
+
 impl LaneBuffers {
     /// Buffers for `prop` with `envelope_outputs` envelopes on windows of `window_steps`.
     pub fn new(prop: &Propagator, envelope_outputs: usize, window_steps: usize) -> LaneBuffers {
@@ -199,8 +206,7 @@ fn kernel<DN: Dim, DM: Dim>(
     }
     for window in 0..window_total {
         // A window holds `window_steps` output steps; the last one also the final time.
-        let first = window * window_steps;
-        let last = if (window + 1) * window_steps >= steps { steps } else { (window + 1) * window_steps - 1 };
+        let (first, last) = window_bounds(window, window_steps, steps);
         let len = last - first + 1;
         for g in 0..groups {
             let wind = &wind[g * wind_len..(g + 1) * wind_len];
@@ -265,12 +271,13 @@ fn kernel<DN: Dim, DM: Dim>(
         }
     }
     // After the final time: finiteness, and the step of every peak.
-    let end = window_total - 1;
-    let end_len = steps - end * window_steps + 1;
+    // The final state's place in the last window's states.
+    let (end_first, _) = window_bounds(window_total - 1, window_steps, steps);
+    let end = steps - end_first;
     for g in 0..groups {
         let wind = &wind[g * wind_len..(g + 1) * wind_len];
         let mut finite = [true; LANES];
-        for zi in &states[g * span + (end_len - 1) * n..g * span + end_len * n] {
+        for zi in &states[g * span + end * n..g * span + (end + 1) * n] {
             for l in 0..LANES {
                 finite[l] &= zi[l].is_finite();
             }
@@ -358,8 +365,7 @@ fn peak_steps(
         for i in 0..n {
             z[i] = window_start[w * n + i][l];
         }
-        let first = w * window_steps;
-        let last = if (w + 1) * window_steps >= t.grid.steps { t.grid.steps } else { (w + 1) * window_steps - 1 };
+        let (first, last) = window_bounds(w, window_steps, t.grid.steps);
         let lane = |k: usize, q: usize| wind[(k * m + q) * LANES + l];
         let mut left = group.len();
         for k in first..=last {
