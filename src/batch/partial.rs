@@ -35,6 +35,7 @@ use std::sync::Arc;
 use super::envelope::CellLayout;
 use super::run::{BlockOutcome, Engine, RunState, Timing};
 use crate::error::{Error, Result};
+use crate::io::write_atomic;
 use crate::propagate::Peak;
 
 const MAGIC: &[u8] = b"WINDLOAD-PARTIAL\n";
@@ -245,14 +246,6 @@ impl SparseCounts {
         }
         Ok(())
     }
-}
-
-/// Write `bytes` to a temporary name beside `path`, then rename it.
-fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let name = path.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
-    let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
-    std::fs::write(&tmp, bytes).map_err(|e| Error::writing(&tmp, e))?;
-    std::fs::rename(&tmp, path).map_err(|e| Error::writing(path, e))
 }
 
 /// Write `state` atomically (temporary name, then rename).

@@ -17,6 +17,7 @@ use super::partial::{self, Identity};
 use super::run::{Engine, RunState};
 use crate::config::{ConfigSource, Setup};
 use crate::error::{Error, Result};
+use crate::io::write_atomic;
 
 /// `plan.json`.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -93,10 +94,7 @@ fn make_executable(path: &Path) -> Result<()> {
 }
 
 fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<()> {
-    let text = serde_json::to_vec_pretty(value).expect("plan files serialise");
-    let tmp = path.with_extension("json.tmp");
-    std::fs::write(&tmp, text).map_err(|e| Error::writing(&tmp, e))?;
-    std::fs::rename(&tmp, path).map_err(|e| Error::writing(path, e))
+    write_atomic(path, &serde_json::to_vec_pretty(value).expect("plan files serialise"))
 }
 
 /// The batch scripts of a plan. Site settings (partition, time limit, account) go in the

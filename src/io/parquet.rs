@@ -119,8 +119,7 @@ pub fn write_parquet_batches(
     batches: impl IntoIterator<Item = Vec<Column>>,
     provenance: &Provenance,
 ) -> Result<()> {
-    let file_name = path.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
-    let tmp = path.with_file_name(format!(".{file_name}.tmp-{}", std::process::id()));
+    let tmp = super::temporary_path(path);
     let result = (|| -> Result<()> {
         let file = File::create(&tmp).map_err(|e| Error::writing(&tmp, e))?;
         let mut writer: Option<ArrowWriter<File>> = None;
