@@ -40,6 +40,8 @@ pub const PILOT_WINDS: u64 = 2048;
 pub const SUB_BINS: usize = 8;
 /// Largest tail (values from the sample's end) kept exactly per cell.
 pub const TAIL_MAX: u64 = 512;
+/// How many cells ahead [`CellLayout::push_all`] brings a cell's bins into cache.
+const WARM_AHEAD: usize = 2;
 
 /// Levels (probabilities) whose quantiles a cell needs: q for maxima, 1 − q for minima.
 pub fn levels(percentiles: &[f64], is_min: bool) -> Vec<f64> {
@@ -212,9 +214,28 @@ impl CellLayout {
         if k > 0 {
             acc.tails[cell].push_all(values, k);
         }
+        self.warm(cell + WARM_AHEAD, acc);
         let (e0, e1) = (self.first_edge[cell] as usize, self.first_edge[cell + 1] as usize);
         let brackets = &self.brackets[self.first_bracket[cell] as usize..self.first_bracket[cell + 1] as usize];
         count_bins(&self.edges[e0..e1], &self.edge_counter[e0..e1], brackets, values, &mut acc.counts);
+    }
+
+    /// Read the edges, counters and bracket bins of `cell` in order, for the increments
+    /// of a later [`Self::push_all`]. They are kilobytes per cell and a block visits
+    /// thousands of cells, so they are not in cache; these loads do not wait on each other
+    /// (and the hardware prefetcher streams them), while the scattered increments and
+    /// searches would each wait for memory on their own.
+    fn warm(&self, cell: usize, acc: &EnvelopeCounts) {
+        if cell >= self.tail.len() {
+            return;
+        }
+        let (e0, e1) = (self.first_edge[cell] as usize, self.first_edge[cell + 1] as usize);
+        let brackets = &self.brackets[self.first_bracket[cell] as usize..self.first_bracket[cell + 1] as usize];
+        let (Some(&[s, _]), Some(&[_, e])) = (brackets.first(), brackets.last()) else { return };
+        let bins = self.edge_counter[e0 + s as usize] as usize..self.edge_counter[e0 + e as usize] as usize;
+        let lines = acc.counts[bins].iter().step_by(16).chain(self.edge_counter[e0..e1].iter().step_by(16));
+        let touched = lines.fold(0u32, |a, &c| a ^ c) as f64 + self.edges[e0..e1].iter().step_by(8).sum::<f64>();
+        std::hint::black_box(touched);
     }
 
     /// The quantiles of `cell` at `levels` (increasing; numpy's rank convention) over `n`
