@@ -10,7 +10,7 @@ use super::envelope::{CellLayout, EnvelopeCounts, PILOT_WINDS};
 use super::plan::Blocks;
 use crate::config::{RunSettings, Setup};
 use crate::error::Result;
-use crate::propagate::{GROUPS, LANES, LaneBuffers, Peak, Propagator, window_count};
+use crate::propagate::{GROUPS, GridSampling, LANES, LaneBuffers, Peak, Propagator, window_count};
 use crate::simulate::plane_wind;
 use crate::wind::Ensemble;
 use crate::wind::PlaneWind;
@@ -44,6 +44,8 @@ pub struct Engine<'a> {
     pub ensemble: Ensemble,
     /// The one precomputed propagator.
     pub propagator: Propagator,
+    /// The propagator's altitudes located on the ensemble's grid, once.
+    pub grid_sampling: Option<GridSampling>,
     /// The ensemble in blocks.
     pub blocks: Blocks,
     /// Run settings.
@@ -296,7 +298,18 @@ impl<'a> Engine<'a> {
         }
         let windows = window_count(propagator.grid.steps, settings.envelope_steps);
         let blocks = Blocks { winds: ensemble.len(), block_size: settings.block_size };
-        Ok(Engine { setup, ensemble, propagator, blocks, settings, envelope_slot, windows, pilot_winds: PILOT_WINDS })
+        let grid_sampling = propagator.grid_sampling(ensemble.grid().points_m());
+        Ok(Engine {
+            setup,
+            ensemble,
+            propagator,
+            grid_sampling,
+            blocks,
+            settings,
+            envelope_slot,
+            windows,
+            pilot_winds: PILOT_WINDS,
+        })
     }
 
     /// Number of envelope cells (output × window × {max, min}).
@@ -350,7 +363,11 @@ impl<'a> Engine<'a> {
                         Err(e) => out.failures.push((index, format!("invalid profile: {e}"))),
                     }
                 }
-                self.propagator.sample_winds(&winds.each_ref().map(Option::as_ref), lanes.wind_mut(g));
+                self.propagator.sample_winds(
+                    self.grid_sampling.as_ref(),
+                    &winds.each_ref().map(Option::as_ref),
+                    lanes.wind_mut(g),
+                );
             }
             let groups = batch.len().div_ceil(LANES);
             timing.wind_s += t0.elapsed().as_secs_f64();

@@ -188,6 +188,7 @@ fn kernel<DN: Dim, DM: Dim>(
     out: Out,
 ) {
     let (n, m, p) = (dn.get(), dm.get(), t.p);
+    let row_len = n + m + 1;
     let steps = t.grid.steps;
     let window_total = window_count(steps, window_steps);
     let lanes = |s: &[f64]| -> Lanes { s[..LANES].try_into().expect("LANES values") };
@@ -222,20 +223,21 @@ fn kernel<DN: Dim, DM: Dim>(
             for j in 0..p {
                 let mut max = [f64::NEG_INFINITY; LANES];
                 let mut min = [f64::INFINITY; LANES];
-                for i in 0..len {
-                    let k = first + i;
-                    let z = &states[i * n..(i + 1) * n];
-                    let wk = &wind[k * m * LANES..(k + 1) * m * LANES];
-                    let cj = &t.c[(k * p + j) * n..(k * p + j + 1) * n];
-                    let dj = &t.d[(k * p + j) * m..(k * p + j + 1) * m];
-                    let mut u = [t.offset[k * p + j]; LANES];
-                    for (&cji, zi) in cj[..n].iter().zip(&z[..n]) {
+                // One output's rows, states and winds over the window: three streams
+                // walked in step, whose lengths (from the dimensions) the compiler knows.
+                let rows = t.outputs[t.output_row(first, j)..].chunks_exact(row_len).take(len);
+                let zs = states.chunks_exact(dn.get());
+                let ws = wind[first * m * LANES..].chunks_exact(dm.get() * LANES);
+                for ((row, z), wk) in rows.zip(zs).zip(ws) {
+                    let (cj, dj) = (&row[..dn.get()], &row[dn.get()..dn.get() + dm.get()]);
+                    let mut u = [row[dn.get() + dm.get()]; LANES];
+                    for (&cji, zi) in cj.iter().zip(z) {
                         for l in 0..LANES {
                             u[l] += cji * zi[l];
                         }
                     }
-                    for (q, &djq) in dj[..m].iter().enumerate() {
-                        let wq = lanes(&wk[q * LANES..]);
+                    for (&djq, wq) in dj.iter().zip(wk.chunks_exact(LANES)) {
+                        let wq = lanes(wq);
                         for l in 0..LANES {
                             u[l] += djq * wq[l];
                         }

@@ -12,11 +12,13 @@
 //! mean method and A at the step's midpoint otherwise.
 
 mod kernel;
+mod sampling;
 mod schedule;
 
 use nalgebra::DMatrix;
 
 pub use kernel::{GROUPS, LANES, LaneBuffers, Peak, window_count};
+pub use sampling::{GridSampling, OnGrid};
 pub use schedule::{Grid, Schedule, Segment};
 
 use crate::vehicle::LtvModel;
@@ -71,10 +73,10 @@ pub struct Propagator {
     phi: Vec<f64>,
     gamma0: Vec<f64>,
     gamma1: Vec<f64>,
-    /// Per output time k ≤ K, row-major: C_k (p×n), D_k (p×m), offset_k (p).
-    c: Vec<f64>,
-    d: Vec<f64>,
-    offset: Vec<f64>,
+    /// Output rows `[C_kj (n), D_kj (m), offset_kj]` of output j at output time k ≤ K, at
+    /// [`Self::output_row`]: output-major, so the kernel, which runs one output over the
+    /// steps of a window, reads them as one contiguous stream.
+    outputs: Vec<f64>,
 }
 
 /// Forcing integrals of one output step for a constant generator `G`, from one augmented
@@ -237,19 +239,32 @@ impl Propagator {
             }
             k0 += len;
         }
-        let mut c = Vec::with_capacity((k_total + 1) * p * n);
-        let mut d = Vec::with_capacity((k_total + 1) * p * m);
-        let mut offset = Vec::with_capacity((k_total + 1) * p);
+        let row = n + m + 1;
+        let mut outputs = vec![0.0; p * (k_total + 1) * row];
         let mut altitude_m = Vec::with_capacity(k_total + 1);
         for k in 0..=k_total {
             let t = grid.time(k);
             let mats = model.eval(t);
-            push_row_major(&mut c, &mats.c);
-            push_row_major(&mut d, &mats.d);
-            offset.extend(mats.offset.iter());
+            for j in 0..p {
+                let at = (j * (k_total + 1) + k) * row;
+                let out = &mut outputs[at..at + row];
+                (0..n).for_each(|i| out[i] = mats.c[(j, i)]);
+                (0..m).for_each(|q| out[n + q] = mats.d[(j, q)]);
+                out[n + m] = mats.offset[j];
+            }
             altitude_m.push(model.altitude_at(t));
         }
-        Propagator { grid, n, m, p, altitude_m, z0, phi, gamma0, gamma1, c, d, offset }
+        Propagator { grid, n, m, p, altitude_m, z0, phi, gamma0, gamma1, outputs }
+    }
+
+    /// Values in an output row: `n + m + 1`.
+    fn output_row_len(&self) -> usize {
+        self.n + self.m + 1
+    }
+
+    /// Where the row of output j at output time k starts in `outputs`.
+    fn output_row(&self, k: usize, j: usize) -> usize {
+        (j * self.times() + k) * self.output_row_len()
     }
 
     /// Number of output times K + 1.
@@ -259,26 +274,53 @@ impl Propagator {
 
     /// The wind at each output time, `w_k = W(h(t_k))`, row-major (K+1)×m.
     pub fn sample_wind(&self, wind: &PlaneWind, out: &mut [f64]) {
-        self.sample_winds(&[Some(wind)], out);
+        self.sample_winds(None, &[Some(wind)], out);
+    }
+
+    /// The trajectory's altitudes located once on `grid` (the ensemble's altitude grid),
+    /// for [`Self::sample_winds`]; `None` where the altitudes decrease somewhere.
+    pub fn grid_sampling(&self, grid: &[f64]) -> Option<GridSampling> {
+        GridSampling::new(grid, &self.altitude_m)
     }
 
     /// The winds of several lanes at each output time into `out[(k · m + input) · L + lane]`
     /// (L = `winds.len()`; lanes without a wind are left as they are): the
-    /// structure-of-arrays layout of [`LaneBuffers::wind`]. Time is taken in pieces, each
-    /// sampled for every lane before the next, so the piece of `out` being written stays
-    /// in cache (lane by lane over the whole flight, every write would touch a new line).
-    pub fn sample_winds(&self, winds: &[Option<&PlaneWind>], out: &mut [f64]) {
+    /// structure-of-arrays layout of [`LaneBuffers::wind`]. A wind whose profile sits on
+    /// the grid of `on_grid` (from [`Self::grid_sampling`]) is read at the altitudes located
+    /// there once; any other is searched. Time is taken in pieces, each sampled for every
+    /// lane before the next, so the piece of `out` being written stays in cache (lane by
+    /// lane over the whole flight, every write would touch a new line).
+    pub fn sample_winds(&self, on_grid: Option<&GridSampling>, winds: &[Option<&PlaneWind>], out: &mut [f64]) {
         const PIECE: usize = 256;
-        let (m, lanes) = (self.m, winds.len());
+        let (m, lanes, times) = (self.m, winds.len(), self.times());
+        assert!(on_grid.is_none_or(|s| s.len() == times), "grid sampling made for this propagator");
+        let placed: Vec<Option<OnGrid>> =
+            winds.iter().map(|w| on_grid.zip(w.as_ref()).and_then(|(s, w)| s.on_grid(&w.table.x))).collect();
+        // Per lane and input: the search cursor, or the inserted points passed.
         let mut cursors = vec![0; lanes * m];
-        for (piece, xs) in self.altitude_m.chunks(PIECE).enumerate() {
-            let start = piece * PIECE * m * lanes;
+        for piece in 0..times.div_ceil(PIECE) {
+            let range = piece * PIECE..((piece + 1) * PIECE).min(times);
+            let start = range.start * m * lanes;
             for (lane, wind) in winds.iter().enumerate() {
                 let Some(wind) = wind else { continue };
                 for input in 0..m {
                     let at = start + input * lanes + lane;
                     let cursor = &mut cursors[lane * m + input];
-                    *cursor = wind.table.sample_column(input, xs, &mut out[at..], m * lanes, *cursor);
+                    match (on_grid, &placed[lane]) {
+                        (Some(sampling), Some(on)) => sampling.sample_column(
+                            &wind.table,
+                            on,
+                            input,
+                            range.clone(),
+                            &mut out[at..],
+                            m * lanes,
+                            cursor,
+                        ),
+                        _ => {
+                            let xs = &self.altitude_m[range.clone()];
+                            *cursor = wind.table.sample_column(input, xs, &mut out[at..], m * lanes, *cursor);
+                        }
+                    }
                 }
             }
         }
@@ -289,10 +331,10 @@ impl Propagator {
     /// order, so every path gives the same bits for the same wind.
     #[inline]
     pub(crate) fn output_one(&self, k: usize, j: usize, z: &[f64], w: impl Fn(usize) -> f64) -> f64 {
-        let (n, m, p) = (self.n, self.m, self.p);
-        let c = &self.c[(k * p + j) * n..(k * p + j + 1) * n];
-        let d = &self.d[(k * p + j) * m..(k * p + j + 1) * m];
-        let mut u = self.offset[k * p + j];
+        let (n, m) = (self.n, self.m);
+        let row = &self.outputs[self.output_row(k, j)..][..self.output_row_len()];
+        let (c, d) = (&row[..n], &row[n..n + m]);
+        let mut u = row[n + m];
         for (ci, zi) in c.iter().zip(z) {
             u += ci * zi;
         }
