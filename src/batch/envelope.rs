@@ -208,34 +208,47 @@ impl CellLayout {
         (0..self.tail.len()).map(|cell| Tail::new(cell % 2 == 1)).collect()
     }
 
-    /// Count `values` of `cell`: each in its bin, and in the cell's tail when it has one.
-    pub fn push_all(&self, cell: usize, values: &[f64], acc: &mut EnvelopeCounts) {
+    /// Count `values` of `cell`: each in its bin (held in `pending` until the cell has
+    /// enough of them; see [`PendingBins`]), and in the cell's tail when it has one.
+    pub fn push_all(&self, cell: usize, values: &[f64], acc: &mut EnvelopeCounts, pending: &mut PendingBins) {
         let k = self.tail[cell] as usize;
         if k > 0 {
             acc.tails[cell].push_all(values, k);
         }
-        self.warm(cell + WARM_AHEAD, acc);
+        self.warm(cell + WARM_AHEAD);
         let (e0, e1) = (self.first_edge[cell] as usize, self.first_edge[cell + 1] as usize);
         let brackets = &self.brackets[self.first_bracket[cell] as usize..self.first_bracket[cell + 1] as usize];
-        count_bins(&self.edges[e0..e1], &self.edge_counter[e0..e1], brackets, values, &mut acc.counts);
+        pending.found.clear();
+        count_bins(
+            &self.edges[e0..e1],
+            &self.edge_counter[e0..e1],
+            brackets,
+            values,
+            &mut acc.counts,
+            &mut pending.found,
+        );
+        pending.hold(self, cell, &mut acc.counts);
     }
 
-    /// Read the edges, counters and bracket bins of `cell` in order, for the increments
-    /// of a later [`Self::push_all`]. They are kilobytes per cell and a block visits
-    /// thousands of cells, so they are not in cache; these loads do not wait on each other
-    /// (and the hardware prefetcher streams them), while the scattered increments and
-    /// searches would each wait for memory on their own.
-    fn warm(&self, cell: usize, acc: &EnvelopeCounts) {
+    /// The cell's first counter: bins are numbered from it (they fit 16 bits, see
+    /// [`Self::from_pilot`]).
+    fn first_counter(&self, cell: usize) -> usize {
+        self.edge_counter[self.first_edge[cell] as usize] as usize
+    }
+
+    /// Read the edges of `cell` in order, for a later [`Self::push_all`]. They are
+    /// kilobytes per cell and a block visits thousands of cells, so they are not in cache;
+    /// these loads do not wait on each other (and the hardware prefetcher streams them),
+    /// while the steps of the searches would each wait for memory. (The counters are not
+    /// read ahead: a read before the first write of a fresh page maps the shared zero page,
+    /// and the write then costs every CPU a TLB flush.)
+    fn warm(&self, cell: usize) {
         if cell >= self.tail.len() {
             return;
         }
         let (e0, e1) = (self.first_edge[cell] as usize, self.first_edge[cell + 1] as usize);
-        let brackets = &self.brackets[self.first_bracket[cell] as usize..self.first_bracket[cell + 1] as usize];
-        let (Some(&[s, _]), Some(&[_, e])) = (brackets.first(), brackets.last()) else { return };
-        let bins = self.edge_counter[e0 + s as usize] as usize..self.edge_counter[e0 + e as usize] as usize;
-        let lines = acc.counts[bins].iter().step_by(16).chain(self.edge_counter[e0..e1].iter().step_by(16));
-        let touched = lines.fold(0u32, |a, &c| a ^ c) as f64 + self.edges[e0..e1].iter().step_by(8).sum::<f64>();
-        std::hint::black_box(touched);
+        let counters = self.edge_counter[e0..e1].iter().step_by(16).fold(0u32, |a, &c| a ^ c);
+        std::hint::black_box(counters as f64 + self.edges[e0..e1].iter().step_by(8).sum::<f64>());
     }
 
     /// The quantiles of `cell` at `levels` (increasing; numpy's rank convention) over `n`
@@ -321,13 +334,23 @@ const SEARCH_CHUNK: usize = 1024;
 const CLASSIFY_LANES: usize = 8;
 
 /// Count `values` into one cell's spacings and bins (`edges`, `edge_counter` and
-/// `brackets` of [`CellLayout`], numbered inside the cell). Compiled for AVX-512, AVX2 and
+/// `brackets` of [`CellLayout`], numbered inside the cell): the gaps' counts are added to
+/// `counts`, the bin of each value inside a bracket is pushed to `bins` (numbered from
+/// the cell's first counter) for the caller to add. Compiled for AVX-512, AVX2 and
 /// baseline x86-64 and chosen at run time, like the propagation kernel: all of it is
 /// comparisons and counting, which the wide vectors do several values at a time.
 #[multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2+avx"))]
-fn count_bins(edges: &[f64], edge_counter: &[u32], brackets: &[[u32; 2]], values: &[f64], counts: &mut [u32]) {
+fn count_bins(
+    edges: &[f64],
+    edge_counter: &[u32],
+    brackets: &[[u32; 2]],
+    values: &[f64],
+    counts: &mut [u32],
+    bins: &mut Vec<u16>,
+) {
     // The spacing of v (−∞ ≤ v < +∞), and its bin: (v − lo)/(hi − lo) is NaN or 0 in the
     // infinite gaps, which the cast takes to bin 0; single-bin spacings clamp to it.
+    let base = edge_counter[0] as usize;
     let counter = |v: f64, at: usize| {
         let g = at.saturating_sub(1);
         let (first, next) = (edge_counter[g], edge_counter[g + 1]);
@@ -375,7 +398,7 @@ fn count_bins(edges: &[f64], edge_counter: &[u32], brackets: &[[u32; 2]], values
         for group in &mut groups {
             let v: &[f64; SEARCH_LANES] = group.try_into().expect("SEARCH_LANES values");
             for (&v, at) in v.iter().zip(edges_at_or_below_lanes(edges, v)) {
-                counts[counter(v, at)] += 1;
+                bins.push((counter(v, at) - base) as u16);
             }
         }
         // The rest in one search, padded with copies that are not counted.
@@ -384,7 +407,7 @@ fn count_bins(edges: &[f64], edge_counter: &[u32], brackets: &[[u32; 2]], values
             let mut v = [pad; SEARCH_LANES];
             v[..rest.len()].copy_from_slice(rest);
             for (&v, at) in rest.iter().zip(edges_at_or_below_lanes(edges, &v)) {
-                counts[counter(v, at)] += 1;
+                bins.push((counter(v, at) - base) as u16);
             }
         }
     }
@@ -551,6 +574,71 @@ impl EnvelopeCounts {
     }
 }
 
+/// Bins a cell holds before they are added to its counters (see [`PendingBins`]).
+const PENDING_PER_CELL: usize = 2048;
+
+// A cell's bins are numbered in 16 bits: it has at most two edges per pilot value (one
+// more for a repeated value) and the infinite ones, each starting at most SUB_BINS bins.
+const _: () = assert!((2 * PILOT_WINDS as usize + 2) * SUB_BINS <= u16::MAX as usize + 1);
+
+/// Bins of counted values not yet added to the counters, per cell, kept by one worker
+/// from block to block. A block brings each cell's counters (kilobytes per cell,
+/// megabytes in all) from memory for a few hundred increments; held back instead as
+/// 2-byte bin numbers written in order, a cell's bins are added when it holds
+/// [`PENDING_PER_CELL`] of them, so its counters come from memory several times less
+/// often. Counts are integer sums, the same whenever they are added; every reader of the
+/// counters must see them after [`PendingBins::add_all`].
+#[derive(Debug, Clone)]
+pub struct PendingBins {
+    /// `PENDING_PER_CELL` slots per cell.
+    held: Vec<u16>,
+    /// Bins held per cell.
+    len: Vec<u32>,
+    /// The bins [`count_bins`] found in the values of one push.
+    found: Vec<u16>,
+}
+
+impl PendingBins {
+    /// Nothing held, for `cells` cells.
+    pub fn new(cells: usize) -> PendingBins {
+        PendingBins { held: vec![0; cells * PENDING_PER_CELL], len: vec![0; cells], found: Vec::new() }
+    }
+
+    /// Hold the bins just found for `cell`, first adding those held when there is no room.
+    fn hold(&mut self, layout: &CellLayout, cell: usize, counts: &mut [u32]) {
+        let (len, found) = (self.len[cell] as usize, self.found.len());
+        if len + found > PENDING_PER_CELL {
+            self.add(layout, cell, counts);
+        }
+        if found > PENDING_PER_CELL {
+            let first = layout.first_counter(cell);
+            self.found.iter().for_each(|&b| counts[first + b as usize] += 1);
+            return;
+        }
+        let len = self.len[cell] as usize;
+        let at = cell * PENDING_PER_CELL + len;
+        self.held[at..at + found].copy_from_slice(&self.found);
+        self.len[cell] = (len + found) as u32;
+    }
+
+    /// Add the bins held for `cell` to its counters.
+    fn add(&mut self, layout: &CellLayout, cell: usize, counts: &mut [u32]) {
+        let first = layout.first_counter(cell);
+        let at = cell * PENDING_PER_CELL;
+        for &b in &self.held[at..at + self.len[cell] as usize] {
+            counts[first + b as usize] += 1;
+        }
+        self.len[cell] = 0;
+    }
+
+    /// Add every held bin to the counters of `acc`.
+    pub fn add_all(&mut self, layout: &CellLayout, acc: &mut EnvelopeCounts) {
+        for cell in 0..self.len.len() {
+            self.add(layout, cell, &mut acc.counts);
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -581,13 +669,16 @@ mod tests {
         // One "max" cell and one "min" cell over the same values.
         let pilot = values[..PILOT_WINDS as usize].to_vec();
         let layout = CellLayout::from_pilot(&mut [pilot.clone(), pilot], &percentiles, n);
-        // Pushed in blocks of 1000, merged in two different groupings: identical results.
+        // Pushed in blocks of 1000 into two accumulators (as two workers would, each
+        // holding bins back across blocks), then merged.
         let mut groups = [layout.empty(), layout.empty()];
+        let mut pending = [PendingBins::new(2), PendingBins::new(2)];
         for (b, block) in values.chunks(1000).enumerate() {
-            let mut acc = layout.empty();
-            layout.push_all(0, block, &mut acc);
-            layout.push_all(1, block, &mut acc);
-            groups[b % 2].merge(&acc, &layout);
+            layout.push_all(0, block, &mut groups[b % 2], &mut pending[b % 2]);
+            layout.push_all(1, block, &mut groups[b % 2], &mut pending[b % 2]);
+        }
+        for (acc, pending) in groups.iter_mut().zip(&mut pending) {
+            pending.add_all(&layout, acc);
         }
         let [mut acc, odd] = groups;
         acc.merge(&odd, &layout);
@@ -649,7 +740,9 @@ mod tests {
         let mut pilot = vec![vec![0.0; PILOT_WINDS as usize]; 2];
         let layout = CellLayout::from_pilot(&mut pilot, &[0.5, 0.9], 5000);
         let mut acc = layout.empty();
-        layout.push_all(0, &[0.0; 5000], &mut acc);
+        let mut pending = PendingBins::new(2);
+        layout.push_all(0, &[0.0; 5000], &mut acc, &mut pending);
+        pending.add_all(&layout, &mut acc);
         assert_eq!(layout.quantiles(0, &acc, 5000, [0.0, 0.0], &[0.5, 0.9]), vec![(0.0, 0); 2]);
     }
 }

@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use super::envelope::{CellLayout, EnvelopeCounts, PILOT_WINDS};
+use super::envelope::{CellLayout, EnvelopeCounts, PILOT_WINDS, PendingBins};
 use super::plan::Blocks;
 use crate::config::{RunSettings, Setup};
 use crate::error::Result;
@@ -102,9 +102,10 @@ impl Checkpoint for NoCheckpoint {
 }
 
 /// What one worker thread of [`Engine::run_blocks`] holds: its scratch, and the counts
-/// and times of the blocks it ran.
+/// (with the bins held back from them) and times of the blocks it ran.
 struct Worker {
     counts: Option<EnvelopeCounts>,
+    pending: PendingBins,
     timing: Timing,
     scratch: Scratch,
 }
@@ -216,6 +217,7 @@ impl Sink for PilotValues {
 /// kept, without a layout) and the block's moment sums.
 struct BlockCount<'a> {
     staged: &'a mut Staged,
+    pending: &'a mut PendingBins,
     layout: Option<&'a CellLayout>,
     counts: Option<&'a mut EnvelopeCounts>,
     sums: Vec<[f64; 2]>,
@@ -227,13 +229,13 @@ impl BlockCount<'_> {
     /// Count what is staged and empty the stage.
     fn count(&mut self, timing: &mut Timing) {
         let t = Instant::now();
-        let BlockCount { staged, layout, counts, sums, range, kept } = self;
+        let BlockCount { staged, pending, layout, counts, sums, range, kept } = self;
         let layout = *layout;
         staged.drain(|cell, values| {
             let shift = layout.map_or(0.0, |l| l.shift[cell]);
             add_moments(values, shift, &mut sums[cell], &mut range[cell]);
             match (counts.as_deref_mut(), layout) {
-                (Some(counts), Some(layout)) => layout.push_all(cell, values, counts),
+                (Some(counts), Some(layout)) => layout.push_all(cell, values, counts, pending),
                 _ => kept[cell].extend_from_slice(values),
             }
         });
@@ -487,6 +489,7 @@ impl<'a> Engine<'a> {
         let mut idle: Vec<Worker> = (0..threads.current_num_threads())
             .map(|t| Worker {
                 counts: if t == 0 { state.counts.take() } else { layout.map(CellLayout::empty) },
+                pending: PendingBins::new(if layout.is_some() { cells } else { 0 }),
                 timing: Timing::default(),
                 scratch: self.scratch(),
             })
@@ -499,10 +502,11 @@ impl<'a> Engine<'a> {
                     .map(|&b| {
                         let me = rayon::current_thread_index().expect("inside the pool");
                         let mut guard = workers[me].lock().expect("one worker per thread");
-                        let Worker { counts, timing, scratch } = &mut *guard;
+                        let Worker { counts, pending, timing, scratch } = &mut *guard;
                         let Scratch { lanes, staged } = scratch;
                         let mut sink = BlockCount {
                             staged,
+                            pending,
                             layout,
                             counts: counts.as_mut(),
                             sums: vec![[0.0; 2]; cells],
@@ -530,6 +534,11 @@ impl<'a> Engine<'a> {
                 let (first, others) = idle.split_first_mut().expect("one worker per thread");
                 for w in std::iter::once(&mut *first).chain(others.iter_mut()) {
                     state.timing.add(&std::mem::take(&mut w.timing));
+                    if let (Some(c), Some(layout)) = (w.counts.as_mut(), layout) {
+                        let t = Instant::now();
+                        w.pending.add_all(layout, c);
+                        state.timing.reduce_s += t.elapsed().as_secs_f64();
+                    }
                 }
                 for w in others {
                     if let (Some(all), Some(c), Some(layout)) = (first.counts.as_mut(), w.counts.as_mut(), layout) {
