@@ -247,21 +247,31 @@ fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
         .map_err(|e| Error::Input(format!("cannot start {} worker threads: {e}", threads.unwrap_or(0))))
 }
 
-/// Saves a run's state to `path` at most every `every_s` seconds.
+/// Least time between saves, in multiples of the last save's duration: a save holds every
+/// worker and costs more as blocks are done (it holds their per-wind peaks), so without
+/// this a long run would spend ever more of its time saving; with it, under 5 %.
+const SAVE_SPACING: f64 = 19.0;
+
+/// Saves a run's state to `path` at most every `every_s` seconds, and at most every
+/// [`SAVE_SPACING`] times the last save's duration.
 struct Saver<'a> {
     path: &'a Path,
     identity: &'a partial::Identity,
     every_s: f64,
     last: Instant,
+    last_save_s: f64,
 }
 
 impl Checkpoint for Saver<'_> {
     fn due(&self) -> bool {
-        self.last.elapsed().as_secs_f64() >= self.every_s
+        self.last.elapsed().as_secs_f64() >= self.every_s.max(SAVE_SPACING * self.last_save_s)
     }
     fn save(&mut self, state: &RunState) -> Result<()> {
+        let start = Instant::now();
+        let saved = partial::write(self.path, self.identity, state);
+        self.last_save_s = start.elapsed().as_secs_f64();
         self.last = Instant::now();
-        partial::write(self.path, self.identity, state)
+        saved
     }
 }
 
@@ -280,7 +290,7 @@ fn run_with_checkpoints(
         eprintln!("resuming from {}: {done} of {} blocks done", path.display(), blocks.len());
     }
     let progress = Progress::new(engine.blocks.winds);
-    let mut saver = Saver { path, identity, every_s: checkpoint_s, last: Instant::now() };
+    let mut saver = Saver { path, identity, every_s: checkpoint_s, last: Instant::now(), last_save_s: 0.0 };
     // A save can only come between chunks, and each chunk's end waits for its slowest
     // block: about eight chunks per run, of one to sixteen blocks per thread, and the
     // same number for every thread (a chunk of 13 blocks on 2 threads would end with

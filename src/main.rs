@@ -67,8 +67,9 @@ enum Command {
         /// Print the summary as JSON.
         #[arg(long)]
         json: bool,
-        /// Least seconds between checkpoints, which let the same command resume after a crash.
-        #[arg(long, default_value_t = 10.0)]
+        /// Least seconds between checkpoints, which let the same command resume after a crash
+        /// (and at least 19 times the last save's duration, so saving stays under 5 %).
+        #[arg(long, default_value_t = 60.0)]
         checkpoint_s: f64,
     },
     /// Cut the ensemble into K shards of whole blocks; write the plan, its envelope
