@@ -147,7 +147,7 @@ impl CellLayout {
 
     /// One cell's layout from its pilot values (sorted in place).
     fn cell_plan(values: &mut [f64], percentiles: &[f64], winds: u64, is_min: bool) -> CellPlan {
-        values.sort_unstable_by(f64::total_cmp);
+        sort_total(values);
         let n = values.len();
         let shift = values.iter().sum::<f64>() / n as f64;
         let mut tail = 0;
@@ -323,6 +323,18 @@ impl CellLayout {
                 // Half-open [lo, hi), clipped to the values the cell holds.
                 (lo.max(range[0]), hi.next_down().min(range[1]), acc.counts[c] as u64)
             })
+    }
+}
+
+/// Sort in [`f64::total_cmp`]'s order, as integers: that order is the integer order of
+/// each value's bits with the others than the sign flipped for negative values (the same
+/// map undoes it), and integers sort about twice as fast as through the comparison.
+fn sort_total(values: &mut [f64]) {
+    let key = |bits: u64| bits ^ ((((bits as i64) >> 63) as u64) >> 1);
+    let mut keys: Vec<i64> = values.iter().map(|v| key(v.to_bits()) as i64).collect();
+    keys.sort_unstable();
+    for (v, k) in values.iter_mut().zip(keys) {
+        *v = f64::from_bits(key(k as u64));
     }
 }
 
@@ -733,6 +745,22 @@ mod tests {
         // inside it exact.
         let atom: Vec<f64> = (0..n).map(|i| if i % 4 == 1 { 0.0 } else { normal.sample(&mut rng) - 3e7 }).collect();
         check("atom", atom, true);
+    }
+
+    #[test]
+    fn integer_sort_is_total_cmp_order() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let normal = Normal::new(0.0, 1e3).unwrap();
+        let mut values: Vec<f64> = (0..5000).map(|_| normal.sample(&mut rng)).collect();
+        values.extend([0.0, -0.0, f64::MIN_POSITIVE / 4.0, -f64::MIN_POSITIVE / 4.0, f64::INFINITY, -f64::INFINITY]);
+        values.extend([1.5, 1.5, -2.0, -2.0]);
+        let mut expected = values.clone();
+        expected.sort_by(f64::total_cmp);
+        sort_total(&mut values);
+        assert_eq!(
+            values.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+            expected.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+        );
     }
 
     #[test]

@@ -425,13 +425,13 @@ impl<'a> Engine<'a> {
                 )
                 .collect()
         });
-        let mut pilot = vec![Vec::with_capacity(indices.len()); cells];
-        for chunk in per_chunk {
-            for (cell, values) in chunk.into_iter().enumerate() {
-                pilot[cell].extend(values);
-            }
-        }
-        pilot
+        // Each cell's values in index order, the cells side by side.
+        threads.install(|| {
+            (0..cells)
+                .into_par_iter()
+                .map(|cell| per_chunk.iter().flat_map(|chunk| chunk[cell].iter().copied()).collect())
+                .collect()
+        })
     }
 
     /// The envelope layout from the pilot, or `None` when the ensemble is no larger than
