@@ -79,14 +79,26 @@ impl GridSampling {
         let (bottom, top) = (*x.first()?, *x.last()?);
         let lo = self.grid.partition_point(|&g| g < bottom);
         let mut next = lo;
-        // The profile's rows that are not grid points.
+        // The profile's rows that are not grid points. Long runs of rows are grid points:
+        // a run of them is checked at once (a comparison of slices, which vectorises).
+        const RUN: usize = 64;
         let mut inserted = Vec::new();
-        for (r, &v) in x.iter().enumerate() {
-            match self.grid.get(next) {
-                Some(&g) if g == v => next += 1,
-                Some(&g) if g < v => return None,
-                _ => inserted.push(r),
+        let mut r = 0;
+        while r < x.len() {
+            if let (Some(rows), Some(points)) = (x.get(r..r + RUN), self.grid.get(next..next + RUN))
+                && rows.iter().zip(points).fold(true, |same, (a, b)| same & (a == b))
+            {
+                (r, next) = (r + RUN, next + RUN);
+                continue;
             }
+            for (r, &v) in x.iter().enumerate().skip(r).take(RUN) {
+                match self.grid.get(next) {
+                    Some(&g) if g == v => next += 1,
+                    Some(&g) if g < v => return None,
+                    _ => inserted.push(r),
+                }
+            }
+            r += RUN;
         }
         // Altitudes at or below the bottom row, strictly inside, at or above the top row.
         let first_inside = self.xs.partition_point(|&h| h <= bottom);
@@ -190,6 +202,25 @@ mod tests {
                 }
             }
         }
+        // Long profiles (rows compared in runs): points inserted inside runs and at their
+        // ends, and a grid point missing far from the start.
+        let long: Vec<f64> = (0..=400).map(|i| 25.0 * i as f64).collect();
+        let xs: Vec<f64> = (0..700).map(|k| 3.0 + 14.1 * k as f64).collect();
+        let sampling_long = GridSampling::new(&long, &xs).expect("increasing altitudes");
+        let mut x: Vec<f64> = long[5..390].to_vec();
+        x.extend([1000.5, 64.0 * 25.0 + 1.0, 128.0 * 25.0 - 0.5, 9000.25]);
+        x.sort_by(f64::total_cmp);
+        let column: Vec<f64> = x.iter().map(|&h| (h * 0.003).cos() * 4.0).collect();
+        let table = LinearTable::new(x.clone(), vec![column]);
+        let on = sampling_long.on_grid(&x).expect("grid points kept");
+        let mut out = vec![0.0; xs.len()];
+        sampling_long.sample_column(&table, &on, 0, 0..xs.len(), &mut out, 1, &mut 0);
+        for (k, &h) in xs.iter().enumerate() {
+            assert_eq!(out[k].to_bits(), table.eval(0, h).to_bits(), "h = {h} on the long grid");
+        }
+        let mut gap = long[5..390].to_vec();
+        gap.remove(300);
+        assert_eq!(sampling_long.on_grid(&gap), None, "a missing grid point past the first runs");
         let mut missing = grid[0..10].to_vec();
         missing.remove(5);
         assert_eq!(sampling.on_grid(&missing), None);
