@@ -14,6 +14,8 @@ fn wind(c: &mut Criterion) {
     let setup = Setup::load(ConfigSource::File(config)).expect("configs/w1.toml loads");
     let ensemble = setup.ensemble(None, None).expect("the W1 ensemble");
     let prop = setup.propagator(setup.method);
+    // The trajectory's altitudes located on the ensemble's grid once, as a run does.
+    let on_grid = prop.grid_sampling(ensemble.grid().points_m());
     let mut lanes = vec![0.0; prop.times() * prop.m * LANES];
     let mut index = 0u64;
     let mut group = c.benchmark_group("wind");
@@ -25,7 +27,7 @@ fn wind(c: &mut Criterion) {
                 let member = ensemble.member(index).expect("a member");
                 Some(plane_wind(&setup, &member.profile, ensemble.coverage()).expect("covers the flight"))
             });
-            prop.sample_winds(&winds.each_ref().map(Option::as_ref), &mut lanes);
+            prop.sample_winds(on_grid.as_ref(), &winds.each_ref().map(Option::as_ref), &mut lanes);
         })
     });
     group.finish();
