@@ -16,6 +16,7 @@ mod sampling;
 mod schedule;
 
 use nalgebra::DMatrix;
+use rayon::prelude::*;
 
 pub use kernel::{GROUPS, LANES, LaneBuffers, Peak, window_count};
 pub use sampling::{GridSampling, OnGrid};
@@ -174,77 +175,98 @@ impl Propagator {
         let (n, m, p) = (model.n(), model.m(), model.p());
         let h = grid.step_s;
         let k_total = grid.steps;
+        let a_at = |t: f64| model.eval(t).a;
+        // Subintervals are independent: built side by side, then laid out in time order.
+        let starts: Vec<(usize, usize)> = schedule
+            .lengths
+            .iter()
+            .scan(0usize, |k0, &len| {
+                let start = *k0;
+                *k0 += len;
+                Some((start, len))
+            })
+            .collect();
+        let subintervals: Vec<[Vec<f64>; 3]> = starts
+            .into_par_iter()
+            .map(|(k0, len)| {
+                let (mut phi, mut gamma0, mut gamma1) =
+                    (Vec::with_capacity(len * n * n), Vec::with_capacity(len * n * m), Vec::with_capacity(len * n * m));
+                let t0 = grid.time(k0);
+                let tau = len as f64 * h;
+                let a0 = a_at(t0);
+                let a1 = a_at(t0 + tau);
+                // α_i = (1/τ)∫A dt by Simpson's rule (paper, after eq. 21).
+                let alpha = (&a0 + a_at(t0 + 0.5 * tau) * 4.0 + &a1) / 6.0;
+                let mean_integrals = (method == Method::Mean).then(|| StepIntegrals::new(&alpha, h));
+                let psi_taylor = if method == Method::Second {
+                    psi_derivatives(&alpha, &(&a0 - &alpha), &((&a1 - &a0) / tau), series_order)
+                } else {
+                    Vec::new()
+                };
+                // Homogeneous transition from the subinterval start to s = j·h, j = 0..=len.
+                let from_start = |j: usize| -> DMatrix<f64> {
+                    let s = j as f64 * h;
+                    match method {
+                        Method::Mean => unreachable!("mean uses e^{{α h}} directly"),
+                        Method::Second => {
+                            let mut psi = DMatrix::identity(n, n);
+                            let mut power = 1.0;
+                            for (j, coefficient) in psi_taylor.iter().enumerate().skip(1) {
+                                power *= s / j as f64;
+                                psi += coefficient * power;
+                            }
+                            (&alpha * s).exp() * psi
+                        }
+                        Method::Magnus4 => {
+                            let end = a_at(t0 + s);
+                            let omega = (&a0 + a_at(t0 + 0.5 * s) * 4.0 + &end) * (s / 6.0)
+                                + (&end * &a0 - &a0 * &end) * (s * s / 12.0);
+                            omega.exp()
+                        }
+                    }
+                };
+                let mut h_prev = DMatrix::identity(n, n);
+                let mut b_start = model.eval(t0).b;
+                for j in 0..len {
+                    let tk = grid.time(k0 + j);
+                    let b_end = model.eval(tk + h).b;
+                    let (step_phi, (g0, g1)) = match &mean_integrals {
+                        Some(mean) => (mean.phi.clone(), mean.forcing(&b_start, &b_end)),
+                        None => {
+                            // Φ_k = H(s+h) H(s)^{-1}: products over a subinterval telescope, so
+                            // every output time carries the method's accuracy from its start.
+                            let h_next = from_start(j + 1);
+                            let inv = h_prev.clone().try_inverse().expect("transition matrices are invertible");
+                            let step_phi = &h_next * inv;
+                            h_prev = h_next;
+                            let forcing = StepIntegrals::new(&a_at(tk + 0.5 * h), h).forcing(&b_start, &b_end);
+                            (step_phi, forcing)
+                        }
+                    };
+                    push_row_major(&mut phi, &step_phi);
+                    push_row_major(&mut gamma0, &g0);
+                    push_row_major(&mut gamma1, &g1);
+                    b_start = b_end;
+                }
+                [phi, gamma0, gamma1]
+            })
+            .collect();
         let mut phi = Vec::with_capacity(k_total * n * n);
         let mut gamma0 = Vec::with_capacity(k_total * n * m);
         let mut gamma1 = Vec::with_capacity(k_total * n * m);
-        let a_at = |t: f64| model.eval(t).a;
-        let mut k0 = 0usize;
-        for &len in &schedule.lengths {
-            let t0 = grid.time(k0);
-            let tau = len as f64 * h;
-            let a0 = a_at(t0);
-            let a1 = a_at(t0 + tau);
-            // α_i = (1/τ)∫A dt by Simpson's rule (paper, after eq. 21).
-            let alpha = (&a0 + a_at(t0 + 0.5 * tau) * 4.0 + &a1) / 6.0;
-            let mean_integrals = (method == Method::Mean).then(|| StepIntegrals::new(&alpha, h));
-            let psi_taylor = if method == Method::Second {
-                psi_derivatives(&alpha, &(&a0 - &alpha), &((&a1 - &a0) / tau), series_order)
-            } else {
-                Vec::new()
-            };
-            // Homogeneous transition from the subinterval start to s = j·h, j = 0..=len.
-            let from_start = |j: usize| -> DMatrix<f64> {
-                let s = j as f64 * h;
-                match method {
-                    Method::Mean => unreachable!("mean uses e^{{α h}} directly"),
-                    Method::Second => {
-                        let mut psi = DMatrix::identity(n, n);
-                        let mut power = 1.0;
-                        for (j, coefficient) in psi_taylor.iter().enumerate().skip(1) {
-                            power *= s / j as f64;
-                            psi += coefficient * power;
-                        }
-                        (&alpha * s).exp() * psi
-                    }
-                    Method::Magnus4 => {
-                        let end = a_at(t0 + s);
-                        let omega = (&a0 + a_at(t0 + 0.5 * s) * 4.0 + &end) * (s / 6.0)
-                            + (&end * &a0 - &a0 * &end) * (s * s / 12.0);
-                        omega.exp()
-                    }
-                }
-            };
-            let mut h_prev = DMatrix::identity(n, n);
-            let mut b_start = model.eval(t0).b;
-            for j in 0..len {
-                let tk = grid.time(k0 + j);
-                let b_end = model.eval(tk + h).b;
-                let (step_phi, (g0, g1)) = match &mean_integrals {
-                    Some(mean) => (mean.phi.clone(), mean.forcing(&b_start, &b_end)),
-                    None => {
-                        // Φ_k = H(s+h) H(s)^{-1}: products over a subinterval telescope, so
-                        // every output time carries the method's accuracy from its start.
-                        let h_next = from_start(j + 1);
-                        let inv = h_prev.clone().try_inverse().expect("transition matrices are invertible");
-                        let step_phi = &h_next * inv;
-                        h_prev = h_next;
-                        let forcing = StepIntegrals::new(&a_at(tk + 0.5 * h), h).forcing(&b_start, &b_end);
-                        (step_phi, forcing)
-                    }
-                };
-                push_row_major(&mut phi, &step_phi);
-                push_row_major(&mut gamma0, &g0);
-                push_row_major(&mut gamma1, &g1);
-                b_start = b_end;
-            }
-            k0 += len;
+        for [p0, g0, g1] in subintervals {
+            phi.extend(p0);
+            gamma0.extend(g0);
+            gamma1.extend(g1);
         }
         let row = n + m + 1;
+        // The model at every output time (side by side), then its rows output-major.
+        let at_times: Vec<_> = (0..=k_total)
+            .into_par_iter()
+            .map(|k| (model.eval(grid.time(k)), model.altitude_at(grid.time(k))))
+            .collect();
         let mut outputs = vec![0.0; p * (k_total + 1) * row];
-        let mut altitude_m = Vec::with_capacity(k_total + 1);
-        for k in 0..=k_total {
-            let t = grid.time(k);
-            let mats = model.eval(t);
+        for (k, (mats, _)) in at_times.iter().enumerate() {
             for j in 0..p {
                 let at = (j * (k_total + 1) + k) * row;
                 let out = &mut outputs[at..at + row];
@@ -252,8 +274,8 @@ impl Propagator {
                 (0..m).for_each(|q| out[n + q] = mats.d[(j, q)]);
                 out[n + m] = mats.offset[j];
             }
-            altitude_m.push(model.altitude_at(t));
         }
+        let altitude_m = at_times.into_iter().map(|(_, h)| h).collect();
         Propagator { grid, n, m, p, altitude_m, z0, phi, gamma0, gamma1, outputs }
     }
 
