@@ -412,9 +412,23 @@ pub fn read_into(path: &Path, expected: &Identity, state: &mut RunState) -> Resu
 /// Like [`read_into`], but the envelope counts are returned to be added later (see
 /// [`SparseCounts`]) instead of added to `state`, which may then hold tails alone.
 pub fn read_deferred(path: &Path, expected: &Identity, state: &mut RunState) -> Result<Option<SparseCounts>> {
-    let bytes =
-        std::fs::read(path).map_err(|e| Error::Input(format!("cannot read partial {}: {e}", path.display())))?;
-    let mut r = Reader { path, kind: "partial", bytes: &bytes, at: 0 };
+    read_deferred_with(path, expected, state, &mut Vec::new())
+}
+
+/// [`read_deferred`] into `buffer` (its allocation reused when partials are read one
+/// after another: fresh pages for every file cost a fault each).
+pub fn read_deferred_with(
+    path: &Path,
+    expected: &Identity,
+    state: &mut RunState,
+    buffer: &mut Vec<u8>,
+) -> Result<Option<SparseCounts>> {
+    use std::io::Read;
+    let cannot = |e: std::io::Error| Error::Input(format!("cannot read partial {}: {e}", path.display()));
+    buffer.clear();
+    std::fs::File::open(path).and_then(|mut f| f.read_to_end(buffer)).map_err(cannot)?;
+    let bytes = &buffer[..];
+    let mut r = Reader { path, kind: "partial", bytes, at: 0 };
     r.bytes = r.checked(MAGIC)?;
     r.take(MAGIC.len())?;
     let n = r.len()?;

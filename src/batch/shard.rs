@@ -220,6 +220,7 @@ impl<'a> Planned<'a> {
                 let mut state = RunState::without_counters(self.layout.clone());
                 let mut missing = Vec::new();
                 let mut sparse = Vec::new();
+                let mut buffer = Vec::new();
                 for &(k, blocks) in group {
                     let path = shard_partial(dir, k);
                     if !path.exists() {
@@ -227,7 +228,7 @@ impl<'a> Planned<'a> {
                         continue;
                     }
                     let before = state.blocks.len();
-                    sparse.extend(partial::read_deferred(&path, &self.identity, &mut state)?);
+                    sparse.extend(partial::read_deferred_with(&path, &self.identity, &mut state, &mut buffer)?);
                     if state.blocks.len() - before != blocks.clone().count()
                         || blocks.clone().any(|b| !state.blocks.contains_key(&b))
                     {
