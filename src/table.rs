@@ -161,6 +161,14 @@ pub fn check_increasing(path: &Path, column: &str, values: &[f64], lines: &[u64]
     Ok(())
 }
 
+/// `col` at weight `f` of the way from row `i` to row `i + 1`: row `i` itself at weight 0
+/// (row `i + 1` need not exist then). Every interpolation of a table goes through here, so
+/// every way of sampling one gives the same bits.
+#[inline]
+pub(crate) fn between(col: &[f64], i: usize, f: f64) -> f64 {
+    if f == 0.0 { col[i] } else { col[i] + f * (col[i + 1] - col[i]) }
+}
+
 /// Several columns sampled at one increasing abscissa, linear between rows.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LinearTable {
@@ -200,15 +208,14 @@ impl LinearTable {
     pub fn eval_into(&self, x: f64, out: &mut [f64]) {
         let (i, f) = self.locate(x);
         for (o, col) in out.iter_mut().zip(&self.columns) {
-            *o = if f == 0.0 { col[i] } else { col[i] + f * (col[i + 1] - col[i]) };
+            *o = between(col, i, f);
         }
     }
 
     /// One column at `x`, linear between rows.
     pub fn eval(&self, column: usize, x: f64) -> f64 {
         let (i, f) = self.locate(x);
-        let col = &self.columns[column];
-        if f == 0.0 { col[i] } else { col[i] + f * (col[i + 1] - col[i]) }
+        between(&self.columns[column], i, f)
     }
 
     /// `column` at every `xs[k]`, into `out[k * stride]`: the same values as [`Self::eval`],
@@ -247,7 +254,7 @@ impl LinearTable {
                     *i -= 1;
                 }
                 let f = (xk - x[*i]) / (x[*i + 1] - x[*i]);
-                if f == 0.0 { col[*i] } else { col[*i] + f * (col[*i + 1] - col[*i]) }
+                between(col, *i, f)
             }
         };
         for k in 0..run {

@@ -11,7 +11,7 @@
 
 use std::ops::Range;
 
-use crate::table::LinearTable;
+use crate::table::{LinearTable, between};
 
 /// The trajectory's altitudes located once on a grid.
 #[derive(Debug, Clone)]
@@ -147,7 +147,7 @@ impl GridSampling {
                 Read::Grid { shift } => {
                     for ((o, &b), &f) in out.zip(&self.below[ks.clone()]).zip(&self.weight[ks.clone()]) {
                         let i = (b as isize + shift) as usize;
-                        *o = if f == 0.0 { col[i] } else { col[i] + f * (col[i + 1] - col[i]) };
+                        *o = between(col, i, f);
                     }
                 }
             }
