@@ -226,11 +226,11 @@ fn kernel<DN: Dim, DM: Dim>(
                 // One output's rows, states and winds over the window: three streams
                 // walked in step, whose lengths (from the dimensions) the compiler knows.
                 let rows = t.outputs[t.output_row(first, j)..].chunks_exact(row_len).take(len);
-                let zs = states.chunks_exact(dn.get());
-                let ws = wind[first * m * LANES..].chunks_exact(dm.get() * LANES);
+                let zs = states.chunks_exact(n);
+                let ws = wind[first * m * LANES..].chunks_exact(m * LANES);
                 for ((row, z), wk) in rows.zip(zs).zip(ws) {
-                    let (cj, dj) = (&row[..dn.get()], &row[dn.get()..dn.get() + dm.get()]);
-                    let mut u = [row[dn.get() + dm.get()]; LANES];
+                    let (cj, dj) = (&row[..n], &row[n..n + m]);
+                    let mut u = [row[n + m]; LANES];
                     for (&cji, zi) in cj.iter().zip(z) {
                         for l in 0..LANES {
                             u[l] += cji * zi[l];

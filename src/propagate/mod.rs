@@ -318,7 +318,7 @@ impl Propagator {
         assert!(on_grid.is_none_or(|s| s.len() == times), "grid sampling made for this propagator");
         let placed: Vec<Option<OnGrid>> =
             winds.iter().map(|w| on_grid.zip(w.as_ref()).and_then(|(s, w)| s.on_grid(&w.table.x))).collect();
-        // Per lane and input: the search cursor, or the inserted points passed.
+        // Per lane and input: the search cursor, or the first run of `on_grid` not yet read.
         let mut cursors = vec![0; lanes * m];
         for piece in 0..times.div_ceil(PIECE) {
             let range = piece * PIECE..((piece + 1) * PIECE).min(times);
