@@ -610,21 +610,28 @@ pub struct PendingBins {
     found: Vec<u16>,
 }
 
+/// One count for each of `bins` (numbered from the cell's counter `first`).
+fn add_bins(counts: &mut [u32], first: usize, bins: &[u16]) {
+    for &b in bins {
+        counts[first + b as usize] += 1;
+    }
+}
+
 impl PendingBins {
     /// Nothing held, for `cells` cells.
     pub fn new(cells: usize) -> PendingBins {
         PendingBins { held: vec![0; cells * PENDING_PER_CELL], len: vec![0; cells], found: Vec::new() }
     }
 
-    /// Hold the bins just found for `cell`, first adding those held when there is no room.
+    /// Hold the bins just found for `cell`, first adding those held when there is no room
+    /// (and adding the found ones at once when they alone would not fit).
     fn hold(&mut self, layout: &CellLayout, cell: usize, counts: &mut [u32]) {
-        let (len, found) = (self.len[cell] as usize, self.found.len());
-        if len + found > PENDING_PER_CELL {
+        let found = self.found.len();
+        if self.len[cell] as usize + found > PENDING_PER_CELL {
             self.add(layout, cell, counts);
         }
         if found > PENDING_PER_CELL {
-            let first = layout.first_counter(cell);
-            self.found.iter().for_each(|&b| counts[first + b as usize] += 1);
+            add_bins(counts, layout.first_counter(cell), &self.found);
             return;
         }
         let len = self.len[cell] as usize;
@@ -635,11 +642,8 @@ impl PendingBins {
 
     /// Add the bins held for `cell` to its counters.
     fn add(&mut self, layout: &CellLayout, cell: usize, counts: &mut [u32]) {
-        let first = layout.first_counter(cell);
         let at = cell * PENDING_PER_CELL;
-        for &b in &self.held[at..at + self.len[cell] as usize] {
-            counts[first + b as usize] += 1;
-        }
+        add_bins(counts, layout.first_counter(cell), &self.held[at..at + self.len[cell] as usize]);
         self.len[cell] = 0;
     }
 
