@@ -399,7 +399,7 @@ pub fn read(path: &Path, expected: &Identity, layout: Option<Arc<CellLayout>>) -
 /// it to `state` (counts in place, so merging many partials allocates nothing per
 /// partial). On an error `state` is incomplete and must be dropped.
 pub fn read_into(path: &Path, expected: &Identity, state: &mut RunState) -> Result<()> {
-    let sparse = read_deferred(path, expected, state)?;
+    let sparse = read_deferred(path, expected, state, &mut Vec::new())?;
     if let (Some(sparse), Some(c)) = (sparse, state.counts.as_mut()) {
         let len = c.counts.len();
         for section in 0..SECTIONS {
@@ -411,13 +411,9 @@ pub fn read_into(path: &Path, expected: &Identity, state: &mut RunState) -> Resu
 
 /// Like [`read_into`], but the envelope counts are returned to be added later (see
 /// [`SparseCounts`]) instead of added to `state`, which may then hold tails alone.
-pub fn read_deferred(path: &Path, expected: &Identity, state: &mut RunState) -> Result<Option<SparseCounts>> {
-    read_deferred_with(path, expected, state, &mut Vec::new())
-}
-
-/// [`read_deferred`] into `buffer` (its allocation reused when partials are read one
-/// after another: fresh pages for every file cost a fault each).
-pub fn read_deferred_with(
+/// The file is read into `buffer`, whose allocation a caller reading partials one after
+/// another reuses (fresh pages for every file cost a fault each).
+pub fn read_deferred(
     path: &Path,
     expected: &Identity,
     state: &mut RunState,

@@ -228,7 +228,7 @@ impl<'a> Planned<'a> {
                         continue;
                     }
                     let before = state.blocks.len();
-                    sparse.extend(partial::read_deferred_with(&path, &self.identity, &mut state, &mut buffer)?);
+                    sparse.extend(partial::read_deferred(&path, &self.identity, &mut state, &mut buffer)?);
                     if state.blocks.len() - before != blocks.clone().count()
                         || blocks.clone().any(|b| !state.blocks.contains_key(&b))
                     {
