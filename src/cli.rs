@@ -324,7 +324,7 @@ pub fn run(config: &Path, opts: &RunOptions) -> Result<()> {
     let start = Instant::now();
     let layout = engine.layout(&pool);
     let pilot_s = start.elapsed().as_secs_f64();
-    let identity = partial::identity(&engine, layout.as_deref());
+    let identity = partial::identity(&engine, partial::layout_hash(layout.as_deref()));
     let mut state = if resuming { partial::read(&checkpoint, &identity, layout)? } else { RunState::new(layout) };
     let all: Vec<u64> = (0..engine.blocks.count()).collect();
     run_with_checkpoints(&engine, &pool, &all, &mut state, &checkpoint, &identity, opts.checkpoint_s)?;

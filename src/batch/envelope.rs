@@ -32,7 +32,7 @@
 
 use multiversion::multiversion;
 
-use crate::reduce::percentile::lerp;
+use crate::reduce::percentile::{lerp, sort_total};
 
 /// Winds in the pilot.
 pub const PILOT_WINDS: u64 = 2048;
@@ -273,69 +273,52 @@ impl CellLayout {
             }
         }
         let mut pending = pending.into_iter().peekable();
+        let (e0, e1) = (self.first_edge[cell] as usize, self.first_edge[cell + 1] as usize);
+        let (edges, edge_counter) = (&self.edges[e0..e1], &self.edge_counter[e0..e1]);
         let mut below = 0u64;
-        for (lo, hi, c) in self.bins(cell, acc, range) {
-            if pending.peek().is_none() {
-                break;
+        for g in 0..edges.len() - 1 {
+            let Some(&(_, rank)) = pending.peek() else { break };
+            let bins = edge_counter[g] as usize..edge_counter[g + 1] as usize;
+            // A spacing below the next rank wanted is passed by its total alone.
+            let total: u64 = acc.counts[bins.clone()].iter().map(|&c| c as u64).sum();
+            if rank >= (below + total) as f64 {
+                below += total;
+                continue;
             }
-            while let Some(&(i, rank)) = pending.peek() {
-                if rank >= (below + c) as f64 {
-                    break;
+            for (lo, hi, c) in spacing_bins(edges[g], edges[g + 1], &acc.counts[bins], range) {
+                while let Some(&(i, rank)) = pending.peek() {
+                    if rank >= (below + c) as f64 {
+                        break;
+                    }
+                    let inside = ((rank - below as f64 + 0.5) / c as f64).min(1.0);
+                    out[i] = if lo == hi { (lo, 0) } else { (lo + inside * (hi - lo), c) };
+                    pending.next();
                 }
-                let inside = ((rank - below as f64 + 0.5) / c as f64).min(1.0);
-                out[i] = if lo == hi { (lo, 0) } else { (lo + inside * (hi - lo), c) };
-                pending.next();
+                below += c;
             }
-            below += c;
         }
         out
     }
-
-    /// The non-empty bins of `cell` in increasing order: the smallest and largest value
-    /// each can hold (inside the cell's `range`) and its count.
-    fn bins<'a>(
-        &'a self,
-        cell: usize,
-        acc: &'a EnvelopeCounts,
-        range: [f64; 2],
-    ) -> impl Iterator<Item = (f64, f64, u64)> + 'a {
-        let (e0, e1) = (self.first_edge[cell] as usize, self.first_edge[cell + 1] as usize);
-        let edges = &self.edges[e0..e1];
-        let edge_counter = &self.edge_counter[e0..e1];
-        (0..edges.len() - 1)
-            .flat_map(move |g| {
-                let first = edge_counter[g] as usize;
-                let sub = edge_counter[g + 1] as usize - first;
-                let (bottom, top) = (edges[g], edges[g + 1]);
-                let at = move |j: usize| {
-                    if j == 0 {
-                        bottom
-                    } else if j == sub {
-                        top
-                    } else {
-                        bottom + j as f64 / sub as f64 * (top - bottom)
-                    }
-                };
-                (0..sub).map(move |j| (at(j), at(j + 1), first + j))
-            })
-            .filter(move |&(_, _, c)| acc.counts[c] > 0)
-            .map(move |(lo, hi, c)| {
-                // Half-open [lo, hi), clipped to the values the cell holds.
-                (lo.max(range[0]), hi.next_down().min(range[1]), acc.counts[c] as u64)
-            })
-    }
 }
 
-/// Sort in [`f64::total_cmp`]'s order, as integers: that order is the integer order of
-/// each value's bits with the others than the sign flipped for negative values (the same
-/// map undoes it), and integers sort about twice as fast as through the comparison.
-fn sort_total(values: &mut [f64]) {
-    let key = |bits: u64| bits ^ ((((bits as i64) >> 63) as u64) >> 1);
-    let mut keys: Vec<i64> = values.iter().map(|v| key(v.to_bits()) as i64).collect();
-    keys.sort_unstable();
-    for (v, k) in values.iter_mut().zip(keys) {
-        *v = f64::from_bits(key(k as u64));
-    }
+/// The non-empty bins of the spacing `[bottom, top)` whose equal bins have `counts`, in
+/// increasing order: the smallest and largest value each can hold (inside the cell's
+/// `range`) and its count.
+fn spacing_bins(bottom: f64, top: f64, counts: &[u32], range: [f64; 2]) -> impl Iterator<Item = (f64, f64, u64)> + '_ {
+    let sub = counts.len();
+    let at = move |j: usize| {
+        if j == 0 {
+            bottom
+        } else if j == sub {
+            top
+        } else {
+            bottom + j as f64 / sub as f64 * (top - bottom)
+        }
+    };
+    counts.iter().enumerate().filter(|&(_, &c)| c > 0).map(move |(j, &c)| {
+        // Half-open [lo, hi), clipped to the values the cell holds.
+        (at(j).max(range[0]), at(j + 1).next_down().min(range[1]), c as u64)
+    })
 }
 
 /// Values whose searches [`count_bins`] interleaves.
@@ -471,10 +454,15 @@ impl Tail {
         Tail { is_min, threshold, values: Vec::new() }
     }
 
+    /// Whether `v` is at or beyond the threshold (a candidate for the tail).
+    #[inline]
+    fn beyond(&self, v: f64) -> bool {
+        if self.is_min { v <= self.threshold } else { v >= self.threshold }
+    }
+
     #[inline]
     fn push(&mut self, v: f64, k: usize) {
-        let beyond = if self.is_min { v <= self.threshold } else { v >= self.threshold };
-        if beyond {
+        if self.beyond(v) {
             self.values.push(v);
             if self.values.len() >= 2 * k {
                 self.cut(k);
@@ -519,26 +507,38 @@ impl Tail {
         *self = Tail::new(self.is_min);
     }
 
-    /// The `k` most extreme kept values (unordered): all a tail of size `k` needs.
+    /// The `k` most extreme kept values, most extreme first: all a tail of size `k` needs.
     pub fn most_extreme(&self, k: usize) -> Vec<f64> {
         let mut tail = self.clone();
         tail.cut(k);
+        tail.values.sort_unstable_by(extreme_first(self.is_min));
         tail.values
     }
 
-    /// Add `values` (another tail's, or a saved partial's) to a tail of size `k`.
-    pub fn merge_values(&mut self, values: impl IntoIterator<Item = f64>, k: usize) {
+    /// Add `values` (another tail's) to a tail of size `k`.
+    pub fn merge_values(&mut self, values: &[f64], k: usize) {
+        self.push_all(values, k);
+    }
+
+    /// Add `values` given most extreme first (a saved partial's, see [`Self::most_extreme`])
+    /// to a tail of size `k`: the first that is not beyond the threshold ends it, since
+    /// the rest are less extreme still and the threshold only rises.
+    pub fn merge_most_extreme_first(&mut self, values: impl IntoIterator<Item = f64>, k: usize) {
         for v in values {
+            if !self.beyond(v) {
+                break;
+            }
             self.push(v, k);
         }
     }
 
     /// The q-quantile of the full sample of n values, from its kept end.
     fn quantile(&self, q: f64, n: u64, k: usize) -> f64 {
-        let mut kept = self.values.clone();
-        kept.sort_by(extreme_first(self.is_min));
-        kept.truncate(k);
-        kept.sort_by(f64::total_cmp);
+        // Ascending: the most extreme first is already so for minima.
+        let mut kept = self.most_extreme(k);
+        if !self.is_min {
+            kept.reverse();
+        }
         // Rank r of the full ascending sample: the smallest values for minima, the
         // largest (the last `len` ranks) for maxima.
         let skipped = if self.is_min { 0 } else { n as usize - kept.len() };
@@ -581,7 +581,7 @@ impl EnvelopeCounts {
             *a += b;
         }
         for (cell, (a, b)) in self.tails.iter_mut().zip(&other.tails).enumerate() {
-            a.merge_values(b.values.iter().copied(), layout.tail[cell] as usize);
+            a.merge_values(&b.values, layout.tail[cell] as usize);
         }
     }
 }
@@ -749,22 +749,6 @@ mod tests {
         // inside it exact.
         let atom: Vec<f64> = (0..n).map(|i| if i % 4 == 1 { 0.0 } else { normal.sample(&mut rng) - 3e7 }).collect();
         check("atom", atom, true);
-    }
-
-    #[test]
-    fn integer_sort_is_total_cmp_order() {
-        let mut rng = ChaCha8Rng::seed_from_u64(3);
-        let normal = Normal::new(0.0, 1e3).unwrap();
-        let mut values: Vec<f64> = (0..5000).map(|_| normal.sample(&mut rng)).collect();
-        values.extend([0.0, -0.0, f64::MIN_POSITIVE / 4.0, -f64::MIN_POSITIVE / 4.0, f64::INFINITY, -f64::INFINITY]);
-        values.extend([1.5, 1.5, -2.0, -2.0]);
-        let mut expected = values.clone();
-        expected.sort_by(f64::total_cmp);
-        sort_total(&mut values);
-        assert_eq!(
-            values.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
-            expected.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
-        );
     }
 
     #[test]

@@ -6,7 +6,7 @@ use super::envelope::levels;
 use super::run::{BlockOutcome, Engine, EnvelopeData, RunResult};
 use crate::error::Result;
 use crate::io::{Column, Provenance, write_parquet, write_parquet_batches};
-use crate::reduce::{lower_bound_index, min_n_for_bound, percentile_sorted, upper_bound_index};
+use crate::reduce::{lower_bound_index, min_n_for_bound, percentile_sorted, sort_total, upper_bound_index};
 
 /// Column name of a percentile: 0.99865 → `p99_865`.
 pub fn percentile_name(q: f64) -> String {
@@ -39,18 +39,27 @@ pub struct DesignLoad {
 /// Design loads: percentiles of each wind's peak, exact from sorting all N peaks, with
 /// distribution-free order-statistic bounds. For `min`, percentile q is read at 1 − q.
 pub fn design_loads(engine: &Engine, result: &RunResult) -> Vec<DesignLoad> {
+    use rayon::prelude::*;
     let p = engine.propagator.p;
     let mut out = Vec::with_capacity(2 * p);
     let conf = engine.settings.confidence;
+    // Every output's maxima and minima (failed winds' NaN left out), gathered in one pass
+    // over the peaks (wind-major, megabytes per output), then sorted side by side.
+    let winds: usize = result.outcomes.iter().map(|b| b.sources.len()).sum();
+    let mut sorted = vec![Vec::with_capacity(winds); 2 * p];
+    for peaks in result.outcomes.iter().flat_map(|b| b.peaks.chunks(p)) {
+        for (j, peak) in peaks.iter().enumerate() {
+            for (x, v) in [peak.max, peak.min].into_iter().enumerate() {
+                if !v.is_nan() {
+                    sorted[2 * j + x].push(v);
+                }
+            }
+        }
+    }
+    sorted.par_iter_mut().for_each(|v| sort_total(v));
     for (j, o) in engine.setup.model.outputs.iter().enumerate() {
         for (x, &extreme) in EXTREMES.iter().enumerate() {
-            let mut v: Vec<f64> = result
-                .outcomes
-                .iter()
-                .flat_map(|b| b.peaks.chunks(p).map(move |peaks| if x == 0 { peaks[j].max } else { peaks[j].min }))
-                .filter(|v| !v.is_nan())
-                .collect();
-            v.sort_by(f64::total_cmp);
+            let v = &sorted[2 * j + x];
             let n = v.len();
             let percentiles = engine
                 .settings
@@ -62,9 +71,9 @@ pub fn design_loads(engine: &Engine, result: &RunResult) -> Vec<DesignLoad> {
                         return (f64::NAN, None, need);
                     }
                     if x == 0 {
-                        (percentile_sorted(&v, q), upper_bound_index(n, q, conf).map(|i| v[i]), need)
+                        (percentile_sorted(v, q), upper_bound_index(n, q, conf).map(|i| v[i]), need)
                     } else {
-                        (percentile_sorted(&v, 1.0 - q), lower_bound_index(n, 1.0 - q, conf).map(|i| v[i]), need)
+                        (percentile_sorted(v, 1.0 - q), lower_bound_index(n, 1.0 - q, conf).map(|i| v[i]), need)
                     }
                 })
                 .collect();

@@ -13,8 +13,9 @@
 //!                                    LEB128 varints of its index's distance from the
 //!                                    previous one, or the section's start, and its
 //!                                    count), exact tails per cell
-//!                                    (cut to the tail size), then per done block its
-//!                                    sources, peaks, failures, moment sums, ranges (and,
+//!                                    (cut to the tail size, most extreme
+//!                                    first), then per done block its sources,
+//!                                    peaks, failures, moment sums, ranges (and,
 //!                                    for an exact run, its cell values)
 //! XXH3-64 of all the above           8 bytes: a truncated or corrupted file is refused
 //! ```
@@ -41,7 +42,7 @@ use crate::propagate::Peak;
 const MAGIC: &[u8] = b"WINDLOAD-PARTIAL\n";
 const LAYOUT_MAGIC: &[u8] = b"WINDLOAD-LAYOUT\n";
 /// Version of the partial and layout formats.
-pub const FORMAT_VERSION: u32 = 2;
+pub const FORMAT_VERSION: u32 = 3;
 
 /// What a partial must agree on with the run that reads it.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -76,8 +77,13 @@ struct Header {
 
 /// Hash of a layout (XXH3-64 of [`layout_bytes`]), or `exact` for none.
 pub fn layout_hash(layout: Option<&CellLayout>) -> String {
-    match layout {
-        Some(l) => format!("{:016x}", checksum(&layout_bytes(l))),
+    hash_of_layout_bytes(layout.map(layout_bytes).as_deref())
+}
+
+/// [`layout_hash`] from the layout's bytes (as [`write_layout`] writes them).
+fn hash_of_layout_bytes(bytes: Option<&[u8]>) -> String {
+    match bytes {
+        Some(b) => format!("{:016x}", checksum(b)),
         None => "exact".into(),
     }
 }
@@ -105,11 +111,12 @@ pub fn write_layout(path: &Path, layout: Option<&CellLayout>) -> Result<()> {
     write_atomic(path, &layout.map(layout_bytes).unwrap_or_default())
 }
 
-/// Read a layout written by [`write_layout`].
-pub fn read_layout(path: &Path) -> Result<Option<CellLayout>> {
+/// Read a layout written by [`write_layout`], with its [`layout_hash`] (taken from the
+/// file's bytes, which are the layout's: no need to lay it out again to hash it).
+pub fn read_layout(path: &Path) -> Result<(Option<CellLayout>, String)> {
     let bytes = std::fs::read(path).map_err(|e| Error::Input(format!("cannot read {}: {e}", path.display())))?;
     if bytes.is_empty() {
-        return Ok(None);
+        return Ok((None, hash_of_layout_bytes(None)));
     }
     let mut r = Reader { path, kind: "layout", bytes: &bytes, at: 0 };
     let content = r.checked(LAYOUT_MAGIC)?;
@@ -146,11 +153,12 @@ pub fn read_layout(path: &Path) -> Result<Option<CellLayout>> {
     if !consistent || r.at != r.bytes.len() {
         return Err(r.bad("inconsistent arrays"));
     }
-    Ok(Some(layout))
+    Ok((Some(layout), hash_of_layout_bytes(Some(&bytes))))
 }
 
-/// The identity a run's partials must have.
-pub fn identity(engine: &Engine, layout: Option<&CellLayout>) -> Identity {
+/// The identity a run's partials must have; `layout_hash` from [`layout_hash`] or
+/// [`read_layout`].
+pub fn identity(engine: &Engine, layout_hash: String) -> Identity {
     Identity {
         format_version: FORMAT_VERSION,
         engine_version: env!("CARGO_PKG_VERSION").into(),
@@ -158,7 +166,7 @@ pub fn identity(engine: &Engine, layout: Option<&CellLayout>) -> Identity {
         seed: engine.ensemble.seed(),
         winds: engine.blocks.winds,
         block_size: engine.blocks.block_size,
-        layout_hash: layout_hash(layout),
+        layout_hash,
         cells: engine.cells(),
         outputs: engine.propagator.p,
     }
@@ -326,20 +334,31 @@ impl<'a> Reader<'a> {
     /// entry, a short distance and a count below 128, takes one byte each and is read
     /// without the general varint loop.
     fn add_sparse(&mut self, entries: usize, counts: &mut [u32]) -> Result<()> {
+        let beyond = |r: &Self| r.bad("a counter index beyond the layout");
         let mut at = 0usize;
-        for _ in 0..entries {
-            let (distance, count) = match self.bytes.get(self.at..self.at + 2) {
-                Some(&[d, c]) if d < 0x80 && c < 0x80 => {
-                    self.at += 2;
-                    (d as u64, c as u64)
+        let mut left = entries;
+        while left > 0 {
+            // Common entries on local copies of the cursor (kept in registers): `at` stays
+            // below the counters' length, so adding a distance below 128 cannot overflow.
+            let mut i = self.at;
+            while left > 0 {
+                let Some(&[d, c]) = self.bytes.get(i..i + 2) else { break };
+                if (d | c) >= 0x80 {
+                    break;
                 }
-                _ => (self.varint()?, self.varint()?),
-            };
-            at = at
-                .checked_add(distance as usize)
-                .filter(|&i| i < counts.len())
-                .ok_or_else(|| self.bad("a counter index beyond the layout"))?;
-            counts[at] += u32::try_from(count).map_err(|_| self.bad("a count above u32"))?;
+                at += d as usize;
+                *counts.get_mut(at).ok_or_else(|| beyond(self))? += c as u32;
+                i += 2;
+                left -= 1;
+            }
+            self.at = i;
+            if left > 0 {
+                let (d, c) = (self.varint()?, self.varint()?);
+                let c = u32::try_from(c).map_err(|_| self.bad("a count above u32"))?;
+                at = usize::try_from(d).ok().and_then(|d| at.checked_add(d)).ok_or_else(|| beyond(self))?;
+                *counts.get_mut(at).ok_or_else(|| beyond(self))? += c;
+                left -= 1;
+            }
         }
         Ok(())
     }
@@ -469,7 +488,7 @@ pub fn read_deferred(
         }
         sparse = Some(SparseCounts { path: path.to_path_buf(), bytes: r.bytes[first..r.at].to_vec(), sections });
         for (cell, tail) in c.tails.iter_mut().enumerate() {
-            tail.merge_values(r.f64_iter()?, layout.tail[cell] as usize);
+            tail.merge_most_extreme_first(r.f64_iter()?, layout.tail[cell] as usize);
         }
     }
     for &block in &header.blocks {
@@ -506,4 +525,25 @@ pub fn read_deferred(
     }
     state.timing.add(&header.timing);
     Ok(sparse)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A layout read back equals the one written, and the hash taken from the file's bytes
+    /// is the layout's own; an empty file is the exact run's.
+    #[test]
+    fn layout_round_trip_keeps_layout_and_hash() {
+        let pilot: Vec<f64> = (0..2048).map(|i| ((i * 37) % 2048) as f64 * 0.5).collect();
+        let layout = CellLayout::from_pilot(&mut [pilot.clone(), pilot], &[0.5, 0.99865], 100_000);
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("layout.bin");
+        write_layout(&path, Some(&layout)).unwrap();
+        let (read, hash) = read_layout(&path).unwrap();
+        assert_eq!(read.as_ref(), Some(&layout));
+        assert_eq!(hash, layout_hash(Some(&layout)));
+        write_layout(&path, None).unwrap();
+        assert_eq!(read_layout(&path).unwrap(), (None, layout_hash(None)));
+    }
 }

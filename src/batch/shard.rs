@@ -176,7 +176,8 @@ impl<'a> Planned<'a> {
     pub fn new(dir: &Path, plan: Plan, setup: &'a Setup) -> Result<Planned<'a>> {
         let engine = Engine::new(setup, Some(plan.winds), Some(plan.seed))?;
         let path = dir.join(LAYOUT);
-        let layout = partial::read_layout(&path)?.map(Arc::new);
+        let (layout, layout_hash) = partial::read_layout(&path)?;
+        let layout = layout.map(Arc::new);
         if layout.is_some() != (engine.blocks.winds > engine.pilot_winds) {
             return Err(Error::Input(format!(
                 "{}: the layout does not fit the plan's {} winds: plan again",
@@ -184,7 +185,7 @@ impl<'a> Planned<'a> {
                 engine.blocks.winds
             )));
         }
-        let identity = partial::identity(&engine, layout.as_deref());
+        let identity = partial::identity(&engine, layout_hash);
         Ok(Planned { plan, engine, layout, identity })
     }
 

@@ -113,35 +113,79 @@ pub fn write_parquet(path: &Path, columns: Vec<Column>, provenance: &Provenance)
 
 /// Write the column batches of `batches` (the same names, types and units in each) as one
 /// Parquet file at `path`, atomically. Batch by batch, so a large table never sits in
-/// memory whole; the writer cuts row groups as usual.
+/// memory whole; a row group is closed once it holds the writer's maximum of rows. The
+/// columns of a batch are encoded side by side on the current rayon pool (each column's
+/// encoding is its own; the file's bytes are the same as one writer's for those row groups).
 pub fn write_parquet_batches(
     path: &Path,
     batches: impl IntoIterator<Item = Vec<Column>>,
     provenance: &Provenance,
 ) -> Result<()> {
+    use parquet::arrow::arrow_writer::{ArrowColumnWriter, ArrowRowGroupWriterFactory, compute_leaves};
+    use parquet::file::writer::SerializedFileWriter;
+    use rayon::prelude::*;
+
+    /// The open file and the row group being encoded (its column writers and rows).
+    struct Open {
+        file: SerializedFileWriter<File>,
+        factory: ArrowRowGroupWriterFactory,
+        schema: Arc<Schema>,
+        group: Option<(Vec<ArrowColumnWriter>, usize)>,
+        groups: usize,
+    }
+    let bad = |e: parquet::errors::ParquetError| Error::writing(path, e);
+    let close_group = |open: &mut Open| -> Result<()> {
+        let Some((writers, _)) = open.group.take() else { return Ok(()) };
+        let chunks =
+            writers.into_par_iter().map(ArrowColumnWriter::close).collect::<Result<Vec<_>, _>>().map_err(bad)?;
+        let mut row_group = open.file.next_row_group().map_err(bad)?;
+        for chunk in chunks {
+            chunk.append_to_row_group(&mut row_group).map_err(bad)?;
+        }
+        row_group.close().map_err(bad)?;
+        open.groups += 1;
+        Ok(())
+    };
     let tmp = super::temporary_path(path);
     let result = (|| -> Result<()> {
-        let file = File::create(&tmp).map_err(|e| Error::writing(&tmp, e))?;
-        let mut writer: Option<ArrowWriter<File>> = None;
-        let mut file = Some(file);
+        let props = WriterProperties::builder().set_compression(Compression::SNAPPY).build();
+        let max_rows = props.max_row_group_row_count().unwrap_or(usize::MAX);
+        let mut open: Option<Open> = None;
         for columns in batches {
-            let schema = schema(&columns, provenance);
-            let w = match writer.as_mut() {
-                Some(w) => w,
+            let open = match open.as_mut() {
+                Some(open) => open,
                 None => {
-                    let props = WriterProperties::builder().set_compression(Compression::SNAPPY).build();
-                    let file = file.take().expect("the file, once");
-                    writer.insert(
-                        ArrowWriter::try_new(file, schema.clone(), Some(props)).map_err(|e| Error::writing(path, e))?,
-                    )
+                    let schema = schema(&columns, provenance);
+                    let file = File::create(&tmp).map_err(|e| Error::writing(&tmp, e))?;
+                    // The Arrow writer stores the Arrow schema (units, provenance) in the
+                    // file's metadata; its parts then encode row groups column by column.
+                    let writer = ArrowWriter::try_new(file, schema.clone(), Some(props.clone())).map_err(bad)?;
+                    let (file, factory) = writer.into_serialized_writer().map_err(bad)?;
+                    open.insert(Open { file, factory, schema, group: None, groups: 0 })
                 }
             };
-            let batch = RecordBatch::try_new(schema, columns.into_iter().map(|c| c.array).collect())
+            // Checks that the columns match the schema and each other in length.
+            let batch = RecordBatch::try_new(open.schema.clone(), columns.into_iter().map(|c| c.array).collect())
                 .map_err(|e| Error::writing(path, e))?;
-            w.write(&batch).map_err(|e| Error::writing(path, e))?;
+            let (writers, held) = match open.group.as_mut() {
+                Some(group) => group,
+                None => open.group.insert((open.factory.create_column_writers(open.groups).map_err(bad)?, 0)),
+            };
+            writers
+                .par_iter_mut()
+                .zip(batch.columns().par_iter().zip(open.schema.fields().par_iter()))
+                .try_for_each(|(writer, (array, field))| {
+                    compute_leaves(field, array)?.iter().try_for_each(|leaf| writer.write(leaf))
+                })
+                .map_err(bad)?;
+            *held += batch.num_rows();
+            if *held >= max_rows {
+                close_group(open)?;
+            }
         }
-        let writer = writer.ok_or_else(|| Error::Output(format!("{}: no columns to write", path.display())))?;
-        let file = writer.into_inner().map_err(|e| Error::writing(path, e))?;
+        let mut open = open.ok_or_else(|| Error::Output(format!("{}: no columns to write", path.display())))?;
+        close_group(&mut open)?;
+        let file = open.file.into_inner().map_err(bad)?;
         file.sync_all().map_err(|e| Error::writing(path, e))?;
         std::fs::rename(&tmp, path).map_err(|e| Error::writing(path, e))
     })();

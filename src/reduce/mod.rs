@@ -15,4 +15,4 @@ pub mod confidence;
 pub mod percentile;
 
 pub use confidence::{interval_indices, lower_bound_index, min_n_for_bound, min_n_for_rank, upper_bound_index};
-pub use percentile::percentile_sorted;
+pub use percentile::{percentile_sorted, sort_total};

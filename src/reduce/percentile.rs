@@ -33,6 +33,18 @@ pub(crate) fn lerp(a: f64, b: f64, t: f64) -> f64 {
     if t >= 0.5 { b - d * (1.0 - t) } else { a + d * t }
 }
 
+/// Sort in [`f64::total_cmp`]'s order, as integers: that order is the integer order of
+/// each value's bits with the others than the sign flipped for negative values (the same
+/// map undoes it), and integers sort about twice as fast as through the comparison.
+pub fn sort_total(values: &mut [f64]) {
+    let key = |bits: u64| bits ^ ((((bits as i64) >> 63) as u64) >> 1);
+    let mut keys: Vec<i64> = values.iter().map(|v| key(v.to_bits()) as i64).collect();
+    keys.sort_unstable();
+    for (v, k) in values.iter_mut().zip(keys) {
+        *v = f64::from_bits(key(k as u64));
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -74,5 +86,23 @@ mod tests {
     #[should_panic(expected = "outside [0, 1]")]
     fn level_above_one_panics() {
         percentile_sorted(&[1.0, 2.0], 1.5);
+    }
+
+    #[test]
+    fn integer_sort_is_total_cmp_order() {
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, Normal};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let normal = Normal::new(0.0, 1e3).unwrap();
+        let mut values: Vec<f64> = (0..5000).map(|_| normal.sample(&mut rng)).collect();
+        values.extend([0.0, -0.0, f64::MIN_POSITIVE / 4.0, -f64::MIN_POSITIVE / 4.0, f64::INFINITY, -f64::INFINITY]);
+        values.extend([1.5, 1.5, -2.0, -2.0]);
+        let mut expected = values.clone();
+        expected.sort_by(f64::total_cmp);
+        sort_total(&mut values);
+        assert_eq!(
+            values.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+            expected.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+        );
     }
 }
