@@ -8,7 +8,13 @@
 //!   the pilot and every statistic is exact.
 //! - **Exact tails.** A percentile whose rank lies within [`TAIL_MAX`] values of the
 //!   sample's end (P99.865 of maxima for N up to about 370,000; for minima the lower tail)
-//!   is exact: each cell keeps its largest (maxima) or smallest (minima) values.
+//!   is exact: each cell keeps its largest (maxima) or smallest (minima) values. Only
+//!   values beyond a floor are candidates: a pilot value (one of the cell's edges) with
+//!   four times the pilot values beyond it that the tail needs, and 16 more, so that many
+//!   times the tail's values lie beyond it (a shard keeps a few dozen values per cell
+//!   instead of the whole tail size). Whether enough did is known from the counters (the
+//!   floor is an edge); a level the values beyond the floor do not reach, which no
+//!   realistic pilot leaves, is read from the bins like the others, with its rank error.
 //! - **Brackets.** For the other percentiles q (for minima the lower tail 1 − q), the
 //!   pilot gives a bracket around the q-quantile, wide enough (±(4σ + 2/P) in probability,
 //!   σ = √(q(1−q)/P)) that the true quantile falls inside it. Overlapping brackets are
@@ -86,6 +92,9 @@ pub struct CellLayout {
     pub first_bracket: Vec<u32>,
     /// Exact tail size per cell (0: none).
     pub tail: Vec<u32>,
+    /// Per cell, the edge (numbered inside the cell) of the tail's floor: maxima keep
+    /// values at or above it (the −∞ edge: all), minima values below it (+∞: all).
+    pub tail_floor: Vec<u32>,
     /// Shift of each cell's moment sums (the pilot mean).
     pub shift: Vec<f64>,
 }
@@ -96,6 +105,7 @@ pub struct CellLayout {
 struct CellPlan {
     shift: f64,
     tail: u32,
+    tail_floor: u32,
     edges: Vec<(f64, bool)>,
     brackets: Vec<[u32; 2]>,
 }
@@ -121,12 +131,14 @@ impl CellLayout {
             brackets: Vec::new(),
             first_bracket: Vec::with_capacity(cells + 1),
             tail: Vec::with_capacity(cells),
+            tail_floor: Vec::with_capacity(cells),
             shift: Vec::with_capacity(cells),
         };
         let mut counter = 0u32;
         for plan in plans {
             layout.shift.push(plan.shift);
             layout.tail.push(plan.tail);
+            layout.tail_floor.push(plan.tail_floor);
             layout.first_edge.push(layout.edges.len() as u32);
             layout.first_bracket.push(layout.brackets.len() as u32);
             // Edges are numbered after the −∞ one.
@@ -190,7 +202,32 @@ impl CellLayout {
                 brackets.push([start as u32, (edges.len() - 1) as u32]);
             }
         }
-        CellPlan { shift, tail, edges, brackets }
+        let tail_floor = Self::tail_floor(values, &edges, tail, winds, is_min);
+        CellPlan { shift, tail, tail_floor, edges, brackets }
+    }
+
+    /// The floor of a tail of `k` values in an ensemble of `winds` (see the module's
+    /// doc), from the sorted pilot `values` and the cell's finite `edges`: the edge
+    /// nearest the chosen pilot value on the side that keeps more (numbered with the
+    /// infinite edges, as in [`CellLayout`]).
+    fn tail_floor(values: &[f64], edges: &[(f64, bool)], k: u32, winds: u64, is_min: bool) -> u32 {
+        let n = values.len();
+        let all = if is_min { edges.len() as u32 + 1 } else { 0 };
+        // Pilot values expected beyond the tail's least extreme value.
+        let expected = n as f64 * k as f64 / winds as f64;
+        let beyond = (4.0 * expected).ceil() as usize + 16;
+        if k == 0 || beyond >= n {
+            return all;
+        }
+        if is_min {
+            // The first edge above the pilot's `beyond`-th smallest value.
+            let v = values[beyond - 1];
+            edges.partition_point(|e| e.0 <= v) as u32 + 1
+        } else {
+            // The last edge at or below its `beyond`-th largest.
+            let v = values[n - beyond];
+            edges.partition_point(|e| e.0 <= v) as u32
+        }
     }
 
     /// Number of counters.
@@ -205,7 +242,7 @@ impl CellLayout {
 
     /// Empty tails for this layout.
     pub fn empty_tails(&self) -> Vec<Tail> {
-        (0..self.tail.len()).map(|cell| Tail::new(cell % 2 == 1)).collect()
+        (0..self.tail.len()).map(|cell| Tail::new(cell % 2 == 1, self.floor_value(cell))).collect()
     }
 
     /// Count `values` of `cell`: each in its bin (held in `pending` until the cell has
@@ -234,6 +271,21 @@ impl CellLayout {
     /// [`Self::from_pilot`]).
     fn first_counter(&self, cell: usize) -> usize {
         self.edge_counter[self.first_edge[cell] as usize] as usize
+    }
+
+    /// The value of the tail floor of `cell`.
+    fn floor_value(&self, cell: usize) -> f64 {
+        self.edges[(self.first_edge[cell] + self.tail_floor[cell]) as usize]
+    }
+
+    /// Values of `cell` beyond its tail floor (all of which its tail holds, up to its size),
+    /// counted from the spacings on that side of the floor's edge.
+    fn beyond_floor(&self, cell: usize, acc: &EnvelopeCounts) -> u64 {
+        let (e0, e1) = (self.first_edge[cell] as usize, self.first_edge[cell + 1] as usize);
+        let at = self.edge_counter[e0 + self.tail_floor[cell] as usize] as usize;
+        let counters =
+            if cell % 2 == 1 { self.edge_counter[e0] as usize..at } else { at..self.edge_counter[e1 - 1] as usize };
+        acc.counts[counters].iter().map(|&c| c as u64).sum()
     }
 
     /// Read the edges of `cell` in order, for a later [`Self::push_all`]. They are
@@ -265,8 +317,9 @@ impl CellLayout {
         let is_min = cell % 2 == 1;
         let mut out = vec![(f64::NAN, n); levels.len()];
         let mut pending: Vec<(usize, f64)> = Vec::new();
+        let exact = (self.tail[cell] as u64).min(self.beyond_floor(cell, acc));
         for (i, &q) in levels.iter().enumerate() {
-            if tail_size(q, n, is_min) <= self.tail[cell] as u64 {
+            if tail_size(q, n, is_min) <= exact {
                 out[i] = (acc.tails[cell].quantile(q, n, self.tail[cell] as usize), 0);
             } else {
                 pending.push((i, q * (n as f64 - 1.0)));
@@ -444,14 +497,18 @@ fn edges_at_or_below_lanes(edges: &[f64], v: &[f64; SEARCH_LANES]) -> [usize; SE
 #[derive(Debug, Clone)]
 pub struct Tail {
     is_min: bool,
+    /// The threshold with no values yet: the floor (see [`CellLayout::tail_floor`]).
+    start: f64,
     threshold: f64,
     values: Vec<f64>,
 }
 
 impl Tail {
-    fn new(is_min: bool) -> Tail {
-        let threshold = if is_min { f64::INFINITY } else { f64::NEG_INFINITY };
-        Tail { is_min, threshold, values: Vec::new() }
+    /// A tail that keeps values at or above `floor` (maxima), or below it (minima).
+    fn new(is_min: bool, floor: f64) -> Tail {
+        // Candidates are values at or beyond the threshold.
+        let start = if is_min { floor.next_down() } else { floor };
+        Tail { is_min, start, threshold: start, values: Vec::new() }
     }
 
     /// Whether `v` is at or beyond the threshold (a candidate for the tail).
@@ -504,7 +561,8 @@ impl Tail {
     }
 
     fn clear(&mut self) {
-        *self = Tail::new(self.is_min);
+        self.threshold = self.start;
+        self.values.clear();
     }
 
     /// The `k` most extreme kept values, most extreme first: all a tail of size `k` needs.
@@ -749,6 +807,45 @@ mod tests {
         // inside it exact.
         let atom: Vec<f64> = (0..n).map(|i| if i % 4 == 1 { 0.0 } else { normal.sample(&mut rng) - 3e7 }).collect();
         check("atom", atom, true);
+    }
+
+    /// A pilot unlike the rest of the ensemble (its values far above all others) puts a
+    /// maxima tail's floor so high that fewer values than P99 needs lie beyond it: P99 is
+    /// then read from the bins, with a rank error bound that holds, while P99.865, which
+    /// the values beyond the floor reach, stays exact, and so do the minima's tails.
+    #[test]
+    fn tails_short_of_their_floor_fall_back_to_the_bins() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let (high, low) = (Normal::new(10.0, 1.0).unwrap(), Normal::new(0.0, 1.0).unwrap());
+        let n = 20_000u64;
+        let values: Vec<f64> =
+            (0..n).map(|i| if i < PILOT_WINDS { high.sample(&mut rng) } else { low.sample(&mut rng) }).collect();
+        let percentiles = [0.5, 0.9, 0.95, 0.99, 0.99865];
+        let pilot = values[..PILOT_WINDS as usize].to_vec();
+        let layout = CellLayout::from_pilot(&mut [pilot.clone(), pilot], &percentiles, n);
+        let (mut acc, mut pending) = (layout.empty(), PendingBins::new(2));
+        layout.push_all(0, &values, &mut acc, &mut pending);
+        layout.push_all(1, &values, &mut acc, &mut pending);
+        pending.add_all(&layout, &mut acc);
+        assert!(layout.beyond_floor(0, &acc) < 201, "the maxima floor leaves P99's 201 values short");
+        let mut sorted = values.clone();
+        sorted.sort_by(f64::total_cmp);
+        let range = [sorted[0], sorted[sorted.len() - 1]];
+        for (cell, is_min) in [(0, false), (1, true)] {
+            let levels = levels(&percentiles, is_min);
+            for (&q, &(v, bound)) in levels.iter().zip(&layout.quantiles(cell, &acc, n, range, &levels)) {
+                let err = rank_error(&sorted, v, q * (n as f64 - 1.0));
+                assert!(err <= bound as f64 + 1.0, "q={q}: error {err} above bound {bound}");
+                let exact = percentile_sorted(&sorted, q);
+                // The tail levels: P99 and P99.865 (for minima, their mirrors near 0).
+                let tail_level = if is_min { q < 0.02 } else { q > 0.98 };
+                if !is_min && q == 0.99 {
+                    assert!(bound > 0, "P99 of maxima cannot be exact here");
+                } else if tail_level {
+                    assert_eq!((v, bound), (exact, 0), "q={q} (min: {is_min}) is exact");
+                }
+            }
+        }
     }
 
     #[test]

@@ -100,6 +100,7 @@ pub fn layout_bytes(layout: &CellLayout) -> Vec<u8> {
     w.u32s(&layout.brackets.iter().flatten().copied().collect::<Vec<u32>>());
     w.u32s(&layout.first_bracket);
     w.u32s(&layout.tail);
+    w.u32s(&layout.tail_floor);
     w.f64s(&layout.shift);
     let digest = checksum(&w.0);
     w.0.extend_from_slice(&digest.to_le_bytes());
@@ -133,18 +134,20 @@ pub fn read_layout(path: &Path) -> Result<(Option<CellLayout>, String)> {
         brackets: r.u32s()?.chunks_exact(2).map(|c| [c[0], c[1]]).collect(),
         first_bracket: r.u32s()?,
         tail: r.u32s()?,
+        tail_floor: r.u32s()?,
         shift: r.f64s()?,
     };
     let cells = layout.tail.len();
     let consistent = layout.first_edge.len() == cells + 1
         && layout.first_edge.windows(2).all(|w| w[1] >= w[0] + 2)
         && layout.first_bracket.len() == cells + 1
+        && layout.tail_floor.len() == cells
         && layout.first_bracket.last().is_some_and(|&b| b as usize == layout.brackets.len())
         && layout.first_bracket.windows(2).all(|w| w[1] >= w[0])
         && (0..cells).all(|c| {
             let size = layout.first_edge[c + 1] - layout.first_edge[c];
             let brackets = &layout.brackets[layout.first_bracket[c] as usize..layout.first_bracket[c + 1] as usize];
-            brackets.iter().all(|&[s, e]| 0 < s && s <= e && e + 1 < size)
+            brackets.iter().all(|&[s, e]| 0 < s && s <= e && e + 1 < size) && layout.tail_floor[c] < size
         })
         && layout.edge_counter.windows(2).all(|w| w[1] >= w[0])
         && layout.shift.len() == cells
