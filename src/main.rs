@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use clap::{ArgGroup, Parser, Subcommand};
+use clap::{ArgGroup, Args, Parser, Subcommand};
 
 use windload::cli::{self, RunOptions, WindChoice};
 use windload::wind::Coverage;
@@ -13,6 +13,20 @@ use windload::wind::Coverage;
 struct Cli {
     #[command(subcommand)]
     command: Command,
+}
+
+/// The ensemble and the pool of `run` and `plan`.
+#[derive(Args)]
+struct Ensemble {
+    /// Ensemble size (default: the config's run.winds or its sources' counts).
+    #[arg(long)]
+    winds: Option<u64>,
+    /// Master seed (default: the config's winds.seed).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Worker threads (default: all cores); the outputs do not depend on it.
+    #[arg(long)]
+    threads: Option<usize>,
 }
 
 #[derive(Subcommand)]
@@ -52,15 +66,8 @@ enum Command {
         /// The shard to run (with --plan).
         #[arg(long, requires = "plan")]
         shard: Option<usize>,
-        /// Ensemble size (default: the config's run.winds or its sources' counts).
-        #[arg(long)]
-        winds: Option<u64>,
-        /// Master seed (default: the config's winds.seed).
-        #[arg(long)]
-        seed: Option<u64>,
-        /// Worker threads (default: all cores).
-        #[arg(long)]
-        threads: Option<usize>,
+        #[command(flatten)]
+        ensemble: Ensemble,
         /// Replace the files of an existing output directory.
         #[arg(long)]
         force: bool,
@@ -83,15 +90,8 @@ enum Command {
         /// Plan directory.
         #[arg(long)]
         out: PathBuf,
-        /// Ensemble size (default: the config's).
-        #[arg(long)]
-        winds: Option<u64>,
-        /// Master seed (default: the config's).
-        #[arg(long)]
-        seed: Option<u64>,
-        /// Worker threads for the pilot (default: all cores).
-        #[arg(long)]
-        threads: Option<usize>,
+        #[command(flatten)]
+        ensemble: Ensemble,
     },
     /// Merge the shards of a plan into the outputs `windload run` writes.
     Merge {
@@ -199,14 +199,25 @@ fn main() -> ExitCode {
             };
             cli::simulate(&config, &wind, coverage, &out)
         }
-        Command::Run { config, out, plan, shard, winds, seed, threads, force, json, checkpoint_s } => match (config, out, plan, shard) {
+        Command::Run {
+            config,
+            out,
+            plan,
+            shard,
+            ensemble: Ensemble { winds, seed, threads },
+            force,
+            json,
+            checkpoint_s,
+        } => match (config, out, plan, shard) {
             (Some(config), Some(out), _, _) => {
                 cli::run(&config, &RunOptions { out, winds, seed, threads, force, json, checkpoint_s })
             }
             (_, _, Some(plan), Some(shard)) => cli::run_shard(&plan, shard, threads, checkpoint_s),
             _ => unreachable!("clap requires CONFIG with --out, or --plan with --shard"),
         },
-        Command::Plan { config, shards, out, winds, seed, threads } => cli::plan(&config, shards, &out, winds, seed, threads),
+        Command::Plan { config, shards, out, ensemble: Ensemble { winds, seed, threads } } => {
+            cli::plan(&config, shards, &out, winds, seed, threads)
+        }
         Command::Merge { dir, out, force, json } => cli::merge(&dir, out.as_deref(), force, json),
         Command::Validate { config, wind, tolerance, json } => cli::validate(&config, &wind, tolerance, json),
         Command::Check { baseline, candidate, convergence, rtol, precision, top, json } => match convergence {
