@@ -174,9 +174,11 @@ pub fn read_plan(dir: &Path) -> Result<(Plan, Setup)> {
 impl<'a> Planned<'a> {
     /// The engine and layout of a plan read by [`read_plan`].
     pub fn new(dir: &Path, plan: Plan, setup: &'a Setup) -> Result<Planned<'a>> {
-        let engine = Engine::new(setup, Some(plan.winds), Some(plan.seed))?;
         let path = dir.join(LAYOUT);
-        let (layout, layout_hash) = partial::read_layout(&path)?;
+        // Independent, and each a sizeable part of a shard's or merge's start: side by side.
+        let (engine, read) =
+            rayon::join(|| Engine::new(setup, Some(plan.winds), Some(plan.seed)), || partial::read_layout(&path));
+        let (engine, (layout, layout_hash)) = (engine?, read?);
         let layout = layout.map(Arc::new);
         if layout.is_some() != (engine.blocks.winds > engine.pilot_winds) {
             return Err(Error::Input(format!(
