@@ -498,16 +498,20 @@ pub fn read_deferred(
         let len = r.len()?;
         let sources =
             r.take(4 * len)?.chunks_exact(4).map(|b| u32::from_le_bytes(b.try_into().expect("4 bytes"))).collect();
-        let mut peaks = Vec::with_capacity(len * id.outputs);
-        for _ in 0..len * id.outputs {
-            let (max, max_step, min, min_step) = (r.u64()?, r.u64()?, r.u64()?, r.u64()?);
-            peaks.push(Peak {
-                max: f64::from_bits(max),
-                max_step: max_step as usize,
-                min: f64::from_bits(min),
-                min_step: min_step as usize,
-            });
-        }
+        let count = len.checked_mul(id.outputs).ok_or_else(|| r.bad("a block's peak count"))?;
+        let peaks = r
+            .take(count.checked_mul(32).ok_or_else(|| r.bad("a block's peak count"))?)?
+            .chunks_exact(32)
+            .map(|p| {
+                let word = |i: usize| u64::from_le_bytes(p[8 * i..8 * i + 8].try_into().expect("8 bytes"));
+                Peak {
+                    max: f64::from_bits(word(0)),
+                    max_step: word(1) as usize,
+                    min: f64::from_bits(word(2)),
+                    min_step: word(3) as usize,
+                }
+            })
+            .collect();
         let nfail = r.len()?;
         let mut failures = Vec::with_capacity(nfail);
         for _ in 0..nfail {
