@@ -108,36 +108,31 @@ impl Dryden {
     }
 
     /// Add independent realisations at `altitude_m` to each of `columns` (m/s), the same
-    /// as [`Self::sample`] for each column in turn: the normals are drawn column after
-    /// column, then the recurrences run side by side (each is a chain of dependent
-    /// multiply-adds; two chains at once take the time of one).
+    /// as [`Self::sample`] for each column in turn. Each normal is drawn as its step is
+    /// taken: the recurrence is a chain of dependent multiply-adds, which then runs in the
+    /// shadow of the draws instead of after them.
     pub fn add_to<R: Rng + ?Sized, const C: usize>(&self, altitude_m: &[f64], columns: [&mut [f64]; C], rng: &mut R) {
-        let n = altitude_m.len();
-        let normals: Vec<Vec<f64>> =
-            (0..C).map(|_| (0..n).map(|_| rng.sample::<f64, _>(StandardNormal)).collect()).collect();
-        let mut x = [0.0; C];
-        // The correlation and innovation weight of the last step: on a uniform grid every
-        // step has the same, so the exponential and root are computed once, not per point.
-        let (mut step, mut rho, mut innovation) = (f64::NAN, 0.0, 0.0);
-        for (k, &h) in altitude_m.iter().enumerate() {
-            if k == 0 {
-                for c in 0..C {
-                    x[c] = normals[c][0];
+        for column in columns {
+            assert_eq!(column.len(), altitude_m.len(), "a value for every altitude");
+            // The correlation and innovation weight of the last step: on a uniform grid
+            // every step has the same, so the exponential and root are computed once, not
+            // per point.
+            let (mut step, mut rho, mut innovation) = (f64::NAN, 0.0, 0.0);
+            let mut x = 0.0;
+            for (k, (&h, value)) in altitude_m.iter().zip(column.iter_mut()).enumerate() {
+                let normal: f64 = rng.sample(StandardNormal);
+                if k == 0 {
+                    x = normal;
+                } else {
+                    let dh = h - altitude_m[k - 1];
+                    if dh != step {
+                        step = dh;
+                        rho = (-dh / self.scale_length_m).exp();
+                        innovation = (1.0 - rho * rho).sqrt();
+                    }
+                    x = rho * x + innovation * normal;
                 }
-            } else {
-                let dh = h - altitude_m[k - 1];
-                if dh != step {
-                    step = dh;
-                    rho = (-dh / self.scale_length_m).exp();
-                    innovation = (1.0 - rho * rho).sqrt();
-                }
-                for c in 0..C {
-                    x[c] = rho * x[c] + innovation * normals[c][k];
-                }
-            }
-            let sigma = self.sigma_at(h);
-            for c in 0..C {
-                columns[c][k] += sigma * x[c];
+                *value += self.sigma_at(h) * x;
             }
         }
     }
