@@ -573,11 +573,6 @@ impl Tail {
         tail.values
     }
 
-    /// Add `values` (another tail's) to a tail of size `k`.
-    pub fn merge_values(&mut self, values: &[f64], k: usize) {
-        self.push_all(values, k);
-    }
-
     /// Add `values` given most extreme first (a saved partial's, see [`Self::most_extreme`])
     /// to a tail of size `k`: the first that is not beyond the threshold ends it, since
     /// the rest are less extreme still and the threshold only rises.
@@ -639,7 +634,7 @@ impl EnvelopeCounts {
             *a += b;
         }
         for (cell, (a, b)) in self.tails.iter_mut().zip(&other.tails).enumerate() {
-            a.merge_values(&b.values, layout.tail[cell] as usize);
+            a.push_all(&b.values, layout.tail[cell] as usize);
         }
     }
 }
