@@ -337,32 +337,29 @@ impl<'a> Reader<'a> {
     /// entry, a short distance and a count below 128, takes one byte each and is read
     /// without the general varint loop.
     fn add_sparse(&mut self, entries: usize, counts: &mut [u32]) -> Result<()> {
-        let beyond = |r: &Self| r.bad("a counter index beyond the layout");
-        let mut at = 0usize;
-        let mut left = entries;
-        while left > 0 {
-            // Common entries on local copies of the cursor (kept in registers): `at` stays
-            // below the counters' length, so adding a distance below 128 cannot overflow.
-            let mut i = self.at;
-            while left > 0 {
-                let Some(&[d, c]) = self.bytes.get(i..i + 2) else { break };
-                if (d | c) >= 0x80 {
-                    break;
+        // The cursor is a local (kept in a register), written back for the varint reader.
+        let (mut i, mut at) = (self.at, 0usize);
+        for _ in 0..entries {
+            let (distance, count) = match self.bytes.get(i..i + 2) {
+                Some(&[d, c]) if (d | c) < 0x80 => {
+                    i += 2;
+                    (d as u64, c as u64)
                 }
-                at += d as usize;
-                *counts.get_mut(at).ok_or_else(|| beyond(self))? += c as u32;
-                i += 2;
-                left -= 1;
-            }
-            self.at = i;
-            if left > 0 {
-                let (d, c) = (self.varint()?, self.varint()?);
-                let c = u32::try_from(c).map_err(|_| self.bad("a count above u32"))?;
-                at = usize::try_from(d).ok().and_then(|d| at.checked_add(d)).ok_or_else(|| beyond(self))?;
-                *counts.get_mut(at).ok_or_else(|| beyond(self))? += c;
-                left -= 1;
-            }
+                _ => {
+                    self.at = i;
+                    let entry = (self.varint()?, self.varint()?);
+                    i = self.at;
+                    entry
+                }
+            };
+            at = usize::try_from(distance)
+                .ok()
+                .and_then(|d| at.checked_add(d))
+                .filter(|&a| a < counts.len())
+                .ok_or_else(|| self.bad("a counter index beyond the layout"))?;
+            counts[at] += u32::try_from(count).map_err(|_| self.bad("a count above u32"))?;
         }
+        self.at = i;
         Ok(())
     }
     fn varint(&mut self) -> Result<u64> {
@@ -379,7 +376,12 @@ impl<'a> Reader<'a> {
     }
     fn u32s(&mut self) -> Result<Vec<u32>> {
         let n = self.len()?;
-        Ok(self.take(4 * n)?.chunks_exact(4).map(|c| u32::from_le_bytes(c.try_into().expect("4 bytes"))).collect())
+        Ok(self.take_items(n, 4)?.chunks_exact(4).map(|c| u32::from_le_bytes(c.try_into().expect("4 bytes"))).collect())
+    }
+    /// The bytes of `n` items of `size` bytes each.
+    fn take_items(&mut self, n: usize, size: usize) -> Result<&'a [u8]> {
+        let len = n.checked_mul(size).ok_or_else(|| self.bad("truncated"))?;
+        self.take(len)
     }
     fn take(&mut self, n: usize) -> Result<&'a [u8]> {
         let end = self.at.checked_add(n).filter(|&e| e <= self.bytes.len()).ok_or_else(|| self.bad("truncated"))?;
@@ -403,7 +405,7 @@ impl<'a> Reader<'a> {
     /// A length-prefixed run of f64, read as it is used.
     fn f64_iter(&mut self) -> Result<impl Iterator<Item = f64> + 'a> {
         let n = self.len()?;
-        Ok(self.take(8 * n)?.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes"))))
+        Ok(self.take_items(n, 8)?.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes"))))
     }
     fn pairs(&mut self) -> Result<Vec<[f64; 2]>> {
         Ok(self.f64s()?.chunks_exact(2).map(|c| [c[0], c[1]]).collect())
@@ -497,10 +499,10 @@ pub fn read_deferred(
     for &block in &header.blocks {
         let len = r.len()?;
         let sources =
-            r.take(4 * len)?.chunks_exact(4).map(|b| u32::from_le_bytes(b.try_into().expect("4 bytes"))).collect();
+            r.take_items(len, 4)?.chunks_exact(4).map(|b| u32::from_le_bytes(b.try_into().expect("4 bytes"))).collect();
         let count = len.checked_mul(id.outputs).ok_or_else(|| r.bad("a block's peak count"))?;
         let peaks = r
-            .take(count.checked_mul(32).ok_or_else(|| r.bad("a block's peak count"))?)?
+            .take_items(count, 32)?
             .chunks_exact(32)
             .map(|p| {
                 let word = |i: usize| u64::from_le_bytes(p[8 * i..8 * i + 8].try_into().expect("8 bytes"));
