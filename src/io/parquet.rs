@@ -115,7 +115,7 @@ pub fn write_parquet(path: &Path, columns: Vec<Column>, provenance: &Provenance)
 /// Parquet file at `path`, atomically. Batch by batch, so a large table never sits in
 /// memory whole; a row group is closed once it holds the writer's maximum of rows. The
 /// columns of a batch are encoded side by side on the current rayon pool (each column's
-/// encoding is its own; the file's bytes are the same as one writer's for those row groups).
+/// encoding is its own).
 pub fn write_parquet_batches(
     path: &Path,
     batches: impl IntoIterator<Item = Vec<Column>>,
@@ -131,7 +131,6 @@ pub fn write_parquet_batches(
         factory: ArrowRowGroupWriterFactory,
         schema: Arc<Schema>,
         group: Option<(Vec<ArrowColumnWriter>, usize)>,
-        groups: usize,
     }
     let bad = |e: parquet::errors::ParquetError| Error::writing(path, e);
     let close_group = |open: &mut Open| -> Result<()> {
@@ -143,7 +142,6 @@ pub fn write_parquet_batches(
             chunk.append_to_row_group(&mut row_group).map_err(bad)?;
         }
         row_group.close().map_err(bad)?;
-        open.groups += 1;
         Ok(())
     };
     let tmp = super::temporary_path(path);
@@ -161,7 +159,7 @@ pub fn write_parquet_batches(
                     // file's metadata; its parts then encode row groups column by column.
                     let writer = ArrowWriter::try_new(file, schema.clone(), Some(props.clone())).map_err(bad)?;
                     let (file, factory) = writer.into_serialized_writer().map_err(bad)?;
-                    open.insert(Open { file, factory, schema, group: None, groups: 0 })
+                    open.insert(Open { file, factory, schema, group: None })
                 }
             };
             // Checks that the columns match the schema and each other in length.
@@ -169,7 +167,10 @@ pub fn write_parquet_batches(
                 .map_err(|e| Error::writing(path, e))?;
             let (writers, held) = match open.group.as_mut() {
                 Some(group) => group,
-                None => open.group.insert((open.factory.create_column_writers(open.groups).map_err(bad)?, 0)),
+                None => {
+                    let index = open.file.flushed_row_groups().len();
+                    open.group.insert((open.factory.create_column_writers(index).map_err(bad)?, 0))
+                }
             };
             writers
                 .par_iter_mut()
