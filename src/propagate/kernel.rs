@@ -14,7 +14,7 @@
 
 use multiversion::multiversion;
 
-use super::Propagator;
+use super::{OutputForm, Propagator};
 
 /// Winds propagated together.
 pub const LANES: usize = 16;
@@ -223,30 +223,40 @@ fn kernel<DN: Dim, DM: Dim>(
             for j in 0..p {
                 let mut max = [f64::NEG_INFINITY; LANES];
                 let mut min = [f64::INFINITY; LANES];
-                // One output's rows, states and winds over the window: three streams
-                // walked in step, whose lengths (from the dimensions) the compiler knows.
-                let rows = t.outputs[t.output_row(first, j)..].chunks_exact(row_len).take(len);
                 let zs = states.chunks_exact(n);
                 let ws = wind[first * m * LANES..].chunks_exact(m * LANES);
-                for ((row, z), wk) in rows.zip(zs).zip(ws) {
-                    let (cj, dj) = (&row[..n], &row[n..n + m]);
-                    let mut u = [row[n + m]; LANES];
-                    for (&cji, zi) in cj.iter().zip(z) {
-                        for l in 0..LANES {
-                            u[l] += cji * zi[l];
+                match t.forms[j] {
+                    OutputForm::State(i) => {
+                        for z in zs.take(len) {
+                            track(&mut max, &mut min, &z[i].map(|v| 0.0 + v));
                         }
                     }
-                    for (&djq, wq) in dj.iter().zip(wk.chunks_exact(LANES)) {
-                        let wq = lanes(wq);
-                        for l in 0..LANES {
-                            u[l] += djq * wq[l];
+                    OutputForm::Wind(q) => {
+                        for wk in ws.take(len) {
+                            track(&mut max, &mut min, &lanes(&wk[q * LANES..]).map(|v| 0.0 + v));
                         }
                     }
-                    // Written as selects so the lane loops stay vector code (`f64::max`
-                    // would add NaN handling; a response that is not finite is caught below).
-                    for l in 0..LANES {
-                        max[l] = if u[l] > max[l] { u[l] } else { max[l] };
-                        min[l] = if u[l] < min[l] { u[l] } else { min[l] };
+                    OutputForm::Combination => {
+                        // One output's rows, states and winds over the window: three
+                        // streams walked in step, whose lengths (from the dimensions) the
+                        // compiler knows.
+                        let rows = t.outputs[t.output_row(first, j)..].chunks_exact(row_len).take(len);
+                        for ((row, z), wk) in rows.zip(zs).zip(ws) {
+                            let (cj, dj) = (&row[..n], &row[n..n + m]);
+                            let mut u = [row[n + m]; LANES];
+                            for (&cji, zi) in cj.iter().zip(z) {
+                                for l in 0..LANES {
+                                    u[l] += cji * zi[l];
+                                }
+                            }
+                            for (&djq, wq) in dj.iter().zip(wk.chunks_exact(LANES)) {
+                                let wq = lanes(wq);
+                                for l in 0..LANES {
+                                    u[l] += djq * wq[l];
+                                }
+                            }
+                            track(&mut max, &mut min, &u);
+                        }
                     }
                 }
                 if let Some(e) = envelope_slot[j] {
@@ -277,7 +287,6 @@ fn kernel<DN: Dim, DM: Dim>(
     let (end_first, _) = window_bounds(window_total - 1, window_steps, steps);
     let end = steps - end_first;
     for g in 0..groups {
-        let wind = &wind[g * wind_len..(g + 1) * wind_len];
         let mut finite = [true; LANES];
         for zi in &states[g * span + end * n..g * span + (end + 1) * n] {
             for l in 0..LANES {
@@ -285,17 +294,30 @@ fn kernel<DN: Dim, DM: Dim>(
             }
         }
         out.finite[g] = finite;
+    }
+    let at = peak_steps(t, window_steps, &window_start, wind, wind_len, &peak[..groups * p]);
+    for g in 0..groups {
         let peaks = &mut out.peaks[g * peaks_len..(g + 1) * peaks_len];
-        for l in 0..LANES {
-            let lane_peaks: Vec<[f64; 4]> =
-                peak[g * p..(g + 1) * p].iter().map(|pk| std::array::from_fn(|q| pk[q][l])).collect();
-            let at = peak_steps(t, window_steps, &window_start[g], wind, l, &lane_peaks);
-            for (j, &[max, _, min, _]) in lane_peaks.iter().enumerate() {
-                for (q, v) in [max, at[2 * j] as f64, min, at[2 * j + 1] as f64].into_iter().enumerate() {
+        for (j, pk) in peak[g * p..(g + 1) * p].iter().enumerate() {
+            for l in 0..LANES {
+                let slot = ((g * LANES + l) * p + j) * 2;
+                let (max_step, min_step) = (at[slot] as f64, at[slot + 1] as f64);
+                for (q, v) in [pk[0][l], max_step, pk[2][l], min_step].into_iter().enumerate() {
                     peaks[(j * 4 + q) * LANES + l] = v;
                 }
             }
         }
+    }
+}
+
+/// The running extremes of one output over a window, with value `u` added. Written as
+/// selects so the lane loops stay vector code (`f64::max` would add NaN handling; a
+/// response that is not finite is caught after the final time).
+#[inline(always)]
+fn track(max: &mut Lanes, min: &mut Lanes, u: &Lanes) {
+    for l in 0..LANES {
+        max[l] = if u[l] > max[l] { u[l] } else { max[l] };
+        min[l] = if u[l] < min[l] { u[l] } else { min[l] };
     }
 }
 
@@ -336,38 +358,43 @@ fn next_state<DN: Dim, DM: Dim>(
     }
 }
 
-/// The output step of every peak of lane `l` (`peaks[j]`: max, its window, min, its
-/// window): each peak's window is re-run from its stored start state with the same
-/// arithmetic as the main pass, so the peak value recurs bit for bit at its first step;
-/// a window's re-run stops once all its peaks are found. Returns `[max_step, min_step]`
-/// per output.
+/// The output step of every peak (`peaks[g · p + j]`: max, its window, min, its window,
+/// each per lane of group g): each peak's window is re-run from its stored start state with
+/// the same arithmetic as the main pass, so the peak value recurs bit for bit at its first
+/// step; a window's re-run stops once all its peaks are found. The re-runs go window by
+/// window over every lane, so the coefficient rows of a window, read from memory for the
+/// first lane that peaks there, serve the others from cache. Returns
+/// `[max_step, min_step]` at `((g · LANES + lane) · p + j) · 2`.
 fn peak_steps(
     t: &Propagator,
     window_steps: usize,
-    window_start: &[Lanes],
+    window_start: &[Vec<Lanes>],
     wind: &[f64],
-    l: usize,
-    peaks: &[[f64; 4]],
+    wind_len: usize,
+    peaks: &[[Lanes; 4]],
 ) -> Vec<usize> {
-    let (n, m) = (t.n, t.m);
-    let mut steps = vec![usize::MAX; 2 * peaks.len()];
-    // (window, output, value, slot in `steps`), grouped by window.
-    let mut targets: Vec<(usize, usize, f64, usize)> = peaks
-        .iter()
-        .enumerate()
-        .flat_map(|(j, &[max, max_w, min, min_w])| {
-            [(max_w as usize, j, max, 2 * j), (min_w as usize, j, min, 2 * j + 1)]
-        })
-        .collect();
+    let (n, m, p) = (t.n, t.m, t.p);
+    let mut steps = vec![usize::MAX; 2 * peaks.len() * LANES];
+    // (window, output, value, slot in `steps`), by window and then by lane.
+    let mut targets: Vec<(usize, usize, f64, usize)> = Vec::with_capacity(steps.len());
+    for (gj, pk) in peaks.iter().enumerate() {
+        let (g, j) = (gj / p, gj % p);
+        for l in 0..LANES {
+            let slot = ((g * LANES + l) * p + j) * 2;
+            targets.extend([(pk[1][l] as usize, j, pk[0][l], slot), (pk[3][l] as usize, j, pk[2][l], slot + 1)]);
+        }
+    }
     targets.sort_unstable_by_key(|&(w, _, _, slot)| (w, slot));
     let mut z = vec![0.0; n];
     let mut next = vec![0.0; n];
-    for group in targets.chunk_by(|a, b| a.0 == b.0) {
-        let w = group[0].0;
+    for group in targets.chunk_by(|a, b| a.0 == b.0 && a.3 / (2 * p) == b.3 / (2 * p)) {
+        let (w, lane) = (group[0].0, group[0].3 / (2 * p));
+        let (g, l) = (lane / LANES, lane % LANES);
         for i in 0..n {
-            z[i] = window_start[w * n + i][l];
+            z[i] = window_start[g][w * n + i][l];
         }
         let (first, last) = window_bounds(w, window_steps, t.grid.steps);
+        let wind = &wind[g * wind_len..(g + 1) * wind_len];
         let lane = |k: usize, q: usize| wind[(k * m + q) * LANES + l];
         let mut left = group.len();
         for k in first..=last {

@@ -78,6 +78,49 @@ pub struct Propagator {
     /// [`Self::output_row`]: output-major, so the kernel, which runs one output over the
     /// steps of a window, reads them as one contiguous stream.
     outputs: Vec<f64>,
+    /// What each output is over the whole grid (see [`OutputForm`]).
+    forms: Vec<OutputForm>,
+}
+
+/// An output whose rows are, at every output time, one state or one wind input alone
+/// (coefficient exactly 1, every other entry and the offset exactly 0) is that value
+/// itself: the kernel reads it as `0 + x` instead of forming the combination. The
+/// combination adds only zeros to x, which leaves a finite x as it is except that −0
+/// becomes +0, as `0 + x` does; so the bits are the same (a lane that is not finite is a
+/// failed wind, whose values are not kept).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum OutputForm {
+    /// `C z + D w + offset` in general.
+    Combination,
+    /// State i.
+    State(usize),
+    /// Wind input q.
+    Wind(usize),
+}
+
+impl OutputForm {
+    /// The form of rows `[C (n), D (m), offset]` (all output times of one output).
+    fn of(rows: &[f64], n: usize, m: usize) -> OutputForm {
+        let mut rows = rows.chunks_exact(n + m + 1);
+        let Some(first) = rows.next() else { return OutputForm::Combination };
+        // The one entry equal to 1 (bits of +1.0) with every other +0.0 or −0.0, the
+        // offset +0.0 (the combination starts from it, and +0 + −0 is +0).
+        let unit = |row: &[f64]| -> Option<usize> {
+            let one = row[..n + m].iter().position(|&v| v == 1.0)?;
+            let rest_zero = row[..n + m].iter().enumerate().all(|(i, &v)| i == one || v == 0.0);
+            (rest_zero && row[n + m].to_bits() == 0).then_some(one)
+        };
+        match unit(first) {
+            Some(one) if rows.all(|row| unit(row) == Some(one)) => {
+                if one < n {
+                    OutputForm::State(one)
+                } else {
+                    OutputForm::Wind(one - n)
+                }
+            }
+            _ => OutputForm::Combination,
+        }
+    }
 }
 
 /// Forcing integrals of one output step for a constant generator `G`, from one augmented
@@ -276,7 +319,8 @@ impl Propagator {
             }
         }
         let altitude_m = at_times.into_iter().map(|(_, h)| h).collect();
-        Propagator { grid, n, m, p, altitude_m, z0, phi, gamma0, gamma1, outputs }
+        let forms = outputs.chunks_exact((k_total + 1) * row).map(|rows| OutputForm::of(rows, n, m)).collect();
+        Propagator { grid, n, m, p, altitude_m, z0, phi, gamma0, gamma1, outputs, forms }
     }
 
     /// Values in an output row: `n + m + 1`.
@@ -407,6 +451,31 @@ impl Propagator {
             }
             self.step_one(k, &z, |q| w[k * m + q], |q| w[(k + 1) * m + q], &mut next);
             std::mem::swap(&mut z, &mut next);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::OutputForm;
+
+    /// Rows `[C (3), D (1), offset]` at two output times: a state or the wind alone at
+    /// every time is read as itself; anything else (a coefficient or offset not exactly
+    /// 1 or 0 at some time, the unit moving between entries) is a combination.
+    #[test]
+    fn outputs_that_are_a_state_or_the_wind_alone_are_recognised() {
+        let of = |rows: [[f64; 5]; 2]| OutputForm::of(rows.as_flattened(), 3, 1);
+        assert_eq!(of([[0.0, 1.0, 0.0, 0.0, 0.0], [0.0, 1.0, -0.0, 0.0, 0.0]]), OutputForm::State(1));
+        assert_eq!(of([[0.0, 0.0, 0.0, 1.0, 0.0]; 2]), OutputForm::Wind(0));
+        let combinations = [
+            [[0.0, 1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 1e-300, 0.0, 0.0]],
+            [[0.0, 1.0, 0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0, 0.0]],
+            [[0.0, 0.0, 1.0, 0.0, 2.5]; 2],
+            [[0.0, 0.0, 1.0, 0.0, -0.0]; 2],
+            [[0.0, 1.0, 1.0, 0.0, 0.0]; 2],
+        ];
+        for rows in combinations {
+            assert_eq!(of(rows), OutputForm::Combination, "{rows:?}");
         }
     }
 }
