@@ -416,32 +416,17 @@ fn count_bins(
     let mut at_or_above = vec![[0u32; CLASSIFY_LANES]; ends.len()];
     let mut inside = [0.0; SEARCH_CHUNK];
     for chunk in values.chunks(SEARCH_CHUNK) {
-        let mut n = 0;
-        let mut classify = |v: &[f64; CLASSIFY_LANES], lanes: usize| {
-            let mut ends_below = [0u32; CLASSIFY_LANES];
-            for (&e, above) in ends.iter().zip(at_or_above.iter_mut()) {
-                for l in 0..CLASSIFY_LANES {
-                    let ge = (v[l] >= e) as u32;
-                    ends_below[l] += ge;
-                    above[l] += ge;
-                }
-            }
-            for l in 0..lanes {
-                inside[n] = v[l];
-                n += (ends_below[l] & 1) as usize;
-            }
+        // The usual numbers of ends (brackets of up to six levels) with their counts in
+        // registers; any other number with them in memory.
+        let n = match ends.len() {
+            2 => classify_in_registers::<2>(&ends, chunk, &mut at_or_above, &mut inside),
+            4 => classify_in_registers::<4>(&ends, chunk, &mut at_or_above, &mut inside),
+            6 => classify_in_registers::<6>(&ends, chunk, &mut at_or_above, &mut inside),
+            8 => classify_in_registers::<8>(&ends, chunk, &mut at_or_above, &mut inside),
+            10 => classify_in_registers::<10>(&ends, chunk, &mut at_or_above, &mut inside),
+            12 => classify_in_registers::<12>(&ends, chunk, &mut at_or_above, &mut inside),
+            _ => classify_chunk(&ends, chunk, &mut at_or_above, &mut inside),
         };
-        let mut groups = chunk.chunks_exact(CLASSIFY_LANES);
-        for group in &mut groups {
-            classify(group.try_into().expect("CLASSIFY_LANES values"), CLASSIFY_LANES);
-        }
-        // The rest padded with −∞, which is below every bracket and counted nowhere.
-        let rest = groups.remainder();
-        if !rest.is_empty() {
-            let mut v = [f64::NEG_INFINITY; CLASSIFY_LANES];
-            v[..rest.len()].copy_from_slice(rest);
-            classify(&v, rest.len());
-        }
         let mut groups = inside[..n].chunks_exact(SEARCH_LANES);
         for group in &mut groups {
             let v: &[f64; SEARCH_LANES] = group.try_into().expect("SEARCH_LANES values");
@@ -465,6 +450,82 @@ fn count_bins(
     for (b, &[_, end]) in brackets.iter().enumerate() {
         counts[edge_counter[end as usize] as usize] += above(2 * b + 1) - above(2 * b + 2);
     }
+}
+
+/// [`classify_chunk`] with a number of ends known when compiled: the counts per end are
+/// a local array, which the compiler keeps in registers over the chunk (those of a
+/// vector would be loaded and stored for every [`CLASSIFY_LANES`] values), and added to
+/// `at_or_above` at its end.
+#[inline(always)]
+fn classify_in_registers<const E: usize>(
+    ends: &[f64],
+    chunk: &[f64],
+    at_or_above: &mut [[u32; CLASSIFY_LANES]],
+    inside: &mut [f64; SEARCH_CHUNK],
+) -> usize {
+    let ends: &[f64; E] = ends.try_into().expect("E ends");
+    let mut counts = [[0u32; CLASSIFY_LANES]; E];
+    let n = classify_chunk(ends, chunk, &mut counts, inside);
+    for (total, part) in at_or_above.iter_mut().zip(&counts) {
+        for l in 0..CLASSIFY_LANES {
+            total[l] += part[l];
+        }
+    }
+    n
+}
+
+/// Classify `chunk` (at most [`SEARCH_CHUNK`] values) against the bracket `ends`,
+/// [`CLASSIFY_LANES`] values at a time (see [`classify`]). Returns how many are inside a
+/// bracket: the first ones of `inside`.
+#[inline(always)]
+fn classify_chunk(
+    ends: &[f64],
+    chunk: &[f64],
+    at_or_above: &mut [[u32; CLASSIFY_LANES]],
+    inside: &mut [f64; SEARCH_CHUNK],
+) -> usize {
+    let mut n = 0;
+    let mut groups = chunk.chunks_exact(CLASSIFY_LANES);
+    for group in &mut groups {
+        n = classify(ends, at_or_above, group.try_into().expect("CLASSIFY_LANES values"), CLASSIFY_LANES, inside, n);
+    }
+    // The rest padded with −∞, which is below every bracket and counted nowhere.
+    let rest = groups.remainder();
+    if !rest.is_empty() {
+        let mut v = [f64::NEG_INFINITY; CLASSIFY_LANES];
+        v[..rest.len()].copy_from_slice(rest);
+        n = classify(ends, at_or_above, &v, rest.len(), inside, n);
+    }
+    n
+}
+
+/// Compare the first `lanes` of `v` with the bracket `ends` of [`count_bins`]: count them
+/// at or above each end into `at_or_above`, and append those inside a bracket (an odd
+/// number of ends at or below) to `inside` from `n`, without branches. Returns the new
+/// length of `inside`. A function, not a closure: a closure of [`count_bins`] was
+/// compiled as a function of its own, called for every [`CLASSIFY_LANES`] values.
+#[inline(always)]
+fn classify(
+    ends: &[f64],
+    at_or_above: &mut [[u32; CLASSIFY_LANES]],
+    v: &[f64; CLASSIFY_LANES],
+    lanes: usize,
+    inside: &mut [f64; SEARCH_CHUNK],
+    mut n: usize,
+) -> usize {
+    let mut ends_below = [0u32; CLASSIFY_LANES];
+    for (&e, above) in ends.iter().zip(at_or_above.iter_mut()) {
+        for l in 0..CLASSIFY_LANES {
+            let ge = (v[l] >= e) as u32;
+            ends_below[l] += ge;
+            above[l] += ge;
+        }
+    }
+    for l in 0..lanes {
+        inside[n] = v[l];
+        n += (ends_below[l] & 1) as usize;
+    }
+    n
 }
 
 /// Number of `edges` (increasing) at or below each of `v`: binary searches without
@@ -715,6 +776,29 @@ mod tests {
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
     use rand_distr::{Distribution, LogNormal, Normal};
+
+    /// The classification with its counts in registers gives what the general one gives:
+    /// the same values inside brackets, in the same order, and the same counts per end
+    /// (8 bracket ends, seeded normal values, a chunk with a remainder; values equal to
+    /// an end are at or above it).
+    #[test]
+    fn classifying_in_registers_matches_the_general_loop() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let ends = [-1.5, -1.0, -0.2, 0.1, 0.1, 0.7, 1.2, 2.0];
+        let mut chunk: Vec<f64> =
+            (0..SEARCH_CHUNK - 3).map(|_| Normal::new(0.0, 1.0).unwrap().sample(&mut rng)).collect();
+        chunk[..ends.len()].copy_from_slice(&ends);
+        let (mut fast, mut general) = ([[0u32; CLASSIFY_LANES]; 8], [[0u32; CLASSIFY_LANES]; 8]);
+        let (mut fast_inside, mut general_inside) = ([0.0; SEARCH_CHUNK], [0.0; SEARCH_CHUNK]);
+        let n = classify_in_registers::<8>(&ends, &chunk, &mut fast, &mut fast_inside);
+        assert_eq!(n, classify_chunk(&ends, &chunk, &mut general, &mut general_inside));
+        assert_eq!(fast, general);
+        assert_eq!(fast_inside[..n], general_inside[..n]);
+        let expected = chunk.iter().filter(|&&v| ends.iter().filter(|&&e| v >= e).count() % 2 == 1).count();
+        assert!(n == expected && n > 100, "{n} values inside, {expected} expected");
+        let above_first: u32 = fast[0].iter().sum();
+        assert_eq!(above_first as usize, chunk.iter().filter(|&&v| v >= ends[0]).count());
+    }
 
     /// Rank of `v` among sorted `x` (positions of values ≤ v and < v bracket it).
     fn rank_error(sorted: &[f64], v: f64, rank: f64) -> f64 {
