@@ -377,11 +377,11 @@ fn peak_steps(
     let mut steps = vec![usize::MAX; 2 * peaks.len() * LANES];
     // (window, output, value, slot in `steps`), by window and then by lane.
     let mut targets: Vec<(usize, usize, f64, usize)> = Vec::with_capacity(steps.len());
-    for (gj, pk) in peaks.iter().enumerate() {
+    for (gj, [max, max_window, min, min_window]) in peaks.iter().enumerate() {
         let (g, j) = (gj / p, gj % p);
         for l in 0..LANES {
             let slot = ((g * LANES + l) * p + j) * 2;
-            targets.extend([(pk[1][l] as usize, j, pk[0][l], slot), (pk[3][l] as usize, j, pk[2][l], slot + 1)]);
+            targets.extend([(max_window[l] as usize, j, max[l], slot), (min_window[l] as usize, j, min[l], slot + 1)]);
         }
     }
     targets.sort_unstable_by_key(|&(w, _, _, slot)| (w, slot));
