@@ -300,7 +300,7 @@ fn kernel<DN: Dim, DM: Dim>(
         let peaks = &mut out.peaks[g * peaks_len..(g + 1) * peaks_len];
         for (j, pk) in peak[g * p..(g + 1) * p].iter().enumerate() {
             for l in 0..LANES {
-                let slot = ((g * LANES + l) * p + j) * 2;
+                let slot = peak_slot(g, l, p, j);
                 let (max_step, min_step) = (at[slot] as f64, at[slot + 1] as f64);
                 for (q, v) in [pk[0][l], max_step, pk[2][l], min_step].into_iter().enumerate() {
                     peaks[(j * 4 + q) * LANES + l] = v;
@@ -308,6 +308,12 @@ fn kernel<DN: Dim, DM: Dim>(
             }
         }
     }
+}
+
+/// Where [`peak_steps`] puts the max step of output j of lane `l` of group g (the min
+/// step follows it); a lane's slots are `2 · p` apart.
+fn peak_slot(g: usize, l: usize, p: usize, j: usize) -> usize {
+    ((g * LANES + l) * p + j) * 2
 }
 
 /// The running extremes of one output over a window, with value `u` added. Written as
@@ -364,7 +370,7 @@ fn next_state<DN: Dim, DM: Dim>(
 /// step; a window's re-run stops once all its peaks are found. The re-runs go window by
 /// window over every lane, so the coefficient rows of a window, read from memory for the
 /// first lane that peaks there, serve the others from cache. Returns
-/// `[max_step, min_step]` at `((g · LANES + lane) · p + j) · 2`.
+/// `[max_step, min_step]` at [`peak_slot`].
 fn peak_steps(
     t: &Propagator,
     window_steps: usize,
@@ -380,7 +386,7 @@ fn peak_steps(
     for (gj, [max, max_window, min, min_window]) in peaks.iter().enumerate() {
         let (g, j) = (gj / p, gj % p);
         for l in 0..LANES {
-            let slot = ((g * LANES + l) * p + j) * 2;
+            let slot = peak_slot(g, l, p, j);
             targets.extend([(max_window[l] as usize, j, max[l], slot), (min_window[l] as usize, j, min[l], slot + 1)]);
         }
     }

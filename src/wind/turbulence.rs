@@ -111,7 +111,12 @@ impl Dryden {
     /// as [`Self::sample`] for each column in turn. Each normal is drawn as its step is
     /// taken: the recurrence is a chain of dependent multiply-adds, which then runs in the
     /// shadow of the draws instead of after them.
-    pub fn add_to<R: Rng + ?Sized, const C: usize>(&self, altitude_m: &[f64], columns: [&mut [f64]; C], rng: &mut R) {
+    pub fn add_to<'a, R: Rng + ?Sized>(
+        &self,
+        altitude_m: &[f64],
+        columns: impl IntoIterator<Item = &'a mut [f64]>,
+        rng: &mut R,
+    ) {
         for column in columns {
             assert_eq!(column.len(), altitude_m.len(), "a value for every altitude");
             // The correlation and innovation weight of the last step: on a uniform grid
