@@ -208,7 +208,7 @@ fn failed_winds_are_recorded_and_end_the_run_non_zero() {
     // The file wind follows the 68 design winds; the measured profiles stop near 30 km
     // and fail too under "error"; the design and stochastic winds cover the flight.
     assert_eq!(failed[0], 68, "{failed:?}");
-    assert!(failed.iter().all(|&w| w >= 68 && w < 69 + 46), "{failed:?}");
+    assert!(failed.iter().all(|w| (68..69 + 46).contains(w)), "{failed:?}");
     for r in (0..status.len()).filter(|&r| status[r] == "failed") {
         let reason = failure[r].as_deref().unwrap();
         assert!(reason.starts_with("invalid profile") && reason.contains("covers"), "{reason}");

@@ -4,6 +4,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
+use multiversion::multiversion;
 use rayon::prelude::*;
 
 use super::envelope::{CellLayout, EnvelopeCounts, PILOT_WINDS, PendingBins};
@@ -259,7 +260,10 @@ impl Sink for BlockCount<'_> {
 /// Σ(x − shift), Σ(x − shift)², and the smallest and largest of `values`, added to
 /// `sums` and `range`. Eight interleaved sums keep the additions independent (they
 /// vectorise); which value goes to which sum depends on its place in `values` alone, so
-/// the result is the same for any threads or scheduling.
+/// the result is the same for any threads or scheduling, and for any of the variants
+/// compiled for AVX-512, AVX2 and baseline x86-64 (chosen at run time: in baseline SSE2
+/// the four 8-way accumulators do not fit the registers and spill on every value).
+#[multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2+avx"))]
 fn add_moments(values: &[f64], shift: f64, sums: &mut [f64; 2], range: &mut [f64; 2]) {
     const WAYS: usize = 8;
     let (mut s1, mut s2) = ([0.0; WAYS], [0.0; WAYS]);
