@@ -589,20 +589,33 @@ impl Tail {
     }
 
     /// Push every value. Once the tail is full few values pass its threshold, so runs of
-    /// values are first checked all at once (a comparison that vectorises) and skipped
-    /// when none does.
+    /// values are first checked all at once (a count of comparisons, which vectorises) and
+    /// skipped when none does.
     fn push_all(&mut self, values: &[f64], k: usize) {
         const RUN: usize = 32;
         for run in values.chunks(RUN) {
-            let t = self.threshold;
-            let any = if self.is_min {
-                run.iter().fold(false, |any, &v| any | (v <= t))
+            if self.is_min {
+                self.push_run(run, k, |v, t| v <= t);
             } else {
-                run.iter().fold(false, |any, &v| any | (v >= t))
-            };
-            if any {
-                for &v in run {
-                    self.push(v, k);
+                self.push_run(run, k, |v, t| v >= t);
+            }
+        }
+    }
+
+    /// [`Self::push`] for each of `run`, with the side of the threshold known (`beyond`)
+    /// and the threshold read again only when a cut moves it.
+    #[inline(always)]
+    fn push_run(&mut self, run: &[f64], k: usize, beyond: impl Fn(f64, f64) -> bool) {
+        let mut t = self.threshold;
+        if run.iter().map(|&v| beyond(v, t) as u32).sum::<u32>() == 0 {
+            return;
+        }
+        for &v in run {
+            if beyond(v, t) {
+                self.values.push(v);
+                if self.values.len() >= 2 * k {
+                    self.cut(k);
+                    t = self.threshold;
                 }
             }
         }
