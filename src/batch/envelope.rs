@@ -581,10 +581,16 @@ impl Tail {
     #[inline]
     fn push(&mut self, v: f64, k: usize) {
         if self.beyond(v) {
-            self.values.push(v);
-            if self.values.len() >= 2 * k {
-                self.cut(k);
-            }
+            self.keep(v, k);
+        }
+    }
+
+    /// Keep a candidate `v`, cutting back to `k` values when twice as many are kept.
+    #[inline]
+    fn keep(&mut self, v: f64, k: usize) {
+        self.values.push(v);
+        if self.values.len() >= 2 * k {
+            self.cut(k);
         }
     }
 
@@ -603,7 +609,7 @@ impl Tail {
     }
 
     /// [`Self::push`] for each of `run`, with the side of the threshold known (`beyond`)
-    /// and the threshold read again only when a cut moves it.
+    /// and the threshold read again only after a value is kept (a cut may move it).
     #[inline(always)]
     fn push_run(&mut self, run: &[f64], k: usize, beyond: impl Fn(f64, f64) -> bool) {
         let mut t = self.threshold;
@@ -612,11 +618,8 @@ impl Tail {
         }
         for &v in run {
             if beyond(v, t) {
-                self.values.push(v);
-                if self.values.len() >= 2 * k {
-                    self.cut(k);
-                    t = self.threshold;
-                }
+                self.keep(v, k);
+                t = self.threshold;
             }
         }
     }

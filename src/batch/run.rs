@@ -267,14 +267,11 @@ const WAYS: usize = 8;
 fn add_moments(values: &[f64], shift: f64, sums: &mut [f64; 2], range: &mut [f64; 2]) {
     let whole = values.len() / WAYS * WAYS;
     let start = [[0.0; WAYS], [0.0; WAYS], [range[0]; WAYS], [range[1]; WAYS]];
-    let [mut s1, mut s2, mut lo, mut hi] = accumulate_ways(&values[..whole], shift, start);
+    let mut acc = accumulate_ways(&values[..whole], shift, start);
     for (l, &v) in values[whole..].iter().enumerate() {
-        let d = v - shift;
-        s1[l] += d;
-        s2[l] += d * d;
-        lo[l] = if v < lo[l] { v } else { lo[l] };
-        hi[l] = if v > hi[l] { v } else { hi[l] };
+        add_to_way(&mut acc, l, v, shift);
     }
+    let [s1, s2, lo, hi] = acc;
     sums[0] += s1.iter().sum::<f64>();
     sums[1] += s2.iter().sum::<f64>();
     range[0] = lo.into_iter().fold(range[0], f64::min);
@@ -287,19 +284,25 @@ fn add_moments(values: &[f64], shift: f64, sums: &mut [f64; 2], range: &mut [f64
 /// vector instruction (inside `add_moments`, whose sums over the ways read every way
 /// alone, the compiler kept all of it scalar). Every variant gives the same bits.
 #[multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2+avx"))]
-fn accumulate_ways(values: &[f64], shift: f64, [mut s1, mut s2, mut lo, mut hi]: [[f64; WAYS]; 4]) -> [[f64; WAYS]; 4] {
+fn accumulate_ways(values: &[f64], shift: f64, mut acc: [[f64; WAYS]; 4]) -> [[f64; WAYS]; 4] {
     for chunk in values.chunks_exact(WAYS) {
         let v: &[f64; WAYS] = chunk.try_into().expect("WAYS values");
-        for l in 0..WAYS {
-            let d = v[l] - shift;
-            s1[l] += d;
-            s2[l] += d * d;
-            // Comparisons rather than `f64::min` (no NaN here: failed winds are not staged).
-            lo[l] = if v[l] < lo[l] { v[l] } else { lo[l] };
-            hi[l] = if v[l] > hi[l] { v[l] } else { hi[l] };
+        for (l, &v) in v.iter().enumerate() {
+            add_to_way(&mut acc, l, v, shift);
         }
     }
-    [s1, s2, lo, hi]
+    acc
+}
+
+/// Value `v` added to way `l` of the accumulators `[Σ d, Σ d², min, max]` (d = v − shift).
+#[inline(always)]
+fn add_to_way([s1, s2, lo, hi]: &mut [[f64; WAYS]; 4], l: usize, v: f64, shift: f64) {
+    let d = v - shift;
+    s1[l] += d;
+    s2[l] += d * d;
+    // Comparisons rather than `f64::min` (no NaN here: failed winds are not staged).
+    lo[l] = if v < lo[l] { v } else { lo[l] };
+    hi[l] = if v > hi[l] { v } else { hi[l] };
 }
 
 impl<'a> Engine<'a> {
