@@ -11,6 +11,11 @@
 //! window's steps, then each output over the window with its running extremes in
 //! registers, so the per-step work stores nothing but states; the few dozen states and
 //! coefficient rows of a window stay in the first-level cache between the two passes.
+//! Both passes give the processor independent work side by side: the lane groups' state
+//! steps are interleaved (each step waits on the one before it), and neighbouring outputs
+//! are walked in pairs (each output's sum is a chain of dependent additions). Measured on
+//! W1's kernel (`cargo bench --bench propagate`, 4 groups), this took 4.0-4.4 ms to
+//! 3.6 ms.
 
 use multiversion::multiversion;
 
@@ -128,6 +133,9 @@ struct Out<'a> {
 
 type Lanes = [f64; LANES];
 
+/// The running maximum and minimum of an output over a window, per lane.
+type Extremes = (Lanes, Lanes);
+
 /// A matrix dimension: known when the kernel is compiled (small loops unroll and stay in
 /// registers) or read at run time.
 trait Dim: Copy {
@@ -188,7 +196,6 @@ fn kernel<DN: Dim, DM: Dim>(
     out: Out,
 ) {
     let (n, m, p) = (dn.get(), dm.get(), t.p);
-    let row_len = n + m + 1;
     let steps = t.grid.steps;
     let window_total = window_count(steps, window_steps);
     let lanes = |s: &[f64]| -> Lanes { s[..LANES].try_into().expect("LANES values") };
@@ -209,71 +216,62 @@ fn kernel<DN: Dim, DM: Dim>(
         // A window holds `window_steps` output steps; the last one also the final time.
         let (first, last) = window_bounds(window, window_steps, steps);
         let len = last - first + 1;
+        // The window's states first (and the next window's first state), every group's
+        // step k before step k + 1 (the groups' chains of dependent steps interleave), then
+        // each output over the window with its extremes in registers.
+        for g in 0..groups {
+            window_start[g].extend_from_slice(&states[g * span..g * span + n]);
+        }
+        for k in first..(last + 1).min(steps) {
+            let i = k - first;
+            for g in 0..groups {
+                let wind = &wind[g * wind_len..(g + 1) * wind_len];
+                let (now, next) = states[g * span + i * n..g * span + (i + 2) * n].split_at_mut(n);
+                next_state(dn, dm, t, k, now, &wind[k * m * LANES..], &wind[(k + 1) * m * LANES..], next);
+            }
+        }
         for g in 0..groups {
             let wind = &wind[g * wind_len..(g + 1) * wind_len];
             let states = &mut states[g * span..(g + 1) * span];
-            // The window's states first (and the next window's first state), then each
-            // output over the window with its extremes in registers.
-            window_start[g].extend_from_slice(&states[..n]);
-            for k in first..(last + 1).min(steps) {
-                let i = k - first;
-                let (now, next) = states[i * n..(i + 2) * n].split_at_mut(n);
-                next_state(dn, dm, t, k, now, &wind[k * m * LANES..], &wind[(k + 1) * m * LANES..], next);
-            }
-            for j in 0..p {
-                let mut max = [f64::NEG_INFINITY; LANES];
-                let mut min = [f64::INFINITY; LANES];
-                let zs = states.chunks_exact(n);
-                let ws = wind[first * m * LANES..].chunks_exact(m * LANES);
-                match t.forms[j] {
-                    OutputForm::State(i) => {
-                        for z in zs.take(len) {
-                            track(&mut max, &mut min, &z[i].map(|v| 0.0 + v));
+            // The outputs over the window: neighbouring combinations two at a time (their
+            // two independent chains of additions overlap, and the states and winds loaded
+            // for a step serve both), the others alone.
+            let ws = &wind[first * m * LANES..];
+            let mut j = 0;
+            while j < p {
+                let pair = matches!(t.forms.get(j..j + 2), Some([OutputForm::Combination, OutputForm::Combination]));
+                let (count, extremes) = if pair {
+                    (2, combinations(dn, dm, t, [j, j + 1], first, len, states, ws))
+                } else {
+                    let one = match t.forms[j] {
+                        OutputForm::State(i) => {
+                            extremes_of(states.chunks_exact(n).take(len).map(|z| z[i].map(|v| 0.0 + v)))
                         }
+                        OutputForm::Wind(q) => extremes_of(
+                            ws.chunks_exact(m * LANES).take(len).map(|wk| lanes(&wk[q * LANES..]).map(|v| 0.0 + v)),
+                        ),
+                        OutputForm::Combination => combinations(dn, dm, t, [j], first, len, states, ws)[0],
+                    };
+                    (1, [one; 2])
+                };
+                for (jj, (max, min)) in (j..j + count).zip(extremes) {
+                    if let Some(e) = envelope_slot[jj] {
+                        let at = g * windows_len + ((window * envelopes + e) * 2) * LANES;
+                        out.windows[at..at + LANES].copy_from_slice(&max);
+                        out.windows[at + LANES..at + 2 * LANES].copy_from_slice(&min);
                     }
-                    OutputForm::Wind(q) => {
-                        for wk in ws.take(len) {
-                            track(&mut max, &mut min, &lanes(&wk[q * LANES..]).map(|v| 0.0 + v));
-                        }
-                    }
-                    OutputForm::Combination => {
-                        // One output's rows, states and winds over the window: three
-                        // streams walked in step, whose lengths (from the dimensions) the
-                        // compiler knows.
-                        let rows = t.outputs[t.output_row(first, j)..].chunks_exact(row_len).take(len);
-                        for ((row, z), wk) in rows.zip(zs).zip(ws) {
-                            let (cj, dj) = (&row[..n], &row[n..n + m]);
-                            let mut u = [row[n + m]; LANES];
-                            for (&cji, zi) in cj.iter().zip(z) {
-                                for l in 0..LANES {
-                                    u[l] += cji * zi[l];
-                                }
-                            }
-                            for (&djq, wq) in dj.iter().zip(wk.chunks_exact(LANES)) {
-                                let wq = lanes(wq);
-                                for l in 0..LANES {
-                                    u[l] += djq * wq[l];
-                                }
-                            }
-                            track(&mut max, &mut min, &u);
-                        }
+                    // A later window with an equal extreme does not replace the first.
+                    let (pk, wf) = (&mut peak[g * p + jj], window as f64);
+                    for l in 0..LANES {
+                        let up = max[l] > pk[0][l];
+                        pk[0][l] = if up { max[l] } else { pk[0][l] };
+                        pk[1][l] = if up { wf } else { pk[1][l] };
+                        let down = min[l] < pk[2][l];
+                        pk[2][l] = if down { min[l] } else { pk[2][l] };
+                        pk[3][l] = if down { wf } else { pk[3][l] };
                     }
                 }
-                if let Some(e) = envelope_slot[j] {
-                    let at = g * windows_len + ((window * envelopes + e) * 2) * LANES;
-                    out.windows[at..at + LANES].copy_from_slice(&max);
-                    out.windows[at + LANES..at + 2 * LANES].copy_from_slice(&min);
-                }
-                // A later window with an equal extreme does not replace the first.
-                let (pk, wf) = (&mut peak[g * p + j], window as f64);
-                for l in 0..LANES {
-                    let up = max[l] > pk[0][l];
-                    pk[0][l] = if up { max[l] } else { pk[0][l] };
-                    pk[1][l] = if up { wf } else { pk[1][l] };
-                    let down = min[l] < pk[2][l];
-                    pk[2][l] = if down { min[l] } else { pk[2][l] };
-                    pk[3][l] = if down { wf } else { pk[3][l] };
-                }
+                j += count;
             }
             // The next window starts from the state after this one's last step.
             if last < steps {
@@ -308,6 +306,59 @@ fn kernel<DN: Dim, DM: Dim>(
             }
         }
     }
+}
+
+/// The extremes of a window's values of an output that is a state or a wind.
+#[inline(always)]
+fn extremes_of(values: impl Iterator<Item = Lanes>) -> Extremes {
+    let (mut max, mut min) = ([f64::NEG_INFINITY; LANES], [f64::INFINITY; LANES]);
+    for u in values {
+        track(&mut max, &mut min, &u);
+    }
+    (max, min)
+}
+
+/// The extremes over a window of `len` steps from `first` of the combination outputs `js`
+/// (`offset + Σ C z + Σ D w`, added in that order), walked together so each step's states
+/// and winds are loaded once for all of them.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn combinations<DN: Dim, DM: Dim, const R: usize>(
+    dn: DN,
+    dm: DM,
+    t: &Propagator,
+    js: [usize; R],
+    first: usize,
+    len: usize,
+    states: &[Lanes],
+    wind: &[f64],
+) -> [Extremes; R] {
+    let (n, m) = (dn.get(), dm.get());
+    let row_len = n + m + 1;
+    let lanes = |s: &[f64]| -> Lanes { s[..LANES].try_into().expect("LANES values") };
+    let mut ext = [([f64::NEG_INFINITY; LANES], [f64::INFINITY; LANES]); R];
+    let rows = js.map(|j| &t.outputs[t.output_row(first, j)..t.output_row(first, j) + len * row_len]);
+    for (k, (z, wk)) in states.chunks_exact(n).zip(wind.chunks_exact(m * LANES)).take(len).enumerate() {
+        for r in 0..R {
+            let row = &rows[r][k * row_len..(k + 1) * row_len];
+            let (cj, dj) = (&row[..n], &row[n..n + m]);
+            let mut u = [row[n + m]; LANES];
+            for (&cji, zi) in cj.iter().zip(z) {
+                for l in 0..LANES {
+                    u[l] += cji * zi[l];
+                }
+            }
+            for (&djq, wq) in dj.iter().zip(wk.chunks_exact(LANES)) {
+                let wq = lanes(wq);
+                for l in 0..LANES {
+                    u[l] += djq * wq[l];
+                }
+            }
+            let (max, min) = &mut ext[r];
+            track(max, min, &u);
+        }
+    }
+    ext
 }
 
 /// Where [`peak_steps`] puts the max step of output j of lane `l` of group g (the min
