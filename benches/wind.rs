@@ -1,6 +1,7 @@
 //! Wind generation for W1: a lane group of stochastic members (jet, 1-cosine gust and
 //! Dryden turbulence on the 25 m altitude grid), projected on the pitch plane and sampled
-//! at the 7,001 output times into the kernel's layout, as a worker does for every group.
+//! at the 7,001 output times into the kernel's layout, as a worker does for every group;
+//! and the sampling alone.
 
 use std::path::Path;
 
@@ -29,6 +30,14 @@ fn wind(c: &mut Criterion) {
             });
             prop.sample_winds(on_grid.as_ref(), &winds.each_ref().map(Option::as_ref), &mut lanes);
         })
+    });
+    // The sampling alone: one lane group's plane winds read at the output times.
+    let winds: [_; LANES] = std::array::from_fn(|i| {
+        let member = ensemble.member(i as u64).expect("a member");
+        Some(plane_wind(&setup, &member.profile, ensemble.coverage()).expect("covers the flight"))
+    });
+    group.bench_function("sampling (one lane group of W1 plane winds)", |b| {
+        b.iter(|| prop.sample_winds(on_grid.as_ref(), &winds.each_ref().map(Option::as_ref), &mut lanes))
     });
     group.finish();
 }

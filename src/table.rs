@@ -166,7 +166,13 @@ pub fn check_increasing(path: &Path, column: &str, values: &[f64], lines: &[u64]
 /// every way of sampling one gives the same bits.
 #[inline]
 pub(crate) fn between(col: &[f64], i: usize, f: f64) -> f64 {
-    if f == 0.0 { col[i] } else { col[i] + f * (col[i + 1] - col[i]) }
+    if f == 0.0 { col[i] } else { weighed(col[i], col[i + 1], f) }
+}
+
+/// [`between`] on two rows already read: `lo` itself at weight 0, whatever `hi` is.
+#[inline(always)]
+pub(crate) fn weighed(lo: f64, hi: f64, f: f64) -> f64 {
+    if f == 0.0 { lo } else { lo + f * (hi - lo) }
 }
 
 /// Several columns sampled at one increasing abscissa, linear between rows.

@@ -11,7 +11,7 @@
 
 use std::ops::Range;
 
-use crate::table::{LinearTable, between};
+use crate::table::{LinearTable, weighed};
 
 /// The trajectory's altitudes located once on a grid.
 #[derive(Debug, Clone)]
@@ -144,10 +144,22 @@ impl GridSampling {
             match *read {
                 Read::Row(i) => out.take(ks.len()).for_each(|o| *o = col[i]),
                 Read::Search => out.zip(&self.xs[ks.clone()]).for_each(|(o, &h)| *o = table.eval(column, h)),
+                // (A piece can end before the run starts: nothing to read then.)
+                Read::Grid { .. } if ks.is_empty() => {}
                 Read::Grid { shift } => {
-                    for ((o, &b), &f) in out.zip(&self.below[ks.clone()]).zip(&self.weight[ks.clone()]) {
-                        let i = (b as isize + shift) as usize;
-                        *o = between(col, i, f);
+                    let (below, weight) = (&self.below[ks.clone()], &self.weight[ks.clone()]);
+                    // The run's rows, from its first altitude's to the one after its last's,
+                    // as pairs (row, next row): each altitude's pair is one of them (the `min`
+                    // changes none; with the length checked once it spares a check per read).
+                    let row = |b: u32| (b as isize + shift) as usize;
+                    let first = row(below[0]);
+                    let rows = &col[first..=row(below[below.len() - 1]) + 1];
+                    let (lower, upper) = (&rows[..rows.len() - 1], &rows[1..]);
+                    let pairs = lower.len();
+                    assert!(pairs >= 1 && upper.len() == pairs, "a run holds a profile interval");
+                    for (o, (&b, &f)) in out.zip(below.iter().zip(weight)) {
+                        let i = (row(b) - first).min(pairs - 1);
+                        *o = weighed(lower[i], upper[i], f);
                     }
                 }
             }
