@@ -18,6 +18,11 @@ fn wind(c: &mut Criterion) {
     // The trajectory's altitudes located on the ensemble's grid once, as a run does.
     let on_grid = prop.grid_sampling(ensemble.grid().points_m());
     let mut lanes = vec![0.0; prop.times() * prop.m * LANES];
+    // Member `index` projected on the pitch plane, as a worker does.
+    let plane_wind_of = |index: u64| {
+        let member = ensemble.member(index).expect("a member");
+        Some(plane_wind(&setup, &member.profile, ensemble.coverage()).expect("covers the flight"))
+    };
     let mut index = 0u64;
     let mut group = c.benchmark_group("wind");
     group.throughput(Throughput::Elements(LANES as u64));
@@ -25,17 +30,13 @@ fn wind(c: &mut Criterion) {
         b.iter(|| {
             let winds: [_; LANES] = std::array::from_fn(|_| {
                 index = (index + 1) % ensemble.len();
-                let member = ensemble.member(index).expect("a member");
-                Some(plane_wind(&setup, &member.profile, ensemble.coverage()).expect("covers the flight"))
+                plane_wind_of(index)
             });
             prop.sample_winds(on_grid.as_ref(), &winds.each_ref().map(Option::as_ref), &mut lanes);
         })
     });
     // The sampling alone: one lane group's plane winds read at the output times.
-    let winds: [_; LANES] = std::array::from_fn(|i| {
-        let member = ensemble.member(i as u64).expect("a member");
-        Some(plane_wind(&setup, &member.profile, ensemble.coverage()).expect("covers the flight"))
-    });
+    let winds: [_; LANES] = std::array::from_fn(|i| plane_wind_of(i as u64));
     group.bench_function("sampling (one lane group of W1 plane winds)", |b| {
         b.iter(|| prop.sample_winds(on_grid.as_ref(), &winds.each_ref().map(Option::as_ref), &mut lanes))
     });

@@ -13,9 +13,8 @@
 //! coefficient rows of a window stay in the first-level cache between the two passes.
 //! Both passes give the processor independent work side by side: the lane groups' state
 //! steps are interleaved (each step waits on the one before it), and neighbouring outputs
-//! are walked in pairs (each output's sum is a chain of dependent additions). Measured on
-//! W1's kernel (`cargo bench --bench propagate`, 4 groups), this took 4.0-4.4 ms to
-//! 3.6 ms.
+//! are walked in pairs (each output's sum is a chain of dependent additions); the README's
+//! Speed section has what that measured.
 
 use multiversion::multiversion;
 
