@@ -291,13 +291,7 @@ fn run_with_checkpoints(
     }
     let progress = Progress::new(engine.blocks.winds);
     let mut saver = Saver { path, identity, every_s: checkpoint_s, last: Instant::now(), last_save_s: 0.0 };
-    // A save can only come between chunks, and each chunk's end waits for its slowest
-    // block: about eight chunks per run, of one to sixteen blocks per thread, and the
-    // same number for every thread (a chunk of 13 blocks on 2 threads would end with
-    // one block running alone).
-    let threads = pool.current_num_threads();
-    let chunk = blocks.len().div_ceil(8).next_multiple_of(threads).clamp(threads, 16 * threads);
-    engine.run_blocks(pool, blocks, state, chunk, &mut saver, &|done| progress.update(done))?;
+    engine.run_blocks(pool, blocks, state, &mut saver, &|done| progress.update(done))?;
     progress.finish();
     Ok(())
 }

@@ -705,14 +705,18 @@ impl EnvelopeCounts {
         }
     }
 
-    /// Add `other`'s counts and tails.
+    /// Add `other`'s counts and tails, in sections side by side on the current pool.
     pub fn merge(&mut self, other: &EnvelopeCounts, layout: &CellLayout) {
-        for (a, b) in self.counts.iter_mut().zip(&other.counts) {
-            *a += b;
-        }
-        for (cell, (a, b)) in self.tails.iter_mut().zip(&other.tails).enumerate() {
+        use rayon::prelude::*;
+        const SECTION: usize = 1 << 16;
+        self.counts.par_chunks_mut(SECTION).zip(other.counts.par_chunks(SECTION)).for_each(|(a, b)| {
+            for (a, b) in a.iter_mut().zip(b) {
+                *a += b;
+            }
+        });
+        self.tails.par_iter_mut().zip(&other.tails).enumerate().for_each(|(cell, (a, b))| {
             a.push_all(&b.values, layout.tail[cell] as usize);
-        }
+        });
     }
 }
 

@@ -1,6 +1,6 @@
 //! Running blocks of winds through the shared propagator on a rayon pool.
 
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
@@ -83,8 +83,8 @@ struct Scratch {
 }
 
 /// When and how [`Engine::run_blocks`] saves its state.
-pub trait Checkpoint {
-    /// Whether a save is due now (asked after every chunk of blocks).
+pub trait Checkpoint: Sync {
+    /// Whether a save is due now (asked by the workers after every block).
     fn due(&self) -> bool;
     /// Save `state`, which is then up to date with every block run.
     fn save(&mut self, state: &RunState) -> Result<()>;
@@ -473,28 +473,29 @@ impl<'a> Engine<'a> {
         let pilot_s = start.elapsed().as_secs_f64();
         let mut state = RunState::new(layout);
         let all: Vec<u64> = (0..self.blocks.count()).collect();
-        self.run_blocks(threads, &all, &mut state, usize::MAX, &mut NoCheckpoint, progress)
-            .expect("no checkpoint to fail");
+        self.run_blocks(threads, &all, &mut state, &mut NoCheckpoint, progress).expect("no checkpoint to fail");
         let mut result = self.finish(state);
         result.pilot_s = pilot_s;
         result.run_s = start.elapsed().as_secs_f64();
         result
     }
 
-    /// Run `blocks` (skipping those `state` has done) and add them to `state`; after every
-    /// `chunk` blocks but the last, when `checkpoint` says a save is due, the state is
-    /// brought up to date and saved, so an interrupted run loses at most what ran since.
-    /// The state is the same whatever the chunking, threads or scheduling.
+    /// Run `blocks` (skipping those `state` has done) and add them to `state`. When a
+    /// worker finishes a block and `checkpoint` says a save is due, the workers start no
+    /// more blocks; once the running ones are done, the state is brought up to date and
+    /// saved, so an interrupted run loses at most what ran since, and the run goes on.
+    /// Without a save the workers never wait for each other before the end (fixed chunks
+    /// of blocks would make every chunk wait for its slowest block). The state is the same
+    /// whatever the saves, threads or scheduling.
     pub fn run_blocks(
         &self,
         threads: &rayon::ThreadPool,
         blocks: &[u64],
         state: &mut RunState,
-        chunk: usize,
         checkpoint: &mut dyn Checkpoint,
         progress: &(dyn Fn(u64) + Sync),
     ) -> Result<()> {
-        let todo: Vec<u64> = blocks.iter().copied().filter(|b| !state.blocks.contains_key(b)).collect();
+        let mut todo: Vec<u64> = blocks.iter().copied().filter(|b| !state.blocks.contains_key(b)).collect();
         let done = AtomicU64::new(state.blocks.values().map(|b| b.0.sources.len() as u64).sum());
         let cells = self.cells();
         let layout = state.layout.as_deref();
@@ -511,12 +512,17 @@ impl<'a> Engine<'a> {
                 scratch: self.scratch(),
             })
             .collect();
-        let parts: Vec<&[u64]> = todo.chunks(chunk.max(1)).collect();
-        for (p, part) in parts.iter().enumerate() {
+        let save_due = AtomicBool::new(false);
+        while !todo.is_empty() {
+            save_due.store(false, Ordering::Relaxed);
             let workers: Vec<Mutex<Worker>> = idle.drain(..).map(Mutex::new).collect();
-            let results: Vec<(BlockOutcome, Vec<Vec<f64>>)> = threads.install(|| {
-                part.par_iter()
+            let asked: &dyn Checkpoint = checkpoint;
+            let results: Vec<Option<(BlockOutcome, Vec<Vec<f64>>)>> = threads.install(|| {
+                todo.par_iter()
                     .map(|&b| {
+                        if save_due.load(Ordering::Relaxed) {
+                            return None;
+                        }
                         let me = rayon::current_thread_index().expect("inside the pool");
                         let mut guard = workers[me].lock().expect("one worker per thread");
                         let Worker { counts, pending, timing, scratch } = &mut *guard;
@@ -538,33 +544,45 @@ impl<'a> Engine<'a> {
                         outcome.range = range;
                         let n = indices.len() as u64;
                         progress(done.fetch_add(n, Ordering::Relaxed) + n);
-                        (outcome, kept)
+                        if asked.due() {
+                            save_due.store(true, Ordering::Relaxed);
+                        }
+                        Some((outcome, kept))
                     })
                     .collect()
             });
             idle = workers.into_iter().map(|w| w.into_inner().expect("workers finished")).collect();
-            for (outcome, kept) in results {
+            for (outcome, kept) in results.into_iter().flatten() {
                 state.blocks.insert(outcome.block, (outcome, kept));
             }
-            let last = p + 1 == parts.len();
+            todo.retain(|b| !state.blocks.contains_key(b));
+            let last = todo.is_empty();
             if last || checkpoint.due() {
-                let (first, others) = idle.split_first_mut().expect("one worker per thread");
-                for w in std::iter::once(&mut *first).chain(others.iter_mut()) {
+                // Each worker adds the bins it holds to its own counts, side by side.
+                threads.install(|| {
+                    idle.par_iter_mut().for_each(|w| {
+                        if let (Some(c), Some(layout)) = (w.counts.as_mut(), layout) {
+                            let t = Instant::now();
+                            w.pending.add_all(layout, c);
+                            w.timing.reduce_s += t.elapsed().as_secs_f64();
+                        }
+                    })
+                });
+                for w in &mut idle {
                     state.timing.add(&std::mem::take(&mut w.timing));
-                    if let (Some(c), Some(layout)) = (w.counts.as_mut(), layout) {
-                        let t = Instant::now();
-                        w.pending.add_all(layout, c);
-                        state.timing.reduce_s += t.elapsed().as_secs_f64();
-                    }
                 }
+                let (first, others) = idle.split_first_mut().expect("one worker per thread");
                 for w in others {
                     if let (Some(all), Some(c), Some(layout)) = (first.counts.as_mut(), w.counts.as_mut(), layout) {
-                        all.merge(c, layout);
-                        c.clear();
+                        threads.install(|| all.merge(c, layout));
+                        // A worker's counts go on only if the run does.
+                        if !last {
+                            c.clear();
+                        }
                     }
                 }
                 state.counts = first.counts.take();
-                // After the last chunk the caller has the finished state.
+                // After the last round the caller has the finished state.
                 if !last {
                     checkpoint.save(state)?;
                     first.counts = state.counts.take();
