@@ -516,7 +516,7 @@ impl<'a> Engine<'a> {
         while !todo.is_empty() {
             save_due.store(false, Ordering::Relaxed);
             let workers: Vec<Mutex<Worker>> = idle.drain(..).map(Mutex::new).collect();
-            let asked: &dyn Checkpoint = checkpoint;
+            let shared_checkpoint: &dyn Checkpoint = checkpoint;
             let results: Vec<Option<(BlockOutcome, Vec<Vec<f64>>)>> = threads.install(|| {
                 todo.par_iter()
                     .map(|&b| {
@@ -544,7 +544,7 @@ impl<'a> Engine<'a> {
                         outcome.range = range;
                         let n = indices.len() as u64;
                         progress(done.fetch_add(n, Ordering::Relaxed) + n);
-                        if asked.due() {
+                        if shared_checkpoint.due() {
                             save_due.store(true, Ordering::Relaxed);
                         }
                         Some((outcome, kept))
