@@ -23,7 +23,11 @@
 //!   each holds about 1/(P·[`SUB_BINS`]) of the sample wherever the density is, also in a
 //!   narrow spike of nearly equal values. A value the pilot holds more than once (an atom,
 //!   such as an exactly zero response) gets a bin of its own. The main pass counts values
-//!   per bin and per gap below, between and above the brackets.
+//!   per bin and per gap below, between and above the brackets. An atom holding at least
+//!   [`BIG_ATOM`] pilot values (in windows that most winds leave unloaded, the zero
+//!   response of every wind that is calm there) is taken out of its bracket, which ends at
+//!   it and goes on after it: its values are then counted like a gap's, from the
+//!   comparisons with the bracket ends, instead of searched one by one.
 //! - **Query.** The percentile at numpy's rank r = q(N−1) is read from the cumulative
 //!   counts and placed inside its bin (clipped to the cell's min and max) by rank. The
 //!   true order statistic lies in the same bin, so the rank error is at most that bin's
@@ -46,6 +50,12 @@ pub const PILOT_WINDS: u64 = 2048;
 pub const SUB_BINS: usize = 8;
 /// Largest tail (values from the sample's end) kept exactly per cell.
 pub const TAIL_MAX: u64 = 512;
+/// Pilot values an atom must hold to be taken out of its bracket: it saves a search for
+/// each of its values, and costs two more bracket ends to compare every value with.
+pub const BIG_ATOM: usize = PILOT_WINDS as usize / 16;
+/// Most brackets a cell is cut into when atoms are taken out: the most for which
+/// [`count_bins`] keeps its counts per bracket end in registers.
+const MAX_BRACKETS: usize = 6;
 /// How many cells ahead [`CellLayout::push_all`] brings a cell's bins into cache.
 const WARM_AHEAD: usize = 2;
 
@@ -75,7 +85,8 @@ fn tail_size(q: f64, n: u64, is_min: bool) -> u64 {
 /// infinite edges every value has a spacing, so pushing needs no branch on its value.
 /// The cell's brackets, `brackets[first_bracket[c] .. first_bracket[c + 1]]`, are its
 /// first and last edge (numbered inside the cell): values from the last edge on are in
-/// the gap after the bracket.
+/// the gap after the bracket. A bracket may be a single edge (none of its values inside:
+/// it only ends the gap before it), as around a big atom taken out of a bracket.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CellLayout {
     /// Ensemble size the layout was made for.
@@ -181,8 +192,11 @@ impl CellLayout {
         let mut edges: Vec<(f64, bool)> = Vec::new();
         let mut brackets = Vec::new();
         let last = (n - 1) as f64;
+        let held = |v: f64| values.partition_point(|&x| x <= v) - values.partition_point(|&x| x < v);
+        // Each big atom taken out of a bracket adds one.
+        let mut splits = MAX_BRACKETS.saturating_sub(intervals.len());
         for (a, b) in intervals {
-            let start = edges.len();
+            let mut start = edges.len();
             let from = (a.max(0.0) * last).floor() as usize;
             let to = (b.min(1.0) * last).ceil() as usize;
             for &v in &values[from..=to] {
@@ -191,7 +205,14 @@ impl CellLayout {
                     // A repeated pilot value: the spacing it starts holds it alone.
                     Some(e) if v == e.0 => {
                         e.1 = false;
+                        let atom = edges.len() - 1;
                         edges.push((v.next_up(), true));
+                        // A big one ends its bracket, which goes on after it.
+                        if atom >= start && splits > 0 && held(v) >= BIG_ATOM {
+                            brackets.push([start as u32, atom as u32]);
+                            start = atom + 1;
+                            splits -= 1;
+                        }
                     }
                     _ => edges.push((v, true)),
                 }
@@ -945,6 +966,35 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// A big atom at the median (the zero response of the three fifths of the winds that
+    /// are calm in a window) is taken out of its bracket: its values are counted without
+    /// a search, and the median is exact. An atom below [`BIG_ATOM`] stays in its bracket.
+    #[test]
+    fn big_atoms_are_counted_without_a_search() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let normal = Normal::new(0.0, 1.0).unwrap();
+        let sample = |zeros_in_100: usize, n: usize, rng: &mut ChaCha8Rng| -> Vec<f64> {
+            (0..n).map(|i| if i % 100 < zeros_in_100 { 0.0 } else { normal.sample(rng) }).collect()
+        };
+        let n = 10_000;
+        let values = sample(60, n, &mut rng);
+        let layout = CellLayout::from_pilot(&mut [values[..PILOT_WINDS as usize].to_vec()], &[0.5, 0.9], n as u64);
+        let (mut acc, mut pending) = (layout.empty(), PendingBins::new(1));
+        layout.push_all(0, &[0.0; 1000], &mut acc, &mut pending);
+        assert!(pending.found.is_empty(), "{} zeros searched", pending.found.len());
+        layout.push_all(0, &values, &mut acc, &mut pending);
+        pending.add_all(&layout, &mut acc);
+        let quantiles = layout.quantiles(0, &acc, (n + 1000) as u64, [-5.0, 5.0], &[0.5]);
+        assert_eq!(quantiles, vec![(0.0, 0)]);
+        // Two zeros in a hundred: 42 of the pilot's values, fewer than BIG_ATOM.
+        let small = sample(2, n, &mut rng);
+        let pilot = &small[..PILOT_WINDS as usize];
+        assert!(pilot.iter().filter(|&&v| v == 0.0).count() < BIG_ATOM);
+        let layout = CellLayout::from_pilot(&mut [pilot.to_vec()], &[0.5, 0.9], n as u64);
+        layout.push_all(0, &[0.0; 1000], &mut layout.empty(), &mut pending);
+        assert_eq!(pending.found.len(), 1000, "a small atom's values are searched");
     }
 
     #[test]
