@@ -132,6 +132,12 @@ struct Out<'a> {
 
 type Lanes = [f64; LANES];
 
+/// The first [`LANES`] values of `s`: one vector of the structure-of-arrays layout.
+#[inline(always)]
+fn lanes(s: &[f64]) -> Lanes {
+    s[..LANES].try_into().expect("LANES values")
+}
+
 /// The running maximum and minimum of an output over a window, per lane.
 type Extremes = (Lanes, Lanes);
 
@@ -197,7 +203,6 @@ fn kernel<DN: Dim, DM: Dim>(
     let (n, m, p) = (dn.get(), dm.get(), t.p);
     let steps = t.grid.steps;
     let window_total = window_count(steps, window_steps);
-    let lanes = |s: &[f64]| -> Lanes { s[..LANES].try_into().expect("LANES values") };
     // Per group: the states of the current window's steps (`[(k − first) · n + i]`), the
     // state at the start of every window (to find the step of each peak afterwards), and
     // the running peaks of every output with the window of each (as f64, like the lanes).
@@ -334,7 +339,6 @@ fn combinations<DN: Dim, DM: Dim, const R: usize>(
 ) -> [Extremes; R] {
     let (n, m) = (dn.get(), dm.get());
     let row_len = n + m + 1;
-    let lanes = |s: &[f64]| -> Lanes { s[..LANES].try_into().expect("LANES values") };
     let mut ext = [([f64::NEG_INFINITY; LANES], [f64::INFINITY; LANES]); R];
     let rows = js.map(|j| &t.outputs[t.output_row(first, j)..t.output_row(first, j) + len * row_len]);
     for (k, (z, wk)) in states.chunks_exact(n).zip(wind.chunks_exact(m * LANES)).take(len).enumerate() {
@@ -391,7 +395,6 @@ fn next_state<DN: Dim, DM: Dim>(
     next: &mut [Lanes],
 ) {
     let (n, m) = (dn.get(), dm.get());
-    let lanes = |s: &[f64]| -> Lanes { s[..LANES].try_into().expect("LANES values") };
     let zs = &z[..n];
     let phi = t.phi[k * n * n..(k + 1) * n * n].chunks_exact(n);
     let g0 = t.gamma0[k * n * m..(k + 1) * n * m].chunks_exact(m);
