@@ -10,7 +10,7 @@ use windload::propagate::{GROUPS, LANES, LaneBuffers};
 fn kernel(c: &mut Criterion) {
     let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/w1.toml");
     let setup = Setup::load(ConfigSource::File(config)).expect("configs/w1.toml loads");
-    let prop = setup.propagator(setup.method);
+    let prop = setup.propagator(setup.method).unwrap();
     let envelopes: Vec<usize> = setup.run.envelope_outputs.clone();
     let mut slot = vec![None; prop.p];
     for (e, &j) in envelopes.iter().enumerate() {

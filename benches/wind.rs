@@ -14,7 +14,7 @@ fn wind(c: &mut Criterion) {
     let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/w1.toml");
     let setup = Setup::load(ConfigSource::File(config)).expect("configs/w1.toml loads");
     let ensemble = setup.ensemble(None, None).expect("the W1 ensemble");
-    let prop = setup.propagator(setup.method);
+    let prop = setup.propagator(setup.method).unwrap();
     // The trajectory's altitudes located on the ensemble's grid once, as a run does.
     let on_grid = prop.grid_sampling(ensemble.grid().points_m());
     let mut lanes = vec![0.0; prop.times() * prop.m * LANES];

@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::time::Instant;
 
+use crate::accuracy::AccuracyCheck;
 use crate::batch::outputs;
 use crate::batch::partial;
 use crate::batch::run::{Checkpoint, Engine, RunResult, RunState};
@@ -51,7 +52,7 @@ fn configured_coverage(setup: &Setup) -> Result<Coverage> {
 }
 
 /// `windload simulate CONFIG (--wind FILE | --wind-index K) [--coverage C] --out FILE.parquet`.
-pub fn simulate(config: &Path, wind: &WindChoice, coverage: Option<Coverage>, out: &Path) -> Result<()> {
+pub fn simulate(config: &Path, wind: &WindChoice, coverage: Option<Coverage>, out: &Path, allow: bool) -> Result<()> {
     let setup = Setup::load(ConfigSource::File(config.to_path_buf()))?;
     let coverage = match coverage {
         Some(c) => c,
@@ -69,7 +70,10 @@ pub fn simulate(config: &Path, wind: &WindChoice, coverage: Option<Coverage>, ou
         }
     };
     let plane = plane_wind(&setup, &profile, coverage)?;
-    let values = response(&setup.propagator(setup.method), &plane);
+    let propagator = setup.propagator(setup.method)?;
+    let accuracy = AccuracyCheck::measure(&setup, &propagator, &plane, profile.source.clone()).verdict(&setup, allow)?;
+    warn_accuracy(&setup, &accuracy);
+    let values = response(&propagator, &plane);
     if let Some(k) = values.iter().position(|v| !v.is_finite()) {
         let p = setup.model.p();
         return Err(Error::Check(format!(
@@ -82,7 +86,16 @@ pub fn simulate(config: &Path, wind: &WindChoice, coverage: Option<Coverage>, ou
     prov.push("wind_source", &profile.source);
     prov.push("coverage", coverage.cli_name());
     prov.push("method", setup.method.name());
+    prov.push("propagator", propagator.report.to_json());
+    prov.push("accuracy_check", accuracy.to_json());
     write_history(out, &setup, &values, &prov)
+}
+
+/// The accuracy check's warning on stderr, if it has one.
+fn warn_accuracy(setup: &Setup, accuracy: &AccuracyCheck) {
+    if let Some(warning) = accuracy.warning(setup) {
+        eprintln!("{warning}");
+    }
 }
 
 /// `windload winds import FILE --db DIR --id ID`: a University of Wyoming TEXT:LIST
@@ -137,15 +150,17 @@ pub fn validate(config: &Path, wind: &Path, tolerance: Option<f64>, json: bool) 
     };
     let profile = Profile::read_csv(wind)?;
     let plane = plane_wind(&setup, &profile, Coverage::Error)?;
-    let (_, reports) = run_validation(&setup, &plane);
+    let (_, reports) = run_validation(&setup, &plane)?;
     if json {
         let doc = serde_json::json!({ "tolerance": tolerance, "configured": setup.method.name(), "methods": reports });
         outln!("{}", serde_json::to_string_pretty(&doc).expect("report serialises"));
     } else {
         outln!(
-            "validate: {} subintervals, output step {} s; difference relative to each output's peak",
-            setup.schedule.lengths.len(),
-            setup.grid.step_s
+            "validate: output step {} s; auto to {:.1e} per step, the subinterval methods on {} subintervals; \
+             difference relative to each output's peak",
+            setup.grid.step_s,
+            setup.local_tolerance(),
+            setup.schedule.lengths.len()
         );
         out!("{:<18} {:>10}", "quantity", "station_m");
         for r in &reports {
@@ -156,12 +171,18 @@ pub fn validate(config: &Path, wind: &Path, tolerance: Option<f64>, json: bool) 
             let station = o.station_m.map_or("-".to_string(), |s| format!("{s}"));
             out!("{:<18} {:>10}", o.quantity, station);
             for r in &reports {
-                out!(" {:>12.3e} {:>12.3e}", r.outputs[j].history, r.outputs[j].peak);
+                match r.outputs.get(j) {
+                    Some(e) => out!(" {:>12.3e} {:>12.3e}", e.history, e.peak),
+                    None => out!(" {:>12} {:>12}", "-", "-"),
+                }
             }
             outln!();
         }
         for r in &reports {
-            outln!("{:<8} largest difference {:.3e}", r.method, r.worst());
+            match &r.unavailable {
+                None => outln!("{:<8} largest difference {:.3e}", r.method, r.worst()),
+                Some(why) => outln!("{:<8} unavailable: {why}", r.method),
+            }
         }
     }
     let worst = reports[0].worst();
@@ -191,6 +212,8 @@ pub struct RunOptions {
     pub json: bool,
     /// Least seconds between checkpoints.
     pub checkpoint_s: f64,
+    /// Run even above the accuracy check's tolerance.
+    pub allow_inaccurate: bool,
 }
 
 /// Progress on stderr: a bar with winds/s and ETA on a terminal, a plain line every few
@@ -314,6 +337,8 @@ pub fn run(config: &Path, opts: &RunOptions) -> Result<()> {
         )));
     }
     let engine = Engine::new(&setup, opts.winds, opts.seed)?;
+    let accuracy = engine.check_accuracy(&pool, opts.allow_inaccurate)?;
+    warn_accuracy(&setup, &accuracy);
     std::fs::create_dir_all(&opts.out).map_err(|e| Error::writing(&opts.out, e))?;
     let start = Instant::now();
     let layout = engine.layout(&pool);
@@ -325,7 +350,7 @@ pub fn run(config: &Path, opts: &RunOptions) -> Result<()> {
     let mut result = engine.finish(state);
     result.pilot_s = pilot_s;
     result.run_s = start.elapsed().as_secs_f64();
-    let outcome = write_and_report(&engine, &result, &opts.out, opts.json, &pool);
+    let outcome = write_and_report(&engine, &accuracy, &result, &opts.out, opts.json, &pool);
     if checkpoint.exists() {
         std::fs::remove_file(&checkpoint).map_err(|e| Error::writing(&checkpoint, e))?;
     }
@@ -355,6 +380,7 @@ pub fn plan(
     winds: Option<u64>,
     seed: Option<u64>,
     threads: Option<usize>,
+    allow_inaccurate: bool,
 ) -> Result<()> {
     let setup = Setup::load(ConfigSource::File(config.to_path_buf()))?;
     if out.join("plan.json").exists() {
@@ -362,7 +388,9 @@ pub fn plan(
     }
     let engine = Engine::new(&setup, winds, seed)?;
     let pool = thread_pool(threads)?;
-    let plan = make_plan(&engine, &pool, config, shards, out)?;
+    let accuracy = engine.check_accuracy(&pool, allow_inaccurate)?;
+    warn_accuracy(&setup, &accuracy);
+    let plan = make_plan(&engine, &pool, config, shards, out, accuracy)?;
     outln!(
         "planned {} winds (seed {}) in {} blocks of {} as {} shards in {}; submit with {}",
         plan.winds,
@@ -392,19 +420,20 @@ pub fn merge(dir: &Path, out: Option<&Path>, force: bool, json: bool) -> Result<
     std::fs::create_dir_all(&out).map_err(|e| Error::writing(&out, e))?;
     let mut result = planned.engine.finish(state);
     result.run_s = start.elapsed().as_secs_f64();
-    write_and_report(&planned.engine, &result, &out, json, &thread_pool(None)?)
+    write_and_report(&planned.engine, &planned.plan.accuracy, &result, &out, json, &thread_pool(None)?)
 }
 
 /// Write a finished run's outputs, print the summary, and fail when too many winds failed.
 fn write_and_report(
     engine: &Engine,
+    accuracy: &AccuracyCheck,
     result: &RunResult,
     out: &Path,
     json: bool,
     pool: &rayon::ThreadPool,
 ) -> Result<()> {
     let write_start = Instant::now();
-    let prov = outputs::provenance(engine, "run");
+    let prov = outputs::provenance(engine, "run", accuracy);
     // The three files are independent: written side by side on the run's threads.
     let (peaks, (loads, envelopes)) = pool.install(|| {
         rayon::join(
@@ -442,12 +471,15 @@ fn write_and_report(
             "pilot_s": result.pilot_s,
             "write_s": write_s,
             "thread_time_s": result.timing,
+            "accuracy_check": accuracy,
+            "accuracy_check_s": accuracy.cost_s,
             "failures": failures.iter().take(20).map(|(i, r)| serde_json::json!({"wind_index": i, "reason": r})).collect::<Vec<_>>(),
             "design_loads": loads,
         });
         outln!("{}", serde_json::to_string_pretty(&doc).expect("summary serialises"));
     } else {
         print_summary(engine, &loads, failures.len(), wall_s, result, write_s);
+        outln!("{}", accuracy.summary());
     }
     let fraction = failures.len() as f64 / n as f64;
     if fraction > engine.settings.max_failure_fraction {

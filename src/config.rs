@@ -9,7 +9,7 @@ use serde::Deserialize;
 use sha2::{Digest, Sha256};
 
 use crate::error::{Error, Result};
-use crate::propagate::{Grid, Method, Propagator, Schedule, Segment};
+use crate::propagate::{Construction, Grid, Method, Propagator, Schedule, Segment};
 use crate::table::CsvTable;
 use crate::vehicle::{Dynamics, LtvModel, OutputSpec, RigidBody, Signal, TabulatedStateSpace};
 use crate::wind::{Ensemble, Plane, WindsConfig};
@@ -223,7 +223,7 @@ pub struct RawAnalysis {
 #[derive(Debug, Clone, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawPropagator {
-    /// `mean`, `second` or `magnus4`.
+    /// `auto` (default), `mean`, `second` or `magnus4`.
     pub method: Option<Method>,
     /// Uniform subinterval length, s.
     pub subinterval_s: Option<f64>,
@@ -242,9 +242,9 @@ pub struct RawValidate {
     pub tolerance: Option<f64>,
 }
 
-/// Default method when the config names none.
-pub const DEFAULT_METHOD: Method = Method::Magnus4;
-/// Default uniform subinterval, s.
+/// Default method when the config names none: error-controlled.
+pub const DEFAULT_METHOD: Method = Method::Auto;
+/// Default uniform subinterval of the subinterval methods, s.
 pub const DEFAULT_SUBINTERVAL_S: f64 = 0.5;
 /// Default series order of the second approximation (the paper's eq. 22).
 pub const DEFAULT_SERIES_ORDER: usize = 2;
@@ -364,7 +364,23 @@ impl Setup {
                 v.clone()
             }
         };
+        let tolerance = raw.validate.tolerance.unwrap_or(DEFAULT_TOLERANCE);
+        if !(tolerance > 0.0 && tolerance.is_finite()) {
+            return Err(Error::Input(format!(
+                "{}: validate.tolerance = {tolerance}: it must be a positive number, e.g. 1e-4",
+                source.display()
+            )));
+        }
         let p = &raw.propagator;
+        let method = p.method.unwrap_or(DEFAULT_METHOD);
+        if method == Method::Auto && (p.subinterval_s.is_some() || p.segments.is_some()) {
+            let key = if p.subinterval_s.is_some() { "subinterval_s" } else { "segments" };
+            return Err(Error::Input(format!(
+                "{}: propagator.{key} applies to the subinterval methods (mean, second, magnus4); method \"auto\" \
+                 chooses its own sub-steps: remove {key}, or name the method that should use it",
+                source.display()
+            )));
+        }
         let schedule = match (&p.subinterval_s, &p.segments) {
             (Some(_), Some(_)) => {
                 return Err(Error::Input(format!(
@@ -377,11 +393,6 @@ impl Setup {
             (None, None) => Schedule::uniform(&grid, DEFAULT_SUBINTERVAL_S.max(grid.step_s)),
         }
         .map_err(|e| Error::Input(format!("{}: {e}", source.display())))?;
-        let tolerance = raw.validate.tolerance.unwrap_or(DEFAULT_TOLERANCE);
-        if !(tolerance > 0.0) {
-            return Err(Error::Input(format!("{}: validate.tolerance = {tolerance}: it must be positive", source.display())));
-        }
-        let method = p.method.unwrap_or(DEFAULT_METHOD);
         let series_order = match (p.series_order, method) {
             (None, _) => DEFAULT_SERIES_ORDER,
             (Some(o), Method::Second) if (1..=8).contains(&o) => o,
@@ -442,9 +453,33 @@ impl Setup {
         }
     }
 
+    /// How `method` is built for this setup: `auto` to the local tolerance, the others on
+    /// the setup's schedule.
+    pub fn construction(&self, method: Method) -> Construction {
+        match method {
+            Method::Auto => Construction::Controlled { local_tolerance: self.local_tolerance() },
+            method => {
+                Construction::Scheduled { method, schedule: self.schedule.clone(), series_order: self.series_order }
+            }
+        }
+    }
+
+    /// The local tolerance of `auto` per output step: the validation tolerance shared out
+    /// over the window's K steps, so that local errors that add up without any damping stay
+    /// inside it (and the finer construction kept is better than its estimate).
+    pub fn local_tolerance(&self) -> f64 {
+        self.tolerance / self.grid.steps as f64
+    }
+
     /// The propagator of this setup (or of another method on the same schedule).
-    pub fn propagator(&self, method: Method) -> Propagator {
-        Propagator::build(&self.model, self.grid, &self.schedule, method, self.series_order, self.z0.clone())
+    pub fn propagator(&self, method: Method) -> Result<Propagator> {
+        Propagator::build(&self.model, self.grid, &self.construction(method), self.z0.clone())
+    }
+
+    /// Whether the config chose a subinterval method explicitly (then every run states the
+    /// error it measured).
+    pub fn explicit_method(&self) -> bool {
+        self.method != Method::Auto
     }
 }
 

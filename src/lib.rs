@@ -18,6 +18,7 @@ pub mod propagate;
 pub mod reference;
 pub mod simulate;
 pub mod validate;
+pub mod accuracy;
 pub mod vehicle;
 pub mod cli;
 pub mod reduce;

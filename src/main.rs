@@ -49,6 +49,10 @@ enum Command {
         /// Output Parquet file.
         #[arg(long)]
         out: PathBuf,
+        /// Write even when the accuracy check finds the propagator beyond validate.tolerance
+        /// (recorded in the output's provenance).
+        #[arg(long)]
+        allow_inaccurate: bool,
     },
     /// The main job: the ensemble through the vehicle, reduced to per-wind peaks,
     /// design loads and envelopes in DIR.
@@ -78,6 +82,10 @@ enum Command {
         /// (and at least 19 times the last save's duration, so saving stays under 5 %).
         #[arg(long, default_value_t = 60.0)]
         checkpoint_s: f64,
+        /// Run even when the accuracy check finds the propagator beyond validate.tolerance
+        /// (recorded in the outputs' provenance; a shard follows its plan).
+        #[arg(long, conflicts_with = "plan")]
+        allow_inaccurate: bool,
     },
     /// Cut the ensemble into K shards of whole blocks; write the plan, its envelope
     /// layout and a Slurm job array (plus a dependent merge job) into DIR.
@@ -92,6 +100,10 @@ enum Command {
         out: PathBuf,
         #[command(flatten)]
         ensemble: Ensemble,
+        /// Plan even when the accuracy check finds the propagator beyond validate.tolerance
+        /// (recorded in the plan and in the merged outputs' provenance).
+        #[arg(long)]
+        allow_inaccurate: bool,
     },
     /// Merge the shards of a plan into the outputs `windload run` writes.
     Merge {
@@ -192,12 +204,12 @@ enum WindsCommand {
 fn main() -> ExitCode {
     let args = Cli::parse();
     let result = match args.command {
-        Command::Simulate { config, wind, wind_index, coverage, out } => {
+        Command::Simulate { config, wind, wind_index, coverage, out, allow_inaccurate } => {
             let wind = match wind_index {
                 Some(k) => WindChoice::Index(k),
                 None => WindChoice::File(wind.expect("clap requires --wind or --wind-index")),
             };
-            cli::simulate(&config, &wind, coverage, &out)
+            cli::simulate(&config, &wind, coverage, &out, allow_inaccurate)
         }
         Command::Run {
             config,
@@ -208,15 +220,17 @@ fn main() -> ExitCode {
             force,
             json,
             checkpoint_s,
+            allow_inaccurate,
         } => match (config, out, plan, shard) {
-            (Some(config), Some(out), _, _) => {
-                cli::run(&config, &RunOptions { out, winds, seed, threads, force, json, checkpoint_s })
-            }
+            (Some(config), Some(out), _, _) => cli::run(
+                &config,
+                &RunOptions { out, winds, seed, threads, force, json, checkpoint_s, allow_inaccurate },
+            ),
             (_, _, Some(plan), Some(shard)) => cli::run_shard(&plan, shard, threads, checkpoint_s),
             _ => unreachable!("clap requires CONFIG with --out, or --plan with --shard"),
         },
-        Command::Plan { config, shards, out, ensemble: Ensemble { winds, seed, threads } } => {
-            cli::plan(&config, shards, &out, winds, seed, threads)
+        Command::Plan { config, shards, out, ensemble: Ensemble { winds, seed, threads }, allow_inaccurate } => {
+            cli::plan(&config, shards, &out, winds, seed, threads, allow_inaccurate)
         }
         Command::Merge { dir, out, force, json } => cli::merge(&dir, out.as_deref(), force, json),
         Command::Validate { config, wind, tolerance, json } => cli::validate(&config, &wind, tolerance, json),

@@ -65,26 +65,59 @@ fn wind_kinks(model: &LtvModel, altitudes: &[f64], a: f64, b: f64) -> Vec<f64> {
     out
 }
 
-/// Solve the continuous model for one wind; outputs at the grid's times, (K+1)×p row-major.
+/// Solve the continuous model for one wind, `W(h(t))` with W linear in altitude between
+/// the profile's points; outputs at the grid's times, (K+1)×p row-major.
 pub fn solve(model: &LtvModel, grid: &Grid, z0: &[f64], wind: &PlaneWind, tol: Tolerance) -> Vec<f64> {
+    let (t_start, t_end) = (grid.start_s, grid.end_s());
+    let kinks = wind_kinks(model, &wind.table.x, t_start, t_end);
+    integrate(model, grid, z0, kinks, |t, w| wind.eval_into(model.altitude_at(t), w), tol)
+}
+
+/// Solve the continuous model for the wind as the propagator holds it: `samples` at the
+/// output times ((K+1)×m row-major), linear in time between them. Against this solution
+/// the propagator's own error is measured, apart from the error of holding the wind.
+pub fn solve_held(model: &LtvModel, grid: &Grid, z0: &[f64], samples: &[f64], tol: Tolerance) -> Vec<f64> {
+    let m = model.m();
+    let held = |t: f64, w: &mut [f64]| {
+        let at = ((t - grid.start_s) / grid.step_s).clamp(0.0, grid.steps as f64);
+        let k = (at.floor() as usize).min(grid.steps.saturating_sub(1));
+        let f = (t - grid.time(k)) / grid.step_s;
+        for (q, out) in w.iter_mut().enumerate() {
+            let (lo, hi) = (samples[k * m + q], samples[(k + 1).min(grid.steps) * m + q]);
+            *out = crate::table::weighed(lo, hi, f);
+        }
+    };
+    integrate(model, grid, z0, Vec::new(), held, tol)
+}
+
+/// The adaptive integration with the wind `wind_at(t, w)`, stopping at every output time,
+/// table row and `kinks` (times where the wind has a kink).
+fn integrate(
+    model: &LtvModel,
+    grid: &Grid,
+    z0: &[f64],
+    kinks: Vec<f64>,
+    wind_at: impl Fn(f64, &mut [f64]),
+    tol: Tolerance,
+) -> Vec<f64> {
     let (n, m, p) = (model.n(), model.m(), model.p());
     let (t_start, t_end) = (grid.start_s, grid.end_s());
     let mut stops: Vec<(f64, Option<usize>)> = (0..=grid.steps).map(|k| (grid.time(k), Some(k))).collect();
     let extra = model.knots.iter().copied().filter(|&t| t > t_start && t < t_end);
-    stops.extend(extra.chain(wind_kinks(model, &wind.table.x, t_start, t_end)).map(|t| (t, None)));
+    stops.extend(extra.chain(kinks).map(|t| (t, None)));
     stops.sort_by(|x, y| x.0.total_cmp(&y.0));
 
     let mut wbuf = vec![0.0; m];
     let mut rhs = |t: f64, z: &DVector<f64>| -> DVector<f64> {
         let mats = model.eval(t);
-        wind.eval_into(model.altitude_at(t), &mut wbuf);
+        wind_at(t, &mut wbuf);
         &mats.a * z + &mats.b * DVector::from_column_slice(&wbuf)
     };
     let mut out = vec![0.0; (grid.steps + 1) * p];
     let mut record = |k: usize, t: f64, z: &DVector<f64>| {
         let mats = model.eval(t);
         let mut w = vec![0.0; m];
-        wind.eval_into(model.altitude_at(t), &mut w);
+        wind_at(t, &mut w);
         let u = &mats.c * z + &mats.d * DVector::from_column_slice(&w) + &mats.offset;
         out[k * p..(k + 1) * p].copy_from_slice(u.as_slice());
     };

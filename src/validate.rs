@@ -5,6 +5,7 @@
 //! output crosses zero; the peak itself is compared too, `| max|u| − max|u_ref| | / max|u_ref|`.
 
 use crate::config::Setup;
+use crate::error::Result;
 use crate::propagate::Method;
 use crate::reference::{self, Tolerance};
 use crate::simulate::response;
@@ -28,13 +29,19 @@ pub struct OutputError {
 pub struct MethodReport {
     /// Method name.
     pub method: &'static str,
-    /// Per output.
+    /// Per output (empty when the method could not be built).
     pub outputs: Vec<OutputError>,
+    /// Why the method could not be built for this model, if it could not.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub unavailable: Option<String>,
 }
 
 impl MethodReport {
     /// Largest history difference over all outputs.
     pub fn worst(&self) -> f64 {
+        if self.unavailable.is_some() {
+            return f64::INFINITY;
+        }
         self.outputs.iter().map(|o| o.history).fold(0.0, f64::max)
     }
 }
@@ -67,17 +74,22 @@ pub fn compare(setup: &Setup, method: Method, values: &[f64], reference: &[f64])
             }
         })
         .collect();
-    MethodReport { method: method.name(), outputs }
+    MethodReport { method: method.name(), outputs, unavailable: None }
 }
 
-/// Reference solution and every method on the setup's schedule; the configured method first.
-pub fn validate(setup: &Setup, wind: &PlaneWind) -> (Vec<f64>, Vec<MethodReport>) {
+/// Reference solution and every method (the subinterval methods on the setup's
+/// schedule); the configured method first. The configured method must build (its error is
+/// the command's); another that cannot be built for this model (subintervals too long for
+/// its stiffness) is reported as unavailable, with the reason.
+pub fn validate(setup: &Setup, wind: &PlaneWind) -> Result<(Vec<f64>, Vec<MethodReport>)> {
+    let configured = setup.propagator(setup.method)?;
     let reference = reference::solve(&setup.model, &setup.grid, &setup.z0, wind, Tolerance::default());
-    let mut methods = vec![setup.method];
-    methods.extend(Method::ALL.iter().copied().filter(|&m| m != setup.method));
-    let reports = methods
-        .into_iter()
-        .map(|m| compare(setup, m, &response(&setup.propagator(m), wind), &reference))
-        .collect();
-    (reference, reports)
+    let mut reports = vec![compare(setup, setup.method, &response(&configured, wind), &reference)];
+    for method in Method::ALL.into_iter().filter(|&m| m != setup.method) {
+        reports.push(match setup.propagator(method) {
+            Ok(propagator) => compare(setup, method, &response(&propagator, wind), &reference),
+            Err(e) => MethodReport { method: method.name(), outputs: Vec::new(), unavailable: Some(e.to_string()) },
+        });
+    }
+    Ok((reference, reports))
 }

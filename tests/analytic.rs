@@ -63,9 +63,13 @@ const WINDOW: (f64, f64, f64) = (0.0, 10.0, 0.01);
 /// State 0 of the propagated response to samples `w` (one per output time).
 fn propagate(sys: &System, method: Method, w: &[f64]) -> Vec<f64> {
     let dir = tempfile::tempdir().unwrap();
-    let body = format!("method = \"{}\"\nsubinterval_s = 0.5", method.name());
+    // The subinterval methods on 0.5 s subintervals; `auto` chooses its own sub-steps.
+    let body = match method {
+        Method::Auto => "method = \"auto\"".to_string(),
+        _ => format!("method = \"{}\"\nsubinterval_s = 0.5", method.name()),
+    };
     let setup = constant_model(dir.path(), &sys.a, &sys.b, WINDOW, &body);
-    let prop = setup.propagator(method);
+    let prop = setup.propagator(method).unwrap();
     let mut out = vec![0.0; prop.times() * prop.p];
     prop.run(w, &mut out);
     out.iter().step_by(prop.p).copied().collect()
@@ -148,8 +152,114 @@ fn ramp_through_the_profile_path() {
     )
     .unwrap();
     let wind = windload::simulate::plane_wind(&setup, &profile, windload::wind::Coverage::Error).unwrap();
-    let values = windload::simulate::response(&setup.propagator(Method::Mean), &wind);
+    let values = windload::simulate::response(&setup.propagator(Method::Mean).unwrap(), &wind);
     let exact: Vec<f64> = times().iter().map(|&t| (sys.ramp)(t)).collect();
     let e = relative_error(&values, &exact);
     assert!(e < 1e-10, "ramp through the profile: {e:e}");
+}
+
+/// A lightly damped oscillator near 5 Hz (ζ = 0.01) whose frequency zigzags between 4.5 and
+/// 5.5 Hz through table rows 0.5 s apart, driven by the wind as a force, written as a
+/// state-space config in `dir` with `extra` appended (a `[propagator]` table, `[winds]`).
+/// Altitude is 100 m/s · t, so the 1-cosine gust of 50 m at 300 m is a 0.5 s pulse at 3 s;
+/// the profile has a point at every output time's altitude (1 m apart), so the wind held
+/// linearly between output times is the exact one and only the propagator is measured.
+fn stiff_oscillator(dir: &std::path::Path, extra: &str) -> std::path::PathBuf {
+    let zeta = 0.01;
+    let mut csv = String::from("t_s,matrix,row,col,value\n");
+    for row in 0..=20 {
+        let t = row as f64 * 0.5;
+        let omega = 2.0 * std::f64::consts::PI * if row % 2 == 0 { 4.5 } else { 5.5 };
+        for (entry, value) in [("A,0,1", 1.0), ("A,1,0", -omega * omega), ("A,1,1", -2.0 * zeta * omega), ("B,1,0", 40.0)] {
+            csv += &format!("{t},{entry},{value}\n");
+        }
+        csv += &format!("{t},C,0,0,1\n{t},C,1,1,1\n");
+    }
+    std::fs::write(dir.join("matrices.csv"), csv).unwrap();
+    std::fs::write(dir.join("trajectory.csv"), "t_s,altitude_m\n0,0\n10,1000\n").unwrap();
+    let mut gust = String::from("altitude_m,wind_mps\n");
+    for i in 0..=1000 {
+        let h = i as f64;
+        let w = if (275.0..=325.0).contains(&h) { 5.0 * (1.0 - (2.0 * std::f64::consts::PI * (h - 275.0) / 50.0).cos()) } else { 0.0 };
+        gust += &format!("{h},{w}\n");
+    }
+    std::fs::write(dir.join("gust.csv"), gust).unwrap();
+    let toml = format!(
+        "[vehicle]\nmodel = \"state_space\"\nmatrices = \"matrices.csv\"\ntrajectory = \"trajectory.csv\"\n\
+         flight_azimuth_deg = 0.0\nstates = [{{ name = \"q\", unit = \"m\" }}, {{ name = \"q_dot\", unit = \"m/s\" }}]\n\
+         inputs = [\"pitch\"]\noutputs = [{{ quantity = \"displacement\", unit = \"m\" }}, {{ quantity = \"rate\", unit = \"m/s\" }}]\n\n\
+         [analysis]\nstart_s = 1.0\nend_s = 9.0\noutput_step_s = 0.01\n\n{extra}\n"
+    );
+    let path = dir.join("oscillator.toml");
+    std::fs::write(&path, toml).unwrap();
+    path
+}
+
+/// The oscillator's largest difference from the reference integrator, relative to each
+/// output's peak, with `propagator` as its `[propagator]` table (empty: the defaults).
+fn oscillator_error(propagator: &str) -> windload::Result<f64> {
+    use windload::config::{ConfigSource, Setup};
+    let dir = tempfile::tempdir().unwrap();
+    let setup = Setup::load(ConfigSource::File(stiff_oscillator(dir.path(), propagator))).unwrap();
+    let profile = windload::wind::Profile::read_csv(&dir.path().join("gust.csv")).unwrap();
+    let wind = windload::simulate::plane_wind(&setup, &profile, windload::wind::Coverage::Error).unwrap();
+    let reference =
+        windload::reference::solve(&setup.model, &setup.grid, &setup.z0, &wind, windload::reference::Tolerance::default());
+    let values = windload::simulate::response(&setup.propagator(setup.method)?, &wind);
+    Ok(windload::validate::compare(&setup, setup.method, &values, &reference).worst())
+}
+
+#[test]
+fn a_stiff_oscillator_through_half_second_rows_is_accurate_at_the_defaults() {
+    let auto = oscillator_error("").unwrap();
+    println!("5 Hz oscillator at the defaults: {auto:.3e}");
+    assert!(auto < 1e-5, "defaults: {auto:e} of the peak (tolerance 1e-4)");
+    // The fourth-order Magnus expansion over 0.5 s subintervals is far outside its reach
+    // here (ω τ ≈ 16): refused as not finite, or far off.
+    match oscillator_error("[propagator]\nmethod = \"magnus4\"\nsubinterval_s = 0.5") {
+        Ok(e) => assert!(e > 1e-2, "magnus4 on 0.5 s: {e:e}"),
+        Err(e) => assert!(e.to_string().contains("not finite"), "{e}"),
+    }
+}
+
+/// Every run checks itself: a deliberately coarse explicit schedule fails the accuracy
+/// check before anything is written (exit 1, naming the output, the error and the fix);
+/// `--allow-inaccurate` writes and records it; the defaults pass and record the check.
+#[test]
+fn the_run_self_check_fails_a_coarse_explicit_schedule() {
+    let dir = tempfile::tempdir().unwrap();
+    let winds = "[winds]\nseed = 1\n\n[[winds.sources]]\nkind = \"file\"\npaths = [\"gust.csv\"]\n";
+    let coarse = stiff_oscillator(dir.path(), &format!("[propagator]\nmethod = \"mean\"\nsubinterval_s = 0.5\n\n{winds}"));
+    let (coarse, gust) = (coarse.to_str().unwrap(), dir.path().join("gust.csv"));
+    let out = dir.path().join("out");
+    let history = dir.path().join("history.parquet");
+    for args in [
+        vec!["run", coarse, "--out", out.to_str().unwrap()],
+        vec!["simulate", coarse, "--wind", gust.to_str().unwrap(), "--out", history.to_str().unwrap()],
+    ] {
+        let result = common::windload(&args);
+        let stderr = String::from_utf8_lossy(&result.stderr);
+        assert_eq!(result.status.code(), Some(1), "{args:?}: {stderr}");
+        for fragment in ["accuracy check", "validate.tolerance", "remove the [propagator] table", "of its peak"] {
+            assert!(stderr.contains(fragment), "`{fragment}` missing: {stderr}");
+        }
+        assert!(!out.exists() && !history.exists(), "nothing is written");
+    }
+    let allowed = common::windload(&["run", coarse, "--out", out.to_str().unwrap(), "--allow-inaccurate", "--json"]);
+    assert_eq!(allowed.status.code(), Some(0), "{}", String::from_utf8_lossy(&allowed.stderr));
+    let summary: serde_json::Value = serde_json::from_slice(&allowed.stdout).unwrap();
+    assert_eq!(summary["accuracy_check"]["allowed_above_tolerance"], true, "{summary}");
+    assert!(summary["accuracy_check"]["error"].as_f64().unwrap() > 1e-4);
+    let (schema, _) = common::read_parquet(&out.join("design_loads.parquet"));
+    let recorded = &schema.metadata()["windload.accuracy_check"];
+    assert!(recorded.contains("\"allowed_above_tolerance\":true"), "{recorded}");
+
+    let fine = stiff_oscillator(dir.path(), winds);
+    let out = dir.path().join("out_auto");
+    let result = common::windload(&["run", fine.to_str().unwrap(), "--out", out.to_str().unwrap(), "--json"]);
+    assert_eq!(result.status.code(), Some(0), "{}", String::from_utf8_lossy(&result.stderr));
+    let summary: serde_json::Value = serde_json::from_slice(&result.stdout).unwrap();
+    let check = &summary["accuracy_check"];
+    assert!(check["error"].as_f64().unwrap() < 1e-5 && check["method"] == "auto", "{check}");
+    assert_eq!(check["wind"], "wind 0 (winds.sources[0] file)");
 }

@@ -211,7 +211,9 @@ fn window_not_whole_steps() {
 
 #[test]
 fn subinterval_off_the_grid() {
-    Case::new().edit("v.toml", "subinterval_s = 0.5", "subinterval_s = 0.505").expect_error(&["0.505", "output steps"]);
+    Case::new()
+        .edit("v.toml", "[analysis]", "[propagator]\nmethod = \"magnus4\"\nsubinterval_s = 0.505\n\n[analysis]")
+        .expect_error(&["0.505", "output steps"]);
 }
 
 #[test]

@@ -40,7 +40,7 @@ fn errors(method_body: &str, taus: &[f64]) -> Vec<(f64, f64)> {
             let wind = windload::simulate::plane_wind(&setup, &profile, windload::wind::Coverage::Error).unwrap();
             let r = reference
                 .get_or_insert_with(|| solve(&setup.model, &setup.grid, &setup.z0, &wind, Tolerance::default()));
-            let values = response(&setup.propagator(setup.method), &wind);
+            let values = response(&setup.propagator(setup.method).unwrap(), &wind);
             let err = compare(&setup, setup.method, &values, r).worst();
             println!("{method_body:<32} tau {tau:>4} s  error {err:.3e}");
             (tau, err)

@@ -78,15 +78,15 @@ fn validate_reports_every_method_and_fails_above_tolerance() {
     assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
     let doc: serde_json::Value = serde_json::from_slice(&ok.stdout).unwrap();
     let methods: Vec<&str> = doc["methods"].as_array().unwrap().iter().map(|m| m["method"].as_str().unwrap()).collect();
-    assert_eq!(methods, ["magnus4", "mean", "second"]);
+    assert_eq!(methods, ["auto", "mean", "second", "magnus4"]);
 
     // The paper's schedule with its first approximation is near 1e-2 (METHOD.md): above 1e-4.
     let paper = edited_default_config(
         dir.path(),
         "paper.toml",
         &[(
-            "method = \"magnus4\"\nsubinterval_s = 0.5",
-            "method = \"mean\"\nsegments = [{ until_s = 60.0, subinterval_s = 5.0 }, { until_s = 150.0, subinterval_s = 2.0 }]",
+            "[analysis]",
+            "[propagator]\nmethod = \"mean\"\nsegments = [{ until_s = 60.0, subinterval_s = 5.0 }, { until_s = 150.0, subinterval_s = 2.0 }]\n\n[analysis]",
         )],
     );
     let out = windload(&["validate", paper.to_str().unwrap(), "--wind", wind_path.to_str().unwrap(), "--json"]);
@@ -104,6 +104,6 @@ fn validate_reports_every_method_and_fails_above_tolerance() {
     println!("paper's schedule, first approximation: worst bending-moment peak error {worst_peak:.3e}");
     assert!(worst_peak > 1e-4 && worst_peak < 5e-2, "{worst_peak}");
     let listed: Vec<&str> = doc["methods"].as_array().unwrap().iter().map(|m| m["method"].as_str().unwrap()).collect();
-    assert_eq!(listed, ["mean", "second", "magnus4"]);
+    assert_eq!(listed, ["mean", "auto", "second", "magnus4"]);
     assert!(String::from_utf8_lossy(&out.stderr).contains("above the tolerance"));
 }

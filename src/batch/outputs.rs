@@ -4,6 +4,7 @@ use std::path::Path;
 
 use super::envelope::levels;
 use super::run::{BlockOutcome, Engine, EnvelopeData, RunResult};
+use crate::accuracy::AccuracyCheck;
 use crate::error::Result;
 use crate::io::{Column, Provenance, write_parquet, write_parquet_batches};
 use crate::reduce::{lower_bound_index, min_n_for_bound, percentile_sorted, sort_total, upper_bound_index};
@@ -91,13 +92,15 @@ pub fn design_loads(engine: &Engine, result: &RunResult) -> Vec<DesignLoad> {
 }
 
 /// Provenance shared by the run's files.
-pub fn provenance(engine: &Engine, command: &str) -> Provenance {
+pub fn provenance(engine: &Engine, command: &str, accuracy: &AccuracyCheck) -> Provenance {
     let setup = engine.setup;
     let mut prov = Provenance::new(command, &setup.sha256, &setup.text);
     prov.push("seed", engine.ensemble.seed());
     prov.push("winds", engine.blocks.winds);
     prov.push("block_size", engine.blocks.block_size);
     prov.push("method", setup.method.name());
+    prov.push("propagator", engine.propagator.report.to_json());
+    prov.push("accuracy_check", accuracy.to_json());
     prov.push("percentiles", format!("{:?}", engine.settings.percentiles));
     prov.push("confidence", engine.settings.confidence);
     prov.push("envelope_window_s", engine.settings.envelope_steps as f64 * setup.grid.step_s);

@@ -10,7 +10,8 @@ use rayon::prelude::*;
 use super::envelope::{CellLayout, EnvelopeCounts, PILOT_WINDS, PendingBins};
 use super::plan::Blocks;
 use crate::config::{RunSettings, Setup};
-use crate::error::Result;
+use crate::accuracy::AccuracyCheck;
+use crate::error::{Error, Result};
 use crate::propagate::{GROUPS, GridSampling, LANES, LaneBuffers, Peak, Propagator, window_count};
 use crate::simulate::plane_wind;
 use crate::wind::Ensemble;
@@ -305,12 +306,29 @@ fn add_to_way([s1, s2, lo, hi]: &mut [[f64; WAYS]; 4], l: usize, v: f64, shift: 
     hi[l] = if v > hi[l] { v } else { hi[l] };
 }
 
+/// A sink that keeps nothing: for runs that want the peaks only.
+struct Discard {
+    windows: Vec<f64>,
+}
+
+impl Sink for Discard {
+    fn room(&mut self, groups: usize, _: &mut Timing) -> &mut [f64] {
+        let per_group = self.windows.len() / GROUPS;
+        &mut self.windows[..groups * per_group]
+    }
+
+    fn filled(&mut self, _: &[[bool; LANES]]) {}
+}
+
+/// Winds of the ensemble scanned for the accuracy check's wind.
+const CHECK_SCAN: u64 = 256;
+
 impl<'a> Engine<'a> {
     /// Set up a run of `winds` winds (default: the config's) with master `seed`.
     pub fn new(setup: &'a Setup, winds: Option<u64>, seed: Option<u64>) -> Result<Engine<'a>> {
         let ensemble = setup.ensemble(winds, seed)?;
         let settings = setup.run.clone();
-        let propagator = setup.propagator(setup.method);
+        let propagator = setup.propagator(setup.method)?;
         let mut envelope_slot = vec![None; propagator.p];
         for (e, &j) in settings.envelope_outputs.iter().enumerate() {
             envelope_slot[j] = Some(e);
@@ -413,6 +431,72 @@ impl<'a> Engine<'a> {
         }
         out.failures.sort_by_key(|f| f.0);
         out
+    }
+
+    /// The member the accuracy check runs: of up to [`CHECK_SCAN`] winds spread evenly over
+    /// the ensemble, the most severe, i.e. the one whose peaks, each relative to the largest
+    /// of the scan for its output, add up to most (first on ties); `None` when every
+    /// scanned wind failed. A function of the ensemble alone, so run, shards and merge agree.
+    pub fn check_wind(&self, threads: &rayon::ThreadPool) -> Option<u64> {
+        let n = self.blocks.winds;
+        let count = n.min(CHECK_SCAN);
+        let indices: Vec<u64> = (0..count).map(|i| (i as u128 * n as u128 / count as u128) as u64).collect();
+        let outcomes: Vec<BlockOutcome> = threads.install(|| {
+            indices
+                .par_chunks(GROUPS * LANES)
+                .map_init(
+                    || self.lane_buffers(),
+                    |lanes, chunk| {
+                        let mut sink = Discard { windows: vec![0.0; GROUPS * lanes.windows_len()] };
+                        self.simulate(chunk, lanes, &mut Timing::default(), &mut sink)
+                    },
+                )
+                .collect()
+        });
+        let p = self.propagator.p;
+        let size = |pk: &Peak| pk.max.abs().max(pk.min.abs());
+        let peaks: Vec<&Peak> = outcomes.iter().flat_map(|o| &o.peaks).collect();
+        let mut largest = vec![0.0f64; p];
+        for wind in peaks.chunks_exact(p) {
+            for (l, pk) in largest.iter_mut().zip(wind) {
+                if pk.max.is_finite() {
+                    *l = l.max(size(pk));
+                }
+            }
+        }
+        let severity = |wind: &[&Peak]| -> f64 {
+            wind.iter().zip(&largest).filter(|(_, l)| **l > 0.0).map(|(pk, l)| size(pk) / l).sum()
+        };
+        peaks
+            .chunks_exact(p)
+            .zip(&indices)
+            .filter(|(wind, _)| wind[0].max.is_finite())
+            .map(|(wind, &index)| (severity(wind), index))
+            .fold(None, |best: Option<(f64, u64)>, (s, index)| match best {
+                Some((b, _)) if b >= s => best,
+                _ => Some((s, index)),
+            })
+            .map(|(_, index)| index)
+    }
+
+    /// The accuracy check of this run's propagator on [`Self::check_wind`], as a verdict
+    /// ([`AccuracyCheck::verdict`]; `allow`: write anyway above the tolerance).
+    pub fn check_accuracy(&self, threads: &rayon::ThreadPool, allow: bool) -> Result<AccuracyCheck> {
+        let start = Instant::now();
+        let index = self.check_wind(threads).ok_or_else(|| {
+            Error::Check(format!(
+                "{}: none of the ensemble's first winds could be simulated (every one failed), so the propagator \
+                 cannot be checked: see the failures with a small `windload run --winds 16`",
+                self.setup.source.display()
+            ))
+        })?;
+        let member = self.ensemble.member(index)?;
+        let wind = plane_wind(self.setup, &member.profile, self.ensemble.coverage())?;
+        let source = self.ensemble.source_label(self.ensemble.source_of(index)?);
+        let label = format!("wind {index} ({source})");
+        let mut check = AccuracyCheck::measure(self.setup, &self.propagator, &wind, label);
+        check.cost_s = start.elapsed().as_secs_f64();
+        check.verdict(self.setup, allow)
     }
 
     /// The pilot winds: evenly spread over the ensemble (sources are contiguous ranges of

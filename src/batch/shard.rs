@@ -13,6 +13,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use super::envelope::CellLayout;
+use crate::accuracy::AccuracyCheck;
 use super::partial::{self, Identity};
 use super::run::{Engine, RunState};
 use crate::config::{ConfigSource, Setup};
@@ -39,6 +40,9 @@ pub struct Plan {
     pub block_size: u64,
     /// Blocks of each shard.
     pub shards: Vec<Range<u64>>,
+    /// The accuracy check made when planning (a function of the config and the ensemble),
+    /// for the merged outputs' provenance.
+    pub accuracy: AccuracyCheck,
 }
 
 const PLAN: &str = "plan.json";
@@ -55,7 +59,14 @@ pub fn split(blocks: u64, shards: u64) -> Vec<Range<u64>> {
 }
 
 /// `windload plan`: write the plan directory for `shards` shards.
-pub fn make_plan(engine: &Engine, threads: &rayon::ThreadPool, config: &Path, shards: u64, dir: &Path) -> Result<Plan> {
+pub fn make_plan(
+    engine: &Engine,
+    threads: &rayon::ThreadPool,
+    config: &Path,
+    shards: u64,
+    dir: &Path,
+    accuracy: AccuracyCheck,
+) -> Result<Plan> {
     let blocks = engine.blocks.count();
     if shards == 0 || shards > blocks {
         return Err(Error::Input(format!(
@@ -73,6 +84,7 @@ pub fn make_plan(engine: &Engine, threads: &rayon::ThreadPool, config: &Path, sh
         winds: engine.blocks.winds,
         block_size: engine.blocks.block_size,
         shards: split(blocks, shards),
+        accuracy,
     };
     std::fs::create_dir_all(dir.join("partials")).map_err(|e| Error::writing(dir, e))?;
     let layout = engine.layout(threads);

@@ -14,6 +14,7 @@
 mod kernel;
 mod sampling;
 mod schedule;
+mod steps;
 
 use nalgebra::DMatrix;
 use rayon::prelude::*;
@@ -22,38 +23,96 @@ pub use kernel::{GROUPS, LANES, LaneBuffers, Peak, window_count};
 pub use sampling::{GridSampling, OnGrid};
 pub use schedule::{Grid, Schedule, Segment};
 
+use crate::error::{Error, Result};
 use crate::vehicle::LtvModel;
+use steps::{StepFailure, StepMatrices};
 use crate::wind::PlaneWind;
 
-/// How the transition matrices of a subinterval are approximated.
+/// How the step matrices are made.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Method {
+    /// The default: error-controlled. Every output step on its own, cut into as many
+    /// sub-steps of fourth-order Magnus as step doubling needs for the local tolerance
+    /// ([`Construction::Controlled`]); no subinterval schedule.
+    Auto,
     /// The paper's first approximation (eqs. 20-21): A replaced by its mean α_i over the
     /// subinterval (Simpson's rule), `Φ = e^{α_i h}` on every step. Error O(τ²).
     Mean,
     /// The paper's second approximation (eqs. 22-23): `H = e^{α_i s} ψ_i(s)` with the
     /// series ψ_i = I + β_i s + [β_i² + β_i α_i − α_i β_i + β̇_i] s²/2 + … about the
-    /// subinterval start, β linear (eq. 23). The series is carried to
-    /// [`Propagator::build`]'s `series_order` (2 is eq. 22 as printed); its local error is
-    /// O(τ^{order+1}), so the global error falls as τ^order.
+    /// subinterval start, β linear (eq. 23). The series is carried to the construction's
+    /// `series_order` (2 is eq. 22 as printed); its local error is O(τ^{order+1}), so the
+    /// global error falls as τ^order.
     Second,
-    /// Fourth-order Magnus: from the subinterval start to each output time,
+    /// Fourth-order Magnus over the subinterval: from its start to each output time,
     /// `Ω = (s/6)(A0 + 4Am + A1) + (s²/12)[A1, A0]` on the Simpson samples of that span.
+    /// Only as good as the expansion: it fails once ‖A‖·τ is large (stiff bending modes).
     Magnus4,
 }
 
 impl Method {
     /// All methods, for comparisons.
-    pub const ALL: [Method; 3] = [Method::Mean, Method::Second, Method::Magnus4];
+    pub const ALL: [Method; 4] = [Method::Auto, Method::Mean, Method::Second, Method::Magnus4];
 
     /// The name used in configs and reports.
     pub fn name(self) -> &'static str {
         match self {
+            Method::Auto => "auto",
             Method::Mean => "mean",
             Method::Second => "second",
             Method::Magnus4 => "magnus4",
         }
+    }
+}
+
+/// A method with what it needs.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Construction {
+    /// [`Method::Auto`]: each output step to `local_tolerance` (balanced state units, per
+    /// step), by step doubling.
+    Controlled {
+        /// Largest accepted step-doubling estimate per output step.
+        local_tolerance: f64,
+    },
+    /// One of the subinterval methods on an explicit schedule.
+    Scheduled {
+        /// [`Method::Mean`], [`Method::Second`] or [`Method::Magnus4`].
+        method: Method,
+        /// The subintervals.
+        schedule: Schedule,
+        /// Last power of s kept in the second approximation's series ψ.
+        series_order: usize,
+    },
+}
+
+impl Construction {
+    /// The method it builds.
+    pub fn method(&self) -> Method {
+        match self {
+            Construction::Controlled { .. } => Method::Auto,
+            Construction::Scheduled { method, .. } => *method,
+        }
+    }
+}
+
+/// What the construction of a propagator found, for the provenance of its outputs.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct BuildReport {
+    /// The method.
+    pub method: Method,
+    /// For `auto`: the most sub-steps any output step needed.
+    pub max_substeps: Option<u32>,
+    /// For `auto`: the largest step-doubling estimate accepted, and the local tolerance.
+    pub largest_estimate: Option<f64>,
+    /// For `auto`: the local tolerance per output step.
+    pub local_tolerance: Option<f64>,
+}
+
+impl BuildReport {
+    /// The provenance entry (JSON).
+    pub fn to_json(&self) -> String {
+        serde_json::to_string(self).expect("the report serialises")
     }
 }
 
@@ -80,6 +139,8 @@ pub struct Propagator {
     outputs: Vec<f64>,
     /// What each output is over the whole grid (see [`OutputForm`]).
     forms: Vec<OutputForm>,
+    /// How the step matrices were made.
+    pub report: BuildReport,
 }
 
 /// An output whose rows are, at every output time, one state or one wind input alone
@@ -120,43 +181,6 @@ impl OutputForm {
             }
             _ => OutputForm::Combination,
         }
-    }
-}
-
-/// Forcing integrals of one output step for a constant generator `G`, from one augmented
-/// matrix exponential (Van Loan 1978): the top block row of
-/// `expm([[G h, I h, 0, 0], [0, 0, I, 0], [0, 0, 0, I], [0, 0, 0, 0]])` is
-/// `[Φ, F1, F2, F3]` with `F_j = h ∫_0^1 e^{G h (1−σ)} σ^{j−1}/(j−1)! dσ`.
-struct StepIntegrals {
-    phi: DMatrix<f64>,
-    f1: DMatrix<f64>,
-    f2: DMatrix<f64>,
-    f3: DMatrix<f64>,
-}
-
-impl StepIntegrals {
-    fn new(g: &DMatrix<f64>, h: f64) -> StepIntegrals {
-        let n = g.nrows();
-        let mut m = DMatrix::zeros(4 * n, 4 * n);
-        m.view_mut((0, 0), (n, n)).copy_from(&(g * h));
-        for i in 0..n {
-            m[(i, n + i)] = h;
-            m[(n + i, 2 * n + i)] = 1.0;
-            m[(2 * n + i, 3 * n + i)] = 1.0;
-        }
-        let e = m.exp();
-        let block = |j: usize| e.view((0, j * n), (n, n)).into_owned();
-        StepIntegrals { phi: block(0), f1: block(1), f2: block(2), f3: block(3) }
-    }
-
-    /// `(Γ0, Γ1)` with `∫ e^{G(h−s)} B(s) w(s) ds = Γ0 w_k + Γ1 w_{k+1}`, exact when both the
-    /// wind (first-order hold) and B (from `b0` to `b1`) are linear over the step: the
-    /// products of the two hats are the quadratics `(1−σ)², σ(1−σ), σ²`.
-    fn forcing(&self, b0: &DMatrix<f64>, b1: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>) {
-        let one_minus_sq = &self.f1 - &self.f2 * 2.0 + &self.f3 * 2.0;
-        let cross = &self.f2 - &self.f3 * 2.0;
-        let sq = &self.f3 * 2.0;
-        (&one_minus_sq * b0 + &cross * b1, &cross * b0 + &sq * b1)
     }
 }
 
@@ -202,106 +226,197 @@ fn push_row_major(out: &mut Vec<f64>, m: &DMatrix<f64>) {
     }
 }
 
-impl Propagator {
-    /// Precompute every step's matrices for `model` on `grid` with `schedule` and `method`.
-    /// The caller has validated that the grid lies inside the model's tables.
-    ///
-    /// `series_order` is the last power of s kept in the second approximation's series ψ.
-    pub fn build(
-        model: &LtvModel,
-        grid: Grid,
-        schedule: &Schedule,
-        method: Method,
-        series_order: usize,
-        z0: Vec<f64>,
-    ) -> Propagator {
-        let (n, m, p) = (model.n(), model.m(), model.p());
-        let h = grid.step_s;
-        let k_total = grid.steps;
-        let a_at = |t: f64| model.eval(t).a;
-        // Subintervals are independent: built side by side, then laid out in time order.
-        let starts: Vec<(usize, usize)> = schedule
-            .lengths
-            .iter()
-            .scan(0usize, |k0, &len| {
-                let start = *k0;
-                *k0 += len;
-                Some((start, len))
-            })
-            .collect();
-        let subintervals: Vec<[Vec<f64>; 3]> = starts
-            .into_par_iter()
-            .map(|(k0, len)| {
-                let (mut phi, mut gamma0, mut gamma1) =
-                    (Vec::with_capacity(len * n * n), Vec::with_capacity(len * n * m), Vec::with_capacity(len * n * m));
-                let t0 = grid.time(k0);
-                let tau = len as f64 * h;
-                let a0 = a_at(t0);
-                let a1 = a_at(t0 + tau);
-                // α_i = (1/τ)∫A dt by Simpson's rule (paper, after eq. 21).
-                let alpha = (&a0 + a_at(t0 + 0.5 * tau) * 4.0 + &a1) / 6.0;
-                let mean_integrals = (method == Method::Mean).then(|| StepIntegrals::new(&alpha, h));
-                let psi_taylor = if method == Method::Second {
-                    psi_derivatives(&alpha, &(&a0 - &alpha), &((&a1 - &a0) / tau), series_order)
-                } else {
-                    Vec::new()
-                };
-                // Homogeneous transition from the subinterval start to s = j·h, j = 0..=len.
-                let from_start = |j: usize| -> DMatrix<f64> {
-                    let s = j as f64 * h;
-                    match method {
-                        Method::Mean => unreachable!("mean uses e^{{α h}} directly"),
-                        Method::Second => {
-                            let mut psi = DMatrix::identity(n, n);
-                            let mut power = 1.0;
-                            for (j, coefficient) in psi_taylor.iter().enumerate().skip(1) {
-                                power *= s / j as f64;
-                                psi += coefficient * power;
-                            }
-                            (&alpha * s).exp() * psi
-                        }
-                        Method::Magnus4 => {
-                            let end = a_at(t0 + s);
-                            let omega = (&a0 + a_at(t0 + 0.5 * s) * 4.0 + &end) * (s / 6.0)
-                                + (&end * &a0 - &a0 * &end) * (s * s / 12.0);
-                            omega.exp()
-                        }
-                    }
-                };
-                let mut h_prev = DMatrix::identity(n, n);
-                let mut b_start = model.eval(t0).b;
-                for j in 0..len {
-                    let tk = grid.time(k0 + j);
-                    let b_end = model.eval(tk + h).b;
-                    let (step_phi, (g0, g1)) = match &mean_integrals {
-                        Some(mean) => (mean.phi.clone(), mean.forcing(&b_start, &b_end)),
-                        None => {
-                            // Φ_k = H(s+h) H(s)^{-1}: products over a subinterval telescope, so
-                            // every output time carries the method's accuracy from its start.
-                            let h_next = from_start(j + 1);
-                            let inv = h_prev.clone().try_inverse().expect("transition matrices are invertible");
-                            let step_phi = &h_next * inv;
-                            h_prev = h_next;
-                            let forcing = StepIntegrals::new(&a_at(tk + 0.5 * h), h).forcing(&b_start, &b_end);
-                            (step_phi, forcing)
-                        }
-                    };
-                    push_row_major(&mut phi, &step_phi);
-                    push_row_major(&mut gamma0, &g0);
-                    push_row_major(&mut gamma1, &g1);
-                    b_start = b_end;
-                }
-                [phi, gamma0, gamma1]
-            })
-            .collect();
-        let mut phi = Vec::with_capacity(k_total * n * n);
-        let mut gamma0 = Vec::with_capacity(k_total * n * m);
-        let mut gamma1 = Vec::with_capacity(k_total * n * m);
-        for [p0, g0, g1] in subintervals {
-            phi.extend(p0);
-            gamma0.extend(g0);
-            gamma1.extend(g1);
+/// Per-step matrices in time order, row-major: Φ_k (n×n), Γ0_k and Γ1_k (n×m).
+struct Steps {
+    phi: Vec<f64>,
+    gamma0: Vec<f64>,
+    gamma1: Vec<f64>,
+}
+
+impl Steps {
+    fn with_capacity(steps: usize, n: usize, m: usize) -> Steps {
+        Steps {
+            phi: Vec::with_capacity(steps * n * n),
+            gamma0: Vec::with_capacity(steps * n * m),
+            gamma1: Vec::with_capacity(steps * n * m),
         }
+    }
+
+    fn push(&mut self, step: &StepMatrices) {
+        push_row_major(&mut self.phi, &step.phi);
+        push_row_major(&mut self.gamma0, &step.gamma0);
+        push_row_major(&mut self.gamma1, &step.gamma1);
+    }
+
+    /// Pieces built side by side, laid out in time order.
+    fn concat(pieces: Vec<Steps>, steps: usize, n: usize, m: usize) -> Steps {
+        let mut all = Steps::with_capacity(steps, n, m);
+        for piece in pieces {
+            all.phi.extend(piece.phi);
+            all.gamma0.extend(piece.gamma0);
+            all.gamma1.extend(piece.gamma1);
+        }
+        all
+    }
+}
+
+/// Output steps built together by one task of [`controlled_steps`].
+const STEPS_PER_TASK: usize = 64;
+
+/// Every output step by [`steps::controlled_step`], side by side; the first failure in
+/// time order is the error.
+fn controlled_steps(model: &LtvModel, grid: &Grid, local_tolerance: f64) -> Result<(Steps, BuildReport)> {
+    let (n, m) = (model.n(), model.m());
+    let h = grid.step_s;
+    let tasks: Vec<Result<(Steps, u32, f64), (usize, StepFailure)>> = (0..grid.steps.div_ceil(STEPS_PER_TASK))
+        .into_par_iter()
+        .map(|task| {
+            let range = task * STEPS_PER_TASK..((task + 1) * STEPS_PER_TASK).min(grid.steps);
+            let mut steps = Steps::with_capacity(range.len(), n, m);
+            let (mut most, mut largest) = (1u32, 0.0f64);
+            for k in range {
+                let step = steps::controlled_step(model, grid.time(k), h, local_tolerance).map_err(|e| (k, e))?;
+                steps.push(&step.matrices);
+                most = most.max(step.substeps);
+                largest = largest.max(step.estimate);
+            }
+            Ok((steps, most, largest))
+        })
+        .collect();
+    let (mut pieces, mut most, mut largest) = (Vec::with_capacity(tasks.len()), 1u32, 0.0f64);
+    for task in tasks {
+        let (piece, task_most, task_largest) = task.map_err(|(k, failure)| step_error(grid, k, failure, local_tolerance))?;
+        pieces.push(piece);
+        most = most.max(task_most);
+        largest = largest.max(task_largest);
+    }
+    let report = BuildReport {
+        method: Method::Auto,
+        max_substeps: Some(most),
+        largest_estimate: Some(largest),
+        local_tolerance: Some(local_tolerance),
+    };
+    Ok((Steps::concat(pieces, grid.steps, n, m), report))
+}
+
+/// The message for an output step that could not be built.
+fn step_error(grid: &Grid, k: usize, failure: StepFailure, local_tolerance: f64) -> Error {
+    let (t0, t1) = (grid.time(k), grid.time(k + 1));
+    match failure {
+        StepFailure::NotFinite => Error::Input(format!(
+            "the vehicle model between t = {t0} s and {t1} s gives a transition matrix that is not finite: \
+             a coefficient is too large for the matrix exponential; check the table rows near t = {t0} s"
+        )),
+        StepFailure::NoConvergence(estimate) => Error::Input(format!(
+            "the vehicle model between t = {t0} s and {t1} s: the output step cannot be built to the local \
+             tolerance {local_tolerance:.1e} even on {} sub-steps (estimate {estimate:.1e}); its coefficients \
+             are too large or vary too fast there: check the table rows near t = {t0} s, or loosen \
+             validate.tolerance",
+            1u32 << steps::MAX_DEPTH
+        )),
+    }
+}
+
+/// The subinterval methods on `schedule`, subintervals side by side.
+fn scheduled_steps(model: &LtvModel, grid: &Grid, method: Method, schedule: &Schedule, series_order: usize) -> Result<Steps> {
+    let (n, m) = (model.n(), model.m());
+    let h = grid.step_s;
+    let a_at = |t: f64| model.eval(t).a;
+    let starts: Vec<(usize, usize)> = schedule
+        .lengths
+        .iter()
+        .scan(0usize, |k0, &len| {
+            let start = *k0;
+            *k0 += len;
+            Some((start, len))
+        })
+        .collect();
+    let pieces: Vec<Steps> = starts
+        .into_par_iter()
+        .map(|(k0, len)| {
+            let mut steps = Steps::with_capacity(len, n, m);
+            let t0 = grid.time(k0);
+            let tau = len as f64 * h;
+            let a0 = a_at(t0);
+            let a1 = a_at(t0 + tau);
+            // α_i = (1/τ)∫A dt by Simpson's rule (paper, after eq. 21).
+            let alpha = (&a0 + a_at(t0 + 0.5 * tau) * 4.0 + &a1) / 6.0;
+            let psi_taylor = if method == Method::Second {
+                psi_derivatives(&alpha, &(&a0 - &alpha), &((&a1 - &a0) / tau), series_order)
+            } else {
+                Vec::new()
+            };
+            // Homogeneous transition from the subinterval start to s = j·h, j = 0..=len.
+            let from_start = |j: usize| -> DMatrix<f64> {
+                let s = j as f64 * h;
+                match method {
+                    Method::Second => {
+                        let mut psi = DMatrix::identity(n, n);
+                        let mut power = 1.0;
+                        for (j, coefficient) in psi_taylor.iter().enumerate().skip(1) {
+                            power *= s / j as f64;
+                            psi += coefficient * power;
+                        }
+                        (&alpha * s).exp() * psi
+                    }
+                    Method::Magnus4 => steps::magnus4(&a0, &a_at(t0 + 0.5 * s), &a_at(t0 + s), s).exp(),
+                    Method::Mean | Method::Auto => unreachable!("built step by step"),
+                }
+            };
+            let mut h_prev = DMatrix::identity(n, n);
+            let mut b_start = model.eval(t0).b;
+            for j in 0..len {
+                let tk = grid.time(k0 + j);
+                let b_end = model.eval(tk + h).b;
+                let step = if method == Method::Mean {
+                    StepMatrices::van_loan(&alpha, &b_start, &b_end, h)
+                } else {
+                    // Φ_k = H(s+h) H(s)^{-1}: products over a subinterval telescope, so
+                    // every output time carries the method's accuracy from its start.
+                    let h_next = from_start(j + 1);
+                    let inverse = h_prev.clone().try_inverse();
+                    let forcing = StepMatrices::van_loan(&a_at(tk + 0.5 * h), &b_start, &b_end, h);
+                    let phi = inverse.map(|inv| &h_next * inv).unwrap_or_else(|| DMatrix::from_element(n, n, f64::NAN));
+                    h_prev = h_next;
+                    StepMatrices { phi, ..forcing }
+                };
+                steps.push(&step);
+                b_start = b_end;
+            }
+            steps
+        })
+        .collect();
+    let steps = Steps::concat(pieces, grid.steps, n, m);
+    let not_finite = |values: &[f64], per_step: usize| values.iter().position(|v| !v.is_finite()).map(|i| i / per_step);
+    let first = [not_finite(&steps.phi, n * n), not_finite(&steps.gamma0, n * m), not_finite(&steps.gamma1, n * m)];
+    if let Some(k) = first.into_iter().flatten().min() {
+        return Err(Error::Input(format!(
+            "method {}: the transition matrix of the output step from t = {} s is not finite: the subintervals \
+             are too long for the model (or a coefficient too large for the exponential); shorten \
+             propagator.subinterval_s or use method \"auto\"",
+            method.name(),
+            grid.time(k)
+        )));
+    }
+    Ok(steps)
+}
+
+impl Propagator {
+    /// Precompute every step's matrices for `model` on `grid` by `construction`. The caller
+    /// has validated that the grid lies inside the model's tables. Bad input: a model whose
+    /// steps cannot be built to the tolerance, or whose matrices are not finite.
+    pub fn build(model: &LtvModel, grid: Grid, construction: &Construction, z0: Vec<f64>) -> Result<Propagator> {
+        let (n, m, p) = (model.n(), model.m(), model.p());
+        let k_total = grid.steps;
+        let (Steps { phi, gamma0, gamma1 }, report) = match construction {
+            Construction::Controlled { local_tolerance } => controlled_steps(model, &grid, *local_tolerance)?,
+            Construction::Scheduled { method, schedule, series_order } => {
+                let steps = scheduled_steps(model, &grid, *method, schedule, *series_order)?;
+                let report =
+                    BuildReport { method: *method, max_substeps: None, largest_estimate: None, local_tolerance: None };
+                (steps, report)
+            }
+        };
         let row = n + m + 1;
         // The model at every output time (side by side), then its rows output-major.
         let at_times: Vec<_> = (0..=k_total)
@@ -320,7 +435,7 @@ impl Propagator {
         }
         let altitude_m = at_times.into_iter().map(|(_, h)| h).collect();
         let forms = outputs.chunks_exact((k_total + 1) * row).map(|rows| OutputForm::of(rows, n, m)).collect();
-        Propagator { grid, n, m, p, altitude_m, z0, phi, gamma0, gamma1, outputs, forms }
+        Ok(Propagator { grid, n, m, p, altitude_m, z0, phi, gamma0, gamma1, outputs, forms, report })
     }
 
     /// Values in an output row: `n + m + 1`.

@@ -113,14 +113,10 @@ pub fn expect_refused(args: &[&str], outputs: &[&Path], fragments: &[&str]) {
     }
 }
 
-/// The default vehicle with a replaced `[propagator]` body, written as a config in `dir`
+/// The default vehicle with a `[propagator]` table of `propagator`, written as a config in `dir`
 /// whose tables point back at the repository's.
 pub fn reference_vehicle(dir: &Path, propagator: &str) -> Setup {
-    let text = std::fs::read_to_string(default_config()).unwrap();
-    let tables = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/saturn_v_rigid/");
-    let head = text.split("[propagator]").next().unwrap().replace("saturn_v_rigid/", tables.to_str().unwrap());
-    let path = dir.join("vehicle.toml");
-    std::fs::write(&path, format!("{head}[propagator]\n{propagator}\n")).unwrap();
+    let path = edited_default_config(dir, "vehicle.toml", &[("[analysis]", &format!("[propagator]\n{propagator}\n\n[analysis]"))]);
     Setup::load(ConfigSource::File(path)).unwrap()
 }
 
