@@ -46,11 +46,9 @@ impl Profile {
     pub fn plane_component(&self, plane: Plane, azimuth_deg: f64) -> Result<Vec<f64>> {
         match (&self.components, plane) {
             (Components::InPlane { w_mps }, Plane::Pitch) => Ok(w_mps.clone()),
-            (Components::InPlane { .. }, Plane::Yaw) => Err(Error::Input(format!(
-                "wind profile {} is a scalar pitch-plane profile; the model also has a yaw-plane wind input, \
-                 which needs a horizontal profile (columns altitude_m,u_mps,v_mps)",
-                self.source
-            ))),
+            // A scalar profile is a headwind along the flight direction: it has no component
+            // across it, so a yaw-plane input sees no wind.
+            (Components::InPlane { w_mps }, Plane::Yaw) => Ok(vec![0.0; w_mps.len()]),
             (Components::Horizontal { east_mps, north_mps }, _) => {
                 let (s, c) = azimuth_deg.to_radians().sin_cos();
                 Ok(east_mps
@@ -142,6 +140,14 @@ mod tests {
         // Flying north, an eastward wind blows toward the right.
         let yaw_n = p.plane_component(Plane::Yaw, 0.0).unwrap();
         assert!((yaw_n[0] - 10.0).abs() < 1e-12);
+    }
+
+    /// A scalar headwind profile drives the pitch plane as it stands and the yaw plane not at all.
+    #[test]
+    fn an_in_plane_profile_has_no_crosswind() {
+        let p = Profile::parse_in_plane_csv(Path::new("w.csv"), "altitude_m,wind_mps\n0,1\n1000,2\n").unwrap();
+        assert_eq!(p.plane_component(Plane::Pitch, 72.0).unwrap(), vec![1.0, 2.0]);
+        assert_eq!(p.plane_component(Plane::Yaw, 72.0).unwrap(), vec![0.0, 0.0]);
     }
 
     #[test]
