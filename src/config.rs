@@ -10,7 +10,7 @@ use sha2::{Digest, Sha256};
 
 use crate::error::{Error, Result};
 use crate::propagate::{Grid, Method, Propagator, Schedule, Segment};
-use crate::table::CsvTable;
+use crate::table::Table;
 use crate::vehicle::{Dynamics, LtvModel, OutputSpec, RigidBody, Signal, TabulatedStateSpace};
 use crate::wind::{Ensemble, Plane, WindsConfig};
 
@@ -280,13 +280,13 @@ impl ConfigSource {
         }
     }
 
-    /// Read a table the config names at `key`.
-    pub fn read_table(&self, key: &str, rel: &Path) -> Result<CsvTable> {
+    /// Read a table the config names at `key`: Parquet when its name ends in `.parquet`,
+    /// CSV otherwise.
+    pub fn read_table(&self, key: &str, rel: &Path) -> Result<Table> {
         let path = self.base_dir().join(rel);
-        let text = std::fs::read_to_string(&path).map_err(|e| {
+        Table::read(&path, |e| {
             Error::Input(format!("{}: {key} = \"{}\": cannot read {}: {e}", self.display(), rel.display(), path.display()))
-        })?;
-        CsvTable::parse(&path, &text)
+        })
     }
 }
 

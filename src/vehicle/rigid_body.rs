@@ -7,7 +7,7 @@ use nalgebra::{DMatrix, DVector};
 
 use super::{union_of_knots, Dynamics, LtvModel, Matrices, OutputSpec, Signal};
 use crate::error::{Error, Result};
-use crate::table::{check_increasing, CsvTable, LinearTable};
+use crate::table::{check_increasing, LinearTable, Table};
 use crate::wind::Plane;
 
 /// Columns of the coefficient table, in the order kept in [`RigidBody::coefficients`].
@@ -42,16 +42,16 @@ impl RigidBody {
     /// (`t_s,station_m,M_gamma_Nm_per_rad,M_delta_Nm_per_rad`) and optional reference loads
     /// (`t_s,station_m,M_ref_Nm`, paper eq. 5).
     pub fn model(
-        coefficients: &CsvTable,
-        stations: &CsvTable,
-        reference_loads: Option<&CsvTable>,
+        coefficients: &Table,
+        stations: &Table,
+        reference_loads: Option<&Table>,
         flight_azimuth_deg: f64,
     ) -> Result<LtvModel> {
         let mut required = vec!["t_s", "altitude_m"];
         required.extend_from_slice(&COEFFICIENTS);
         coefficients.require_columns(&required, &INFORMATIONAL)?;
         let t = coefficients.numeric_column("t_s")?;
-        check_increasing(&coefficients.path, "t_s", &t, &coefficients.lines())?;
+        check_increasing(&coefficients.path, "t_s", &t, |i| coefficients.at(i))?;
         let altitude = LinearTable::new(t.clone(), vec![coefficients.numeric_column("altitude_m")?]);
         let cols = COEFFICIENTS.iter().map(|c| coefficients.numeric_column(c)).collect::<Result<Vec<_>>>()?;
         let coef = LinearTable::new(t.clone(), cols);
@@ -188,11 +188,10 @@ impl RigidBody {
 
 /// Split a long station table (`t_s, station_m, values...`) into one time table per
 /// station, sorted by station; each station's times must increase.
-fn group_by_station(table: &CsvTable, value_columns: &[&str]) -> Result<Vec<(f64, LinearTable)>> {
+fn group_by_station(table: &Table, value_columns: &[&str]) -> Result<Vec<(f64, LinearTable)>> {
     let t = table.numeric_column("t_s")?;
     let x = table.numeric_column("station_m")?;
     let values = value_columns.iter().map(|c| table.numeric_column(c)).collect::<Result<Vec<_>>>()?;
-    let lines = table.lines();
     let mut stations: Vec<f64> = x.clone();
     stations.sort_by(f64::total_cmp);
     stations.dedup();
@@ -200,8 +199,7 @@ fn group_by_station(table: &CsvTable, value_columns: &[&str]) -> Result<Vec<(f64
     for &s in &stations {
         let rows: Vec<usize> = (0..t.len()).filter(|&i| x[i] == s).collect();
         let ts: Vec<f64> = rows.iter().map(|&i| t[i]).collect();
-        let ls: Vec<u64> = rows.iter().map(|&i| lines[i]).collect();
-        check_increasing(&table.path, &format!("t_s (station {s} m)"), &ts, &ls)?;
+        check_increasing(&table.path, &format!("t_s (station {s} m)"), &ts, |k| table.at(rows[k]))?;
         let cols = values.iter().map(|c| rows.iter().map(|&i| c[i]).collect()).collect();
         out.push((s, LinearTable::new(ts, cols)));
     }

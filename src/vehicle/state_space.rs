@@ -1,17 +1,18 @@
 //! A general state-space model of any order from a long table of matrix entries.
 //!
 //! The table has columns `t_s, matrix, row, col, value`; `matrix` is one of `A`, `B`, `C`,
-//! `D`, rows and columns counted from 0. Rows are sorted by time. An entry listed at one
-//! time must be listed at every time (so a forgotten row is an error, not a silent zero);
-//! entries never listed are zero. Each entry is linear in time between its rows.
+//! `D`, rows and columns counted from 0. Rows are sorted by time. An entry is zero at the
+//! table's times where it is not listed (entries never listed are zero throughout), so a
+//! modal or finite-element pipeline writes only the entries that are not zero; each entry
+//! is linear in time between all the table's times.
 
 use std::collections::BTreeMap;
 
 use nalgebra::{DMatrix, DVector};
 
 use super::{Dynamics, LtvModel, Matrices, OutputSpec, Signal};
-use crate::error::{Error, Result};
-use crate::table::{check_increasing, parse_finite, CsvTable, LinearTable};
+use crate::error::Result;
+use crate::table::{LinearTable, Table, check_increasing};
 use crate::wind::Plane;
 
 /// Which matrix an entry belongs to.
@@ -35,9 +36,11 @@ pub struct TabulatedStateSpace {
 
 impl TabulatedStateSpace {
     /// Build the model from the matrix table and a trajectory table (`t_s, altitude_m`).
+    /// Linear in the number of rows (bar a logarithm per row to find its entry), so a
+    /// model of any size reads in about the time its file takes to parse.
     pub fn model(
-        matrices: &CsvTable,
-        trajectory: &CsvTable,
+        matrices: &Table,
+        trajectory: &Table,
         states: Vec<Signal>,
         inputs: Vec<Plane>,
         outputs: Vec<OutputSpec>,
@@ -45,92 +48,78 @@ impl TabulatedStateSpace {
     ) -> Result<LtvModel> {
         let (n, m, p) = (states.len(), inputs.len(), outputs.len());
         matrices.require_columns(&["t_s", "matrix", "row", "col", "value"], &[])?;
-        let path = &matrices.path;
-        let [ti, mi, ri, ci, vi] = ["t_s", "matrix", "row", "col", "value"].map(|c| matrices.column_index(c).expect("checked"));
+        let t = matrices.numeric_column("t_s")?;
+        let names = matrices.text_column("matrix")?;
+        let (rows, cols) = (matrices.index_column("row")?, matrices.index_column("col")?);
+        let value = matrices.numeric_column("value")?;
+        // The table's times, and the index among them of each row's time.
         let mut times: Vec<f64> = Vec::new();
-        let mut by_entry: BTreeMap<(Which, usize, usize), Vec<(f64, f64, u64)>> = BTreeMap::new();
-        for (line, f) in &matrices.rows {
-            let line = *line;
-            let t = parse_finite(path, line, "t_s", &f[ti])?;
+        let mut time_of = Vec::with_capacity(t.len());
+        for (i, &ti) in t.iter().enumerate() {
             match times.last() {
-                Some(&last) if t < last => {
-                    return Err(Error::in_file(
-                        path,
-                        Some(line),
-                        format!("t_s decreases ({t} after {last}): sort the rows by time"),
-                    ));
+                Some(&last) if ti < last => {
+                    return Err(matrices.error(i, format!("t_s decreases ({ti} after {last}): sort the rows by time")));
                 }
-                Some(&last) if t == last => {}
-                _ => times.push(t),
+                Some(&last) if ti == last => {}
+                _ => times.push(ti),
             }
-            let which = match f[mi].as_str() {
+            time_of.push(times.len() - 1);
+        }
+        // Each entry listed anywhere, valued at every time: zero until a row sets it.
+        let mut ids: BTreeMap<(Which, usize, usize), usize> = BTreeMap::new();
+        let mut columns: Vec<Vec<f64>> = Vec::new();
+        // Per entry, the time index and the row of its last listing: rows come in time
+        // order, so a second listing at one time follows the first.
+        let mut last: Vec<(usize, usize)> = Vec::new();
+        for (i, &name) in names.iter().enumerate() {
+            let which = match name {
                 "A" => Which::A,
                 "B" => Which::B,
                 "C" => Which::C,
                 "D" => Which::D,
-                other => {
-                    return Err(Error::in_file(path, Some(line), format!("matrix `{other}` is not one of A, B, C, D")));
-                }
+                other => return Err(matrices.error(i, format!("matrix `{other}` is not one of A, B, C, D"))),
             };
-            let (rows, cols) = match which {
+            let (shape_rows, shape_cols) = match which {
                 Which::A => (n, n),
                 Which::B => (n, m),
                 Which::C => (p, n),
                 Which::D => (p, m),
             };
-            let index = |name: &str, field: &str, limit: usize| -> Result<usize> {
-                let v: usize = field.parse().map_err(|_| {
-                    Error::in_file(path, Some(line), format!("column `{name}`: `{field}` is not a whole number counted from 0"))
-                })?;
-                if v >= limit {
-                    return Err(Error::in_file(
-                        path,
-                        Some(line),
-                        format!("{which:?}[{}][{}] is outside the {rows}×{cols} matrix that the config's states, inputs and outputs give", f[ri], f[ci]),
-                    ));
-                }
-                Ok(v)
-            };
-            let r = index("row", &f[ri], rows)?;
-            let c = index("col", &f[ci], cols)?;
-            let value = parse_finite(path, line, "value", &f[vi])?;
-            let list = by_entry.entry((which, r, c)).or_default();
-            if let Some(&(tp, _, lp)) = list.last() {
-                if tp == t {
-                    return Err(Error::in_file(
-                        path,
-                        Some(line),
-                        format!("{which:?}[{r}][{c}] at t = {t} s is also given on line {lp}: each entry once per time"),
-                    ));
-                }
-            }
-            list.push((t, value, line));
-        }
-        let mut columns = Vec::with_capacity(by_entry.len());
-        let mut entries = Vec::with_capacity(by_entry.len());
-        for (key, list) in by_entry {
-            if list.len() != times.len() {
-                let missing = times.iter().find(|t| !list.iter().any(|(te, _, _)| te == *t)).expect("some time is missing");
-                return Err(Error::in_file(
-                    path,
-                    None,
+            let (r, c) = (rows[i], cols[i]);
+            if r >= shape_rows || c >= shape_cols {
+                return Err(matrices.error(
+                    i,
                     format!(
-                        "{:?}[{}][{}] is listed at {} of the {} times but not at t = {missing} s: list every entry at every time",
-                        key.0,
-                        key.1,
-                        key.2,
-                        list.len(),
-                        times.len()
+                        "{which:?}[{r}][{c}] is outside the {shape_rows}×{shape_cols} matrix that the config's states, inputs and outputs give"
                     ),
                 ));
             }
-            entries.push(key);
-            columns.push(list.iter().map(|e| e.1).collect());
+            let id = *ids.entry((which, r, c)).or_insert_with(|| {
+                columns.push(vec![0.0; times.len()]);
+                last.push((usize::MAX, 0));
+                columns.len() - 1
+            });
+            let (k, previous) = last[id];
+            if k == time_of[i] {
+                return Err(matrices.error(
+                    i,
+                    format!(
+                        "{which:?}[{r}][{c}] at t = {} s is also given on {}: each entry once per time",
+                        t[i],
+                        matrices.at(previous)
+                    ),
+                ));
+            }
+            columns[id][time_of[i]] = value[i];
+            last[id] = (time_of[i], i);
         }
+        // Entries in (matrix, row, col) order.
+        let (entries, columns): (Vec<_>, Vec<_>) =
+            ids.into_iter().map(|(key, id)| (key, std::mem::take(&mut columns[id]))).unzip();
 
         trajectory.require_columns(&["t_s", "altitude_m"], &[])?;
         let tt = trajectory.numeric_column("t_s")?;
-        check_increasing(&trajectory.path, "t_s", &tt, &trajectory.lines())?;
+        check_increasing(&trajectory.path, "t_s", &tt, |i| trajectory.at(i))?;
         let altitude = LinearTable::new(tt.clone(), vec![trajectory.numeric_column("altitude_m")?]);
         let time_range = (times[0].max(tt[0]), times[times.len() - 1].min(tt[tt.len() - 1]));
         let knots = super::union_of_knots([times.as_slice(), tt.as_slice()]);
@@ -152,7 +141,7 @@ impl TabulatedStateSpace {
         })
     }
 
-    /// The matrices at time `t`, every entry linear between its rows.
+    /// The matrices at time `t`, every entry linear between the table's times.
     pub fn eval(&self, t: f64) -> Matrices {
         let mut v = vec![0.0; self.entries.len()];
         self.values.eval_into(t, &mut v);

@@ -32,7 +32,7 @@ use std::io::Write as _;
 use std::path::{Component, Path, PathBuf};
 
 use crate::error::{Error, Result};
-use crate::table::CsvTable;
+use crate::table::Table;
 
 use super::profile::Profile;
 
@@ -95,31 +95,32 @@ impl WindDb {
                 index.display()
             ))
         })?;
-        let table = CsvTable::parse(&index, &text)?;
+        let table = Table::parse_csv(&index, &text)?;
         table.require_columns(&REQUIRED, &OPTIONAL)?;
-        let col = |name: &str| table.headers.iter().position(|h| h == name);
-        let (id_c, file_c, source_c) = (col("id"), col("file"), col("source"));
-        let (site_c, date_c, notes_c) = (col("site"), col("date"), col("notes"));
+        // An optional column the index leaves out reads as empty.
+        let column =
+            |name: &str| if table.has_column(name) { table.text_column(name) } else { Ok(vec![""; table.len()]) };
+        let (id, file, source) = (column("id")?, column("file")?, column("source")?);
+        let (site, date, notes) = (column("site")?, column("date")?, column("notes")?);
         let mut db = WindDb { dir: dir.to_path_buf(), entries: Vec::new(), by_id: HashMap::new() };
         let mut lines = HashMap::new();
-        for (line, fields) in &table.rows {
-            let get = |c: Option<usize>| c.map_or(String::new(), |c| fields[c].clone());
+        for row in 0..table.len() {
             let entry = DbEntry {
-                id: get(id_c),
-                file: PathBuf::from(get(file_c)),
-                source: get(source_c),
-                site: get(site_c),
-                date: get(date_c),
-                notes: get(notes_c),
+                id: id[row].to_string(),
+                file: PathBuf::from(file[row]),
+                source: source[row].to_string(),
+                site: site[row].to_string(),
+                date: date[row].to_string(),
+                notes: notes[row].to_string(),
             };
-            let bad = |msg: String| Error::in_file(&index, Some(*line), msg);
+            let bad = |msg: String| table.error(row, msg);
             check_id(&entry.id).map_err(bad)?;
             check_relative(&entry.file).map_err(bad)?;
             if entry.source.is_empty() {
                 return Err(bad(format!("id `{}` has an empty `source`; say where the data came from", entry.id)));
             }
-            if let Some(first) = lines.insert(entry.id.clone(), *line) {
-                return Err(bad(format!("id `{}` is already used on line {first}; ids must be unique", entry.id)));
+            if let Some(first) = lines.insert(entry.id.clone(), table.at(row)) {
+                return Err(bad(format!("id `{}` is already used on {first}; ids must be unique", entry.id)));
             }
             if !dir.join(&entry.file).is_file() {
                 return Err(bad(format!("id `{}`: file {} does not exist", entry.id, dir.join(&entry.file).display())));
@@ -216,7 +217,7 @@ impl WindDb {
             // The row is written with every column; an index with other columns (a
             // hand-written one) is left as it is rather than rewritten.
             let old = std::fs::read_to_string(&index).map_err(|e| Error::writing(&index, e))?;
-            let table = CsvTable::parse(&index, &old)?;
+            let table = Table::parse_csv(&index, &old)?;
             if table.headers != [&REQUIRED[..], &OPTIONAL[..]].concat() {
                 return Err(bad(format!(
                     "its index has columns {}; adding needs the full header {},{}",

@@ -23,7 +23,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use crate::error::{Error, Result};
-use crate::table::{check_increasing, CsvTable};
+use crate::table::{check_increasing, Table};
 
 use super::profile::{Components, Profile};
 
@@ -139,22 +139,20 @@ fn read_text(path: &Path) -> Result<String> {
 
 /// Parse a profile; `expected` forces a layout (the header must then be exactly it).
 fn parse(path: &Path, text: &str, expected: Option<Layout>) -> Result<Profile> {
-    let table = CsvTable::parse(path, text)?;
+    let table = Table::parse_csv(path, text)?;
     let layout = match expected {
         Some(l) => l,
         None => Layout::detect(path, &table.headers)?,
     };
     table.require_columns(layout.columns(), &[])?;
-    if table.rows.len() < 2 {
-        return Err(Error::in_file(
-            path,
-            Some(table.rows[0].0),
+    if table.len() < 2 {
+        return Err(table.error(
+            0,
             "a wind profile needs at least two rows (the wind is linear between rows); add the altitudes around this one",
         ));
     }
-    let lines = table.lines();
     let altitude_m = table.numeric_column("altitude_m")?;
-    check_increasing(path, "altitude_m", &altitude_m, &lines)?;
+    check_increasing(path, "altitude_m", &altitude_m, |i| table.at(i))?;
     let source = path.display().to_string();
     Ok(match layout {
         Layout::InPlane => {
@@ -171,12 +169,18 @@ fn parse(path: &Path, text: &str, expected: Option<Layout>) -> Result<Profile> {
         Layout::SpeedDirection => {
             let speed = table.numeric_column("speed_mps")?;
             let dir = table.numeric_column("direction_deg")?;
-            for ((&s, &d), &line) in speed.iter().zip(&dir).zip(&lines) {
+            for (row, (&s, &d)) in speed.iter().zip(&dir).enumerate() {
                 if s < 0.0 {
-                    return Err(Error::in_file(path, Some(line), format!("column `speed_mps`: {s} is negative; a speed is ≥ 0 (the direction gives the sense)")));
+                    return Err(table.error(
+                        row,
+                        format!("column `speed_mps`: {s} is negative; a speed is ≥ 0 (the direction gives the sense)"),
+                    ));
                 }
                 if !(0.0..=360.0).contains(&d) {
-                    return Err(Error::in_file(path, Some(line), format!("column `direction_deg`: {d} is outside [0, 360] degrees clockwise from north")));
+                    return Err(table.error(
+                        row,
+                        format!("column `direction_deg`: {d} is outside [0, 360] degrees clockwise from north"),
+                    ));
                 }
             }
             Profile::from_speed_direction(altitude_m, &speed, &dir, source)

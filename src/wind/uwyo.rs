@@ -29,7 +29,7 @@ use std::fmt;
 use std::path::Path;
 
 use crate::error::{Error, Result};
-use crate::table::check_increasing;
+use crate::table::{check_increasing, At};
 
 use super::profile::Profile;
 
@@ -210,7 +210,7 @@ pub fn parse_text_list(path: &Path, text: &str) -> Result<(Profile, UwyoReport)>
             format!("the sounding has {} rows with height and wind; a profile needs at least two", altitude_m.len()),
         ));
     }
-    check_increasing(path, "HGHT", &altitude_m, &used_lines)?;
+    check_increasing(path, "HGHT", &altitude_m, |i| At::Line(used_lines[i]))?;
     report.rows_used = altitude_m.len();
     report.altitude_range_m = (altitude_m[0], altitude_m[altitude_m.len() - 1]);
     let source = format!("{} (UWyo TEXT:LIST)", path.display());
