@@ -75,15 +75,15 @@ impl RigidBody {
             let m_ref = match &reference {
                 None => None,
                 Some(list) => {
-                    let found = list.iter().find(|(xr, _)| *xr == x).ok_or_else(|| {
+                    let found = at_station(list, x).ok_or_else(|| {
                         Error::in_file(
                             &reference_loads.expect("reference table present").path,
                             None,
                             format!("no reference loads for station {x} m, which the station table has"),
                         )
                     })?;
-                    grids.push(found.1.x.clone());
-                    Some(found.1.clone())
+                    grids.push(found.x.clone());
+                    Some(found.clone())
                 }
             };
             // One table per station on the union of its grids: linear between all rows.
@@ -99,7 +99,7 @@ impl RigidBody {
             station_tables.push((x, LinearTable::new(grid, vec![mg, md, mr])));
         }
         if let Some(list) = &reference {
-            if let Some((x, _)) = list.iter().find(|(xr, _)| !station_tables.iter().any(|(xs, _)| xs == xr)) {
+            if let Some((x, _)) = list.iter().find(|(xr, _)| at_station(&station_tables, *xr).is_none()) {
                 return Err(Error::in_file(
                     &reference_loads.expect("reference table present").path,
                     None,
@@ -187,7 +187,8 @@ impl RigidBody {
 }
 
 /// Split a long station table (`t_s, station_m, values...`) into one time table per
-/// station, sorted by station; each station's times must increase.
+/// station, sorted by station; each station's times must increase. Each row finds its
+/// station by bisection, so a long table costs n·log n, not n per station.
 fn group_by_station(table: &Table, value_columns: &[&str]) -> Result<Vec<(f64, LinearTable)>> {
     let t = table.numeric_column("t_s")?;
     let x = table.numeric_column("station_m")?;
@@ -195,9 +196,13 @@ fn group_by_station(table: &Table, value_columns: &[&str]) -> Result<Vec<(f64, L
     let mut stations: Vec<f64> = x.clone();
     stations.sort_by(f64::total_cmp);
     stations.dedup();
+    // The rows of each station, in file order (−0 and 0 are one station, as `==` says).
+    let mut rows_of: Vec<Vec<usize>> = vec![Vec::new(); stations.len()];
+    for (i, &xi) in x.iter().enumerate() {
+        rows_of[stations.partition_point(|&s| s < xi)].push(i);
+    }
     let mut out = Vec::with_capacity(stations.len());
-    for &s in &stations {
-        let rows: Vec<usize> = (0..t.len()).filter(|&i| x[i] == s).collect();
+    for (&s, rows) in stations.iter().zip(&rows_of) {
         let ts: Vec<f64> = rows.iter().map(|&i| t[i]).collect();
         check_increasing(&table.path, &format!("t_s (station {s} m)"), &ts, |k| table.at(rows[k]))?;
         let cols = values.iter().map(|c| rows.iter().map(|&i| c[i]).collect()).collect();
@@ -206,3 +211,8 @@ fn group_by_station(table: &Table, value_columns: &[&str]) -> Result<Vec<(f64, L
     Ok(out)
 }
 
+/// The table of station `x` in a list sorted by station, by bisection.
+fn at_station(list: &[(f64, LinearTable)], x: f64) -> Option<&LinearTable> {
+    let k = list.partition_point(|(s, _)| *s < x);
+    list.get(k).filter(|(s, _)| *s == x).map(|(_, table)| table)
+}
