@@ -15,6 +15,9 @@ use crate::error::Result;
 use crate::table::{LinearTable, Table, check_increasing};
 use crate::wind::Plane;
 
+/// Columns the trajectory table may carry for information only (checked, not used).
+const TRAJECTORY_INFORMATIONAL: [&str; 3] = ["velocity_mps", "dynamic_pressure_pa", "mach"];
+
 /// Which matrix an entry belongs to.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 pub enum Which {
@@ -117,10 +120,13 @@ impl TabulatedStateSpace {
         let (entries, columns): (Vec<_>, Vec<_>) =
             ids.into_iter().map(|(key, id)| (key, std::mem::take(&mut columns[id]))).unzip();
 
-        trajectory.require_columns(&["t_s", "altitude_m"], &[])?;
+        trajectory.require_columns(&["t_s", "altitude_m"], &TRAJECTORY_INFORMATIONAL)?;
         let tt = trajectory.numeric_column("t_s")?;
         check_increasing(&trajectory.path, "t_s", &tt, |i| trajectory.at(i))?;
         let altitude = LinearTable::new(tt.clone(), vec![trajectory.numeric_column("altitude_m")?]);
+        for name in TRAJECTORY_INFORMATIONAL.into_iter().filter(|c| trajectory.has_column(c)) {
+            trajectory.numeric_column(name)?;
+        }
         let time_range = (times[0].max(tt[0]), times[times.len() - 1].min(tt[tt.len() - 1]));
         let knots = super::union_of_knots([times.as_slice(), tt.as_slice()]);
         Ok(LtvModel {
