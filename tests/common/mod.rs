@@ -40,6 +40,50 @@ pub fn constant_model(dir: &Path, a: &[Vec<f64>], b: &[f64], window: (f64, f64, 
     Setup::load(ConfigSource::File(path)).unwrap()
 }
 
+/// A 24-state model's matrix table of at least `rows` rows, as CSV text: all of A (24×24),
+/// B (24×4), C (16×24) and D (16×4) at each of as many times, 0.01 s apart, as it takes
+/// (1,120 rows a time), values spread over five decades. Read with [`large_model`].
+pub fn large_matrix_table(rows: usize) -> String {
+    let (n, m, p) = LARGE_MODEL;
+    let per_time = n * n + n * m + p * n + p * m;
+    let mut text = String::with_capacity(rows * 40);
+    text += "t_s,matrix,row,col,value\n";
+    for k in 0..rows.div_ceil(per_time) {
+        let t = 0.01 * k as f64;
+        for (name, r, c) in [("A", n, n), ("B", n, m), ("C", p, n), ("D", p, m)] {
+            for i in 0..r {
+                for j in 0..c {
+                    let v = ((i * 31 + j * 17 + k) as f64 * 0.618).sin() * 10f64.powi((i % 5) as i32);
+                    text += &format!("{t},{name},{i},{j},{v}\n");
+                }
+            }
+        }
+    }
+    text
+}
+
+/// States, inputs and outputs of [`large_matrix_table`]'s model.
+pub const LARGE_MODEL: (usize, usize, usize) = (24, 4, 16);
+
+/// The model of a [`large_matrix_table`], flying a short trajectory.
+pub fn large_model(matrices: &windload::table::Table) -> windload::Result<windload::vehicle::LtvModel> {
+    use windload::vehicle::{OutputSpec, Signal};
+    let (n, m, p) = LARGE_MODEL;
+    let trajectory =
+        windload::table::Table::parse_csv(Path::new("trajectory.csv"), "t_s,altitude_m\n0,0\n100,50000\n")?;
+    let signals = |k: usize| (0..k).map(|i| Signal { name: format!("s{i}"), unit: "-".into() }).collect::<Vec<_>>();
+    let outputs =
+        signals(p).into_iter().map(|s| OutputSpec { quantity: s.name, unit: s.unit, station_m: None }).collect();
+    windload::vehicle::TabulatedStateSpace::model(
+        matrices,
+        &trajectory,
+        signals(n),
+        vec![windload::wind::Plane::Pitch; m],
+        outputs,
+        0.0,
+    )
+}
+
 /// Largest absolute difference relative to the largest |exact| value.
 pub fn relative_error(values: &[f64], exact: &[f64]) -> f64 {
     let scale = exact.iter().fold(0.0f64, |m, v| m.max(v.abs()));
