@@ -197,7 +197,9 @@ impl Table {
         })
     }
 
-    /// Number of data rows (at least one).
+    /// Number of data rows. Reading refuses a table without rows, so there is no
+    /// `is_empty`.
+    #[allow(clippy::len_without_is_empty)]
     pub fn len(&self) -> usize {
         match &self.rows {
             Rows::Lines(lines) => lines.len(),

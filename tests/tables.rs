@@ -194,7 +194,7 @@ fn refused(matrices: &str, rows: &[Entry], csv_text: Option<&str>) -> String {
         Some(text) => std::fs::write(dir.path().join(matrices), text).unwrap(),
         None => matrices_parquet(&dir.path().join(matrices), rows),
     }
-    let e = setup(dir.path(), matrices, "trajectory.csv").err().expect("refused");
+    let e = setup(dir.path(), matrices, "trajectory.csv").expect_err("refused");
     assert_eq!(e.exit_code(), 2, "{e}");
     e.to_string()
 }
@@ -242,7 +242,7 @@ fn a_parquet_column_of_the_wrong_type_is_refused() {
             ("value", Arc::new(Float64Array::from_iter_values(rows.iter().map(|e| e.4)))),
         ],
     );
-    let e = setup(dir.path(), "m.parquet", "trajectory.csv").err().expect("refused");
+    let e = setup(dir.path(), "m.parquet", "trajectory.csv").expect_err("refused");
     assert_eq!(e.exit_code(), 2);
     let e = e.to_string();
     assert!(e.contains("m.parquet: column `row` has type Float64; it must be an integer type"), "{e}");
@@ -260,10 +260,10 @@ fn the_trajectory_takes_its_informational_columns() {
     assert_same_model(&plain, &setup(dir.path(), "m.csv", "full.csv").unwrap());
     // Checked like any column, though the dynamics do not use them.
     std::fs::write(dir.path().join("bad.csv"), full.replace("1500,12000,4.5", "1500,12000,inf")).unwrap();
-    let e = setup(dir.path(), "m.csv", "bad.csv").err().expect("refused").to_string();
+    let e = setup(dir.path(), "m.csv", "bad.csv").expect_err("refused").to_string();
     assert!(e.contains("bad.csv, line 4: column `mach`: inf is not a finite number"), "{e}");
     std::fs::write(dir.path().join("typo.csv"), full.replace(",mach", ",mac")).unwrap();
-    let e = setup(dir.path(), "m.csv", "typo.csv").err().expect("refused").to_string();
+    let e = setup(dir.path(), "m.csv", "typo.csv").expect_err("refused").to_string();
     assert!(e.contains("unknown column `mac`") && e.contains("velocity_mps, dynamic_pressure_pa, mach"), "{e}");
 }
 

@@ -98,14 +98,14 @@ impl RigidBody {
             knots_grids.push(grid.clone());
             station_tables.push((x, LinearTable::new(grid, vec![mg, md, mr])));
         }
-        if let Some(list) = &reference {
-            if let Some((x, _)) = list.iter().find(|(xr, _)| at_station(&station_tables, *xr).is_none()) {
-                return Err(Error::in_file(
-                    &reference_loads.expect("reference table present").path,
-                    None,
-                    format!("station {x} m is not in the station table {}", stations.path.display()),
-                ));
-            }
+        if let Some(list) = &reference
+            && let Some((x, _)) = list.iter().find(|(xr, _)| at_station(&station_tables, *xr).is_none())
+        {
+            return Err(Error::in_file(
+                &reference_loads.expect("reference table present").path,
+                None,
+                format!("station {x} m is not in the station table {}", stations.path.display()),
+            ));
         }
 
         let mut outputs: Vec<OutputSpec> = VEHICLE_OUTPUTS

@@ -13,8 +13,8 @@ pub fn constant_model(dir: &Path, a: &[Vec<f64>], b: &[f64], window: (f64, f64, 
     let mut csv = String::from("t_s,matrix,row,col,value\n");
     for t in [0.0, 1000.0] {
         for i in 0..n {
-            for j in 0..n {
-                csv += &format!("{t},A,{i},{j},{}\n", a[i][j]);
+            for (j, aij) in a[i].iter().enumerate() {
+                csv += &format!("{t},A,{i},{j},{aij}\n");
             }
             csv += &format!("{t},B,{i},0,{}\n", b[i]);
             csv += &format!("{t},C,{i},{i},1\n");
