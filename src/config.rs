@@ -189,8 +189,22 @@ pub struct RawStateSpace {
     pub inputs: Vec<Plane>,
     /// Outputs, in order.
     pub outputs: Vec<RawOutput>,
+    /// Derived outputs, each the resultant of two components (default none).
+    #[serde(default)]
+    pub resultants: Vec<RawResultant>,
     /// Flight azimuth, degrees clockwise from north.
     pub flight_azimuth_deg: f64,
+}
+
+/// One entry of `vehicle.resultants`: `quantity` is `√(a² + b²)` of the outputs of the two
+/// quantities `of = [a, b]`, paired by station.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawResultant {
+    /// Quantity name of the derived outputs.
+    pub quantity: String,
+    /// The two component quantities (a list, so that a wrong count gets its own message).
+    pub of: Vec<String>,
 }
 
 /// One output of a state-space model.
@@ -485,14 +499,123 @@ fn build_model(source: &ConfigSource, v: &RawVehicle) -> Result<LtvModel> {
             }
             let matrices = source.read_table("vehicle.matrices", &s.matrices)?;
             let trajectory = source.read_table("vehicle.trajectory", &s.trajectory)?;
-            let outputs = s
+            let outputs: Vec<OutputSpec> = s
                 .outputs
                 .iter()
                 .map(|o| OutputSpec { quantity: o.quantity.clone(), unit: o.unit.clone(), station_m: o.station_m })
                 .collect();
-            TabulatedStateSpace::model(&matrices, &trajectory, s.states.clone(), s.inputs.clone(), outputs, azimuth)
+            let derived = resultant_outputs(source, &outputs, &s.resultants)?;
+            let model =
+                TabulatedStateSpace::model(&matrices, &trajectory, s.states.clone(), s.inputs.clone(), outputs, azimuth)?;
+            Ok(model.with_resultants(derived))
         }
     }
+}
+
+/// The derived outputs that `vehicle.resultants` declares on the linear `outputs`: for
+/// each output of the first component's quantity (in their order), the resultant with the
+/// one output of the second component's quantity at the same station (or both without a
+/// station), in their common unit. Every output is a component of one resultant at most,
+/// and a resultant's quantity is new, so each derived output has one meaning.
+fn resultant_outputs(
+    source: &ConfigSource,
+    outputs: &[OutputSpec],
+    raw: &[RawResultant],
+) -> Result<Vec<(OutputSpec, [usize; 2])>> {
+    let err = |msg: String| Error::Input(format!("{}: {msg}", source.display()));
+    let place = |s: Option<f64>| s.map_or("without a station".to_string(), |x| format!("at station_m = {x}"));
+    let mut known: Vec<&str> = Vec::new();
+    for o in outputs {
+        if !known.contains(&o.quantity.as_str()) {
+            known.push(&o.quantity);
+        }
+    }
+    let linear_quantities = known.join(", ");
+    // The resultant that uses each output as a component.
+    let mut used: Vec<Option<usize>> = vec![None; outputs.len()];
+    let mut derived = Vec::new();
+    for (i, r) in raw.iter().enumerate() {
+        let key = format!("vehicle.resultants[{i}]");
+        if known.contains(&r.quantity.as_str()) {
+            return Err(err(format!(
+                "{key}.quantity = \"{}\" is already an output quantity: give the resultant a name of its own",
+                r.quantity
+            )));
+        }
+        let [a, b] = match r.of.as_slice() {
+            [a, b] => [a, b],
+            other => {
+                return Err(err(format!(
+                    "{key}.of = {other:?}: name exactly two output quantities, the components \
+                     (e.g. [\"bending_moment_pitch\", \"bending_moment_yaw\"])"
+                )));
+            }
+        };
+        for (c, name) in [a, b].into_iter().enumerate() {
+            if !outputs.iter().any(|o| &o.quantity == name) {
+                return Err(err(format!(
+                    "{key}.of[{c}] = \"{name}\" is not a quantity of vehicle.outputs ({linear_quantities})"
+                )));
+            }
+        }
+        if a == b {
+            return Err(err(format!("{key}.of = [\"{a}\", \"{b}\"]: the same quantity twice; name two different ones")));
+        }
+        // `has` has an output at `station` and `lacks` has none.
+        let missing = |has: &str, lacks: &str, station: Option<f64>| {
+            err(format!(
+                "{key}.of = [\"{a}\", \"{b}\"]: `{has}` has an output {} but `{lacks}` has none there: \
+                 list the partner in vehicle.outputs",
+                place(station)
+            ))
+        };
+        // The one output of `name` at `station`, where `partner` has one.
+        let the_one = |name: &str, partner: &str, station: Option<f64>| -> Result<usize> {
+            let found: Vec<usize> = (0..outputs.len())
+                .filter(|&j| outputs[j].quantity == name && outputs[j].station_m == station)
+                .collect();
+            match found[..] {
+                [j] => Ok(j),
+                [] => Err(missing(partner, name, station)),
+                _ => Err(err(format!(
+                    "{key}.of = [\"{a}\", \"{b}\"]: `{name}` is listed {} times {} in vehicle.outputs: \
+                     one output per component and station",
+                    found.len(),
+                    place(station)
+                ))),
+            }
+        };
+        for ja in (0..outputs.len()).filter(|&j| &outputs[j].quantity == a) {
+            let station = outputs[ja].station_m;
+            let (ja, jb) = (the_one(a, b, station)?, the_one(b, a, station)?);
+            let (ua, ub) = (&outputs[ja].unit, &outputs[jb].unit);
+            if ua != ub {
+                return Err(err(format!(
+                    "{key}.of = [\"{a}\", \"{b}\"]: `{a}` {} is in {ua} but `{b}` in {ub}: \
+                     give both components the same unit",
+                    place(station)
+                )));
+            }
+            for j in [ja, jb] {
+                if let Some(other) = used[j] {
+                    return Err(err(format!(
+                        "{key}.of = [\"{a}\", \"{b}\"]: `{}` {} is already a component of \
+                         vehicle.resultants[{other}]: each output is a component of one resultant at most",
+                        outputs[j].quantity,
+                        place(station)
+                    )));
+                }
+                used[j] = Some(i);
+            }
+            derived.push((OutputSpec { quantity: r.quantity.clone(), unit: ua.clone(), station_m: station }, [ja, jb]));
+        }
+        // A `b` output whose station has no `a` output.
+        if let Some(jb) = (0..outputs.len()).find(|&j| &outputs[j].quantity == b && used[j] != Some(i)) {
+            return Err(missing(b, a, outputs[jb].station_m));
+        }
+        known.push(&r.quantity);
+    }
+    Ok(derived)
 }
 
 /// The window must lie inside every table, and a rigid-body vehicle must be moving.

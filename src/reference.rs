@@ -5,6 +5,8 @@
 //! The integration stops at every output time, every table row (kinks in the
 //! coefficients and in h(t)) and every time the flight crosses an altitude of the wind
 //! profile (kinks in the wind), so each leg is smooth and the tight tolerance is met.
+//! Derived outputs (resultants) are formed from the linear ones at every output time, as
+//! the propagators form them, so `validate` compares them too.
 
 use nalgebra::DVector;
 
@@ -86,7 +88,9 @@ pub fn solve(model: &LtvModel, grid: &Grid, z0: &[f64], wind: &PlaneWind, tol: T
         let mut w = vec![0.0; m];
         wind.eval_into(model.altitude_at(t), &mut w);
         let u = &mats.c * z + &mats.d * DVector::from_column_slice(&w) + &mats.offset;
-        out[k * p..(k + 1) * p].copy_from_slice(u.as_slice());
+        let at = &mut out[k * p..(k + 1) * p];
+        at[..u.len()].copy_from_slice(u.as_slice());
+        model.complete_outputs(at);
     };
 
     let mut z = DVector::from_column_slice(z0);

@@ -14,11 +14,14 @@
 //! Both passes give the processor independent work side by side: the lane groups' state
 //! steps are interleaved (each step waits on the one before it), and neighbouring outputs
 //! are walked in pairs (each output's sum is a chain of dependent additions); the README's
-//! Speed section has what that measured.
+//! Speed section has what that measured. A derived output (a resultant) forms its two
+//! components at each step of its walk and tracks the extremes of the sum of their
+//! squares, whose square roots are the resultant's extremes.
 
 use multiversion::multiversion;
 
 use super::{OutputForm, Propagator};
+use crate::vehicle::resultant_squared;
 
 /// Winds propagated together.
 pub const LANES: usize = 16;
@@ -255,6 +258,7 @@ fn kernel<DN: Dim, DM: Dim>(
                             ws.chunks_exact(m * LANES).take(len).map(|wk| lanes(&wk[q * LANES..]).map(|v| 0.0 + v)),
                         ),
                         OutputForm::Combination => combinations(dn, dm, t, [j], first, len, states, ws)[0],
+                        OutputForm::Resultant(a, b) => resultant_extremes(dn, dm, t, [a, b], first, len, states, ws),
                     };
                     (1, [one; 2])
                 };
@@ -322,9 +326,8 @@ fn extremes_of(values: impl Iterator<Item = Lanes>) -> Extremes {
     (max, min)
 }
 
-/// The extremes over a window of `len` steps from `first` of the combination outputs `js`
-/// (`offset + Σ C z + Σ D w`, added in that order), walked together so each step's states
-/// and winds are loaded once for all of them.
+/// The extremes over a window of `len` steps from `first` of the combination outputs `js`,
+/// walked together so each step's states and winds are loaded once for all of them.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn combinations<DN: Dim, DM: Dim, const R: usize>(
@@ -340,28 +343,80 @@ fn combinations<DN: Dim, DM: Dim, const R: usize>(
     let (n, m) = (dn.get(), dm.get());
     let row_len = n + m + 1;
     let mut ext = [([f64::NEG_INFINITY; LANES], [f64::INFINITY; LANES]); R];
-    let rows = js.map(|j| &t.outputs[t.output_row(first, j)..t.output_row(first, j) + len * row_len]);
+    let rows = window_rows(t, js, first, len);
     for (k, (z, wk)) in states.chunks_exact(n).zip(wind.chunks_exact(m * LANES)).take(len).enumerate() {
         for r in 0..R {
-            let row = &rows[r][k * row_len..(k + 1) * row_len];
-            let (cj, dj) = (&row[..n], &row[n..n + m]);
-            let mut u = [row[n + m]; LANES];
-            for (&cji, zi) in cj.iter().zip(z) {
-                for l in 0..LANES {
-                    u[l] += cji * zi[l];
-                }
-            }
-            for (&djq, wq) in dj.iter().zip(wk.chunks_exact(LANES)) {
-                let wq = lanes(wq);
-                for l in 0..LANES {
-                    u[l] += djq * wq[l];
-                }
-            }
             let (max, min) = &mut ext[r];
-            track(max, min, &u);
+            track(max, min, &combination(dn, dm, &rows[r][k * row_len..], z, wk));
         }
     }
     ext
+}
+
+/// The extremes over a window of the resultant `√(a² + b²)` of linear outputs a and b.
+/// Both components are formed at each step, while their rows are in cache, as
+/// combinations whatever their own form (the same bits as a state or wind read alone).
+/// The extremes of `a² + b²` are tracked and their square roots taken at the end, which
+/// gives the extremes of the resultant bit for bit ([`resultant_squared`]) at one square
+/// root per window. No closure in the step loop: a closure is compiled on its own,
+/// without the kernel's vector instructions (measured: twice the kernel's time).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn resultant_extremes<DN: Dim, DM: Dim>(
+    dn: DN,
+    dm: DM,
+    t: &Propagator,
+    components: [usize; 2],
+    first: usize,
+    len: usize,
+    states: &[Lanes],
+    wind: &[f64],
+) -> Extremes {
+    let (n, m) = (dn.get(), dm.get());
+    let row_len = n + m + 1;
+    let (mut max, mut min) = ([f64::NEG_INFINITY; LANES], [f64::INFINITY; LANES]);
+    let [ra, rb] = window_rows(t, components, first, len);
+    for (k, (z, wk)) in states.chunks_exact(n).zip(wind.chunks_exact(m * LANES)).take(len).enumerate() {
+        let ua = combination(dn, dm, &ra[k * row_len..], z, wk);
+        let ub = combination(dn, dm, &rb[k * row_len..], z, wk);
+        let mut squared = [0.0; LANES];
+        for l in 0..LANES {
+            squared[l] = resultant_squared(ua[l], ub[l]);
+        }
+        track(&mut max, &mut min, &squared);
+    }
+    for l in 0..LANES {
+        (max[l], min[l]) = (max[l].sqrt(), min[l].sqrt());
+    }
+    (max, min)
+}
+
+/// The rows of the linear outputs `js` over a window of `len` steps from `first`.
+#[inline(always)]
+fn window_rows<const R: usize>(t: &Propagator, js: [usize; R], first: usize, len: usize) -> [&[f64]; R] {
+    let row_len = t.output_row_len();
+    js.map(|j| &t.outputs[t.output_row(first, j)..t.output_row(first, j) + len * row_len])
+}
+
+/// One linear output at one step for all lanes from its row `[C (n), D (m), offset]`:
+/// `offset + Σ C z + Σ D w`, added in that order (as [`Propagator::output_one`] adds).
+#[inline(always)]
+fn combination<DN: Dim, DM: Dim>(dn: DN, dm: DM, row: &[f64], z: &[Lanes], wk: &[f64]) -> Lanes {
+    let (n, m) = (dn.get(), dm.get());
+    let (cj, dj) = (&row[..n], &row[n..n + m]);
+    let mut u = [row[n + m]; LANES];
+    for (&cji, zi) in cj.iter().zip(z) {
+        for l in 0..LANES {
+            u[l] += cji * zi[l];
+        }
+    }
+    for (&djq, wq) in dj.iter().zip(wk.chunks_exact(LANES)) {
+        let wq = lanes(wq);
+        for l in 0..LANES {
+            u[l] += djq * wq[l];
+        }
+    }
+    u
 }
 
 /// Where [`peak_steps`] puts the max step of output j of lane `l` of group g (the min

@@ -22,7 +22,7 @@ pub use kernel::{GROUPS, LANES, LaneBuffers, Peak, window_count};
 pub use sampling::{GridSampling, OnGrid};
 pub use schedule::{Grid, Schedule, Segment};
 
-use crate::vehicle::LtvModel;
+use crate::vehicle::{LtvModel, Matrices, resultant};
 use crate::wind::PlaneWind;
 
 /// How the transition matrices of a subinterval are approximated.
@@ -62,7 +62,7 @@ impl Method {
 pub struct Propagator {
     /// The output grid.
     pub grid: Grid,
-    /// States n, wind inputs m, outputs p.
+    /// States n, wind inputs m, outputs p (linear and derived).
     pub n: usize,
     pub m: usize,
     pub p: usize,
@@ -74,9 +74,10 @@ pub struct Propagator {
     phi: Vec<f64>,
     gamma0: Vec<f64>,
     gamma1: Vec<f64>,
-    /// Output rows `[C_kj (n), D_kj (m), offset_kj]` of output j at output time k ≤ K, at
-    /// [`Self::output_row`]: output-major, so the kernel, which runs one output over the
-    /// steps of a window, reads them as one contiguous stream.
+    /// Output rows `[C_kj (n), D_kj (m), offset_kj]` of linear output j at output time
+    /// k ≤ K, at [`Self::output_row`]: output-major, so the kernel, which runs one output
+    /// over the steps of a window, reads them as one contiguous stream. Derived outputs
+    /// have no rows: they are formed from their components' (see [`OutputForm`]).
     outputs: Vec<f64>,
     /// What each output is over the whole grid (see [`OutputForm`]).
     forms: Vec<OutputForm>,
@@ -96,6 +97,9 @@ pub(crate) enum OutputForm {
     State(usize),
     /// Wind input q.
     Wind(usize),
+    /// A derived output, the [`resultant`] of linear outputs a and b, each formed as the
+    /// combination of its rows whatever its own form (the same bits, as above).
+    Resultant(usize, usize),
 }
 
 impl OutputForm {
@@ -192,6 +196,28 @@ fn psi_derivatives(
         psi.push(next);
     }
     psi
+}
+
+/// The output rows of `model`'s linear outputs at every output time (`at_times`: the
+/// matrices at output time k), laid out as [`Propagator::outputs`], and the form of every
+/// output, the linear ones' read from their rows and then the derived ones'.
+fn output_rows(model: &LtvModel, at_times: &[Matrices]) -> (Vec<f64>, Vec<OutputForm>) {
+    let (n, m, p) = (model.n(), model.m(), model.p_linear());
+    let (row, times) = (n + m + 1, at_times.len());
+    let mut outputs = vec![0.0; p * times * row];
+    for (k, mats) in at_times.iter().enumerate() {
+        for j in 0..p {
+            let at = (j * times + k) * row;
+            let out = &mut outputs[at..at + row];
+            (0..n).for_each(|i| out[i] = mats.c[(j, i)]);
+            (0..m).for_each(|q| out[n + q] = mats.d[(j, q)]);
+            out[n + m] = mats.offset[j];
+        }
+    }
+    let linear = outputs.chunks_exact(times * row).map(|rows| OutputForm::of(rows, n, m));
+    let derived = model.resultants.iter().map(|&[a, b]| OutputForm::Resultant(a, b));
+    let forms = linear.chain(derived).collect();
+    (outputs, forms)
 }
 
 fn push_row_major(out: &mut Vec<f64>, m: &DMatrix<f64>) {
@@ -302,24 +328,12 @@ impl Propagator {
             gamma0.extend(g0);
             gamma1.extend(g1);
         }
-        let row = n + m + 1;
         // The model at every output time (side by side), then its rows output-major.
-        let at_times: Vec<_> = (0..=k_total)
+        let (at_times, altitude_m): (Vec<_>, Vec<_>) = (0..=k_total)
             .into_par_iter()
             .map(|k| (model.eval(grid.time(k)), model.altitude_at(grid.time(k))))
-            .collect();
-        let mut outputs = vec![0.0; p * (k_total + 1) * row];
-        for (k, (mats, _)) in at_times.iter().enumerate() {
-            for j in 0..p {
-                let at = (j * (k_total + 1) + k) * row;
-                let out = &mut outputs[at..at + row];
-                (0..n).for_each(|i| out[i] = mats.c[(j, i)]);
-                (0..m).for_each(|q| out[n + q] = mats.d[(j, q)]);
-                out[n + m] = mats.offset[j];
-            }
-        }
-        let altitude_m = at_times.into_iter().map(|(_, h)| h).collect();
-        let forms = outputs.chunks_exact((k_total + 1) * row).map(|rows| OutputForm::of(rows, n, m)).collect();
+            .unzip();
+        let (outputs, forms) = output_rows(model, &at_times);
         Propagator { grid, n, m, p, altitude_m, z0, phi, gamma0, gamma1, outputs, forms }
     }
 
@@ -392,11 +406,22 @@ impl Propagator {
         }
     }
 
-    /// Output j at output time k of one wind with state `z` and wind `w(input)`:
-    /// `offset + Σ C z + Σ D w`, added in that order. The lane kernel adds in the same
-    /// order, so every path gives the same bits for the same wind.
+    /// Output j at output time k of one wind with state `z` and wind `w(input)`: for a
+    /// linear output `offset + Σ C z + Σ D w`, added in that order; for a derived one the
+    /// [`resultant`] of its two components formed so. The lane kernel adds in the same
+    /// order (and takes the square root of a window's extreme sum of squares, which is the
+    /// extreme resultant bit for bit), so every path gives the same bits for the same wind.
     #[inline]
     pub(crate) fn output_one(&self, k: usize, j: usize, z: &[f64], w: impl Fn(usize) -> f64) -> f64 {
+        match self.forms[j] {
+            OutputForm::Resultant(a, b) => resultant(self.linear_one(k, a, z, &w), self.linear_one(k, b, z, &w)),
+            _ => self.linear_one(k, j, z, w),
+        }
+    }
+
+    /// Linear output j at output time k: `offset + Σ C z + Σ D w`, added in that order.
+    #[inline]
+    fn linear_one(&self, k: usize, j: usize, z: &[f64], w: impl Fn(usize) -> f64) -> f64 {
         let (n, m) = (self.n, self.m);
         let row = &self.outputs[self.output_row(k, j)..][..self.output_row_len()];
         let (c, d) = (&row[..n], &row[n..n + m]);

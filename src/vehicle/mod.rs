@@ -5,6 +5,13 @@
 //! (paper eqs. 7 and 26, with eq. 5's reference load `a^T X*` as `U_ref`), so one
 //! propagator serves every model. Tables are linear in time between rows; `A(t)` is
 //! built from the coefficients interpolated at `t`.
+//!
+//! A model's outputs are its linear outputs (rows of C and D) followed by derived ones:
+//! the resultant `√(u_a² + u_b²)` of two linear outputs, e.g. the bending moment of a
+//! two-plane vehicle from its pitch and yaw components. A resultant is not linear in the
+//! state (the peak of the resultant is not the resultant of the peaks), so it is formed
+//! from its components at every output time, by [`resultant`] wherever outputs are
+//! evaluated.
 
 mod rigid_body;
 mod state_space;
@@ -45,11 +52,11 @@ pub struct Matrices {
     pub a: DMatrix<f64>,
     /// Wind input matrix, n×m.
     pub b: DMatrix<f64>,
-    /// Output matrix, p×n.
+    /// Output matrix, p_linear×n (the linear outputs only; see [`LtvModel::p_linear`]).
     pub c: DMatrix<f64>,
-    /// Wind feed-through, p×m.
+    /// Wind feed-through, p_linear×m.
     pub d: DMatrix<f64>,
-    /// Output offset (reference loads), p.
+    /// Output offset (reference loads), p_linear.
     pub offset: DVector<f64>,
 }
 
@@ -69,8 +76,11 @@ pub struct LtvModel {
     pub states: Vec<Signal>,
     /// The plane of each wind input (columns of B and D).
     pub inputs: Vec<Plane>,
-    /// Outputs, in order (rows of C and D).
+    /// Outputs, in order: the linear ones (rows of C and D), then the derived ones.
     pub outputs: Vec<OutputSpec>,
+    /// The components `[a, b]` (linear outputs) of each derived output: output
+    /// `p_linear + i` is `√(u_a² + u_b²)` of `resultants[i]`.
+    pub resultants: Vec<[usize; 2]>,
     /// Reference-trajectory altitude: one column, m, versus time, s.
     pub altitude: LinearTable,
     /// Flight azimuth, degrees clockwise from north: projects horizontal winds onto the planes.
@@ -92,12 +102,35 @@ impl LtvModel {
     pub fn m(&self) -> usize {
         self.inputs.len()
     }
-    /// Number of outputs p.
+    /// Number of outputs p, linear and derived.
     pub fn p(&self) -> usize {
         self.outputs.len()
     }
+    /// Number of linear outputs (rows of C and D); the derived ones follow them.
+    pub fn p_linear(&self) -> usize {
+        self.outputs.len() - self.resultants.len()
+    }
 
-    /// The matrices at time `t` (inside `time_range`).
+    /// The model with derived outputs appended: `(spec, [a, b])` is the resultant of the
+    /// linear outputs a and b (validated by the caller, which knows the config's keys).
+    pub fn with_resultants(mut self, derived: Vec<(OutputSpec, [usize; 2])>) -> LtvModel {
+        for (spec, components) in derived {
+            self.outputs.push(spec);
+            self.resultants.push(components);
+        }
+        self
+    }
+
+    /// Outputs `u` (all p) with the linear ones `u[..p_linear]` given: the derived ones
+    /// written after them. For everything that evaluates outputs from [`Self::eval`].
+    pub fn complete_outputs(&self, u: &mut [f64]) {
+        let (linear, derived) = u.split_at_mut(self.p_linear());
+        for (out, &[a, b]) in derived.iter_mut().zip(&self.resultants) {
+            *out = resultant(linear[a], linear[b]);
+        }
+    }
+
+    /// The matrices at time `t` (inside `time_range`), for the linear outputs.
     pub fn eval(&self, t: f64) -> Matrices {
         match &self.dynamics {
             Dynamics::RigidBody(r) => r.eval(t),
@@ -109,6 +142,24 @@ impl LtvModel {
     pub fn altitude_at(&self, t: f64) -> f64 {
         self.altitude.eval(0, t)
     }
+}
+
+/// The resultant of two perpendicular components, `√(a² + b²)`: the square root of
+/// [`resultant_squared`]. Every path that forms a derived output (the lane kernel, the
+/// single-wind propagation, the reference integrator) goes through these two functions,
+/// without fused multiply-adds, so they give the same bits for the same components.
+#[inline(always)]
+pub fn resultant(a: f64, b: f64) -> f64 {
+    resultant_squared(a, b).sqrt()
+}
+
+/// `a² + b²`, added so. The square root is correctly rounded and never decreases, so the
+/// largest (smallest) resultant over any set of steps is, bit for bit, the square root of
+/// the largest (smallest) of these: the lane kernel tracks them and takes one square root
+/// per window, not one per step.
+#[inline(always)]
+pub fn resultant_squared(a: f64, b: f64) -> f64 {
+    a * a + b * b
 }
 
 /// Sorted union of several time grids, without repeats.

@@ -125,6 +125,7 @@ impl RigidBody {
             states,
             inputs: vec![Plane::Pitch],
             outputs,
+            resultants: Vec::new(),
             altitude,
             flight_azimuth_deg,
             knots: union_of_knots(knots_grids.iter().map(Vec::as_slice)),

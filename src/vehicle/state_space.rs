@@ -35,6 +35,8 @@ pub struct TabulatedStateSpace {
 
 impl TabulatedStateSpace {
     /// Build the model from the matrix table and a trajectory table (`t_s, altitude_m`).
+    /// `outputs` are the linear outputs, the rows of C and D; derived ones are added by
+    /// [`LtvModel::with_resultants`].
     pub fn model(
         matrices: &CsvTable,
         trajectory: &CsvTable,
@@ -138,6 +140,7 @@ impl TabulatedStateSpace {
             states,
             inputs,
             outputs,
+            resultants: Vec::new(),
             altitude,
             flight_azimuth_deg,
             knots,
