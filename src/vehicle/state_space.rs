@@ -40,7 +40,9 @@ pub struct TabulatedStateSpace {
 impl TabulatedStateSpace {
     /// Build the model from the matrix table and a trajectory table (`t_s, altitude_m`).
     /// Linear in the number of rows (bar a logarithm per row to find its entry), so a
-    /// model of any size reads in about the time its file takes to parse.
+    /// model of any size reads in about the time its file takes to parse. `outputs` are the
+    /// linear outputs, the rows of C and D; derived ones are added by
+    /// [`LtvModel::with_resultants`].
     pub fn model(
         matrices: &Table,
         trajectory: &Table,
@@ -133,6 +135,7 @@ impl TabulatedStateSpace {
             states,
             inputs,
             outputs,
+            resultants: Vec::new(),
             altitude,
             flight_azimuth_deg,
             knots,
