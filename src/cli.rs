@@ -473,12 +473,22 @@ fn write_and_report(
             "thread_time_s": result.timing,
             "accuracy_check": accuracy,
             "accuracy_check_s": accuracy.cost_s,
+            "setup_s": { "read": engine.setup.load_s, "propagator": engine.propagator.build_s },
+            "propagator": engine.propagator.report,
             "failures": failures.iter().take(20).map(|(i, r)| serde_json::json!({"wind_index": i, "reason": r})).collect::<Vec<_>>(),
             "design_loads": loads,
         });
         outln!("{}", serde_json::to_string_pretty(&doc).expect("summary serialises"));
     } else {
         print_summary(engine, &loads, failures.len(), wall_s, result, write_s);
+        let report = &engine.propagator.report;
+        outln!(
+            "setup: config and tables read in {:.2} s; propagator ({}{}) built in {:.2} s",
+            engine.setup.load_s,
+            report.method.name(),
+            report.max_substeps.map_or(String::new(), |s| format!(", at most {s} sub-steps per output step")),
+            engine.propagator.build_s
+        );
         outln!("{}", accuracy.summary());
     }
     let fraction = failures.len() as f64 / n as f64;

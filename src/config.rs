@@ -341,11 +341,14 @@ pub struct Setup {
     pub ensemble: Option<Ensemble>,
     /// Settings of `windload run`.
     pub run: RunSettings,
+    /// Wall seconds reading and validating the config and its tables took (for reports).
+    pub load_s: f64,
 }
 
 impl Setup {
     /// Read, parse and validate a config.
     pub fn load(source: ConfigSource) -> Result<Setup> {
+        let start = std::time::Instant::now();
         let text = source.read_config()?;
         let raw: RawConfig = toml::from_str(&text).map_err(|e| {
             let at = e.span().map(|s| line_col(&text, s.start));
@@ -447,6 +450,7 @@ impl Setup {
             tolerance,
             ensemble,
             run,
+            load_s: start.elapsed().as_secs_f64(),
         })
     }
 

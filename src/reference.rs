@@ -111,9 +111,9 @@ fn integrate(
 
     let mut wbuf = vec![0.0; m];
     let mut rhs = |t: f64, z: &DVector<f64>| -> DVector<f64> {
-        let mats = model.eval(t);
+        let (a, b) = model.eval_dynamics(t);
         wind_at(t, &mut wbuf);
-        &mats.a * z + &mats.b * DVector::from_column_slice(&wbuf)
+        &a * z + &b * DVector::from_column_slice(&wbuf)
     };
     let mut out = vec![0.0; (grid.steps + 1) * p];
     let mut record = |k: usize, t: f64, z: &DVector<f64>| {

@@ -142,6 +142,8 @@ pub struct Propagator {
     forms: Vec<OutputForm>,
     /// How the step matrices were made.
     pub report: BuildReport,
+    /// Wall seconds the construction took (for reports; not in any output file).
+    pub build_s: f64,
 }
 
 /// An output whose rows are, at every output time, one state or one wind input alone
@@ -347,7 +349,7 @@ fn step_error(grid: &Grid, k: usize, failure: StepFailure, local_tolerance: f64)
 fn scheduled_steps(model: &LtvModel, grid: &Grid, method: Method, schedule: &Schedule, series_order: usize) -> Result<Steps> {
     let (n, m) = (model.n(), model.m());
     let h = grid.step_s;
-    let a_at = |t: f64| model.eval(t).a;
+    let a_at = |t: f64| model.eval_dynamics(t).0;
     let starts: Vec<(usize, usize)> = schedule
         .lengths
         .iter()
@@ -390,10 +392,10 @@ fn scheduled_steps(model: &LtvModel, grid: &Grid, method: Method, schedule: &Sch
                 }
             };
             let mut h_prev = DMatrix::identity(n, n);
-            let mut b_start = model.eval(t0).b;
+            let mut b_start = model.eval_dynamics(t0).1;
             for j in 0..len {
                 let tk = grid.time(k0 + j);
-                let b_end = model.eval(tk + h).b;
+                let b_end = model.eval_dynamics(tk + h).1;
                 let step = if method == Method::Mean {
                     StepMatrices::van_loan(&alpha, &b_start, &b_end, h)
                 } else {
@@ -432,6 +434,7 @@ impl Propagator {
     /// has validated that the grid lies inside the model's tables. Bad input: a model whose
     /// steps cannot be built to the tolerance, or whose matrices are not finite.
     pub fn build(model: &LtvModel, grid: Grid, construction: &Construction, z0: Vec<f64>) -> Result<Propagator> {
+        let start = std::time::Instant::now();
         let (n, m, p) = (model.n(), model.m(), model.p());
         let k_total = grid.steps;
         let (Steps { phi, gamma0, gamma1 }, report) = match construction {
@@ -449,7 +452,8 @@ impl Propagator {
             .map(|k| (model.eval(grid.time(k)), model.altitude_at(grid.time(k))))
             .unzip();
         let (outputs, forms) = output_rows(model, &at_times);
-        Ok(Propagator { grid, n, m, p, altitude_m, z0, phi, gamma0, gamma1, outputs, forms, report })
+        let build_s = start.elapsed().as_secs_f64();
+        Ok(Propagator { grid, n, m, p, altitude_m, z0, phi, gamma0, gamma1, outputs, forms, report, build_s })
     }
 
     /// Values in an output row: `n + m + 1`.

@@ -3,10 +3,10 @@
 //!
 //! Forcing terms come from one augmented matrix exponential (Van Loan 1978) for a wind
 //! linear over the interval (first-order hold) and B linear over it. For `auto`, each
-//! output step is cut into 2^d equal sub-steps; on each, the fourth-order Magnus exponent
-//! Ω of A gives the generator `Ω/δ` of the Van Loan exponential, so one exponential yields
-//! the sub-step's `e^Ω` and its forcing, and the sub-steps compose exactly (the wind stays
-//! linear over the step). The depth d is chosen per output step by step doubling: the step
+//! output step is cut into 2^d equal sub-steps; on each, fourth-order Magnus applied to the
+//! whole Van Loan generator gives one exponential holding the sub-step's `e^Ω` and its
+//! forcing, both fourth order in A's variation and exact for a constant A, and the
+//! sub-steps compose exactly (the wind stays linear over the step). The depth d is chosen per output step by step doubling: the step
 //! on 2^d sub-steps is compared with the step on 2^{d+1}, in state units balanced so that
 //! no state's unit hides its error, until the difference is within the local tolerance.
 //! Everything here is wind-independent, so its cost is paid once per run.
@@ -81,21 +81,37 @@ pub(super) fn magnus4(a_start: &DMatrix<f64>, a_mid: &DMatrix<f64>, a_end: &DMat
     (a_start + a_mid * 4.0 + a_end) * (span / 6.0) + (a_end * a_start - a_start * a_end) * (span * span / 12.0)
 }
 
-/// One sub-step `[a, b]` by fourth-order Magnus: `e^Ω` and its forcing from one exponential.
-fn magnus_substep(model: &LtvModel, a: f64, b: f64) -> StepMatrices {
-    let (start, mid, end) = (model.eval(a), model.eval(0.5 * (a + b)), model.eval(b));
-    let span = b - a;
-    let omega = magnus4(&start.a, &mid.a, &end.a, span);
-    StepMatrices::van_loan(&(omega / span), &start.b, &end.b, span)
+/// A and B at one time.
+type Dynamics = (DMatrix<f64>, DMatrix<f64>);
+
+/// A and B at the ends and midpoints of the `2^depth` equal sub-steps of `[t, t + h]`:
+/// `t + i h / 2^{depth+1}`, i = 0..=2^{depth+1}. The points of the depth before are every
+/// other point of these, so they are taken over instead of evaluated again.
+fn sample_points(model: &LtvModel, t: f64, h: f64, depth: u32, before: Vec<Dynamics>) -> Vec<Dynamics> {
+    let count = 1usize << (depth + 1);
+    let mut before = before.into_iter();
+    (0..=count)
+        .map(|i| match if i % 2 == 0 { before.next() } else { None } {
+            Some(known) => known,
+            None => model.eval_dynamics(t + h * (i as f64 / count as f64)),
+        })
+        .collect()
 }
 
-/// `[a, b]` on `2^depth` equal sub-steps.
-fn substeps(model: &LtvModel, a: f64, b: f64, depth: u32) -> StepMatrices {
-    if depth == 0 {
-        return magnus_substep(model, a, b);
+/// An interval on the equal sub-steps whose points `samples` holds (ends and midpoints,
+/// `2^{d+1} + 1` of them), each by fourth-order Magnus with `e^Ω` and its forcing from one
+/// exponential: halves composed with [`StepMatrices::then`] down to single sub-steps.
+fn substeps(samples: &[Dynamics], h: f64) -> StepMatrices {
+    if let [(a0, b0), (am, _), (a1, b1)] = samples {
+        // Fourth-order Magnus on the whole Van Loan generator `[[h A(σ), h E, …], [0, N]]`
+        // (only A varies): its commutator term adds `[A1, A0] h²/12` to the top left and
+        // `(A1 − A0) h/12 · h E` beside it, so the forcing is fourth order in A's variation as
+        // e^Ω is, and still exact for a constant A.
+        let lift = DMatrix::identity(a0.nrows(), a0.nrows()) + (a1 - a0) * (h / 12.0);
+        return StepMatrices::van_loan(&(magnus4(a0, am, a1, h) / h), &(&lift * b0), &(&lift * b1), h);
     }
-    let mid = a + 0.5 * (b - a);
-    substeps(model, a, mid, depth - 1).then(&substeps(model, mid, b, depth - 1))
+    let middle = (samples.len() - 1) / 2;
+    substeps(&samples[..=middle], h / 2.0).then(&substeps(&samples[middle..], h / 2.0))
 }
 
 /// Deepest sub-division tried: 2^12 sub-steps per output step.
@@ -124,12 +140,13 @@ pub(super) enum StepFailure {
 /// Output step `[t, t + h]` by step doubling from one sub-step, to `tolerance` in the
 /// balanced units of [`Scales`] (at the step's midpoint).
 pub(super) fn controlled_step(model: &LtvModel, t: f64, h: f64, tolerance: f64) -> Result<Controlled, StepFailure> {
-    let end = t + h;
-    let scales = Scales::balancing(&model.eval(t + 0.5 * h));
-    let mut coarse = substeps(model, t, end, 0);
+    let mut samples = sample_points(model, t, h, 0, Vec::new());
+    let scales = Scales::balancing(&samples[1]);
+    let mut coarse = substeps(&samples, h);
     let mut estimate = f64::INFINITY;
     for depth in 1..=MAX_DEPTH {
-        let fine = substeps(model, t, end, depth);
+        samples = sample_points(model, t, h, depth, samples);
+        let fine = substeps(&samples, h);
         if !fine.is_finite() {
             return Err(StepFailure::NotFinite);
         }
@@ -154,8 +171,7 @@ pub(super) struct Scales {
 }
 
 impl Scales {
-    fn balancing(at: &crate::vehicle::Matrices) -> Scales {
-        let (a, b) = (&at.a, &at.b);
+    fn balancing((a, b): &Dynamics) -> Scales {
         let n = a.nrows();
         let mut d = vec![1.0f64; n];
         for _sweep in 0..64 {
@@ -262,13 +278,7 @@ mod tests {
     /// `[[0, 1], [1, 0]]` once the second state is measured in units of 1e6 (to a power of two).
     #[test]
     fn balancing_evens_out_units() {
-        let at = crate::vehicle::Matrices {
-            a: DMatrix::from_row_slice(2, 2, &[0.0, 1e-6, 1e6, 0.0]),
-            b: DMatrix::from_row_slice(2, 1, &[0.0, 1e6]),
-            c: DMatrix::zeros(0, 2),
-            d: DMatrix::zeros(0, 1),
-            offset: nalgebra::DVector::zeros(0),
-        };
+        let at = (DMatrix::from_row_slice(2, 2, &[0.0, 1e-6, 1e6, 0.0]), DMatrix::from_row_slice(2, 1, &[0.0, 1e6]));
         let s = Scales::balancing(&at);
         let ratio = s.state[1] / s.state[0];
         assert!((ratio / 1e6).log2().abs() <= 1.0, "state scales {:?}", s.state);

@@ -138,6 +138,17 @@ impl LtvModel {
         }
     }
 
+    /// A and B at time `t`: what the propagation needs, without the output rows.
+    pub fn eval_dynamics(&self, t: f64) -> (DMatrix<f64>, DMatrix<f64>) {
+        match &self.dynamics {
+            Dynamics::RigidBody(r) => {
+                let m = r.eval(t);
+                (m.a, m.b)
+            }
+            Dynamics::Tabulated(s) => s.eval_dynamics(t),
+        }
+    }
+
     /// Reference altitude at time `t`, m.
     pub fn altitude_at(&self, t: f64) -> f64 {
         self.altitude.eval(0, t)

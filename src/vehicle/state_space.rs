@@ -33,7 +33,10 @@ pub struct TabulatedStateSpace {
     n: usize,
     m: usize,
     p: usize,
+    /// In (matrix, row, col) order, so the entries of A and B come first.
     entries: Vec<(Which, usize, usize)>,
+    /// How many of `entries` belong to A and B.
+    dynamic_entries: usize,
     values: LinearTable,
 }
 
@@ -121,6 +124,7 @@ impl TabulatedStateSpace {
         // Entries in (matrix, row, col) order.
         let (entries, columns): (Vec<_>, Vec<_>) =
             ids.into_iter().map(|(key, id)| (key, std::mem::take(&mut columns[id]))).unzip();
+        let dynamic_entries = entries.iter().take_while(|e: &&(Which, usize, usize)| e.0 <= Which::B).count();
 
         trajectory.require_columns(&["t_s", "altitude_m"], &TRAJECTORY_INFORMATIONAL)?;
         let tt = trajectory.numeric_column("t_s")?;
@@ -145,9 +149,24 @@ impl TabulatedStateSpace {
                 m,
                 p,
                 entries,
+                dynamic_entries,
                 values: LinearTable::new(times, columns),
             }),
         })
+    }
+
+    /// A and B alone at time `t` (only their entries interpolated): what propagation needs.
+    pub fn eval_dynamics(&self, t: f64) -> (DMatrix<f64>, DMatrix<f64>) {
+        let mut v = vec![0.0; self.dynamic_entries];
+        self.values.eval_into(t, &mut v);
+        let (mut a, mut b) = (DMatrix::zeros(self.n, self.n), DMatrix::zeros(self.n, self.m));
+        for (&(which, r, c), &value) in self.entries.iter().zip(&v) {
+            match which {
+                Which::A => a[(r, c)] = value,
+                _ => b[(r, c)] = value,
+            }
+        }
+        (a, b)
     }
 
     /// The matrices at time `t`, every entry linear between the table's times.
