@@ -162,14 +162,15 @@ pub fn validate(config: &Path, wind: &Path, tolerance: Option<f64>, json: bool) 
             setup.local_tolerance(),
             setup.schedule.lengths.len()
         );
-        out!("{:<18} {:>10}", "quantity", "station_m");
+        let width = reports[0].outputs.iter().map(|o| o.quantity.len()).max().unwrap_or(0).max(18);
+        out!("{:<width$} {:>10}", "quantity", "station_m");
         for r in &reports {
             out!(" {:>12} {:>12}", format!("{}", r.method), format!("{} peak", r.method));
         }
         outln!();
         for (j, o) in reports[0].outputs.iter().enumerate() {
             let station = o.station_m.map_or("-".to_string(), |s| format!("{s}"));
-            out!("{:<18} {:>10}", o.quantity, station);
+            out!("{:<width$} {:>10}", o.quantity, station);
             for r in &reports {
                 match r.outputs.get(j) {
                     Some(e) => out!(" {:>12.3e} {:>12.3e}", e.history, e.peak),
