@@ -1,0 +1,676 @@
+#!/usr/bin/env python3
+"""Generate configs/flex_two_plane: an ILLUSTRATIVE flexible two-plane vehicle (not flight data).
+
+Per plane (pitch, then yaw): the rigid body of configs/saturn_v_rigid (attitude rate,
+attitude, drift rate), four free-free bending modes (q_k, q_k_dot) and a first-order
+actuator lag on the gimbal angle: 12 states per plane, 24 in all; one wind input per plane;
+outputs: both flow angles, both gimbal angles and the bending moment at 50 stations in each
+plane (104). The modal data are made up around the reference rigid-body tables
+(configs/saturn_v_rigid/coefficients.csv, stations.csv); the equations and the modal data
+table are in configs/flex_two_plane/README.md, which this script also writes.
+
+Run from anywhere, with the standard library only:
+
+    python3 scripts/make_flex_two_plane.py
+
+It rewrites, deterministically:
+    configs/flex_two_plane.toml
+    configs/flex_two_plane/model.csv         t_s, matrix, row, col, value
+    configs/flex_two_plane/trajectory.csv    t_s, altitude_m
+    configs/flex_two_plane/modal_data.csv    the modal data per reference time and mode
+    configs/flex_two_plane/README.md
+    configs/winds/jet_gust_crosswind.csv     a test wind that loads both planes
+
+`scripts/check_flex_two_plane.py` (numpy) checks the closed loop's eigenvalues.
+"""
+
+import csv
+import math
+import os
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+REFERENCE = os.path.join(ROOT, "configs", "saturn_v_rigid")
+OUT = os.path.join(ROOT, "configs", "flex_two_plane")
+TOML = os.path.join(ROOT, "configs", "flex_two_plane.toml")
+
+# ---------------------------------------------------------------------------------------
+# Illustrative modal data (not flight data). Lengths in m from the nose.
+# ---------------------------------------------------------------------------------------
+LENGTH_M = 110.0                 # nose (x = 0) to the aft end (x = L), both free ends
+N_STATIONS = 50                  # load stations at the centres of 50 bays of L/50 = 2.2 m
+# Frequencies at maximum dynamic pressure (the reference row with the largest q, 78 s) and
+# damping ratios; the frequencies scale as (m_ref / m(t))^(1/4) as propellant burns.
+MODES = [  # (frequency at max q, Hz; damping ratio)
+    (1.1, 0.01),
+    (2.4, 0.01),
+    (3.9, 0.01),
+    (5.6, 0.01),
+]
+FREQUENCY_MASS_EXPONENT = 0.25
+X_GYRO_M = 95.0                  # attitude and rate sensors: sigma_k phi_k(x_g) > 0 for every mode
+X_AERO_NOSE_M = 12.0             # the aerodynamic normal force is split between the nose...
+X_AERO_AFT_M = 104.0             # ...and the aft flare and fins, to match K2 and C1
+TAU_ACTUATOR_S = 0.05            # gimbal actuator lag
+
+# Test wind: the jet and gust of configs/winds/jet_gust_75mps.csv blowing from this direction
+# (meteorological, degrees clockwise from north): 50 degrees left of the flight azimuth, so
+# that it is a headwind of cos 50 = 0.64 and a wind toward the right of sin 50 = 0.77 of it.
+FLIGHT_AZIMUTH_DEG = 72.0
+CROSSWIND_FROM_DEG = 22.0
+WINDS = os.path.join(ROOT, "configs", "winds")
+
+PLANES = ("pitch", "yaw")
+N_PER_PLANE = 3 + 2 * len(MODES) + 1
+SIG = 10                         # significant digits written
+
+
+def fmt(v):
+    """Deterministic text for a float: 10 significant digits, -0 written as 0."""
+    if v == 0.0:
+        return "0"
+    return f"{v:.{SIG}g}"
+
+
+# ---------------------------------------------------------------------------------------
+# Free-free uniform beam mode shapes, normalised to +1 at the nose.
+# ---------------------------------------------------------------------------------------
+def beta_l_roots(count):
+    """Roots of cos(z) cosh(z) = 1 (free-free beam), by bisection near (k + 1/2) pi."""
+    roots = []
+    for k in range(1, count + 1):
+        lo, hi = (k + 0.5) * math.pi - 0.5, (k + 0.5) * math.pi + 0.5
+        f = lambda z: math.cos(z) - 1.0 / math.cosh(z)  # same roots, well scaled
+        flo = f(lo)
+        for _ in range(200):
+            mid = 0.5 * (lo + hi)
+            fm = f(mid)
+            if (fm < 0) == (flo < 0):
+                lo, flo = mid, fm
+            else:
+                hi = mid
+        roots.append(0.5 * (lo + hi))
+    return roots
+
+
+class Shape:
+    """phi(x) = (cosh bx + cos bx - s (sinh bx + sin bx)) / 2, phi(0) = 1, and derivatives."""
+
+    def __init__(self, beta_l):
+        self.beta_l = beta_l
+        self.b = beta_l / LENGTH_M
+        self.s = (math.cosh(beta_l) - math.cos(beta_l)) / (math.sinh(beta_l) - math.sin(beta_l))
+
+    def phi(self, x):
+        z = self.b * x
+        return 0.5 * (math.cosh(z) + math.cos(z) - self.s * (math.sinh(z) + math.sin(z)))
+
+    def slope(self, x):
+        z = self.b * x
+        return 0.5 * self.b * (math.sinh(z) - math.sin(z) - self.s * (math.cosh(z) + math.cos(z)))
+
+    def curvature(self, x):
+        z = self.b * x
+        return 0.5 * self.b ** 2 * (math.cosh(z) - math.cos(z) - self.s * (math.sinh(z) - math.sin(z)))
+
+    def mean_square(self):
+        """(1/L) * integral of phi^2 over the length, by Simpson's rule (1/4 analytically)."""
+        n = 4000
+        h = LENGTH_M / n
+        total = self.phi(0.0) ** 2 + self.phi(LENGTH_M) ** 2
+        for i in range(1, n):
+            total += (4 if i % 2 else 2) * self.phi(i * h) ** 2
+        return total * h / 3.0 / LENGTH_M
+
+
+SHAPES = [Shape(z) for z in beta_l_roots(len(MODES))]
+STATIONS = [round((i + 0.5) * LENGTH_M / N_STATIONS, 6) for i in range(N_STATIONS)]
+
+
+# ---------------------------------------------------------------------------------------
+# Reference tables
+# ---------------------------------------------------------------------------------------
+def read_csv(path):
+    with open(path, newline="") as f:
+        rows = [r for r in csv.reader(f) if r and not r[0].startswith("#")]
+    header = rows[0]
+    return [{k: float(v) for k, v in zip(header, r)} for r in rows[1:]]
+
+
+def interpolate_free_free(points, x):
+    """Linear in x through (0, 0), the reference stations and (L, 0)."""
+    xs = [0.0] + [p[0] for p in points] + [LENGTH_M]
+    ys = [0.0] + [p[1] for p in points] + [0.0]
+    for i in range(len(xs) - 1):
+        if xs[i] <= x <= xs[i + 1]:
+            u = (x - xs[i]) / (xs[i + 1] - xs[i])
+            return ys[i] + u * (ys[i + 1] - ys[i])
+    raise ValueError(f"station {x} m outside the vehicle")
+
+
+def load_reference():
+    coefficients = read_csv(os.path.join(REFERENCE, "coefficients.csv"))
+    station_rows = read_csv(os.path.join(REFERENCE, "stations.csv"))
+    by_time = {}
+    for r in station_rows:
+        by_time.setdefault(r["t_s"], []).append((r["station_m"], r["M_gamma_Nm_per_rad"], r["M_delta_Nm_per_rad"]))
+    for t in by_time:
+        by_time[t].sort()
+    return coefficients, by_time
+
+
+# ---------------------------------------------------------------------------------------
+# The model at one reference time
+# ---------------------------------------------------------------------------------------
+def modal_data(row, mass_ref):
+    """Per mode at this time: frequency, damping, modal mass, gains, gyro slope; and geometry."""
+    m, i_p, x_cg = row["mass_kg"], row["pitch_inertia_kgm2"], row["x_cg_m"]
+    k2, k3, c1, c2 = row["K2"], row["K3"], row["C1"], row["C2"]
+    # Centre of pressure and gimbal station implied by the rigid-body coefficients:
+    # C1 = N_alpha (x_cp - x_cg) / I with N_alpha = K2 m; C2 = T_c (x_g - x_cg) / I with T_c = K3 m.
+    x_cp = x_cg + c1 * i_p / (k2 * m)
+    x_g = x_cg + c2 * i_p / (k3 * m)
+    w_aft = (x_cp - X_AERO_NOSE_M) / (X_AERO_AFT_M - X_AERO_NOSE_M)
+    w_nose = 1.0 - w_aft
+    geometry = {"x_cp_m": x_cp, "x_gimbal_m": x_g, "nose_share": w_nose}
+    modes = []
+    for (f_ref, zeta), sh in zip(MODES, SHAPES):
+        f = f_ref * (mass_ref / m) ** FREQUENCY_MASS_EXPONENT
+        modal_mass = m * sh.mean_square()
+        phi_aero = w_nose * sh.phi(X_AERO_NOSE_M) + w_aft * sh.phi(X_AERO_AFT_M)
+        modes.append(
+            {
+                "frequency_hz": f,
+                "omega": 2.0 * math.pi * f,
+                "damping_ratio": zeta,
+                "modal_mass_kg": modal_mass,
+                # generalised forces per unit modal mass: a lateral force F (+y) at x gives F phi(x)
+                "Q_alpha": -k2 * m * phi_aero / modal_mass,
+                "Q_delta": -k3 * m * sh.phi(x_g) / modal_mass,
+                "sigma_gyro": sh.slope(X_GYRO_M),
+                # J_k(x) = int_0^x mu phi_k(xi) (x - xi) dxi = mu phi_k''(x) / beta^4 (uniform mu)
+                "J": [(m / LENGTH_M) * sh.curvature(x) / sh.b ** 4 for x in STATIONS],
+            }
+        )
+    return geometry, modes
+
+
+def plane_entries(row, stations_ref, modes):
+    """A, B, C, D entries of one plane, indices local to the plane (state 0..11, input 0)."""
+    v = row["velocity_mps"]
+    k1, k2, k3, c1, c2 = row["K1"], row["K2"], row["K3"], row["C1"], row["C2"]
+    a0, a1, b0 = row["a0"], row["a1"], row["b0"]
+    tau = TAU_ACTUATOR_S
+    rate, angle, drift, act = 0, 1, 2, N_PER_PLANE - 1
+    q = lambda k: 3 + 2 * k
+    qd = lambda k: 4 + 2 * k
+    a, b = {}, {}
+    # gamma = theta - y'/V + w/V
+    gamma = {angle: 1.0, drift: -1.0 / v}
+    gamma_w = 1.0 / v
+    # rigid body: theta'' = -C1 gamma - C2 delta; y'' = -K1 theta - K2 gamma - K3 delta
+    for j, g in gamma.items():
+        a[(rate, j)] = a.get((rate, j), 0.0) - c1 * g
+        a[(drift, j)] = a.get((drift, j), 0.0) - k2 * g
+    a[(rate, act)] = -c2
+    a[(angle, rate)] = 1.0
+    a[(drift, angle)] = a[(drift, angle)] - k1
+    a[(drift, act)] = -k3
+    b[rate] = -c1 * gamma_w
+    b[drift] = -k2 * gamma_w
+    # modes: q'' + 2 zeta omega q' + omega^2 q = Q_alpha gamma + Q_delta delta
+    for k, md in enumerate(modes):
+        w = md["omega"]
+        a[(q(k), qd(k))] = 1.0
+        a[(qd(k), q(k))] = -w * w
+        a[(qd(k), qd(k))] = -2.0 * md["damping_ratio"] * w
+        for j, g in gamma.items():
+            a[(qd(k), j)] = md["Q_alpha"] * g
+        a[(qd(k), act)] = md["Q_delta"]
+        b[qd(k)] = md["Q_alpha"] * gamma_w
+    # actuator: delta' = (a0 theta_s + a1 theta_s' + b0 gamma - delta) / tau,
+    # theta_s = theta + sum sigma_k q_k, theta_s' = theta' + sum sigma_k q_k'
+    a[(act, rate)] = a1 / tau
+    a[(act, angle)] = a0 / tau
+    for j, g in gamma.items():
+        a[(act, j)] = a.get((act, j), 0.0) + b0 * g / tau
+    for k, md in enumerate(modes):
+        a[(act, q(k))] = a0 * md["sigma_gyro"] / tau
+        a[(act, qd(k))] = a1 * md["sigma_gyro"] / tau
+    a[(act, act)] = -1.0 / tau
+    b[act] = b0 * gamma_w / tau
+
+    # outputs: flow angle, gimbal angle, then the bending moment at each station:
+    # M = M_gamma gamma + M_delta delta + sum_k J_k q_k''   (force summation), i.e.
+    # M = (M_gamma + sum J_k Q_alpha) gamma + (M_delta + sum J_k Q_delta) delta
+    #     + sum M_k q_k + sum (2 zeta_k / omega_k) M_k q_k',   M_k = -omega_k^2 J_k
+    c, d = {}, {}
+    c[(0, angle)] = 1.0
+    c[(0, drift)] = -1.0 / v
+    d[0] = gamma_w
+    c[(1, act)] = 1.0
+    for i, x in enumerate(STATIONS):
+        r = 2 + i
+        m_gamma = interpolate_free_free([(s, mg) for s, mg, _ in stations_ref], x)
+        m_delta = interpolate_free_free([(s, md_) for s, _, md_ in stations_ref], x)
+        m_gamma += sum(md["J"][i] * md["Q_alpha"] for md in modes)
+        m_delta += sum(md["J"][i] * md["Q_delta"] for md in modes)
+        for j, g in gamma.items():
+            c[(r, j)] = m_gamma * g
+        d[r] = m_gamma * gamma_w
+        c[(r, act)] = m_delta
+        for k, md in enumerate(modes):
+            mk = -md["omega"] ** 2 * md["J"][i]
+            c[(r, q(k))] = mk
+            c[(r, qd(k))] = 2.0 * md["damping_ratio"] / md["omega"] * mk
+    return a, b, c, d
+
+
+def full_entries(row, stations_ref, modes):
+    """Both planes: block-diagonal A and C; output rows ordered as in the toml."""
+    a, b, c, d = plane_entries(row, stations_ref, modes)
+    n = N_PER_PLANE
+    out = {}
+    for p in range(2):
+        for (i, j), val in a.items():
+            out[("A", i + p * n, j + p * n)] = val
+        for i, val in b.items():
+            out[("B", i + p * n, p)] = val
+
+        def out_row(local):
+            # local 0: flow angle -> 0 / 1; local 1: gimbal -> 2 / 3; stations -> 4.. / 54..
+            if local == 0:
+                return p
+            if local == 1:
+                return 2 + p
+            return 4 + p * N_STATIONS + (local - 2)
+
+        for (i, j), val in c.items():
+            out[("C", out_row(i), j + p * n)] = val
+        for i, val in d.items():
+            out[("D", out_row(i), p)] = val
+    return out
+
+
+def state_names():
+    names = []
+    for plane in PLANES:
+        rot = plane  # pitch_rate / yaw_rate, pitch_angle / yaw_angle
+        names += [(f"{rot}_rate", "rad/s"), (f"{rot}_angle", "rad"), (f"drift_rate_{plane}", "m/s")]
+        for k in range(1, len(MODES) + 1):
+            names += [(f"q{k}_{plane}", "m"), (f"q{k}_dot_{plane}", "m/s")]
+        names.append((f"control_angle_{plane}", "rad"))
+    return names
+
+
+def outputs():
+    outs = [("angle_of_attack", "rad", None), ("sideslip_angle", "rad", None),
+            ("control_angle_pitch", "rad", None), ("control_angle_yaw", "rad", None)]
+    for plane in PLANES:
+        outs += [(f"bending_moment_{plane}", "N*m", x) for x in STATIONS]
+    return outs
+
+
+# ---------------------------------------------------------------------------------------
+# Writing
+# ---------------------------------------------------------------------------------------
+def write_text(path, text):
+    with open(path, "w", newline="\n") as f:
+        f.write(text)
+
+
+def build():
+    coefficients, stations_by_time = load_reference()
+    mass_ref_row = max(coefficients, key=lambda r: r["dynamic_pressure_pa"])
+    mass_ref = mass_ref_row["mass_kg"]
+    times = [r["t_s"] for r in coefficients]
+    per_time, per_time_modes, per_time_geometry = [], [], []
+    for row in coefficients:
+        geometry, modes = modal_data(row, mass_ref)
+        per_time.append(full_entries(row, stations_by_time[row["t_s"]], modes))
+        per_time_modes.append(modes)
+        per_time_geometry.append(geometry)
+    # Every entry that is nonzero at some time is written at every time.
+    order = {"A": 0, "B": 1, "C": 2, "D": 3}
+    keys = sorted({k for e in per_time for k, v in e.items() if v != 0.0}, key=lambda k: (order[k[0]], k[1], k[2]))
+    return coefficients, times, keys, per_time, per_time_modes, per_time_geometry, mass_ref_row
+
+
+def write_model(times, keys, per_time):
+    lines = ["t_s,matrix,row,col,value"]
+    for t, entries in zip(times, per_time):
+        ts = fmt(t)
+        for key in keys:
+            lines.append(f"{ts},{key[0]},{key[1]},{key[2]},{fmt(entries.get(key, 0.0))}")
+    write_text(os.path.join(OUT, "model.csv"), "\n".join(lines) + "\n")
+    return len(lines) - 1
+
+
+def write_trajectory(coefficients):
+    lines = ["t_s,altitude_m"] + [f"{fmt(r['t_s'])},{fmt(r['altitude_m'])}" for r in coefficients]
+    write_text(os.path.join(OUT, "trajectory.csv"), "\n".join(lines) + "\n")
+
+
+def write_modal_data(times, per_time_modes, per_time_geometry):
+    lines = [
+        "t_s,mode,frequency_hz,damping_ratio,modal_mass_kg,Q_alpha_mps2_per_rad,Q_delta_mps2_per_rad,"
+        "gyro_slope_rad_per_m,x_cp_m,x_gimbal_m"
+    ]
+    for t, modes, g in zip(times, per_time_modes, per_time_geometry):
+        for k, md in enumerate(modes, start=1):
+            lines.append(
+                ",".join(
+                    [fmt(t), str(k), fmt(md["frequency_hz"]), fmt(md["damping_ratio"]), fmt(md["modal_mass_kg"]),
+                     fmt(md["Q_alpha"]), fmt(md["Q_delta"]), fmt(md["sigma_gyro"]), fmt(g["x_cp_m"]),
+                     fmt(g["x_gimbal_m"])]
+                )
+            )
+    write_text(os.path.join(OUT, "modal_data.csv"), "\n".join(lines) + "\n")
+
+
+def toml_text():
+    states = ",\n".join(f'    {{ name = "{n}", unit = "{u}" }}' for n, u in state_names())
+    outs = []
+    for q, u, x in outputs():
+        if x is None:
+            outs.append(f'    {{ quantity = "{q}", unit = "{u}" }}')
+        else:
+            outs.append(f'    {{ quantity = "{q}", unit = "{u}", station_m = {x!r} }}')
+    outs = ",\n".join(outs)
+    return f"""# Flexible two-plane vehicle: ILLUSTRATIVE test vehicle, not flight data.
+# Per plane (pitch, then yaw): the rigid body of configs/saturn_v_rigid, four bending modes
+# and a gimbal actuator lag (12 states); 24 states, 2 wind inputs, 104 outputs (flow angles,
+# gimbal angles, bending moments at 50 stations per plane). Pitch and yaw do not couple.
+# Generated by scripts/make_flex_two_plane.py from made-up modal data on top of the reference
+# rigid-body tables: edit the script, not this file. Equations, sign conventions and the
+# modal data: configs/flex_two_plane/README.md.
+
+[vehicle]
+model = "state_space"
+matrices = "flex_two_plane/model.csv"
+trajectory = "flex_two_plane/trajectory.csv"
+flight_azimuth_deg = {FLIGHT_AZIMUTH_DEG!r}
+# pitch: headwind positive; yaw: wind blowing toward the right of the flight direction positive
+inputs = ["pitch", "yaw"]
+states = [
+{states},
+]
+outputs = [
+{outs},
+]
+# per station sqrt(bending_moment_pitch^2 + bending_moment_yaw^2), output `bending_moment`
+resultants = [{{ quantity = "bending_moment", of = ["bending_moment_pitch", "bending_moment_yaw"] }}]
+
+[analysis]
+start_s = 10.0
+end_s = 150.0
+output_step_s = 0.01
+
+[validate]
+tolerance = 1e-4
+
+# The default ensemble of configs/saturn_v_rigid.toml (illustrative numbers, not a program's
+# criteria); the stochastic and measured winds come from every direction, so both planes load.
+[winds]
+seed = 20261213
+grid_top_m = 70000.0
+grid_step_m = 25.0
+coverage = {{ taper = {{ length_m = 2000.0 }} }}
+
+[[winds.sources]]
+kind = "design_sweep"
+directions = ["head", "tail", "cross_right", "cross_left"]
+
+[[winds.sources]]
+kind = "measured"
+wind_db = "../wind_db"
+weight = 0.2
+scale = {{ dist = "uniform", min = 0.8, max = 1.2 }}
+turbulence = {{ sigma_mps = 1.0 }}
+
+[[winds.sources]]
+kind = "stochastic"
+weight = 0.8
+direction_from_deg = {{ dist = "uniform", min = 0.0, max = 360.0 }}
+jet = {{ peak_speed_mps = {{ dist = "normal", mean = 45.0, std_dev = 15.0, min = 5.0, max = 110.0 }}, peak_altitude_m = {{ dist = "uniform", min = 9000.0, max = 15000.0 }}, thickness_m = {{ dist = "log_normal", mu = 8.0, sigma = 0.3 }} }}
+gust = {{ amplitude_mps = {{ dist = "normal", mean = 9.0, std_dev = 2.0, min = 3.0, max = 15.0 }}, length_m = {{ dist = "uniform", min = 60.0, max = 300.0 }}, altitude_m = {{ dist = "uniform", min = 8000.0, max = 16000.0 }} }}
+turbulence = {{ sigma_mps = 1.0 }}
+
+[run]
+winds = 10000
+block_size = 1024
+percentiles = [0.5, 0.9, 0.95, 0.99, 0.99865]
+confidence = 0.9
+envelope_window_s = 0.5
+envelope_quantities = ["bending_moment_pitch", "bending_moment_yaw", "bending_moment", "angle_of_attack", "sideslip_angle"]
+max_failure_fraction = 0.0
+"""
+
+
+def fixed6(v):
+    """Six decimals as in the source profile, without a negative zero."""
+    text = f"{v:.6f}"
+    return "0.000000" if float(text) == 0.0 else text
+
+
+def write_crosswind():
+    """configs/winds/jet_gust_crosswind.csv from the in-plane jet_gust_75mps.csv."""
+    with open(os.path.join(WINDS, "jet_gust_75mps.csv"), newline="") as f:
+        rows = [r for r in csv.reader(f) if r and not r[0].startswith("#")]
+    assert rows[0] == ["altitude_m", "wind_mps"], rows[0]
+    d = math.radians(CROSSWIND_FROM_DEG)
+    lines = [
+        "# Jet plus gust crosswind test wind (illustrative): the profile of jet_gust_75mps.csv (a jet",
+        "# peaking at 75 m/s at 12 km plus a 9 m/s 1-cosine gust 300 m long centred on the peak)",
+        f"# blowing from {CROSSWIND_FROM_DEG:g} deg, {FLIGHT_AZIMUTH_DEG - CROSSWIND_FROM_DEG:g} deg left of the "
+        f"{FLIGHT_AZIMUTH_DEG:g} deg flight azimuth of",
+        "# configs/flex_two_plane.toml: headwind 0.643 and toward the right 0.766 of the speed.",
+        "# u toward the east, v toward the north, m/s. Written by scripts/make_flex_two_plane.py.",
+        "altitude_m,u_mps,v_mps",
+    ]
+    for alt, speed in rows[1:]:
+        w = float(speed)
+        u, v = -w * math.sin(d), -w * math.cos(d)
+        lines.append(f"{alt},{fixed6(u)},{fixed6(v)}")
+    write_text(os.path.join(WINDS, "jet_gust_crosswind.csv"), "\n".join(lines) + "\n")
+
+
+def nodes(shape):
+    """Zeros of phi_k inside the vehicle, m from the nose (scan, then bisection)."""
+    out, n = [], 2200
+    xs = [LENGTH_M * i / n for i in range(n + 1)]
+    for x0, x1 in zip(xs[:-1], xs[1:]):
+        if (shape.phi(x0) < 0) != (shape.phi(x1) < 0):
+            lo, hi = x0, x1
+            for _ in range(60):
+                mid = 0.5 * (lo + hi)
+                if (shape.phi(mid) < 0) == (shape.phi(lo) < 0):
+                    lo = mid
+                else:
+                    hi = mid
+            out.append(0.5 * (lo + hi))
+    return out
+
+
+def span(values):
+    """`a-b` to one decimal, or `a at every time` when both read the same."""
+    lo, hi = f"{min(values):.1f}", f"{max(values):.1f}"
+    return f"{lo} m at every time" if lo == hi else f"{lo}-{hi} m"
+
+
+def readme_text(coefficients, times, keys, per_time_modes, per_time_geometry, ref_row):
+    at = {t: i for i, t in enumerate(times)}
+    i10, i150, iref = at[10.0], at[150.0], at[ref_row["t_s"]]
+    rows = []
+    for k, ((f_ref, zeta), sh) in enumerate(zip(MODES, SHAPES)):
+        m10, mref, m150 = per_time_modes[i10][k], per_time_modes[iref][k], per_time_modes[i150][k]
+        rows.append(
+            f"| {k + 1} | {sh.beta_l:.4f} | {', '.join(f'{x:.1f}' for x in nodes(sh))} | "
+            f"{m10['frequency_hz']:.2f} / {mref['frequency_hz']:.2f} / {m150['frequency_hz']:.2f} | {zeta:g} | "
+            f"{sh.mean_square():.4f} | {sh.phi(X_AERO_NOSE_M):+.3f} | {sh.phi(X_AERO_AFT_M):+.3f} | "
+            f"{sh.phi(per_time_geometry[iref]['x_gimbal_m']):+.3f} | {sh.slope(X_GYRO_M):+.4f} | "
+            f"{mref['Q_alpha']:+.2f} | {mref['Q_delta']:+.2f} |"
+        )
+    table = "\n".join(rows)
+    x_cp = [g["x_cp_m"] for t, g in zip(times, per_time_geometry) if 10.0 <= t <= 150.0]
+    share = [g["nose_share"] for t, g in zip(times, per_time_geometry) if 10.0 <= t <= 150.0]
+    x_g = [g["x_gimbal_m"] for g in per_time_geometry]
+    t_ref = ref_row["t_s"]
+    return f"""# flex_two_plane: an illustrative flexible vehicle in pitch and yaw
+
+**Illustrative test data, not flight data.** The rigid body is the reference vehicle of
+`configs/saturn_v_rigid/` (coefficients and bending-moment tables unchanged); the bending modes,
+the sensor station, the actuator and the aerodynamic load split are made up, chosen to be of a
+plausible size for a Saturn V-class vehicle. Everything here is written by
+`scripts/make_flex_two_plane.py` (standard library only; edit the script and rerun it, do not
+edit the files), which also writes `configs/flex_two_plane.toml` and the test wind
+`configs/winds/jet_gust_crosswind.csv`. `scripts/check_flex_two_plane.py` (numpy) checks the
+closed-loop eigenvalues at every table time.
+
+| file | contents |
+| --- | --- |
+| `model.csv` | `t_s, matrix, row, col, value`: A (24×24), B (24×2), C (104×24), D (104×2) every 2 s from 0 to 160 s |
+| `trajectory.csv` | `t_s, altitude_m`, the reference trajectory of `saturn_v_rigid/coefficients.csv` |
+| `modal_data.csv` | per reference time and mode: frequency, damping, modal mass, the modal gains, the gyro slope, the centre of pressure and gimbal station |
+
+## States, inputs, outputs
+
+Per plane 12 states, pitch first (0-11), then yaw (12-23), in the same order:
+attitude rate (rad/s), attitude (rad), drift rate (m/s), then `q_k` (m) and `q_k_dot` (m/s)
+for modes 1-4, then the gimbal angle δ (rad), the actuator's state. Inputs: the pitch-plane and
+the yaw-plane wind (m/s). Outputs (104): `angle_of_attack`, `sideslip_angle` (rad),
+`control_angle_pitch`, `control_angle_yaw` (the gimbal angles, rad), then
+`bending_moment_pitch` and `bending_moment_yaw` (N*m) at {N_STATIONS} stations each,
+x = {STATIONS[0]:g}, {STATIONS[1]:g}, ..., {STATIONS[-1]:g} m from the nose (the centres of
+{N_STATIONS} bays of {LENGTH_M / N_STATIONS:g} m along the L = {LENGTH_M:g} m vehicle). A and C are
+block-diagonal by plane (an axisymmetric vehicle without roll), and the yaw block is the pitch
+block.
+
+## Sign conventions
+
+Pitch plane: y is the lateral axis in the pitch plane, oriented so that the pitch wind w
+(positive for a headwind) moves the air along −y relative to the vehicle. The attitude θ is
+positive when it turns the nose toward −y; a rigid point at x moves by y_cg + (x − x_cg)·θ. An
+aerodynamic force along −y ahead of the centre of gravity gives θ'' > 0 (C1 < 0 here), and
+δ > 0 gives a thrust force along −y at the gimbal (K3, C2 > 0). The elastic deflection is
+v(x, t) = Σ φ_k(x)·q_k along +y, so the local attitude is θ + Σ φ_k'(x)·q_k. The bending
+moment at x is the moment of the forces along −y acting on the part of the vehicle forward of
+x (lever x − ξ): the sign of the reference tables, where M_γ, M_δ > 0.
+
+Yaw plane: the same with the yaw wind (positive toward the right of the flight direction, as
+the engine projects it) in place of the headwind: the lateral axis z points left, the yaw
+attitude ψ is positive nose right, the sideslip angle ψ − z'/V + w_yaw/V is positive when the
+nose is right of the air-relative velocity, δ_yaw > 0 pushes the tail toward the right, and
+`bending_moment_yaw` is positive for the loads that a wind toward the right produces. The
+resultant √(M_pitch² + M_yaw²) does not depend on these choices.
+
+## Equations (per plane; the yaw plane reads ψ, z, w_yaw for θ, y, w)
+
+    γ    = θ − y'/V + w/V                                    (flow angle)
+    θ''  = −C1·γ − C2·δ
+    y''  = −K1·θ − K2·γ − K3·δ
+    q_k'' + 2ζ_k ω_k q_k' + ω_k² q_k = Q_αk·γ + Q_δk·δ        (k = 1..4)
+    θ_s  = θ + Σ σ_k q_k,   θ_s' = θ' + Σ σ_k q_k'            (sensed attitude and rate)
+    δ'   = (a0·θ_s + a1·θ_s' + b0·γ − δ) / τ_a                (actuator lag, τ_a = {TAU_ACTUATOR_S:g} s)
+    M(x) = M_γ(x)·γ + M_δ(x)·δ + Σ J_k(x)·q_k''               (force summation)
+
+K1..K3, C1, C2, a0, a1, b0 and V are the reference coefficients; without the modes and with
+τ_a → 0 this is the rigid-body model of `configs/saturn_v_rigid.toml`. The modes do not enter
+the rigid-body equations: free-free modes are orthogonal to the rigid-body motion, and the
+aerodynamic forces are taken on the rigid flow angle γ alone (no elastic angle of attack), so
+the modes reach the rigid body only through the sensed attitude and the gimbal.
+
+The loads are the rigid-body loads of the reference tables (aerodynamic force and gimbal
+force with the rigid-body inertia relief, M_γ and M_δ) plus the inertia loads of the elastic
+motion, J_k(x)·q_k'' with J_k(x) = ∫₀ˣ μ φ_k(ξ)(x − ξ) dξ. Substituting q_k'' from the modal
+equation gives the rows of C and D:
+
+    M(x) = [M_γ + Σ J_k Q_αk]·γ + [M_δ + Σ J_k Q_δk]·δ + Σ M_k q_k + Σ (2ζ_k/ω_k)·M_k q_k',
+    M_k(x) = −ω_k² J_k(x)   (the modal moment, EI φ_k'' in these signs)
+
+This is the mode-acceleration form: the rigid-body tables carry the whole quasi-static load
+(a mode that follows its load slowly, q_k = (Q_αk γ + Q_δk δ)/ω_k², adds nothing), and the modes
+add only their dynamic part. (Adding Σ M_k q_k to the unchanged rigid-body moments, the
+mode-displacement form, would count the quasi-static elastic load twice.)
+
+## Modal data
+
+Mode shapes: those of a free-free uniform beam of length L, normalised to +1 at the nose,
+φ_k(x) = ½[cosh βx + cos βx − s_k(sinh βx + sin βx)], β = β_k L / L,
+s_k = (cosh β_k L − cos β_k L)/(sinh β_k L − sin β_k L), with cos β_k L · cosh β_k L = 1.
+The mass per length is taken uniform, μ = m(t)/L, for the modal masses m_k = ∫ μ φ_k² dx and
+for J_k(x) = μ φ_k''(x)/β⁴ (exact for these shapes). Frequencies are set at maximum dynamic
+pressure ({t_ref:g} s, m = {ref_row['mass_kg']:.4g} kg) and rise as propellant burns,
+f_k(t) = f_k({t_ref:g} s)·(m({t_ref:g} s)/m(t))^{FREQUENCY_MASS_EXPONENT:g}.
+
+Generalised forces per unit modal mass (a lateral force F along +y at x does work F·φ_k(x)):
+the aerodynamic normal force N_α·γ, N_α = K2·m, acts along −y, split between the nose
+(x = {X_AERO_NOSE_M:g} m) and the aft flare and fins (x = {X_AERO_AFT_M:g} m) so that its centre is the centre of
+pressure x_cp = x_cg + C1·I/(K2·m) of the reference coefficients ({span(x_cp)} in
+10-150 s; nose share {min(share):.2f}-{max(share):.2f}); the gimbal force K3·m·δ acts along −y at
+x_g = x_cg + C2·I/(K3·m) ({span(x_g)}):
+
+    Q_αk = −K2·m·[w_nose φ_k({X_AERO_NOSE_M:g}) + w_aft φ_k({X_AERO_AFT_M:g})] / m_k,     Q_δk = −K3·m·φ_k(x_g) / m_k
+
+The attitude and rate sensors sit at x = {X_GYRO_M:g} m, near the aft end, where the slope
+σ_k = φ_k'({X_GYRO_M:g} m) of every mode has the sign of φ_k at the gimbal (σ_k·φ_k(x_g) > 0 for
+k = 1-4): the rate feedback through the gimbal force then damps each mode. Sensors in the
+forward half (e.g. an instrument unit near 27 m) see the slope of mode 1 with the other sign
+and drive it unstable; this model has no bending filter.
+
+| mode | β_k L | nodes (m) | f at 10 / {t_ref:g} / 150 s (Hz) | ζ_k | m_k/m | φ_k({X_AERO_NOSE_M:g} m) | φ_k({X_AERO_AFT_M:g} m) | φ_k(x_g) | σ_k (rad/m) | Q_αk at {t_ref:g} s (m/s² per rad) | Q_δk at {t_ref:g} s (m/s² per rad) |
+| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |
+{table}
+
+(q_k is in m of nose deflection, so Q is in m/s² per rad.) `modal_data.csv` has these at every
+reference time.
+
+Station load coefficients: M_γ(x, t) and M_δ(x, t) are linear in x through zero at the free
+ends (x = 0 and x = L), the 12 reference stations of `saturn_v_rigid/stations.csv` at the same
+reference time; M_k(x, t) and J_k(x, t) follow from the shapes as above.
+
+## Closed loop
+
+Frozen at each table time in 10-150 s (`scripts/check_flex_two_plane.py`), every oscillatory
+eigenvalue is damped: the rigid-body attitude mode and the four bending modes (mode 1 gets
+about 0.08-0.16 of critical damping from the rate feedback through the gimbal, modes 2-4
+0.015-0.08). The only eigenvalue with a positive real part is, per plane, the slow drift
+divergence of the reference rigid-body vehicle (attitude control without drift feedback):
+at most 0.032 1/s at 72 s, against 0.029 1/s for `configs/saturn_v_rigid.toml` (the difference is
+the quasi-static bending slope that the sensor adds to the attitude it reports).
+
+## Table format
+
+`model.csv` lists, at each of the 81 reference times, every entry of A, B, C, D that is
+nonzero at some reference time, zeros included ({len(keys)} entries, {len(keys) * len(times)} rows), so the table
+reads with an engine that requires every listed entry at every time; entries never listed
+are zero. Each entry is linear in time between rows.
+
+## What the model leaves out
+
+No aeroelastic terms (the elastic slope and velocity do not change the flow angle), no
+unsteady aerodynamics, no engine inertia (tail-wags-dog), slosh or bending filter; one
+sensor station for attitude and rate; the mode shapes and the mass distribution used for the
+modes are those of a uniform beam, while the reference vehicle's centre of gravity and pitch
+inertia are not those of a uniform beam. The check that the conventions agree: the
+quasi-static modal moments −Σ J_k Q_αk and −Σ J_k Q_δk, the four modes' picture of the rigid
+loads, have the sign of the reference M_γ and M_δ at every station from 10 to 100 m and every
+time in 10-150 s, and their size within a factor of 0.55-2.3 for M_γ and 0.7-3.7 for M_δ
+(the mass distribution of a uniform beam is not the reference vehicle's).
+"""
+
+
+def main():
+    os.makedirs(OUT, exist_ok=True)
+    coefficients, times, keys, per_time, per_time_modes, per_time_geometry, ref_row = build()
+    rows = write_model(times, keys, per_time)
+    write_trajectory(coefficients)
+    write_modal_data(times, per_time_modes, per_time_geometry)
+    write_text(TOML, toml_text())
+    write_crosswind()
+    write_text(os.path.join(OUT, "README.md"),
+               readme_text(coefficients, times, keys, per_time_modes, per_time_geometry, ref_row))
+    print(f"model.csv: {rows} rows ({len(keys)} entries x {len(times)} times)")
+
+
+if __name__ == "__main__":
+    main()
