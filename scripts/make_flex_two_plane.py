@@ -37,7 +37,12 @@ TOML = os.path.join(ROOT, "configs", "flex_two_plane.toml")
 # Illustrative modal data (not flight data). Lengths in m from the nose.
 # ---------------------------------------------------------------------------------------
 LENGTH_M = 110.0                 # nose (x = 0) to the aft end (x = L), both free ends
-N_STATIONS = 50                  # load stations at the centres of 50 bays of L/50 = 2.2 m
+# Load stations: 50, every 2 m from 7 m to 105 m, inside the range of the reference stations
+# (5-106 m), so M_gamma and M_delta are interpolated, never extended to the free ends; aft of
+# 5 m, where the reference moments are zero to the tables' precision (see the README).
+N_STATIONS = 50
+STATION_FIRST_M = 7.0
+STATION_STEP_M = 2.0
 # Frequencies at maximum dynamic pressure (the reference row with the largest q, 78 s) and
 # damping ratios; the frequencies scale as (m_ref / m(t))^(1/4) as propellant burns.
 MODES = [  # (frequency at max q, Hz; damping ratio)
@@ -51,6 +56,12 @@ X_GYRO_M = 95.0                  # attitude and rate sensors: sigma_k phi_k(x_g)
 X_AERO_NOSE_M = 12.0             # the aerodynamic normal force is split between the nose...
 X_AERO_AFT_M = 104.0             # ...and the aft flare and fins, to match K2 and C1
 TAU_ACTUATOR_S = 0.05            # gimbal actuator lag
+# Modal bending moment per unit q_k (mode-displacement form): M_k(x) = -s EI_k phi_k''(x), with
+# EI_k the uniform-beam stiffness of mode k's frequency and s this illustrative scale, chosen so
+# that the modal part is about a quarter of the mid-body peak for jet_gust_crosswind.csv (with
+# s = 1 it is half: the rigid-body tables already carry the quasi-static load; see the README).
+MODAL_MOMENT_SCALE = 0.3
+CONVERGENCE_STATIONS_M = (7.0, 15.0, 35.0, 61.0, 85.0, 105.0)   # README: mode by mode
 
 # Test wind: the jet and gust of configs/winds/jet_gust_75mps.csv blowing from this direction
 # (meteorological, degrees clockwise from north): 50 degrees left of the flight azimuth, so
@@ -58,6 +69,12 @@ TAU_ACTUATOR_S = 0.05            # gimbal actuator lag
 FLIGHT_AZIMUTH_DEG = 72.0
 CROSSWIND_FROM_DEG = 22.0
 WINDS = os.path.join(ROOT, "configs", "winds")
+
+# model.csv lists every entry that is nonzero at some reference time at every reference time
+# (zeros included), for an engine that requires an entry listed at one time at every time.
+# Set to False for an engine that reads sparse tables (an entry absent at a time is zero
+# there): then only the nonzero entries of each time are written.
+EVERY_ENTRY_AT_EVERY_TIME = True
 
 PLANES = ("pitch", "yaw")
 N_PER_PLANE = 3 + 2 * len(MODES) + 1
@@ -123,7 +140,7 @@ class Shape:
 
 
 SHAPES = [Shape(z) for z in beta_l_roots(len(MODES))]
-STATIONS = [round((i + 0.5) * LENGTH_M / N_STATIONS, 6) for i in range(N_STATIONS)]
+STATIONS = [STATION_FIRST_M + i * STATION_STEP_M for i in range(N_STATIONS)]
 
 
 # ---------------------------------------------------------------------------------------
@@ -145,6 +162,19 @@ def interpolate_free_free(points, x):
             u = (x - xs[i]) / (xs[i + 1] - xs[i])
             return ys[i] + u * (ys[i + 1] - ys[i])
     raise ValueError(f"station {x} m outside the vehicle")
+
+
+def reference_moments(stations_ref, x):
+    """M_gamma and M_delta (N*m/rad) at station x from the reference stations of one time."""
+    return (interpolate_free_free([(s, mg) for s, mg, _ in stations_ref], x),
+            interpolate_free_free([(s, md) for s, _, md in stations_ref], x))
+
+
+def quasi_static_moments(modes, i):
+    """The four modes' quasi-static moment (s = 1) per unit gamma and per unit delta at station i:
+    sum_k M_k q_k with q_k = (Q_alpha_k gamma + Q_delta_k delta) / omega_k^2."""
+    return (sum(md["M_unscaled"][i] * md["Q_alpha"] / md["omega"] ** 2 for md in modes),
+            sum(md["M_unscaled"][i] * md["Q_delta"] / md["omega"] ** 2 for md in modes))
 
 
 def load_reference():
@@ -177,18 +207,25 @@ def modal_data(row, mass_ref):
         f = f_ref * (mass_ref / m) ** FREQUENCY_MASS_EXPONENT
         modal_mass = m * sh.mean_square()
         phi_aero = w_nose * sh.phi(X_AERO_NOSE_M) + w_aft * sh.phi(X_AERO_AFT_M)
+        omega = 2.0 * math.pi * f
+        # EI_k = mu omega_k^2 / beta_k^4: the stiffness that gives a uniform beam of mass mu per
+        # length its mode k at omega_k
+        stiffness = (m / LENGTH_M) * omega ** 2 / sh.b ** 4
+        # the modal bending moment per unit q_k, -EI_k phi_k''(x) in the signs of the README
+        moment = [-stiffness * sh.curvature(x) for x in STATIONS]
         modes.append(
             {
                 "frequency_hz": f,
-                "omega": 2.0 * math.pi * f,
+                "omega": omega,
                 "damping_ratio": zeta,
                 "modal_mass_kg": modal_mass,
                 # generalised forces per unit modal mass: a lateral force F (+y) at x gives F phi(x)
                 "Q_alpha": -k2 * m * phi_aero / modal_mass,
                 "Q_delta": -k3 * m * sh.phi(x_g) / modal_mass,
                 "sigma_gyro": sh.slope(X_GYRO_M),
-                # J_k(x) = int_0^x mu phi_k(xi) (x - xi) dxi = mu phi_k''(x) / beta^4 (uniform mu)
-                "J": [(m / LENGTH_M) * sh.curvature(x) / sh.b ** 4 for x in STATIONS],
+                "EI": stiffness,
+                "M_unscaled": moment,
+                "M": [MODAL_MOMENT_SCALE * v for v in moment],
             }
         )
     return geometry, modes
@@ -239,10 +276,8 @@ def plane_entries(row, stations_ref, modes):
     a[(act, act)] = -1.0 / tau
     b[act] = b0 * gamma_w / tau
 
-    # outputs: flow angle, gimbal angle, then the bending moment at each station:
-    # M = M_gamma gamma + M_delta delta + sum_k J_k q_k''   (force summation), i.e.
-    # M = (M_gamma + sum J_k Q_alpha) gamma + (M_delta + sum J_k Q_delta) delta
-    #     + sum M_k q_k + sum (2 zeta_k / omega_k) M_k q_k',   M_k = -omega_k^2 J_k
+    # outputs: flow angle, gimbal angle, then the bending moment at each station in the
+    # mode-displacement form  M = M_gamma gamma + M_delta delta + sum_k M_k q_k
     c, d = {}, {}
     c[(0, angle)] = 1.0
     c[(0, drift)] = -1.0 / v
@@ -250,18 +285,13 @@ def plane_entries(row, stations_ref, modes):
     c[(1, act)] = 1.0
     for i, x in enumerate(STATIONS):
         r = 2 + i
-        m_gamma = interpolate_free_free([(s, mg) for s, mg, _ in stations_ref], x)
-        m_delta = interpolate_free_free([(s, md_) for s, _, md_ in stations_ref], x)
-        m_gamma += sum(md["J"][i] * md["Q_alpha"] for md in modes)
-        m_delta += sum(md["J"][i] * md["Q_delta"] for md in modes)
+        m_gamma, m_delta = reference_moments(stations_ref, x)
         for j, g in gamma.items():
             c[(r, j)] = m_gamma * g
         d[r] = m_gamma * gamma_w
         c[(r, act)] = m_delta
         for k, md in enumerate(modes):
-            mk = -md["omega"] ** 2 * md["J"][i]
-            c[(r, q(k))] = mk
-            c[(r, qd(k))] = 2.0 * md["damping_ratio"] / md["omega"] * mk
+            c[(r, q(k))] = md["M"][i]
     return a, b, c, d
 
 
@@ -329,17 +359,21 @@ def build():
         per_time.append(full_entries(row, stations_by_time[row["t_s"]], modes))
         per_time_modes.append(modes)
         per_time_geometry.append(geometry)
-    # Every entry that is nonzero at some time is written at every time.
-    order = {"A": 0, "B": 1, "C": 2, "D": 3}
-    keys = sorted({k for e in per_time for k, v in e.items() if v != 0.0}, key=lambda k: (order[k[0]], k[1], k[2]))
+    # The entries nonzero at some time (all of them written at every time, or each time's own).
+    keys = sorted({k for e in per_time for k, v in e.items() if v != 0.0}, key=entry_order)
     return coefficients, times, keys, per_time, per_time_modes, per_time_geometry, mass_ref_row
+
+
+def entry_order(key):
+    return ({"A": 0, "B": 1, "C": 2, "D": 3}[key[0]], key[1], key[2])
 
 
 def write_model(times, keys, per_time):
     lines = ["t_s,matrix,row,col,value"]
     for t, entries in zip(times, per_time):
         ts = fmt(t)
-        for key in keys:
+        listed = keys if EVERY_ENTRY_AT_EVERY_TIME else [k for k in keys if entries.get(k, 0.0) != 0.0]
+        for key in listed:
             lines.append(f"{ts},{key[0]},{key[1]},{key[2]},{fmt(entries.get(key, 0.0))}")
     write_text(os.path.join(OUT, "model.csv"), "\n".join(lines) + "\n")
     return len(lines) - 1
@@ -353,14 +387,14 @@ def write_trajectory(coefficients):
 def write_modal_data(times, per_time_modes, per_time_geometry):
     lines = [
         "t_s,mode,frequency_hz,damping_ratio,modal_mass_kg,Q_alpha_mps2_per_rad,Q_delta_mps2_per_rad,"
-        "gyro_slope_rad_per_m,x_cp_m,x_gimbal_m"
+        "gyro_slope_rad_per_m,stiffness_EI_Nm2,x_cp_m,x_gimbal_m"
     ]
     for t, modes, g in zip(times, per_time_modes, per_time_geometry):
         for k, md in enumerate(modes, start=1):
             lines.append(
                 ",".join(
                     [fmt(t), str(k), fmt(md["frequency_hz"]), fmt(md["damping_ratio"]), fmt(md["modal_mass_kg"]),
-                     fmt(md["Q_alpha"]), fmt(md["Q_delta"]), fmt(md["sigma_gyro"]), fmt(g["x_cp_m"]),
+                     fmt(md["Q_alpha"]), fmt(md["Q_delta"]), fmt(md["sigma_gyro"]), fmt(md["EI"]), fmt(g["x_cp_m"]),
                      fmt(g["x_gimbal_m"])]
                 )
             )
@@ -497,7 +531,7 @@ def span(values):
     return f"{lo} m at every time" if lo == hi else f"{lo}-{hi} m"
 
 
-def readme_text(coefficients, times, keys, per_time_modes, per_time_geometry, ref_row):
+def readme_text(coefficients, times, keys, per_time, per_time_modes, per_time_geometry, ref_row):
     at = {t: i for i, t in enumerate(times)}
     i10, i150, iref = at[10.0], at[150.0], at[ref_row["t_s"]]
     rows = []
@@ -508,13 +542,62 @@ def readme_text(coefficients, times, keys, per_time_modes, per_time_geometry, re
             f"{m10['frequency_hz']:.2f} / {mref['frequency_hz']:.2f} / {m150['frequency_hz']:.2f} | {zeta:g} | "
             f"{sh.mean_square():.4f} | {sh.phi(X_AERO_NOSE_M):+.3f} | {sh.phi(X_AERO_AFT_M):+.3f} | "
             f"{sh.phi(per_time_geometry[iref]['x_gimbal_m']):+.3f} | {sh.slope(X_GYRO_M):+.4f} | "
-            f"{mref['Q_alpha']:+.2f} | {mref['Q_delta']:+.2f} |"
+            f"{mref['Q_alpha']:+.2f} | {mref['Q_delta']:+.2f} | {mref['EI']:.3g} |"
         )
     table = "\n".join(rows)
     x_cp = [g["x_cp_m"] for t, g in zip(times, per_time_geometry) if 10.0 <= t <= 150.0]
     share = [g["nose_share"] for t, g in zip(times, per_time_geometry) if 10.0 <= t <= 150.0]
     x_g = [g["x_gimbal_m"] for g in per_time_geometry]
     t_ref = ref_row["t_s"]
+    ei = [md["EI"] for md in per_time_modes[iref]]
+    ei_range = f"{min(ei):.3g}-{max(ei):.3g}"
+    x_g_ref = per_time_geometry[iref]["x_gimbal_m"]
+    _, stations_by_time = load_reference()
+    # the quasi-static modal moments (s = 1) against the reference M_gamma, M_delta
+    ratios_g, ratios_d, wrong_sign = [], [], 0
+    for t, modes in zip(times, per_time_modes):
+        if not 10.0 <= t <= 150.0:
+            continue
+        for i, x in enumerate(STATIONS):
+            if not 10.0 <= x <= 100.0:
+                continue
+            mg, md_ = reference_moments(stations_by_time[t], x)
+            qg, qd = quasi_static_moments(modes, i)
+            for q_, m_, out in ((qg, mg, ratios_g), (qd, md_, ratios_d)):
+                out.append(q_ / m_)
+                wrong_sign += q_ * m_ <= 0.0
+    qs_gamma = f"{min(ratios_g):.2f}-{max(ratios_g):.2f}"
+    qs_delta = f"{min(ratios_d):.2f}-{max(ratios_d):.2f}"
+    sign_note = "" if wrong_sign == 0 else f" except {wrong_sign} station-times"
+    lines = []
+    for x in CONVERGENCE_STATIONS_M:
+        i = STATIONS.index(x)
+        mg, md_ = reference_moments(stations_by_time[t_ref], x)
+        modes = per_time_modes[iref]
+        per_g = [md["M_unscaled"][i] * md["Q_alpha"] / md["omega"] ** 2 / mg for md in modes]
+        per_d = [md["M_unscaled"][i] * md["Q_delta"] / md["omega"] ** 2 / md_ for md in modes]
+        lines.append(
+            f"| {x:g} m | {' / '.join(f'{v:+.2f}' for v in per_g)} | {sum(per_g):+.2f} | "
+            f"{' / '.join(f'{v:+.2f}' for v in per_d)} | {sum(per_d):+.2f} |"
+        )
+    convergence_table = "\n".join(lines)
+    ref_first = stations_by_time[t_ref][0]
+    mg5 = ref_first[1]
+    mg5_share = abs(mg5) / max(abs(r[1]) for r in stations_by_time[t_ref])
+    n_rows = sum(1 for e in per_time for k in keys if EVERY_ENTRY_AT_EVERY_TIME or e.get(k, 0.0) != 0.0)
+    if EVERY_ENTRY_AT_EVERY_TIME:
+        table_format = (
+            f"`model.csv` lists, at each of the {len(times)} reference times, every entry of A, B, C, D that is\n"
+            f"nonzero at some reference time, zeros included ({len(keys)} entries, {n_rows} rows), so the table\n"
+            "reads with an engine that requires every listed entry at every time; entries never listed\n"
+            "are zero. Each entry is linear in time between rows."
+        )
+    else:
+        table_format = (
+            f"`model.csv` lists, at each of the {len(times)} reference times, the entries of A, B, C, D that are\n"
+            f"nonzero at that time ({len(keys)} entries nonzero at some time, {n_rows} rows); an entry absent at\n"
+            "a time is zero there. Each entry is linear in time between the rows of the reference times."
+        )
     return f"""# flex_two_plane: an illustrative flexible vehicle in pitch and yaw
 
 **Illustrative test data, not flight data.** The rigid body is the reference vehicle of
@@ -530,7 +613,7 @@ closed-loop eigenvalues at every table time.
 | --- | --- |
 | `model.csv` | `t_s, matrix, row, col, value`: A (24×24), B (24×2), C (104×24), D (104×2) every 2 s from 0 to 160 s |
 | `trajectory.csv` | `t_s, altitude_m`, the reference trajectory of `saturn_v_rigid/coefficients.csv` |
-| `modal_data.csv` | per reference time and mode: frequency, damping, modal mass, the modal gains, the gyro slope, the centre of pressure and gimbal station |
+| `modal_data.csv` | per reference time and mode: frequency, damping, modal mass, the modal gains, the gyro slope, the stiffness EI_k, the centre of pressure and gimbal station |
 
 ## States, inputs, outputs
 
@@ -540,8 +623,8 @@ for modes 1-4, then the gimbal angle δ (rad), the actuator's state. Inputs: the
 the yaw-plane wind (m/s). Outputs (104): `angle_of_attack`, `sideslip_angle` (rad),
 `control_angle_pitch`, `control_angle_yaw` (the gimbal angles, rad), then
 `bending_moment_pitch` and `bending_moment_yaw` (N*m) at {N_STATIONS} stations each,
-x = {STATIONS[0]:g}, {STATIONS[1]:g}, ..., {STATIONS[-1]:g} m from the nose (the centres of
-{N_STATIONS} bays of {LENGTH_M / N_STATIONS:g} m along the L = {LENGTH_M:g} m vehicle). A and C are
+x = {STATIONS[0]:g}, {STATIONS[1]:g}, ..., {STATIONS[-1]:g} m from the nose (every {STATION_STEP_M:g} m of the L = {LENGTH_M:g} m vehicle,
+inside the range of the reference stations: [Load stations](#load-stations)). A and C are
 block-diagonal by plane (an axisymmetric vehicle without roll), and the yaw block is the pitch
 block.
 
@@ -571,7 +654,7 @@ resultant √(M_pitch² + M_yaw²) does not depend on these choices.
     q_k'' + 2ζ_k ω_k q_k' + ω_k² q_k = Q_αk·γ + Q_δk·δ        (k = 1..4)
     θ_s  = θ + Σ σ_k q_k,   θ_s' = θ' + Σ σ_k q_k'            (sensed attitude and rate)
     δ'   = (a0·θ_s + a1·θ_s' + b0·γ − δ) / τ_a                (actuator lag, τ_a = {TAU_ACTUATOR_S:g} s)
-    M(x) = M_γ(x)·γ + M_δ(x)·δ + Σ J_k(x)·q_k''               (force summation)
+    M(x) = M_γ(x)·γ + M_δ(x)·δ + Σ M_k(x)·q_k                 (mode displacement)
 
 K1..K3, C1, C2, a0, a1, b0 and V are the reference coefficients; without the modes and with
 τ_a → 0 this is the rigid-body model of `configs/saturn_v_rigid.toml`. The modes do not enter
@@ -579,18 +662,78 @@ the rigid-body equations: free-free modes are orthogonal to the rigid-body motio
 aerodynamic forces are taken on the rigid flow angle γ alone (no elastic angle of attack), so
 the modes reach the rigid body only through the sensed attitude and the gimbal.
 
-The loads are the rigid-body loads of the reference tables (aerodynamic force and gimbal
-force with the rigid-body inertia relief, M_γ and M_δ) plus the inertia loads of the elastic
-motion, J_k(x)·q_k'' with J_k(x) = ∫₀ˣ μ φ_k(ξ)(x − ξ) dξ. Substituting q_k'' from the modal
-equation gives the rows of C and D:
+The loads are in the mode-displacement form: the rigid-body loads of the reference tables
+(aerodynamic force and gimbal force with the rigid-body inertia relief, M_γ and M_δ) plus, for
+each mode, its modal bending moment per unit modal coordinate times q_k:
 
-    M(x) = [M_γ + Σ J_k Q_αk]·γ + [M_δ + Σ J_k Q_δk]·δ + Σ M_k q_k + Σ (2ζ_k/ω_k)·M_k q_k',
-    M_k(x) = −ω_k² J_k(x)   (the modal moment, EI φ_k'' in these signs)
+    M_k(x, t) = −s·EI_k(t)·φ_k''(x),     EI_k = μ·ω_k²/β_k⁴,     s = {MODAL_MOMENT_SCALE:g}
 
-This is the mode-acceleration form: the rigid-body tables carry the whole quasi-static load
-(a mode that follows its load slowly, q_k = (Q_αk γ + Q_δk δ)/ω_k², adds nothing), and the modes
-add only their dynamic part. (Adding Σ M_k q_k to the unchanged rigid-body moments, the
-mode-displacement form, would count the quasi-static elastic load twice.)
+−EI·v'' is the bending moment in the signs above (a force along +y at the nose of a beam held
+at the tail bends it to v'' > 0 and gives M < 0). EI_k is the bending stiffness with which the
+uniform beam of mass μ per length (below) has its mode k at ω_k (ω_k² = EI·β_k⁴/μ); the
+frequencies here are made up, not those of one uniform beam, so each mode has its own
+({ei_range} N·m² at {t_ref:g} s, column `stiffness_EI_Nm2` of `modal_data.csv`). s is an
+illustrative scale (next section). The modal moment is that of the elastic curvature alone: no
+q_k' or q_k'' term. So the rows of C read θ, y' (through γ), δ and the q_k, and those of D the
+wind (through γ): M_γ/V.
+
+### What the scale stands for, and the limits of this form
+
+This form adds the modes' whole moment, quasi-static part included, to rigid-body tables that
+already carry the whole quasi-static load. A mode that follows its load slowly,
+q_k = (Q_αk·γ + Q_δk·δ)/ω_k², adds Σ M_k q_k, the four modes' picture of the rigid load
+(at s = 1, {qs_gamma} times M_γ and {qs_delta} times M_δ at the stations in 10-100 m and
+the times in 10-150 s): counted a second time. With s = 1 (the stiffness that
+goes with the frequencies) the modal part is half of the peak bending moment at every
+mid-body station for `configs/winds/jet_gust_crosswind.csv`, and the peak twice the rigid-body
+one; s = {MODAL_MOMENT_SCALE:g} brings the modal part to about a quarter. Measured with `windload simulate`
+on that wind, the model as written against the same model with M_k = 0 (both planes alike):
+
+| station | peak of M (pitch / yaw, N·m) | modal part at the peak | peak above the rigid-body peak | dynamic part, largest, of the peak |
+| --- | --- | --- | --- | --- |
+| 7 m | 6.61e5 / 7.88e5 | 0.30 | 37 % | 0.07 |
+| 15 m | 3.43e6 / 4.08e6 | 0.31 | 41 % | 0.05 |
+| 35 m | 2.42e7 / 2.88e7 | 0.24 | 30 % | 0.03 |
+| 61 m (largest peak) | 4.03e7 / 4.81e7 | 0.22 | 27 % | 0.02 |
+| 85 m | 3.40e7 / 4.05e7 | 0.22 | 29 % | 0.01 |
+| 105 m | 4.36e6 / 5.20e6 | 0.16 | 18 % | 0.005 |
+
+(modal part: Σ M_k q_k over M at the time of the peak, 0.22-0.24 at 35-85 m; dynamic part:
+Σ M_k (q_k − q_k,qs) with the quasi-static q_k,qs above.) Almost all of the modal part is
+quasi-static: the 300 m gust passes in about 0.7 s, slowly for the 1-6 Hz modes. So the size
+of the modal part is set by s, not by the flexible vehicle's dynamic amplification, and the
+loads are an illustration for the engine, not a loads analysis. A consistent model takes
+either the mode-acceleration (force-summation) form, M = M_γ·γ + M_δ·δ + Σ J_k·q_k'' with
+J_k(x) = ∫₀ˣ μ φ_k(ξ)(x − ξ) dξ = μ φ_k''/β⁴ (the rigid tables carry the quasi-static load and
+the modes add only their dynamic part; near the nose its moments are a near-cancellation of
+large terms, sensitive to the wind's small-scale structure), or mode displacement alone,
+M = Σ M_k·q_k with s = 1 and no rigid-body tables, with enough modes.
+
+Mode displacement converges more slowly in the number of modes than mode acceleration: the
+modes carry the quasi-static load themselves, and the series of a load's modal moments
+converges as slowly as the load's expansion in the shapes, slowest for concentrated forces
+(the gimbal force at {x_g_ref:.0f} m, the aerodynamic forces at {X_AERO_NOSE_M:g} and {X_AERO_AFT_M:g} m), where mode
+acceleration needs the modes only for the dynamic part. The quasi-static modal moments mode by
+mode at {t_ref:g} s (s = 1), relative to the reference M_γ and M_δ at the station:
+
+| station | per unit γ: modes 1 / 2 / 3 / 4 | sum | per unit δ: modes 1 / 2 / 3 / 4 | sum |
+| --- | --- | --- | --- | --- |
+{convergence_table}
+
+Near the nose the terms do not fall with k and alternate in sign: four modes do not resolve
+the loads there.
+
+### Load stations
+
+{N_STATIONS} stations every {STATION_STEP_M:g} m from {STATIONS[0]:g} m to {STATIONS[-1]:g} m, all inside the range of the reference
+stations (5-106 m), so M_γ and M_δ are interpolated between reference stations, never extended
+to the free ends, where the tables say nothing. A station at 5 m, the first reference station,
+was measured and left out: there the reference moments are zero to the tables' precision
+(M_γ(5 m) = {mg5:.3g} N·m/rad at {t_ref:g} s, {mg5_share:.1g} of its largest value and of the other sign), so the
+moment at 5 m is the four modes' sum alone, a cancellation (for `jet_gust_crosswind.csv` each
+mode's moment there peaks at 1.2e5-2.6e5 N·m, their sum at 9.5e4 N·m), and its difference from
+the reference integrator for the wind as given, held linearly between output times, was 2.0e-4
+of its peak, above the tolerance of 1e-4 (7 m: 5.2e-5). The moment at a free end is zero.
 
 ## Modal data
 
@@ -598,7 +741,7 @@ Mode shapes: those of a free-free uniform beam of length L, normalised to +1 at 
 φ_k(x) = ½[cosh βx + cos βx − s_k(sinh βx + sin βx)], β = β_k L / L,
 s_k = (cosh β_k L − cos β_k L)/(sinh β_k L − sin β_k L), with cos β_k L · cosh β_k L = 1.
 The mass per length is taken uniform, μ = m(t)/L, for the modal masses m_k = ∫ μ φ_k² dx and
-for J_k(x) = μ φ_k''(x)/β⁴ (exact for these shapes). Frequencies are set at maximum dynamic
+for the stiffnesses EI_k. Frequencies are set at maximum dynamic
 pressure ({t_ref:g} s, m = {ref_row['mass_kg']:.4g} kg) and rise as propellant burns,
 f_k(t) = f_k({t_ref:g} s)·(m({t_ref:g} s)/m(t))^{FREQUENCY_MASS_EXPONENT:g}.
 
@@ -617,16 +760,16 @@ k = 1-4): the rate feedback through the gimbal force then damps each mode. Senso
 forward half (e.g. an instrument unit near 27 m) see the slope of mode 1 with the other sign
 and drive it unstable; this model has no bending filter.
 
-| mode | β_k L | nodes (m) | f at 10 / {t_ref:g} / 150 s (Hz) | ζ_k | m_k/m | φ_k({X_AERO_NOSE_M:g} m) | φ_k({X_AERO_AFT_M:g} m) | φ_k(x_g) | σ_k (rad/m) | Q_αk at {t_ref:g} s (m/s² per rad) | Q_δk at {t_ref:g} s (m/s² per rad) |
-| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |
+| mode | β_k L | nodes (m) | f at 10 / {t_ref:g} / 150 s (Hz) | ζ_k | m_k/m | φ_k({X_AERO_NOSE_M:g} m) | φ_k({X_AERO_AFT_M:g} m) | φ_k(x_g) | σ_k (rad/m) | Q_αk at {t_ref:g} s (m/s² per rad) | Q_δk at {t_ref:g} s (m/s² per rad) | EI_k at {t_ref:g} s (N·m²) |
+| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |
 {table}
 
-(q_k is in m of nose deflection, so Q is in m/s² per rad.) `modal_data.csv` has these at every
-reference time.
+(q_k is in m of nose deflection, so Q is in m/s² per rad and M_k in N·m per m.) `modal_data.csv`
+has these at every reference time.
 
-Station load coefficients: M_γ(x, t) and M_δ(x, t) are linear in x through zero at the free
-ends (x = 0 and x = L), the 12 reference stations of `saturn_v_rigid/stations.csv` at the same
-reference time; M_k(x, t) and J_k(x, t) follow from the shapes as above.
+Station load coefficients: M_γ(x, t) and M_δ(x, t) are linear in x between the 12 reference
+stations of `saturn_v_rigid/stations.csv` at the same reference time; M_k(x, t) follows from
+the shapes as above.
 
 ## Closed loop
 
@@ -636,14 +779,12 @@ about 0.08-0.16 of critical damping from the rate feedback through the gimbal, m
 0.015-0.08). The only eigenvalue with a positive real part is, per plane, the slow drift
 divergence of the reference rigid-body vehicle (attitude control without drift feedback):
 at most 0.032 1/s at 72 s, against 0.029 1/s for `configs/saturn_v_rigid.toml` (the difference is
-the quasi-static bending slope that the sensor adds to the attitude it reports).
+the quasi-static bending slope that the sensor adds to the attitude it reports). The form of the
+loads does not change A.
 
 ## Table format
 
-`model.csv` lists, at each of the 81 reference times, every entry of A, B, C, D that is
-nonzero at some reference time, zeros included ({len(keys)} entries, {len(keys) * len(times)} rows), so the table
-reads with an engine that requires every listed entry at every time; entries never listed
-are zero. Each entry is linear in time between rows.
+{table_format}
 
 ## What the model leaves out
 
@@ -651,11 +792,11 @@ No aeroelastic terms (the elastic slope and velocity do not change the flow angl
 unsteady aerodynamics, no engine inertia (tail-wags-dog), slosh or bending filter; one
 sensor station for attitude and rate; the mode shapes and the mass distribution used for the
 modes are those of a uniform beam, while the reference vehicle's centre of gravity and pitch
-inertia are not those of a uniform beam. The check that the conventions agree: the
-quasi-static modal moments −Σ J_k Q_αk and −Σ J_k Q_δk, the four modes' picture of the rigid
-loads, have the sign of the reference M_γ and M_δ at every station from 10 to 100 m and every
-time in 10-150 s, and their size within a factor of 0.55-2.3 for M_γ and 0.7-3.7 for M_δ
-(the mass distribution of a uniform beam is not the reference vehicle's).
+inertia are not those of a uniform beam; only four modes, in a form that needs many (above).
+The check that the conventions agree: the quasi-static modal moments at s = 1, the four modes'
+picture of the rigid loads, have the sign of the reference M_γ and M_δ at every station from
+10 to 100 m and every time in 10-150 s{sign_note}, and their size within a factor of {qs_gamma} for
+M_γ and {qs_delta} for M_δ (the mass distribution of a uniform beam is not the reference vehicle's).
 """
 
 
@@ -668,7 +809,7 @@ def main():
     write_text(TOML, toml_text())
     write_crosswind()
     write_text(os.path.join(OUT, "README.md"),
-               readme_text(coefficients, times, keys, per_time_modes, per_time_geometry, ref_row))
+               readme_text(coefficients, times, keys, per_time, per_time_modes, per_time_geometry, ref_row))
     print(f"model.csv: {rows} rows ({len(keys)} entries x {len(times)} times)")
 
 
