@@ -7,7 +7,7 @@ use nalgebra::{DMatrix, DVector};
 
 use super::{union_of_knots, Dynamics, LtvModel, Matrices, OutputSpec, Signal};
 use crate::error::{Error, Result};
-use crate::table::{check_increasing, CsvTable, LinearTable};
+use crate::table::{check_increasing, LinearTable, Table};
 use crate::wind::Plane;
 
 /// Columns of the coefficient table, in the order kept in [`RigidBody::coefficients`].
@@ -42,16 +42,16 @@ impl RigidBody {
     /// (`t_s,station_m,M_gamma_Nm_per_rad,M_delta_Nm_per_rad`) and optional reference loads
     /// (`t_s,station_m,M_ref_Nm`, paper eq. 5).
     pub fn model(
-        coefficients: &CsvTable,
-        stations: &CsvTable,
-        reference_loads: Option<&CsvTable>,
+        coefficients: &Table,
+        stations: &Table,
+        reference_loads: Option<&Table>,
         flight_azimuth_deg: f64,
     ) -> Result<LtvModel> {
         let mut required = vec!["t_s", "altitude_m"];
         required.extend_from_slice(&COEFFICIENTS);
         coefficients.require_columns(&required, &INFORMATIONAL)?;
         let t = coefficients.numeric_column("t_s")?;
-        check_increasing(&coefficients.path, "t_s", &t, &coefficients.lines())?;
+        check_increasing(&coefficients.path, "t_s", &t, |i| coefficients.at(i))?;
         let altitude = LinearTable::new(t.clone(), vec![coefficients.numeric_column("altitude_m")?]);
         let cols = COEFFICIENTS.iter().map(|c| coefficients.numeric_column(c)).collect::<Result<Vec<_>>>()?;
         let coef = LinearTable::new(t.clone(), cols);
@@ -75,15 +75,15 @@ impl RigidBody {
             let m_ref = match &reference {
                 None => None,
                 Some(list) => {
-                    let found = list.iter().find(|(xr, _)| *xr == x).ok_or_else(|| {
+                    let found = at_station(list, x).ok_or_else(|| {
                         Error::in_file(
                             &reference_loads.expect("reference table present").path,
                             None,
                             format!("no reference loads for station {x} m, which the station table has"),
                         )
                     })?;
-                    grids.push(found.1.x.clone());
-                    Some(found.1.clone())
+                    grids.push(found.x.clone());
+                    Some(found.clone())
                 }
             };
             // One table per station on the union of its grids: linear between all rows.
@@ -98,14 +98,14 @@ impl RigidBody {
             knots_grids.push(grid.clone());
             station_tables.push((x, LinearTable::new(grid, vec![mg, md, mr])));
         }
-        if let Some(list) = &reference {
-            if let Some((x, _)) = list.iter().find(|(xr, _)| !station_tables.iter().any(|(xs, _)| xs == xr)) {
-                return Err(Error::in_file(
-                    &reference_loads.expect("reference table present").path,
-                    None,
-                    format!("station {x} m is not in the station table {}", stations.path.display()),
-                ));
-            }
+        if let Some(list) = &reference
+            && let Some((x, _)) = list.iter().find(|(xr, _)| at_station(&station_tables, *xr).is_none())
+        {
+            return Err(Error::in_file(
+                &reference_loads.expect("reference table present").path,
+                None,
+                format!("station {x} m is not in the station table {}", stations.path.display()),
+            ));
         }
 
         let mut outputs: Vec<OutputSpec> = VEHICLE_OUTPUTS
@@ -125,6 +125,7 @@ impl RigidBody {
             states,
             inputs: vec![Plane::Pitch],
             outputs,
+            resultants: Vec::new(),
             altitude,
             flight_azimuth_deg,
             knots: union_of_knots(knots_grids.iter().map(Vec::as_slice)),
@@ -187,24 +188,32 @@ impl RigidBody {
 }
 
 /// Split a long station table (`t_s, station_m, values...`) into one time table per
-/// station, sorted by station; each station's times must increase.
-fn group_by_station(table: &CsvTable, value_columns: &[&str]) -> Result<Vec<(f64, LinearTable)>> {
+/// station, sorted by station; each station's times must increase. Each row finds its
+/// station by bisection, so a long table costs n·log n, not n per station.
+fn group_by_station(table: &Table, value_columns: &[&str]) -> Result<Vec<(f64, LinearTable)>> {
     let t = table.numeric_column("t_s")?;
     let x = table.numeric_column("station_m")?;
     let values = value_columns.iter().map(|c| table.numeric_column(c)).collect::<Result<Vec<_>>>()?;
-    let lines = table.lines();
     let mut stations: Vec<f64> = x.clone();
     stations.sort_by(f64::total_cmp);
     stations.dedup();
+    // The rows of each station, in file order (−0 and 0 are one station, as `==` says).
+    let mut rows_of: Vec<Vec<usize>> = vec![Vec::new(); stations.len()];
+    for (i, &xi) in x.iter().enumerate() {
+        rows_of[stations.partition_point(|&s| s < xi)].push(i);
+    }
     let mut out = Vec::with_capacity(stations.len());
-    for &s in &stations {
-        let rows: Vec<usize> = (0..t.len()).filter(|&i| x[i] == s).collect();
+    for (&s, rows) in stations.iter().zip(&rows_of) {
         let ts: Vec<f64> = rows.iter().map(|&i| t[i]).collect();
-        let ls: Vec<u64> = rows.iter().map(|&i| lines[i]).collect();
-        check_increasing(&table.path, &format!("t_s (station {s} m)"), &ts, &ls)?;
+        check_increasing(&table.path, &format!("t_s (station {s} m)"), &ts, |k| table.at(rows[k]))?;
         let cols = values.iter().map(|c| rows.iter().map(|&i| c[i]).collect()).collect();
         out.push((s, LinearTable::new(ts, cols)));
     }
     Ok(out)
 }
 
+/// The table of station `x` in a list sorted by station, by bisection.
+fn at_station(list: &[(f64, LinearTable)], x: f64) -> Option<&LinearTable> {
+    let k = list.partition_point(|(s, _)| *s < x);
+    list.get(k).filter(|(s, _)| *s == x).map(|(_, table)| table)
+}
