@@ -3,8 +3,9 @@
 
     .venv/bin/python scripts/check_flex_two_plane.py      # ./scripts/venv.sh makes .venv
 
-Reads configs/flex_two_plane/model.csv as the engine does (each entry linear in time between
-rows, entries never listed zero) and, frozen at every reference time in the analysis window
+Reads configs/flex_two_plane/model.csv as the engine does (an entry is zero at the table's
+times where it is not listed, linear in time between all the table's times; entries never
+listed are zero) and, frozen at every reference time in the analysis window
 10-150 s and halfway between them:
 - checks that pitch and yaw do not couple (A and C block-diagonal by plane) and that the yaw
   block equals the pitch block;
@@ -32,14 +33,16 @@ DRIFT_LIMIT = 0.05  # 1/s: a slower divergence than this (time to double > 14 s)
 
 
 def read_model():
-    tables = {}
+    """The table's times and, per entry, its value at each of them (zero where not listed)."""
+    listed = {}
     times = []
     with open(MODEL, newline="") as f:
         for r in csv.DictReader(f):
             t = float(r["t_s"])
             if not times or times[-1] != t:
                 times.append(t)
-            tables.setdefault((r["matrix"], int(r["row"]), int(r["col"])), []).append(float(r["value"]))
+            listed.setdefault((r["matrix"], int(r["row"]), int(r["col"])), {})[len(times) - 1] = float(r["value"])
+    tables = {key: [at.get(i, 0.0) for i in range(len(times))] for key, at in listed.items()}
     return np.array(times), tables
 
 

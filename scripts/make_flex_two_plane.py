@@ -56,10 +56,10 @@ X_GYRO_M = 95.0                  # attitude and rate sensors: sigma_k phi_k(x_g)
 X_AERO_NOSE_M = 12.0             # the aerodynamic normal force is split between the nose...
 X_AERO_AFT_M = 104.0             # ...and the aft flare and fins, to match K2 and C1
 TAU_ACTUATOR_S = 0.05            # gimbal actuator lag
-# Modal bending moment per unit q_k (mode-displacement form): M_k(x) = -s EI_k phi_k''(x), with
-# EI_k the uniform-beam stiffness of mode k's frequency and s this illustrative scale, chosen so
+# Modal bending moment per unit q_k (mode-displacement form): M_k(x) = -kappa EI_k phi_k''(x), with
+# EI_k the uniform-beam stiffness of mode k's frequency and kappa this illustrative scale, chosen so
 # that the modal part is about a quarter of the mid-body peak for jet_gust_crosswind.csv (with
-# s = 1 it is half: the rigid-body tables already carry the quasi-static load; see the README).
+# kappa = 1 it is half: the rigid-body tables already carry the quasi-static load; see the README).
 MODAL_MOMENT_SCALE = 0.3
 CONVERGENCE_STATIONS_M = (7.0, 15.0, 35.0, 61.0, 85.0, 105.0)   # README: mode by mode
 
@@ -70,11 +70,11 @@ FLIGHT_AZIMUTH_DEG = 72.0
 CROSSWIND_FROM_DEG = 22.0
 WINDS = os.path.join(ROOT, "configs", "winds")
 
-# model.csv lists every entry that is nonzero at some reference time at every reference time
-# (zeros included), for an engine that requires an entry listed at one time at every time.
-# Set to False for an engine that reads sparse tables (an entry absent at a time is zero
-# there): then only the nonzero entries of each time are written.
-EVERY_ENTRY_AT_EVERY_TIME = True
+# model.csv lists at each reference time only the entries that are nonzero at that time: the
+# engine reads an entry absent at one of the table's times as zero there. True writes every
+# entry that is nonzero at some time at every time, zeros included (for an engine that needs
+# an entry listed at one time at every time); both read as the same model.
+EVERY_ENTRY_AT_EVERY_TIME = False
 
 PLANES = ("pitch", "yaw")
 N_PER_PLANE = 3 + 2 * len(MODES) + 1
@@ -171,7 +171,7 @@ def reference_moments(stations_ref, x):
 
 
 def quasi_static_moments(modes, i):
-    """The four modes' quasi-static moment (s = 1) per unit gamma and per unit delta at station i:
+    """The four modes' quasi-static moment (kappa = 1) per unit gamma and per unit delta at station i:
     sum_k M_k q_k with q_k = (Q_alpha_k gamma + Q_delta_k delta) / omega_k^2."""
     return (sum(md["M_unscaled"][i] * md["Q_alpha"] / md["omega"] ** 2 for md in modes),
             sum(md["M_unscaled"][i] * md["Q_delta"] / md["omega"] ** 2 for md in modes))
@@ -553,7 +553,7 @@ def readme_text(coefficients, times, keys, per_time, per_time_modes, per_time_ge
     ei_range = f"{min(ei):.3g}-{max(ei):.3g}"
     x_g_ref = per_time_geometry[iref]["x_gimbal_m"]
     _, stations_by_time = load_reference()
-    # the quasi-static modal moments (s = 1) against the reference M_gamma, M_delta
+    # the quasi-static modal moments (kappa = 1) against the reference M_gamma, M_delta
     ratios_g, ratios_d, wrong_sign = [], [], 0
     for t, modes in zip(times, per_time_modes):
         if not 10.0 <= t <= 150.0:
@@ -595,8 +595,9 @@ def readme_text(coefficients, times, keys, per_time, per_time_modes, per_time_ge
     else:
         table_format = (
             f"`model.csv` lists, at each of the {len(times)} reference times, the entries of A, B, C, D that are\n"
-            f"nonzero at that time ({len(keys)} entries nonzero at some time, {n_rows} rows); an entry absent at\n"
-            "a time is zero there. Each entry is linear in time between the rows of the reference times."
+            f"nonzero at that time ({len(keys)} entries nonzero at some time, {n_rows} rows). An entry absent at\n"
+            "one of these times is zero there, one never listed is zero throughout, and each entry is\n"
+            "linear in time between the table's times."
         )
     return f"""# flex_two_plane: an illustrative flexible vehicle in pitch and yaw
 
@@ -666,13 +667,13 @@ The loads are in the mode-displacement form: the rigid-body loads of the referen
 (aerodynamic force and gimbal force with the rigid-body inertia relief, M_γ and M_δ) plus, for
 each mode, its modal bending moment per unit modal coordinate times q_k:
 
-    M_k(x, t) = −s·EI_k(t)·φ_k''(x),     EI_k = μ·ω_k²/β_k⁴,     s = {MODAL_MOMENT_SCALE:g}
+    M_k(x, t) = −κ·EI_k(t)·φ_k''(x),     EI_k = μ·ω_k²/β_k⁴,     κ = {MODAL_MOMENT_SCALE:g}
 
 −EI·v'' is the bending moment in the signs above (a force along +y at the nose of a beam held
 at the tail bends it to v'' > 0 and gives M < 0). EI_k is the bending stiffness with which the
 uniform beam of mass μ per length (below) has its mode k at ω_k (ω_k² = EI·β_k⁴/μ); the
 frequencies here are made up, not those of one uniform beam, so each mode has its own
-({ei_range} N·m² at {t_ref:g} s, column `stiffness_EI_Nm2` of `modal_data.csv`). s is an
+({ei_range} N·m² at {t_ref:g} s, column `stiffness_EI_Nm2` of `modal_data.csv`). κ is an
 illustrative scale (next section). The modal moment is that of the elastic curvature alone: no
 q_k' or q_k'' term. So the rows of C read θ, y' (through γ), δ and the q_k, and those of D the
 wind (through γ): M_γ/V.
@@ -682,11 +683,11 @@ wind (through γ): M_γ/V.
 This form adds the modes' whole moment, quasi-static part included, to rigid-body tables that
 already carry the whole quasi-static load. A mode that follows its load slowly,
 q_k = (Q_αk·γ + Q_δk·δ)/ω_k², adds Σ M_k q_k, the four modes' picture of the rigid load
-(at s = 1, {qs_gamma} times M_γ and {qs_delta} times M_δ at the stations in 10-100 m and
-the times in 10-150 s): counted a second time. With s = 1 (the stiffness that
-goes with the frequencies) the modal part is half of the peak bending moment at every
-mid-body station for `configs/winds/jet_gust_crosswind.csv`, and the peak twice the rigid-body
-one; s = {MODAL_MOMENT_SCALE:g} brings the modal part to about a quarter. Measured with `windload simulate`
+(at κ = 1, {qs_gamma} times M_γ and {qs_delta} times M_δ at the stations in 10-100 m and
+the times in 10-150 s): counted a second time. With κ = 1 (the stiffness that
+goes with the frequencies) the modal part is about half of the peak bending moment at every
+mid-body station for `configs/winds/jet_gust_crosswind.csv`, and the peak about twice the
+rigid-body one; κ = {MODAL_MOMENT_SCALE:g} brings the modal part to about a quarter. Measured with `windload simulate`
 on that wind, the model as written against the same model with M_k = 0 (both planes alike):
 
 | station | peak of M (pitch / yaw, N·m) | modal part at the peak | peak above the rigid-body peak | dynamic part, largest, of the peak |
@@ -700,21 +701,21 @@ on that wind, the model as written against the same model with M_k = 0 (both pla
 
 (modal part: Σ M_k q_k over M at the time of the peak, 0.22-0.24 at 35-85 m; dynamic part:
 Σ M_k (q_k − q_k,qs) with the quasi-static q_k,qs above.) Almost all of the modal part is
-quasi-static: the 300 m gust passes in about 0.7 s, slowly for the 1-6 Hz modes. So the size
-of the modal part is set by s, not by the flexible vehicle's dynamic amplification, and the
+quasi-static: the vehicle climbs through the 300 m gust in about 0.8 s, slowly for the 1-6 Hz modes. So the size
+of the modal part is set by κ, not by the flexible vehicle's dynamic amplification, and the
 loads are an illustration for the engine, not a loads analysis. A consistent model takes
 either the mode-acceleration (force-summation) form, M = M_γ·γ + M_δ·δ + Σ J_k·q_k'' with
 J_k(x) = ∫₀ˣ μ φ_k(ξ)(x − ξ) dξ = μ φ_k''/β⁴ (the rigid tables carry the quasi-static load and
 the modes add only their dynamic part; near the nose its moments are a near-cancellation of
 large terms, sensitive to the wind's small-scale structure), or mode displacement alone,
-M = Σ M_k·q_k with s = 1 and no rigid-body tables, with enough modes.
+M = Σ M_k·q_k with κ = 1 and no rigid-body tables, with enough modes.
 
 Mode displacement converges more slowly in the number of modes than mode acceleration: the
 modes carry the quasi-static load themselves, and the series of a load's modal moments
 converges as slowly as the load's expansion in the shapes, slowest for concentrated forces
 (the gimbal force at {x_g_ref:.0f} m, the aerodynamic forces at {X_AERO_NOSE_M:g} and {X_AERO_AFT_M:g} m), where mode
 acceleration needs the modes only for the dynamic part. The quasi-static modal moments mode by
-mode at {t_ref:g} s (s = 1), relative to the reference M_γ and M_δ at the station:
+mode at {t_ref:g} s (κ = 1), relative to the reference M_γ and M_δ at the station:
 
 | station | per unit γ: modes 1 / 2 / 3 / 4 | sum | per unit δ: modes 1 / 2 / 3 / 4 | sum |
 | --- | --- | --- | --- | --- |
@@ -734,6 +735,13 @@ moment at 5 m is the four modes' sum alone, a cancellation (for `jet_gust_crossw
 mode's moment there peaks at 1.2e5-2.6e5 N·m, their sum at 9.5e4 N·m), and its difference from
 the reference integrator for the wind as given, held linearly between output times, was 2.0e-4
 of its peak, above the tolerance of 1e-4 (7 m: 5.2e-5). The moment at a free end is zero.
+
+The stations nearest the nose are the most sensitive to a wind's structure finer than the
+output step: for `jet_gust_crosswind.csv` every output is within 5.2e-5 of its peak (`windload
+validate`, at 7 m), but on member 600 of this config's ensemble (a measured profile with
+1 m/s of turbulence) the difference for the wind as given is 6.4e-4 of the peak at 7 m, against
+1.4e-4 (of the pitch rate's peak) for `configs/saturn_v_rigid.toml` on the same member, and the
+engine's accuracy check warns; a smaller `analysis.output_step_s` reduces it as its square.
 
 ## Modal data
 
@@ -793,7 +801,7 @@ unsteady aerodynamics, no engine inertia (tail-wags-dog), slosh or bending filte
 sensor station for attitude and rate; the mode shapes and the mass distribution used for the
 modes are those of a uniform beam, while the reference vehicle's centre of gravity and pitch
 inertia are not those of a uniform beam; only four modes, in a form that needs many (above).
-The check that the conventions agree: the quasi-static modal moments at s = 1, the four modes'
+The check that the conventions agree: the quasi-static modal moments at κ = 1, the four modes'
 picture of the rigid loads, have the sign of the reference M_γ and M_δ at every station from
 10 to 100 m and every time in 10-150 s{sign_note}, and their size within a factor of {qs_gamma} for
 M_γ and {qs_delta} for M_δ (the mass distribution of a uniform beam is not the reference vehicle's).
@@ -810,7 +818,7 @@ def main():
     write_crosswind()
     write_text(os.path.join(OUT, "README.md"),
                readme_text(coefficients, times, keys, per_time, per_time_modes, per_time_geometry, ref_row))
-    print(f"model.csv: {rows} rows ({len(keys)} entries x {len(times)} times)")
+    print(f"model.csv: {rows} rows ({len(keys)} entries nonzero at some time, {len(times)} times)")
 
 
 if __name__ == "__main__":
