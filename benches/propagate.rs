@@ -1,5 +1,7 @@
 //! The propagation kernel on the reference vehicle: W1's grid (10-150 s every 0.02 s,
-//! 7,001 output times), its 19 outputs and the envelopes of 15 of them on 0.5 s windows.
+//! 7,001 output times), its 19 outputs and the envelopes of 15 of them on 0.5 s windows;
+//! and the setup of the two-plane flexible vehicle (24 states, 154 outputs, 14,000 output
+//! steps): reading its tables and building its propagator at the defaults.
 
 use std::path::Path;
 
@@ -33,5 +35,17 @@ fn kernel(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, kernel);
+fn setup(c: &mut Criterion) {
+    let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/flex_two_plane.toml");
+    let setup = Setup::load(ConfigSource::File(config.clone())).expect("configs/flex_two_plane.toml loads");
+    let mut group = c.benchmark_group("setup");
+    group.sample_size(10);
+    group.bench_function("read configs/flex_two_plane.toml and its tables", |b| {
+        b.iter(|| Setup::load(ConfigSource::File(config.clone())).expect("loads"))
+    });
+    group.bench_function("build its propagator (auto)", |b| b.iter(|| setup.propagator(setup.method).expect("builds")));
+    group.finish();
+}
+
+criterion_group!(benches, kernel, setup);
 criterion_main!(benches);
