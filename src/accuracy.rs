@@ -72,8 +72,12 @@ impl AccuracyCheck {
         propagator.sample_wind(wind, &mut samples);
         let values = response(propagator, wind);
         let method = propagator.report.method;
-        let held = compare(setup, method, &values, &reference::solve_held(model, grid, z0, &samples, CHECK_TOLERANCE));
-        let profile = compare(setup, method, &values, &reference::solve(model, grid, z0, wind, CHECK_TOLERANCE));
+        // The two solutions are independent: side by side.
+        let (held, profile) = rayon::join(
+            || reference::solve_held(model, grid, z0, &samples, CHECK_TOLERANCE),
+            || reference::solve(model, grid, z0, wind, CHECK_TOLERANCE),
+        );
+        let (held, profile) = (compare(setup, method, &values, &held), compare(setup, method, &values, &profile));
         // The worst output; a difference that is not a number (a response that is not
         // finite) is the worst there is.
         let worst = |report: &crate::validate::MethodReport| {
