@@ -1,8 +1,10 @@
 //! Reading a large state-space model: a 24-state model's matrix table of 1,000,000 rows
-//! (`tests/common`'s generator) parsed from CSV text, read from a Parquet file, and the model
-//! built from the table. Ten flat samples each, so the bench takes well under a minute.
+//! (the generator in `tests/integration/common.rs`) parsed from CSV text, read from a
+//! Parquet file, and the model built from the table. Ten flat samples each, so the bench
+//! takes well under a minute.
 
-#[path = "../tests/common/mod.rs"]
+#[path = "../tests/integration/common.rs"]
+#[allow(dead_code)] // the bench uses only the table generator and the model
 mod common;
 
 use std::path::Path;

@@ -1,13 +1,11 @@
 //! Scale-out: shards merged equal a single-process run, a killed run resumes to the same
 //! outputs, bad partials are refused, and (where Slurm is available) a real job array.
 
-mod common;
-
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use common::{edited_default_config, windload};
+use crate::common::{edited_default_config, windload};
 
 const FILES: [&str; 3] = ["peaks.parquet", "design_loads.parquet", "envelopes.parquet"];
 const WINDS: &str = "3000";

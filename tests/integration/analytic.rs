@@ -6,9 +6,7 @@
 //! piecewise-linear interpolant (exact, built by superposing ramp responses), and against
 //! the continuous sinusoid's closed form, which the first-order hold meets to O(h²).
 
-mod common;
-
-use common::{constant_model, relative_error};
+use crate::common::{self, constant_model, relative_error};
 use windload::propagate::Method;
 
 /// One test system: matrices and the closed-form step and ramp responses of state 0.

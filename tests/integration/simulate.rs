@@ -1,9 +1,7 @@
 //! `windload simulate` end to end: the Parquet history, its schema and provenance, and
 //! its accuracy against the reference integrator with the default settings.
 
-mod common;
-
-use common::{default_config, edited_default_config, f64_column, jet_gust_csv, read_parquet, str_column, windload};
+use crate::common::{self, default_config, edited_default_config, f64_column, jet_gust_csv, read_parquet, str_column, windload};
 use windload::config::{ConfigSource, Setup};
 use windload::reference::{solve, Tolerance};
 

@@ -8,9 +8,7 @@
 //! times). The order is the slope of a least-squares line through (log τ, log error) over
 //! a decade of τ.
 
-mod common;
-
-use common::reference_vehicle;
+use crate::common::reference_vehicle;
 use windload::wind::Profile;
 use windload::reference::{solve, Tolerance};
 use windload::simulate::response;

@@ -3,11 +3,9 @@
 //! policy, exports that do not depend on the thread count and match the ensemble's members
 //! generated alone, and bad input refused with exit code 2 and nothing written.
 
-mod common;
-
 use std::path::{Path, PathBuf};
 
-use common::{
+use crate::common::{
     default_config, edited_default_config, expect_refused, f64_column, read_parquet, str_column, u64_column, windload,
 };
 use windload::config::{ConfigSource, Setup};

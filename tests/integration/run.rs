@@ -1,11 +1,9 @@
 //! `windload run` end to end: determinism, agreement with `simulate`, statistics against
 //! exact computations, failed winds, and the output directory rules.
 
-mod common;
-
 use std::path::Path;
 
-use common::{edited_default_config, f64_column, read_parquet, str_column, u64_column, windload};
+use crate::common::{self, edited_default_config, f64_column, read_parquet, str_column, u64_column, windload};
 use windload::batch::run::{Engine, EnvelopeData};
 use windload::config::{ConfigSource, Setup};
 use windload::reduce::{min_n_for_bound, percentile_sorted, upper_bound_index};

@@ -1,11 +1,9 @@
 //! Bad input gets a clear error naming the file, line or key and the value, exit code 2,
 //! and no output file. Each case edits a copy of the default vehicle.
 
-mod common;
-
 use std::path::{Path, PathBuf};
 
-use common::{expect_refused, jet_gust_csv, windload};
+use crate::common::{expect_refused, jet_gust_csv, windload};
 
 /// A copy of the default config and tables in a fresh folder, plus a covering wind.
 struct Case {

@@ -8,11 +8,9 @@
 //! alone, which the kernel reads without forming a combination) and the two wind inputs
 //! themselves (the wind alone).
 
-mod common;
-
 use std::path::{Path, PathBuf};
 
-use common::{expect_refused, f64_column, read_parquet, str_column, u64_column, windload};
+use crate::common::{self, expect_refused, f64_column, read_parquet, str_column, u64_column, windload};
 use windload::config::{ConfigSource, Setup};
 
 /// One linear output: `(quantity, unit, station_m, C row, D row)`.

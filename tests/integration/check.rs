@@ -1,12 +1,10 @@
 //! `windload check`: runs of small ensembles judged stable, changed, not comparable, and
 //! one run's convergence. The runs are shared by the tests (each takes a few seconds).
 
-mod common;
-
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use common::{edited_default_config, expect_refused, windload};
+use crate::common::{self, edited_default_config, expect_refused, windload};
 use serde_json::Value;
 
 const WINDS: &str = "3000";

@@ -5,10 +5,8 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-mod common;
-
 use arrow_array::{ArrayRef, Float64Array, Int64Array, RecordBatch, StringArray, UInt32Array};
-use common::{large_matrix_table, large_model};
+use crate::common::{large_matrix_table, large_model};
 use windload::config::{ConfigSource, Setup};
 use windload::table::Table;
 use windload::vehicle::LtvModel;
