@@ -103,7 +103,7 @@ fn setup(dir: &Path, matrices: &str, trajectory: &str) -> windload::Result<Setup
          outputs = [{{ quantity = \"q1\", unit = \"m\" }}, \
          {{ quantity = \"bending_moment\", unit = \"N*m\", station_m = 40.0 }}, \
          {{ quantity = \"bending_moment\", unit = \"N*m\", station_m = 60.0 }}]\n\n\
-         [analysis]\nstart_s = 0.0\nend_s = 200.0\noutput_step_s = 0.05\n\n[propagator]\nsubinterval_s = 0.5\n"
+         [analysis]\nstart_s = 0.0\nend_s = 200.0\noutput_step_s = 0.05\n\n[propagator]\nmethod = \"magnus4\"\nsubinterval_s = 0.5\n"
     );
     let path = dir.join("model.toml");
     std::fs::write(&path, toml).unwrap();
