@@ -1,4 +1,4 @@
-//! Propagators shared by every wind (paper eqs. 19-23, METHOD.md).
+//! Propagators shared by every wind (paper eqs. 19-23; docs/method.md).
 //!
 //! On each output step `[t_k, t_k + h]` the state is carried by
 //! `Z_{k+1} = Φ_k Z_k + Γ0_k w_k + Γ1_k w_{k+1}` and the outputs are

@@ -78,7 +78,8 @@ fn validate_reports_every_method_and_fails_above_tolerance() {
     let methods: Vec<&str> = doc["methods"].as_array().unwrap().iter().map(|m| m["method"].as_str().unwrap()).collect();
     assert_eq!(methods, ["auto", "mean", "second", "magnus4"]);
 
-    // The paper's schedule with its first approximation is near 1e-2 (METHOD.md): above 1e-4.
+    // The paper's schedule (5 s to 60 s, then 2 s) with its first approximation errs by about
+    // 1e-3 of the peak bending moment (docs/method.md): above 1e-4.
     let paper = edited_default_config(
         dir.path(),
         "paper.toml",
