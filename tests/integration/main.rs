@@ -11,6 +11,7 @@ mod analytic;
 mod bad_input;
 mod check;
 mod convergence;
+mod flexible;
 mod resultant;
 mod run;
 mod shards;
