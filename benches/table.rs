@@ -13,7 +13,7 @@ use std::time::Duration;
 
 use arrow_array::{ArrayRef, Float64Array, Int64Array, RecordBatch, StringArray};
 use criterion::{Criterion, SamplingMode, Throughput, criterion_group, criterion_main};
-use windload::table::Table;
+use windload::table::read::Table;
 
 /// `table` written as a Parquet file at `path`, with the writer's default row groups.
 fn write_parquet(table: &Table, path: &Path) {

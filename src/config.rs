@@ -10,7 +10,7 @@ use sha2::{Digest, Sha256};
 
 use crate::error::{Error, Result};
 use crate::propagate::{Construction, Grid, Method, Propagator, Schedule, Segment};
-use crate::table::Table;
+use crate::table::read::Table;
 use crate::vehicle::{Dynamics, LtvModel, OutputSpec, RigidBody, Signal, TabulatedStateSpace};
 use crate::wind::{Ensemble, Plane, WindsConfig};
 

@@ -86,7 +86,7 @@ pub fn solve_held(model: &LtvModel, grid: &Grid, z0: &[f64], samples: &[f64], to
         let f = (t - grid.time(k)) / grid.step_s;
         for (q, out) in w.iter_mut().enumerate() {
             let (lo, hi) = (samples[k * m + q], samples[(k + 1).min(grid.steps) * m + q]);
-            *out = crate::table::weighed(lo, hi, f);
+            *out = crate::table::linear::weighed(lo, hi, f);
         }
     };
     integrate(model, grid, z0, Vec::new(), held, tol)

@@ -11,7 +11,7 @@
 
 use std::ops::Range;
 
-use crate::table::{LinearTable, weighed};
+use crate::table::linear::{LinearTable, weighed};
 
 /// The trajectory's altitudes located once on a grid.
 #[derive(Debug, Clone)]

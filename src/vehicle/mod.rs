@@ -21,7 +21,7 @@ use nalgebra::{DMatrix, DVector};
 pub use rigid_body::RigidBody;
 pub use state_space::TabulatedStateSpace;
 
-use crate::table::LinearTable;
+use crate::table::linear::LinearTable;
 use crate::wind::Plane;
 
 /// A named quantity with its unit.

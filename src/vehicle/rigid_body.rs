@@ -7,7 +7,8 @@ use nalgebra::{DMatrix, DVector};
 
 use super::{union_of_knots, Dynamics, LtvModel, Matrices, OutputSpec, Signal};
 use crate::error::{Error, Result};
-use crate::table::{check_increasing, LinearTable, Table};
+use crate::table::linear::LinearTable;
+use crate::table::read::{check_increasing, Table};
 use crate::wind::Plane;
 
 /// Columns of the coefficient table, in the order kept in [`RigidBody::coefficients`].

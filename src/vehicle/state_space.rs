@@ -12,7 +12,8 @@ use nalgebra::{DMatrix, DVector};
 
 use super::{Dynamics, LtvModel, Matrices, OutputSpec, Signal};
 use crate::error::Result;
-use crate::table::{LinearTable, Table, check_increasing};
+use crate::table::linear::LinearTable;
+use crate::table::read::{Table, check_increasing};
 use crate::wind::Plane;
 
 /// Columns the trajectory table may carry for information only (checked, not used).

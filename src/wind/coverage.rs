@@ -18,7 +18,7 @@
 //! ends; inside the measured range nothing changes.
 
 use crate::error::{Error, Result};
-use crate::table::LinearTable;
+use crate::table::linear::LinearTable;
 
 use super::profile::{Components, PlaneWind, Profile};
 

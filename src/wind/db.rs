@@ -32,7 +32,7 @@ use std::io::Write as _;
 use std::path::{Component, Path, PathBuf};
 
 use crate::error::{Error, Result};
-use crate::table::Table;
+use crate::table::read::Table;
 
 use super::profile::Profile;
 

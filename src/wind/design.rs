@@ -30,7 +30,7 @@
 //! from the config.
 
 use crate::error::{Error, Result};
-use crate::table::LinearTable;
+use crate::table::linear::LinearTable;
 
 use super::checks::{finite, non_negative, positive};
 use super::gust::{Gust, GustShape};

@@ -23,7 +23,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use crate::error::{Error, Result};
-use crate::table::{check_increasing, Table};
+use crate::table::read::{check_increasing, Table};
 
 use super::profile::{Components, Profile};
 

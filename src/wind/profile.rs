@@ -1,7 +1,7 @@
 //! The one wind-profile type and its projection onto the vehicle's planes.
 
 use crate::error::{Error, Result};
-use crate::table::LinearTable;
+use crate::table::linear::LinearTable;
 
 /// A plane of the vehicle's motion that a model wind input lives in.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]

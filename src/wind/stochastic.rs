@@ -15,7 +15,7 @@ use rand::{Rng, RngExt};
 use rand_distr::StandardNormal;
 
 use crate::error::{Error, Result};
-use crate::table::LinearTable;
+use crate::table::linear::LinearTable;
 
 use super::grid::AltitudeGrid;
 use super::gust::{Gust, GustShape};

@@ -29,7 +29,7 @@ use std::fmt;
 use std::path::Path;
 
 use crate::error::{Error, Result};
-use crate::table::{check_increasing, At};
+use crate::table::read::{check_increasing, At};
 
 use super::profile::Profile;
 

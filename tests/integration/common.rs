@@ -65,11 +65,11 @@ pub fn large_matrix_table(rows: usize) -> String {
 pub const LARGE_MODEL: (usize, usize, usize) = (24, 4, 16);
 
 /// The model of a [`large_matrix_table`], flying a short trajectory.
-pub fn large_model(matrices: &windload::table::Table) -> windload::Result<windload::vehicle::LtvModel> {
+pub fn large_model(matrices: &windload::table::read::Table) -> windload::Result<windload::vehicle::LtvModel> {
     use windload::vehicle::{OutputSpec, Signal};
     let (n, m, p) = LARGE_MODEL;
     let trajectory =
-        windload::table::Table::parse_csv(Path::new("trajectory.csv"), "t_s,altitude_m\n0,0\n100,50000\n")?;
+        windload::table::read::Table::parse_csv(Path::new("trajectory.csv"), "t_s,altitude_m\n0,0\n100,50000\n")?;
     let signals = |k: usize| (0..k).map(|i| Signal { name: format!("s{i}"), unit: "-".into() }).collect::<Vec<_>>();
     let outputs =
         signals(p).into_iter().map(|s| OutputSpec { quantity: s.name, unit: s.unit, station_m: None }).collect();

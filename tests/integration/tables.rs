@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 use arrow_array::{ArrayRef, Float64Array, Int64Array, RecordBatch, StringArray, UInt32Array};
 use crate::common::{large_matrix_table, large_model};
 use windload::config::{ConfigSource, Setup};
-use windload::table::Table;
+use windload::table::read::Table;
 use windload::vehicle::LtvModel;
 
 /// One row of a matrix table: time, matrix, row, column, value.
