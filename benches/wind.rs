@@ -8,7 +8,7 @@ use std::path::Path;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use windload::config::{ConfigSource, Setup};
 use windload::propagate::LANES;
-use windload::simulate::plane_wind;
+use windload::wind::plane_wind;
 
 fn wind(c: &mut Criterion) {
     let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/w1.toml");
@@ -21,7 +21,7 @@ fn wind(c: &mut Criterion) {
     // Member `index` projected on the pitch plane, as a worker does.
     let plane_wind_of = |index: u64| {
         let member = ensemble.member(index).expect("a member");
-        Some(plane_wind(&setup, &member.profile, ensemble.coverage()).expect("covers the flight"))
+        Some(plane_wind(&setup.model, &setup.grid, &member.profile, ensemble.coverage()).expect("covers the flight"))
     };
     let mut index = 0u64;
     let mut group = c.benchmark_group("wind");

@@ -22,11 +22,10 @@ use std::time::Instant;
 
 use crate::config::Setup;
 use crate::error::{Error, Result};
-use crate::propagate::Propagator;
+use crate::propagate::{PlaneWind, Propagator};
 use crate::reference::{self, Tolerance};
 use crate::simulate::response;
 use crate::validate::compare;
-use crate::wind::PlaneWind;
 
 /// Tolerance of the reference solution in the check: far inside any output tolerance
 /// (differences are measured to 1e-4 of a peak), and cheaper than `validate`'s.

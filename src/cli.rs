@@ -15,9 +15,9 @@ use crate::config::{ConfigSource, Setup};
 use crate::error::{Error, Result};
 use crate::io::Provenance;
 use crate::profiles::{export_ensemble, import_sounding};
-use crate::simulate::{plane_wind, response, write_history};
+use crate::simulate::{response, write_history};
 use crate::validate::validate as run_validation;
-use crate::wind::{Coverage, Profile};
+use crate::wind::{plane_wind, Coverage, Profile};
 
 /// `println!` that ignores a closed stdout (`windload run ... | head`) instead of panicking.
 macro_rules! outln {
@@ -69,7 +69,7 @@ pub fn simulate(config: &Path, wind: &WindChoice, coverage: Option<Coverage>, ou
             member.profile
         }
     };
-    let plane = plane_wind(&setup, &profile, coverage)?;
+    let plane = plane_wind(&setup.model, &setup.grid, &profile, coverage)?;
     let propagator = setup.propagator(setup.method)?;
     let accuracy = AccuracyCheck::measure(&setup, &propagator, &plane, profile.source.clone()).verdict(&setup, allow)?;
     warn_accuracy(&setup, &accuracy);
@@ -149,7 +149,7 @@ pub fn validate(config: &Path, wind: &Path, tolerance: Option<f64>, json: bool) 
         None => setup.tolerance,
     };
     let profile = Profile::read_csv(wind)?;
-    let plane = plane_wind(&setup, &profile, Coverage::Error)?;
+    let plane = plane_wind(&setup.model, &setup.grid, &profile, Coverage::Error)?;
     let (_, reports) = run_validation(&setup, &plane)?;
     if json {
         let doc = serde_json::json!({ "tolerance": tolerance, "configured": setup.method.name(), "methods": reports });

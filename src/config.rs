@@ -11,8 +11,8 @@ use sha2::{Digest, Sha256};
 use crate::error::{Error, Result};
 use crate::propagate::{Construction, Grid, Method, Propagator, Schedule, Segment};
 use crate::table::read::Table;
-use crate::vehicle::{Dynamics, LtvModel, OutputSpec, RigidBody, Signal, TabulatedStateSpace};
-use crate::wind::{Ensemble, Plane, WindsConfig};
+use crate::vehicle::{Dynamics, LtvModel, OutputSpec, Plane, RigidBody, Signal, TabulatedStateSpace};
+use crate::wind::{Ensemble, WindsConfig};
 
 /// The whole config file.
 #[derive(Debug, Clone, Deserialize)]

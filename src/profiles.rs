@@ -37,7 +37,8 @@ use rayon::prelude::*;
 use crate::config::Setup;
 use crate::error::{Error, Result};
 use crate::io::{write_parquet, Column, Provenance};
-use crate::wind::{read_text_list, Components, DbEntry, Ensemble, Member, Plane, UwyoReport, WindDb};
+use crate::vehicle::Plane;
+use crate::wind::{read_text_list, Components, DbEntry, Ensemble, Member, UwyoReport, WindDb};
 
 /// Members generated per parallel batch: enough to keep every thread busy, few enough that
 /// only one batch of profiles is held at a time (the columns hold the rest).

@@ -10,9 +10,8 @@
 
 use nalgebra::DVector;
 
-use crate::propagate::Grid;
+use crate::propagate::{Grid, PlaneWind};
 use crate::vehicle::LtvModel;
-use crate::wind::PlaneWind;
 
 /// Tolerances of the reference integration.
 #[derive(Debug, Clone, Copy)]

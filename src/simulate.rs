@@ -5,21 +5,7 @@ use std::path::Path;
 use crate::config::Setup;
 use crate::error::Result;
 use crate::io::{write_parquet, Column, Provenance};
-use crate::propagate::Propagator;
-use crate::wind::{Coverage, PlaneWind, Profile};
-
-/// Project a profile onto the model's wind inputs and make it cover the altitudes flown:
-/// a profile that falls short is an error under [`Coverage::Error`] (naming the missing
-/// altitudes and when they are flown), or is extended by the policy.
-pub fn plane_wind(setup: &Setup, profile: &Profile, coverage: Coverage) -> Result<PlaneWind> {
-    let wind = PlaneWind::from_profile(profile, &setup.model.inputs, setup.model.flight_azimuth_deg)?;
-    let (lo, hi) = setup.model.altitude.extremes(0, setup.grid.start_s, setup.grid.end_s());
-    match (wind.check_covers(lo, hi), coverage) {
-        (Ok(()), _) => Ok(wind),
-        (Err(e), Coverage::Error) => Err(e),
-        (Err(_), policy) => policy.apply_to_plane_wind(&wind, lo.0, hi.0),
-    }
-}
+use crate::propagate::{PlaneWind, Propagator};
 
 /// The time history of every output for one wind, (K+1)×p row-major.
 pub fn response(propagator: &Propagator, wind: &PlaneWind) -> Vec<f64> {

@@ -6,10 +6,9 @@
 
 use crate::config::Setup;
 use crate::error::Result;
-use crate::propagate::Method;
+use crate::propagate::{Method, PlaneWind};
 use crate::reference::{self, Tolerance};
 use crate::simulate::response;
-use crate::wind::PlaneWind;
 
 /// Differences of one output for one method.
 #[derive(Debug, Clone, serde::Serialize)]

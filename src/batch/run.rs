@@ -12,10 +12,8 @@ use super::plan::Blocks;
 use crate::config::{RunSettings, Setup};
 use crate::accuracy::AccuracyCheck;
 use crate::error::{Error, Result};
-use crate::propagate::{GROUPS, GridSampling, LANES, LaneBuffers, Peak, Propagator, window_count};
-use crate::simulate::plane_wind;
-use crate::wind::Ensemble;
-use crate::wind::PlaneWind;
+use crate::propagate::{GROUPS, GridSampling, LANES, LaneBuffers, Peak, PlaneWind, Propagator, window_count};
+use crate::wind::{plane_wind, Ensemble};
 
 /// Where the time of a run goes, summed over worker threads.
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -384,7 +382,7 @@ impl<'a> Engine<'a> {
             range: Vec::new(),
         };
         let nan = Peak { max: f64::NAN, max_step: 0, min: f64::NAN, min_step: 0 };
-        let coverage = self.ensemble.coverage();
+        let (model, grid, coverage) = (&self.setup.model, &self.setup.grid, self.ensemble.coverage());
         for batch in indices.chunks(GROUPS * LANES) {
             let t0 = Instant::now();
             let mut ok = [[false; LANES]; GROUPS];
@@ -392,7 +390,7 @@ impl<'a> Engine<'a> {
                 let mut winds: [Option<PlaneWind>; LANES] = Default::default();
                 for (lane, &index) in members.iter().enumerate() {
                     out.sources.push(self.ensemble.source_of(index).expect("index inside the ensemble") as u32);
-                    match self.ensemble.member(index).and_then(|m| plane_wind(self.setup, &m.profile, coverage)) {
+                    match self.ensemble.member(index).and_then(|m| plane_wind(model, grid, &m.profile, coverage)) {
                         Ok(wind) => {
                             winds[lane] = Some(wind);
                             ok[g][lane] = true;
@@ -491,7 +489,7 @@ impl<'a> Engine<'a> {
             ))
         })?;
         let member = self.ensemble.member(index)?;
-        let wind = plane_wind(self.setup, &member.profile, self.ensemble.coverage())?;
+        let wind = plane_wind(&self.setup.model, &self.setup.grid, &member.profile, self.ensemble.coverage())?;
         let source = self.ensemble.source_label(self.ensemble.source_of(index)?);
         let label = format!("wind {index} ({source})");
         let mut check = AccuracyCheck::measure(self.setup, &self.propagator, &wind, label);

@@ -11,6 +11,7 @@
 //! from one augmented matrix exponential (Van Loan 1978); their generator is α_i for the
 //! mean method and A at the step's midpoint otherwise.
 
+mod input;
 mod kernel;
 mod sampling;
 mod schedule;
@@ -19,6 +20,7 @@ mod steps;
 use nalgebra::DMatrix;
 use rayon::prelude::*;
 
+pub use input::PlaneWind;
 pub use kernel::{GROUPS, LANES, LaneBuffers, Peak, window_count};
 pub use sampling::{GridSampling, OnGrid};
 pub use schedule::{Grid, Schedule, Segment};
@@ -26,7 +28,6 @@ pub use schedule::{Grid, Schedule, Segment};
 use crate::error::{Error, Result};
 use crate::vehicle::{LtvModel, Matrices, resultant};
 use steps::{StepFailure, StepMatrices};
-use crate::wind::PlaneWind;
 
 /// How the step matrices are made.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]

@@ -22,7 +22,6 @@ pub use rigid_body::RigidBody;
 pub use state_space::TabulatedStateSpace;
 
 use crate::table::linear::LinearTable;
-use crate::wind::Plane;
 
 /// A named quantity with its unit.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -58,6 +57,18 @@ pub struct Matrices {
     pub d: DMatrix<f64>,
     /// Output offset (reference loads), p_linear.
     pub offset: DVector<f64>,
+}
+
+/// A plane of the vehicle's motion that a model wind input lives in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Plane {
+    /// Pitch plane: the vertical plane containing the flight azimuth. The in-plane wind is
+    /// the headwind component, positive when the wind blows from the direction of flight.
+    Pitch,
+    /// Yaw plane: horizontal and normal to the flight azimuth. The in-plane wind is
+    /// positive when the wind blows toward the right of the flight direction.
+    Yaw,
 }
 
 /// Where the model's matrices come from.

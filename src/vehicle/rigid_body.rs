@@ -5,11 +5,10 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use super::{union_of_knots, Dynamics, LtvModel, Matrices, OutputSpec, Signal};
+use super::{union_of_knots, Dynamics, LtvModel, Matrices, OutputSpec, Plane, Signal};
 use crate::error::{Error, Result};
 use crate::table::linear::LinearTable;
 use crate::table::read::{check_increasing, Table};
-use crate::wind::Plane;
 
 /// Columns of the coefficient table, in the order kept in [`RigidBody::coefficients`].
 const COEFFICIENTS: [&str; 10] =

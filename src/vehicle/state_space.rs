@@ -10,11 +10,10 @@ use std::collections::BTreeMap;
 
 use nalgebra::{DMatrix, DVector};
 
-use super::{Dynamics, LtvModel, Matrices, OutputSpec, Signal};
+use super::{Dynamics, LtvModel, Matrices, OutputSpec, Plane, Signal};
 use crate::error::Result;
 use crate::table::linear::LinearTable;
 use crate::table::read::{Table, check_increasing};
-use crate::wind::Plane;
 
 /// Columns the trajectory table may carry for information only (checked, not used).
 const TRAJECTORY_INFORMATIONAL: [&str; 3] = ["velocity_mps", "dynamic_pressure_pa", "mach"];

@@ -20,7 +20,9 @@
 use crate::error::{Error, Result};
 use crate::table::linear::LinearTable;
 
-use super::profile::{Components, PlaneWind, Profile};
+use crate::propagate::PlaneWind;
+
+use super::profile::{Components, Profile};
 
 /// The policy for altitudes flown outside a profile's range.
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
@@ -184,7 +186,8 @@ impl std::str::FromStr for Coverage {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::wind::Plane;
+    use crate::vehicle::Plane;
+    use crate::wind::plane::{check_covers, project};
 
     fn profile() -> Profile {
         Profile {
@@ -207,9 +210,9 @@ mod tests {
 
     #[test]
     fn hold_extends_with_end_values() {
-        let w = PlaneWind::from_profile(&profile(), &[Plane::Pitch, Plane::Yaw], 90.0).unwrap();
+        let w = project(&profile(), &[Plane::Pitch, Plane::Yaw], 90.0).unwrap();
         let held = Coverage::Hold.apply_to_plane_wind(&w, 0.0, 5000.0).unwrap();
-        held.check_covers((0.0, 0.0), (5000.0, 1.0)).unwrap();
+        check_covers(&held, (0.0, 0.0), (5000.0, 1.0)).unwrap();
         assert_eq!(held.table.x, vec![0.0, 1000.0, 2000.0, 5000.0]);
         for col in 0..2 {
             let (first, last) = (w.table.columns[col][0], w.table.columns[col][1]);
@@ -223,7 +226,7 @@ mod tests {
         let c = Coverage::Taper { length_m: 500.0 };
         let p = c.apply_to_profile(&profile(), 0.0, 4000.0).unwrap();
         assert_eq!(p.altitude_m, vec![0.0, 500.0, 1000.0, 2000.0, 2500.0, 4000.0]);
-        let w = PlaneWind::from_profile(&p, &[Plane::Yaw], 0.0).unwrap();
+        let w = project(&p, &[Plane::Yaw], 0.0).unwrap();
         // Flying north the yaw component is u: 10 at 2000 m, 5 half-way up the ramp, 0 after.
         assert_eq!(w.table.eval(0, 2250.0), 5.0);
         assert_eq!(w.table.eval(0, 2500.0), 0.0);

@@ -270,7 +270,7 @@ impl DesignModel {
 mod tests {
     use super::*;
     use crate::wind::grid::AltitudeGrid;
-    use crate::wind::Plane;
+    use crate::vehicle::Plane;
 
     fn model() -> DesignModel {
         DesignProfile::default().validate("winds.sources[0].design").unwrap()

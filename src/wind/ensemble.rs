@@ -530,7 +530,7 @@ turbulence = { sigma_mps = 1.5 }
         let m = e.member(3).unwrap();
         assert_eq!(m.parameters[0], ("peak_altitude_m".to_string(), 8500.0));
         let i = m.profile.altitude_m.iter().position(|&h| h == 8500.0).unwrap();
-        let yaw = m.profile.plane_component(crate::wind::Plane::Yaw, 90.0).unwrap();
+        let yaw = m.profile.plane_component(crate::vehicle::Plane::Yaw, 90.0).unwrap();
         assert!((yaw[i] - m.parameters[1].1).abs() < 1e-9);
         fn assert_send_sync<T: Send + Sync>() {}
         assert_send_sync::<Ensemble>();

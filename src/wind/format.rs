@@ -191,7 +191,7 @@ fn parse(path: &Path, text: &str, expected: Option<Layout>) -> Result<Profile> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::wind::Plane;
+    use crate::vehicle::Plane;
 
     fn p() -> &'static Path {
         Path::new("w.csv")

@@ -1,7 +1,8 @@
 //! Wind profiles: what they are, where they come from, and what the model sees.
 //!
 //! A [`Profile`] is horizontal wind versus altitude. The model sees its projection onto
-//! the vehicle's planes as a [`PlaneWind`]: one piecewise-linear function of altitude
+//! the vehicle's planes ([`plane_wind`]) as the propagator's input
+//! [`PlaneWind`](crate::propagate::PlaneWind): one piecewise-linear function of altitude
 //! per model wind input (paper eq. 24's `w`).
 //!
 //! Where profiles come from: files ([`Profile::read_csv`], layouts in `format`), a
@@ -19,6 +20,7 @@ mod ensemble;
 mod format;
 mod grid;
 mod gust;
+mod plane;
 mod profile;
 mod stochastic;
 mod turbulence;
@@ -31,7 +33,8 @@ pub use ensemble::{DesignSweepConfig, Ensemble, FileConfig, MeasuredConfig, Memb
 pub use format::{east_north_from, Layout};
 pub use grid::AltitudeGrid;
 pub use gust::{Gust, GustShape};
-pub use profile::{Components, Plane, PlaneWind, Profile};
+pub use plane::{plane_wind, project};
+pub use profile::{Components, Profile};
 pub use stochastic::{perturb, standard_normal_cdf, Dist, GustDist, JetDist, Parameters, StochasticWind};
 pub use turbulence::{Dryden, DRYDEN_SCALE_LENGTH_M};
 pub use uwyo::{parse_text_list, read_text_list, UwyoReport, MPS_PER_KNOT};

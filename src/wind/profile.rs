@@ -1,19 +1,7 @@
-//! The one wind-profile type and its projection onto the vehicle's planes.
+//! The one wind-profile type and its components in the vehicle's planes.
 
-use crate::error::{Error, Result};
-use crate::table::linear::LinearTable;
-
-/// A plane of the vehicle's motion that a model wind input lives in.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Plane {
-    /// Pitch plane: the vertical plane containing the flight azimuth. The in-plane wind is
-    /// the headwind component, positive when the wind blows from the direction of flight.
-    Pitch,
-    /// Yaw plane: horizontal and normal to the flight azimuth. The in-plane wind is
-    /// positive when the wind blows toward the right of the flight direction.
-    Yaw,
-}
+use crate::error::Result;
+use crate::vehicle::Plane;
 
 /// The wind values of a profile, at its altitudes.
 #[derive(Debug, Clone, PartialEq)]
@@ -66,59 +54,6 @@ impl Profile {
     }
 }
 
-/// The wind a model sees: for each of its wind inputs, a piecewise-linear function of
-/// altitude. Evaluated along the trajectory as `w(t) = W(h(t))`.
-#[derive(Debug, Clone)]
-pub struct PlaneWind {
-    /// Altitude (m) as abscissa; one column per model wind input (m/s).
-    pub table: LinearTable,
-    /// Where the profile came from.
-    pub source: String,
-}
-
-impl PlaneWind {
-    /// Project a profile onto the given planes (one per model input).
-    pub fn from_profile(profile: &Profile, planes: &[Plane], azimuth_deg: f64) -> Result<PlaneWind> {
-        let columns = planes
-            .iter()
-            .map(|&p| profile.plane_component(p, azimuth_deg))
-            .collect::<Result<Vec<_>>>()?;
-        Ok(PlaneWind {
-            table: LinearTable::new(profile.altitude_m.clone(), columns),
-            source: profile.source.clone(),
-        })
-    }
-
-    /// Check that the profile covers `[lo, hi]` m; say which altitudes are missing.
-    pub fn check_covers(&self, lo: (f64, f64), hi: (f64, f64)) -> Result<()> {
-        let (a, b) = self.table.range();
-        let (lo_alt, lo_t) = lo;
-        let (hi_alt, hi_t) = hi;
-        if lo_alt < a || hi_alt > b {
-            let mut missing = Vec::new();
-            if lo_alt < a {
-                missing.push(format!("below {a} m (the flight is at {lo_alt:.1} m at t = {lo_t} s)"));
-            }
-            if hi_alt > b {
-                missing.push(format!("above {b} m (the flight reaches {hi_alt:.1} m at t = {hi_t} s)"));
-            }
-            return Err(Error::Input(format!(
-                "wind profile {} covers {a}-{b} m but the analysis window flies through {lo_alt:.1}-{hi_alt:.1} m; \
-                 it has no wind {}. Extend the profile, shorten the analysis window, or choose a coverage policy",
-                self.source,
-                missing.join(" and ")
-            )));
-        }
-        Ok(())
-    }
-
-    /// Wind of every input at altitude `h`, m/s.
-    pub fn eval_into(&self, h: f64, out: &mut [f64]) {
-        self.table.eval_into(h, out);
-    }
-
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -148,14 +83,5 @@ mod tests {
         let p = Profile::parse_in_plane_csv(Path::new("w.csv"), "altitude_m,wind_mps\n0,1\n1000,2\n").unwrap();
         assert_eq!(p.plane_component(Plane::Pitch, 72.0).unwrap(), vec![1.0, 2.0]);
         assert_eq!(p.plane_component(Plane::Yaw, 72.0).unwrap(), vec![0.0, 0.0]);
-    }
-
-    #[test]
-    fn coverage_error_names_altitudes() {
-        let p = Profile::parse_in_plane_csv(Path::new("w.csv"), "altitude_m,wind_mps\n0,1\n1000,2\n").unwrap();
-        let w = PlaneWind::from_profile(&p, &[Plane::Pitch], 0.0).unwrap();
-        let e = w.check_covers((10.0, 1.0), (2000.0, 30.0)).unwrap_err().to_string();
-        assert!(e.contains("above 1000 m") && e.contains("2000.0 m"), "{e}");
-        assert!(w.check_covers((0.0, 1.0), (1000.0, 2.0)).is_ok());
     }
 }

@@ -8,6 +8,7 @@
 
 use crate::common::{self, constant_model, relative_error};
 use windload::propagate::Method;
+use windload::wind::{plane_wind, Coverage};
 
 /// One test system: matrices and the closed-form step and ramp responses of state 0.
 struct System {
@@ -149,7 +150,7 @@ fn ramp_through_the_profile_path() {
         "altitude_m,wind_mps\n0,0\n2000,20\n",
     )
     .unwrap();
-    let wind = windload::simulate::plane_wind(&setup, &profile, windload::wind::Coverage::Error).unwrap();
+    let wind = plane_wind(&setup.model, &setup.grid, &profile, Coverage::Error).unwrap();
     let values = windload::simulate::response(&setup.propagator(Method::Mean).unwrap(), &wind);
     let exact: Vec<f64> = times().iter().map(|&t| (sys.ramp)(t)).collect();
     let e = relative_error(&values, &exact);
@@ -200,7 +201,7 @@ fn oscillator_error(propagator: &str) -> windload::Result<f64> {
     let dir = tempfile::tempdir().unwrap();
     let setup = Setup::load(ConfigSource::File(stiff_oscillator(dir.path(), propagator))).unwrap();
     let profile = windload::wind::Profile::read_csv(&dir.path().join("gust.csv")).unwrap();
-    let wind = windload::simulate::plane_wind(&setup, &profile, windload::wind::Coverage::Error).unwrap();
+    let wind = plane_wind(&setup.model, &setup.grid, &profile, Coverage::Error).unwrap();
     let reference =
         windload::reference::solve(&setup.model, &setup.grid, &setup.z0, &wind, windload::reference::Tolerance::default());
     let values = windload::simulate::response(&setup.propagator(setup.method)?, &wind);

@@ -77,7 +77,7 @@ pub fn large_model(matrices: &windload::table::read::Table) -> windload::Result<
         matrices,
         &trajectory,
         signals(n),
-        vec![windload::wind::Plane::Pitch; m],
+        vec![windload::vehicle::Plane::Pitch; m],
         outputs,
         0.0,
     )
@@ -164,10 +164,10 @@ pub fn reference_vehicle(dir: &Path, propagator: &str) -> Setup {
 }
 
 /// The jet-plus-gust profile as the model sees it.
-pub fn jet_gust_wind(setup: &Setup, jet_mps: f64) -> windload::wind::PlaneWind {
+pub fn jet_gust_wind(setup: &Setup, jet_mps: f64) -> windload::propagate::PlaneWind {
     let profile =
         windload::wind::Profile::parse_in_plane_csv(Path::new("jet_gust.csv"), &jet_gust_csv(jet_mps)).unwrap();
-    windload::simulate::plane_wind(setup, &profile, windload::wind::Coverage::Error).unwrap()
+    windload::wind::plane_wind(&setup.model, &setup.grid, &profile, windload::wind::Coverage::Error).unwrap()
 }
 
 /// Read a Parquet file back: its Arrow schema and all rows as one batch.

@@ -9,7 +9,7 @@
 //! a decade of τ.
 
 use crate::common::reference_vehicle;
-use windload::wind::Profile;
+use windload::wind::{plane_wind, Coverage, Profile};
 use windload::reference::{solve, Tolerance};
 use windload::simulate::response;
 use windload::validate::compare;
@@ -35,7 +35,7 @@ fn errors(method_body: &str, taus: &[f64]) -> Vec<(f64, f64)> {
                 "altitude_m,wind_mps\n0,0\n70000,210\n",
             )
             .unwrap();
-            let wind = windload::simulate::plane_wind(&setup, &profile, windload::wind::Coverage::Error).unwrap();
+            let wind = plane_wind(&setup.model, &setup.grid, &profile, Coverage::Error).unwrap();
             let r = reference
                 .get_or_insert_with(|| solve(&setup.model, &setup.grid, &setup.z0, &wind, Tolerance::default()));
             let values = response(&setup.propagator(setup.method).unwrap(), &wind);

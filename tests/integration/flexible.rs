@@ -30,7 +30,7 @@ fn the_two_plane_flexible_vehicle_is_accurate_at_its_defaults() {
 
     for wind in ["configs/winds/jet_gust_75mps.csv", "configs/winds/jet_gust_crosswind.csv"] {
         let profile = Profile::read_csv(&repo_path(wind)).unwrap();
-        let plane = windload::simulate::plane_wind(&setup, &profile, Coverage::Error).unwrap();
+        let plane = windload::wind::plane_wind(&setup.model, &setup.grid, &profile, Coverage::Error).unwrap();
         let (_, reports) = validate(&setup, &plane).unwrap();
         let worst = |method: Method| {
             let report = reports.iter().find(|r| r.method == method.name()).expect("every method is reported");

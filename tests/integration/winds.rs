@@ -9,7 +9,8 @@ use crate::common::{
     default_config, edited_default_config, expect_refused, f64_column, read_parquet, str_column, u64_column, windload,
 };
 use windload::config::{ConfigSource, Setup};
-use windload::wind::{Components, Plane, WindDb};
+use windload::vehicle::Plane;
+use windload::wind::{Components, WindDb};
 
 /// The University of Wyoming sample sounding, when the shared samples are present.
 fn uwyo_sample() -> Option<PathBuf> {
