@@ -24,7 +24,6 @@ use crate::config::Setup;
 use crate::error::{Error, Result};
 use crate::propagate::{PlaneWind, Propagator};
 use crate::reference::{self, Tolerance};
-use crate::simulate::response;
 use crate::validate::compare;
 
 /// Tolerance of the reference solution in the check: far inside any output tolerance
@@ -69,7 +68,7 @@ impl AccuracyCheck {
         let (model, grid, z0) = (&setup.model, &setup.grid, &setup.z0);
         let mut samples = vec![0.0; propagator.times() * propagator.m];
         propagator.sample_wind(wind, &mut samples);
-        let values = response(propagator, wind);
+        let values = propagator.response(wind);
         let method = propagator.report.method;
         // The two solutions are independent: side by side.
         let (held, profile) = rayon::join(

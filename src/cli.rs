@@ -15,7 +15,7 @@ use crate::config::{ConfigSource, Setup};
 use crate::error::{Error, Result};
 use crate::io::Provenance;
 use crate::profiles::{export_ensemble, import_sounding};
-use crate::simulate::{response, write_history};
+use crate::simulate::write_history;
 use crate::validate::validate as run_validation;
 use crate::wind::{plane_wind, Coverage, Profile};
 
@@ -73,7 +73,7 @@ pub fn simulate(config: &Path, wind: &WindChoice, coverage: Option<Coverage>, ou
     let propagator = setup.propagator(setup.method)?;
     let accuracy = AccuracyCheck::measure(&setup, &propagator, &plane, profile.source.clone()).verdict(&setup, allow)?;
     warn_accuracy(&setup, &accuracy);
-    let values = response(&propagator, &plane);
+    let values = propagator.response(&plane);
     if let Some(k) = values.iter().position(|v| !v.is_finite()) {
         let p = setup.model.p();
         return Err(Error::Check(format!(

@@ -5,16 +5,6 @@ use std::path::Path;
 use crate::config::Setup;
 use crate::error::Result;
 use crate::io::{write_parquet, Column, Provenance};
-use crate::propagate::{PlaneWind, Propagator};
-
-/// The time history of every output for one wind, (K+1)×p row-major.
-pub fn response(propagator: &Propagator, wind: &PlaneWind) -> Vec<f64> {
-    let mut w = vec![0.0; propagator.times() * propagator.m];
-    propagator.sample_wind(wind, &mut w);
-    let mut out = vec![0.0; propagator.times() * propagator.p];
-    propagator.run(&w, &mut out);
-    out
-}
 
 /// Write a response in long form: `time_s, quantity, station_m, value, unit`, grouped by
 /// output (quantity and station) and ordered by time inside each.

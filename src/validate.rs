@@ -8,7 +8,6 @@ use crate::config::Setup;
 use crate::error::Result;
 use crate::propagate::{Method, PlaneWind};
 use crate::reference::{self, Tolerance};
-use crate::simulate::response;
 
 /// Differences of one output for one method.
 #[derive(Debug, Clone, serde::Serialize)]
@@ -83,10 +82,10 @@ pub fn compare(setup: &Setup, method: Method, values: &[f64], reference: &[f64])
 pub fn validate(setup: &Setup, wind: &PlaneWind) -> Result<(Vec<f64>, Vec<MethodReport>)> {
     let configured = setup.propagator(setup.method)?;
     let reference = reference::solve(&setup.model, &setup.grid, &setup.z0, wind, Tolerance::default());
-    let mut reports = vec![compare(setup, setup.method, &response(&configured, wind), &reference)];
+    let mut reports = vec![compare(setup, setup.method, &configured.response(wind), &reference)];
     for method in Method::ALL.into_iter().filter(|&m| m != setup.method) {
         reports.push(match setup.propagator(method) {
-            Ok(propagator) => compare(setup, method, &response(&propagator, wind), &reference),
+            Ok(propagator) => compare(setup, method, &propagator.response(wind), &reference),
             Err(e) => MethodReport { method: method.name(), outputs: Vec::new(), unavailable: Some(e.to_string()) },
         });
     }

@@ -598,6 +598,16 @@ impl Propagator {
             std::mem::swap(&mut z, &mut next);
         }
     }
+
+    /// The time history of every output for one wind, (K+1)×p row-major: [`Self::run`] on
+    /// the wind sampled at the output times.
+    pub fn response(&self, wind: &PlaneWind) -> Vec<f64> {
+        let mut w = vec![0.0; self.times() * self.m];
+        self.sample_wind(wind, &mut w);
+        let mut out = vec![0.0; self.times() * self.p];
+        self.run(&w, &mut out);
+        out
+    }
 }
 
 #[cfg(test)]

@@ -151,7 +151,7 @@ fn ramp_through_the_profile_path() {
     )
     .unwrap();
     let wind = plane_wind(&setup.model, &setup.grid, &profile, Coverage::Error).unwrap();
-    let values = windload::simulate::response(&setup.propagator(Method::Mean).unwrap(), &wind);
+    let values = setup.propagator(Method::Mean).unwrap().response(&wind);
     let exact: Vec<f64> = times().iter().map(|&t| (sys.ramp)(t)).collect();
     let e = relative_error(&values, &exact);
     assert!(e < 1e-10, "ramp through the profile: {e:e}");
@@ -204,7 +204,7 @@ fn oscillator_error(propagator: &str) -> windload::Result<f64> {
     let wind = plane_wind(&setup.model, &setup.grid, &profile, Coverage::Error).unwrap();
     let reference =
         windload::reference::solve(&setup.model, &setup.grid, &setup.z0, &wind, windload::reference::Tolerance::default());
-    let values = windload::simulate::response(&setup.propagator(setup.method)?, &wind);
+    let values = setup.propagator(setup.method)?.response(&wind);
     Ok(windload::validate::compare(&setup, setup.method, &values, &reference).worst())
 }
 

@@ -11,7 +11,6 @@
 use crate::common::reference_vehicle;
 use windload::wind::{plane_wind, Coverage, Profile};
 use windload::reference::{solve, Tolerance};
-use windload::simulate::response;
 use windload::validate::compare;
 
 fn slope(points: &[(f64, f64)]) -> f64 {
@@ -38,7 +37,7 @@ fn errors(method_body: &str, taus: &[f64]) -> Vec<(f64, f64)> {
             let wind = plane_wind(&setup.model, &setup.grid, &profile, Coverage::Error).unwrap();
             let r = reference
                 .get_or_insert_with(|| solve(&setup.model, &setup.grid, &setup.z0, &wind, Tolerance::default()));
-            let values = response(&setup.propagator(setup.method).unwrap(), &wind);
+            let values = setup.propagator(setup.method).unwrap().response(&wind);
             let err = compare(&setup, setup.method, &values, r).worst();
             println!("{method_body:<32} tau {tau:>4} s  error {err:.3e}");
             (tau, err)

@@ -203,7 +203,7 @@ fn the_lane_kernel_gives_the_single_wind_peaks_bit_for_bit() {
     for k in 0..41u64 {
         let member = ensemble.member(k).unwrap();
         let wind = windload::wind::plane_wind(&setup.model, &setup.grid, &member.profile, ensemble.coverage()).unwrap();
-        let values = windload::simulate::response(&prop, &wind);
+        let values = prop.response(&wind);
         for (j, o) in setup.model.outputs.iter().enumerate() {
             let series: Vec<f64> = values.iter().skip(j).step_by(p).copied().collect();
             // First step of the largest and of the smallest value.
