@@ -30,7 +30,7 @@
 //! from the config.
 
 use crate::error::{Error, Result};
-use crate::table::LinearTable;
+use crate::table::linear::LinearTable;
 
 use super::checks::{finite, non_negative, positive};
 use super::gust::{Gust, GustShape};
@@ -270,7 +270,7 @@ impl DesignModel {
 mod tests {
     use super::*;
     use crate::wind::grid::AltitudeGrid;
-    use crate::wind::Plane;
+    use crate::vehicle::Plane;
 
     fn model() -> DesignModel {
         DesignProfile::default().validate("winds.sources[0].design").unwrap()

@@ -23,7 +23,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use crate::error::{Error, Result};
-use crate::table::{check_increasing, Table};
+use crate::table::read::{check_increasing, Table};
 
 use super::profile::{Components, Profile};
 
@@ -191,7 +191,7 @@ fn parse(path: &Path, text: &str, expected: Option<Layout>) -> Result<Profile> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::wind::Plane;
+    use crate::vehicle::Plane;
 
     fn p() -> &'static Path {
         Path::new("w.csv")
