@@ -94,9 +94,9 @@ use arrow_array::{Array, Float64Array, RecordBatch, StringArray, UInt64Array};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use serde::Serialize;
 
-use crate::batch::outputs::percentile_name;
 use crate::error::{Error, Result};
 use crate::reduce::{interval_indices, percentile_sorted};
+use crate::schema::percentile_name;
 
 /// A Parquet file read whole: schema metadata, column names and record batches.
 struct Table {

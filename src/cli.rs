@@ -15,6 +15,7 @@ use crate::config::{ConfigSource, Setup};
 use crate::error::{Error, Result};
 use crate::io::Provenance;
 use crate::profiles::{export_ensemble, import_sounding};
+use crate::schema::percentile_name;
 use crate::simulate::{plane_wind, response, write_history};
 use crate::validate::validate as run_validation;
 use crate::wind::{Coverage, Profile};
@@ -516,7 +517,7 @@ fn print_summary(
 ) {
     let qs = &engine.settings.percentiles;
     let top = qs.len() - 1;
-    let name = outputs::percentile_name(qs[top]);
+    let name = percentile_name(qs[top]);
     let conf = (engine.settings.confidence * 100.0).round();
     outln!(
         "windload run: {} winds ({failed} failed), seed {}, {:.2} s, {:.0} winds/s",

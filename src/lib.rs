@@ -22,5 +22,6 @@ pub mod accuracy;
 pub mod vehicle;
 pub mod cli;
 pub mod reduce;
+pub mod schema;
 pub mod batch;
 pub mod check;

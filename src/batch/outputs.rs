@@ -8,16 +8,10 @@ use crate::accuracy::AccuracyCheck;
 use crate::error::Result;
 use crate::io::{Column, Provenance, write_parquet, write_parquet_batches};
 use crate::reduce::{lower_bound_index, min_n_for_bound, percentile_sorted, sort_total, upper_bound_index};
-
-/// Column name of a percentile: 0.99865 → `p99_865`.
-pub fn percentile_name(q: f64) -> String {
-    let text = format!("{:.6}", q * 100.0);
-    let text = text.trim_end_matches('0').trim_end_matches('.');
-    format!("p{}", text.replace('.', "_"))
-}
-
-/// "max" or "min", the two extremes every statistic is given for.
-const EXTREMES: [&str; 2] = ["max", "min"];
+use crate::schema::{
+    Extreme, RANK_ERROR_UNIT, STATUS_FAILED, STATUS_OK, UNIT_OF_ROW, bound_min_n_name, bound_name, column,
+    percentile_name,
+};
 
 /// Design loads of one output and extreme.
 #[derive(Debug, Clone, serde::Serialize)]
@@ -29,7 +23,7 @@ pub struct DesignLoad {
     /// Unit.
     pub unit: String,
     /// `max` (upper tail of the peak maxima) or `min` (lower tail of the peak minima).
-    pub extreme: &'static str,
+    pub extreme: Extreme,
     /// Winds that count (failed winds excluded).
     pub winds: u64,
     /// Per percentile: value, one-sided bound at the run's confidence (upper for `max`,
@@ -59,7 +53,7 @@ pub fn design_loads(engine: &Engine, result: &RunResult) -> Vec<DesignLoad> {
     }
     sorted.par_iter_mut().for_each(|v| sort_total(v));
     for (j, o) in engine.setup.model.outputs.iter().enumerate() {
-        for (x, &extreme) in EXTREMES.iter().enumerate() {
+        for (x, extreme) in Extreme::BOTH.into_iter().enumerate() {
             let v = &sorted[2 * j + x];
             let n = v.len();
             let percentiles = engine
@@ -71,11 +65,12 @@ pub fn design_loads(engine: &Engine, result: &RunResult) -> Vec<DesignLoad> {
                     if n == 0 {
                         return (f64::NAN, None, need);
                     }
-                    if x == 0 {
-                        (percentile_sorted(v, q), upper_bound_index(n, q, conf).map(|i| v[i]), need)
-                    } else {
-                        (percentile_sorted(v, 1.0 - q), lower_bound_index(n, 1.0 - q, conf).map(|i| v[i]), need)
-                    }
+                    let level = extreme.level(q);
+                    let bound = match extreme {
+                        Extreme::Max => upper_bound_index(n, level, conf),
+                        Extreme::Min => lower_bound_index(n, level, conf),
+                    };
+                    (percentile_sorted(v, level), bound.map(|i| v[i]), need)
                 })
                 .collect();
             out.push(DesignLoad {
@@ -130,17 +125,20 @@ fn peak_columns(engine: &Engine, outcome: &BlockOutcome) -> Vec<Column> {
     let value =
         |f: &dyn Fn(usize, usize) -> f64| -> Vec<Option<f64>> { rows().map(|(w, j)| ok(w).then(|| f(w, j))).collect() };
     vec![
-        Column::u64("wind_index", "", rows().map(|(w, _)| first + w as u64).collect()),
-        Column::utf8_from("source", rows().map(|(w, _)| engine.ensemble.source_label(outcome.sources[w] as usize))),
-        Column::utf8_from("status", rows().map(|(w, _)| if ok(w) { "ok" } else { "failed" })),
-        Column::utf8_opt_from("failure", rows().map(|(w, _)| failure[w])),
-        Column::utf8_from("quantity", rows().map(|(_, j)| outputs[j].quantity.as_str())),
-        Column::f64_opt("station_m", "m", rows().map(|(_, j)| outputs[j].station_m).collect()),
-        Column::utf8_from("unit", rows().map(|(_, j)| outputs[j].unit.as_str())),
-        Column::f64_opt("max", "see column `unit`", value(&|w, j| peak(w, j).max)),
-        Column::f64_opt("max_time_s", "s", value(&|w, j| grid.time(peak(w, j).max_step))),
-        Column::f64_opt("min", "see column `unit`", value(&|w, j| peak(w, j).min)),
-        Column::f64_opt("min_time_s", "s", value(&|w, j| grid.time(peak(w, j).min_step))),
+        Column::u64(column::WIND_INDEX, "", rows().map(|(w, _)| first + w as u64).collect()),
+        Column::utf8_from(
+            column::SOURCE,
+            rows().map(|(w, _)| engine.ensemble.source_label(outcome.sources[w] as usize)),
+        ),
+        Column::utf8_from(column::STATUS, rows().map(|(w, _)| if ok(w) { STATUS_OK } else { STATUS_FAILED })),
+        Column::utf8_opt_from(column::FAILURE, rows().map(|(w, _)| failure[w])),
+        Column::utf8_from(column::QUANTITY, rows().map(|(_, j)| outputs[j].quantity.as_str())),
+        Column::f64_opt(column::STATION_M, "m", rows().map(|(_, j)| outputs[j].station_m).collect()),
+        Column::utf8_from(column::UNIT, rows().map(|(_, j)| outputs[j].unit.as_str())),
+        Column::f64_opt(column::MAX, UNIT_OF_ROW, value(&|w, j| peak(w, j).max)),
+        Column::f64_opt(column::MAX_TIME_S, "s", value(&|w, j| grid.time(peak(w, j).max_step))),
+        Column::f64_opt(column::MIN, UNIT_OF_ROW, value(&|w, j| peak(w, j).min)),
+        Column::f64_opt(column::MIN_TIME_S, "s", value(&|w, j| grid.time(peak(w, j).min_step))),
     ]
 }
 
@@ -156,18 +154,18 @@ impl RowKeys {
     fn new() -> RowKeys {
         RowKeys { quantity: Vec::new(), station: Vec::new(), unit: Vec::new(), extreme: Vec::new() }
     }
-    fn push(&mut self, o: &crate::vehicle::OutputSpec, extreme: &str) {
+    fn push(&mut self, o: &crate::vehicle::OutputSpec, extreme: Extreme) {
         self.quantity.push(o.quantity.clone());
         self.station.push(o.station_m);
         self.unit.push(o.unit.clone());
-        self.extreme.push(extreme.to_string());
+        self.extreme.push(extreme.name().to_string());
     }
     fn columns(self) -> Vec<Column> {
         vec![
-            Column::utf8("quantity", self.quantity),
-            Column::f64_opt("station_m", "m", self.station),
-            Column::utf8("unit", self.unit),
-            Column::utf8("extreme", self.extreme),
+            Column::utf8(column::QUANTITY, self.quantity),
+            Column::f64_opt(column::STATION_M, "m", self.station),
+            Column::utf8(column::UNIT, self.unit),
+            Column::utf8(column::EXTREME, self.extreme),
         ]
     }
 }
@@ -191,13 +189,11 @@ pub fn write_design_loads(path: &Path, engine: &Engine, loads: &[DesignLoad], pr
         }
     }
     let mut columns = keys.columns();
-    columns.push(Column::u64("n_winds", "", winds));
-    let unit = "see column `unit`";
+    columns.push(Column::u64(column::N_WINDS, "", winds));
     for (k, &q) in qs.iter().enumerate() {
-        let name = percentile_name(q);
-        columns.push(Column::f64(&name, unit, std::mem::take(&mut values[k])));
-        columns.push(Column::f64_opt(&format!("{name}_bound"), unit, std::mem::take(&mut bounds[k])));
-        columns.push(Column::u64(&format!("{name}_bound_min_n"), "", std::mem::take(&mut needs[k])));
+        columns.push(Column::f64(&percentile_name(q), UNIT_OF_ROW, std::mem::take(&mut values[k])));
+        columns.push(Column::f64_opt(&bound_name(q), UNIT_OF_ROW, std::mem::take(&mut bounds[k])));
+        columns.push(Column::u64(&bound_min_n_name(q), "", std::mem::take(&mut needs[k])));
     }
     write_parquet(path, columns, prov)
 }
@@ -215,7 +211,7 @@ pub fn write_envelopes(path: &Path, engine: &Engine, result: &RunResult, prov: &
     let mut pct = vec![Vec::new(); qs.len()];
     for (e, &j) in engine.settings.envelope_outputs.iter().enumerate() {
         for w in 0..engine.windows {
-            for (x, &extreme) in EXTREMES.iter().enumerate() {
+            for (x, extreme) in Extreme::BOTH.into_iter().enumerate() {
                 let cell = (w * engine.settings.envelope_outputs.len() + e) * 2 + x;
                 keys.push(&engine.setup.model.outputs[j], extreme);
                 start.push(grid.time(w * steps));
@@ -256,33 +252,19 @@ pub fn write_envelopes(path: &Path, engine: &Engine, result: &RunResult, prov: &
             }
         }
     }
-    let unit = "see column `unit`";
     let mut columns = keys.columns();
     columns.extend([
-        Column::f64("window_start_s", "s", start),
-        Column::f64("window_end_s", "s", end),
-        Column::u64("n_winds", "", winds),
-        Column::f64("min", unit, min),
-        Column::f64("max", unit, max),
-        Column::f64("mean", unit, mean),
-        Column::f64("std", unit, std),
+        Column::f64(column::WINDOW_START_S, "s", start),
+        Column::f64(column::WINDOW_END_S, "s", end),
+        Column::u64(column::N_WINDS, "", winds),
+        Column::f64(column::MIN, UNIT_OF_ROW, min),
+        Column::f64(column::MAX, UNIT_OF_ROW, max),
+        Column::f64(column::MEAN, UNIT_OF_ROW, mean),
+        Column::f64(column::STD, UNIT_OF_ROW, std),
     ]);
     for (k, &q) in qs.iter().enumerate() {
-        columns.push(Column::f64(&percentile_name(q), unit, std::mem::take(&mut pct[k])));
+        columns.push(Column::f64(&percentile_name(q), UNIT_OF_ROW, std::mem::take(&mut pct[k])));
     }
-    columns.push(Column::f64("rank_error", "fraction of n_winds", rank_error));
+    columns.push(Column::f64(column::RANK_ERROR, RANK_ERROR_UNIT, rank_error));
     write_parquet(path, columns, prov)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn percentile_names() {
-        assert_eq!(percentile_name(0.5), "p50");
-        assert_eq!(percentile_name(0.99865), "p99_865");
-        assert_eq!(percentile_name(0.999), "p99_9");
-        assert_eq!(percentile_name(0.9), "p90");
-    }
 }
