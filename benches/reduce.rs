@@ -5,7 +5,7 @@ use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
-use windload::batch::envelope::{CellLayout, PILOT_WINDS, PendingBins, levels};
+use windload::reduce::envelope::{CellLayout, PILOT_WINDS, PendingBins, levels};
 
 fn reduce(c: &mut Criterion) {
     let percentiles = [0.5, 0.9, 0.95, 0.99, 0.99865];

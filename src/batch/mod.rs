@@ -1,7 +1,6 @@
 //! The batch engine: plan the ensemble, run its blocks on a worker pool through the one
 //! precomputed propagator, reduce, write.
 
-pub mod envelope;
 pub mod plan;
 pub mod run;
 pub mod outputs;

@@ -2,11 +2,11 @@
 
 use std::path::Path;
 
-use super::envelope::levels;
 use super::run::{BlockOutcome, Engine, EnvelopeData, RunResult};
 use crate::accuracy::AccuracyCheck;
 use crate::error::Result;
 use crate::io::{Column, Provenance, write_parquet, write_parquet_batches};
+use crate::reduce::envelope::levels;
 use crate::reduce::{lower_bound_index, min_n_for_bound, percentile_sorted, sort_total, upper_bound_index};
 use crate::schema::{
     Extreme, RANK_ERROR_UNIT, STATUS_FAILED, STATUS_OK, UNIT_OF_ROW, bound_min_n_name, bound_name, column,

@@ -33,11 +33,11 @@ use std::path::Path;
 
 use std::sync::Arc;
 
-use super::envelope::CellLayout;
 use super::run::{BlockOutcome, Engine, RunState, Timing};
 use crate::error::{Error, Result};
 use crate::io::write_atomic;
 use crate::propagate::Peak;
+use crate::reduce::envelope::CellLayout;
 
 const MAGIC: &[u8] = b"WINDLOAD-PARTIAL\n";
 const LAYOUT_MAGIC: &[u8] = b"WINDLOAD-LAYOUT\n";

@@ -7,12 +7,12 @@ use std::time::Instant;
 use multiversion::multiversion;
 use rayon::prelude::*;
 
-use super::envelope::{CellLayout, EnvelopeCounts, PILOT_WINDS, PendingBins};
 use super::plan::Blocks;
 use crate::config::{RunSettings, Setup};
 use crate::accuracy::AccuracyCheck;
 use crate::error::{Error, Result};
 use crate::propagate::{GROUPS, GridSampling, LANES, LaneBuffers, Peak, Propagator, window_count};
+use crate::reduce::envelope::{CellLayout, EnvelopeCounts, PILOT_WINDS, PendingBins};
 use crate::simulate::plane_wind;
 use crate::wind::Ensemble;
 use crate::wind::PlaneWind;
@@ -550,7 +550,7 @@ impl<'a> Engine<'a> {
     ///
     /// An ensemble no larger than the pilot keeps every cell value and its envelope
     /// statistics are exact; a larger one runs the pilot first, then counts values in the
-    /// brackets the pilot gives (see [`super::envelope`]).
+    /// brackets the pilot gives (see [`crate::reduce::envelope`]).
     pub fn run(&self, threads: &rayon::ThreadPool, progress: &(dyn Fn(u64) + Sync)) -> RunResult {
         let start = Instant::now();
         let layout = self.layout(threads);

@@ -12,13 +12,13 @@ use std::ops::Range;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use super::envelope::CellLayout;
 use crate::accuracy::AccuracyCheck;
 use super::partial::{self, Identity};
 use super::run::{Engine, RunState};
 use crate::config::{ConfigSource, Setup};
 use crate::error::{Error, Result};
 use crate::io::write_atomic;
+use crate::reduce::envelope::CellLayout;
 
 /// `plan.json`.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]

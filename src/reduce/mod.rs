@@ -9,9 +9,11 @@
 //!   [`lower_bound_index`], [`min_n_for_bound`]) is that of Hanson and Beard, "Applying
 //!   Monte Carlo Simulation to Launch Vehicle Design and Requirements Analysis",
 //!   NASA/TP-2010-216447 (2010).
-//! * Envelopes over time, which cannot keep every value, are in [`crate::batch::envelope`].
+//! * **Envelopes** over time, which cannot keep every value, are counted by a sketch:
+//!   [`envelope`].
 
 pub mod confidence;
+pub mod envelope;
 pub mod percentile;
 
 pub use confidence::{interval_indices, lower_bound_index, min_n_for_bound, min_n_for_rank, upper_bound_index};

@@ -155,7 +155,7 @@ fn envelope_percentiles_match_exact_sorting_within_the_rank_error() {
     let mut worst: f64 = 0.0;
     for (cell, sorted) in values.iter().enumerate() {
         assert_eq!(sorted.len() as u64, n);
-        let levels = windload::batch::envelope::levels(percentiles, cell % 2 == 1);
+        let levels = windload::reduce::envelope::levels(percentiles, cell % 2 == 1);
         let range = [sorted[0], sorted[sorted.len() - 1]];
         for (&q, &(v, bound)) in levels.iter().zip(&layout.quantiles(cell, counts, n, range, &levels)) {
             let rank = q * (n as f64 - 1.0);

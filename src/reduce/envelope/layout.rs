@@ -1,0 +1,215 @@
+//! Where each cell counts its values: the edges, brackets, exact-tail sizes and floors
+//! fixed from the pilot (the module documentation of [`super`] explains the choices),
+//! laid out in flat arrays shared read-only by every worker.
+
+use super::tails::Tail;
+use super::{BIG_ATOM, EnvelopeCounts, SUB_BINS, TAIL_MAX, levels, tail_size};
+use crate::reduce::percentile::sort_total;
+
+/// Most brackets a cell is cut into when atoms are taken out: the most for which
+/// [`super::counting`] keeps its counts per bracket end in registers.
+const MAX_BRACKETS: usize = 6;
+
+/// Where each cell counts its values, fixed from the pilot for an ensemble of `winds`.
+/// Flat arrays, so that pushing touches few cache lines.
+///
+/// Cell c's edges are `edges[first_edge[c] .. first_edge[c + 1]]`, strictly increasing
+/// from −∞ to +∞. Each edge but the last starts a spacing `[edges[g], edges[g + 1])`
+/// whose values are counted from `edge_counter[g]` up to the next edge's counter: in one
+/// bin (the gaps below, between and above the brackets, and atoms) or in [`SUB_BINS`]
+/// equal bins (inside a bracket). The last edge's counter is the cell's end. With the
+/// infinite edges every value has a spacing, so pushing needs no branch on its value.
+/// The cell's brackets, `brackets[first_bracket[c] .. first_bracket[c + 1]]`, are its
+/// first and last edge (numbered inside the cell): values from the last edge on are in
+/// the gap after the bracket. A bracket may be a single edge (none of its values inside:
+/// it only ends the gap before it), as around a big atom taken out of a bracket.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CellLayout {
+    /// Ensemble size the layout was made for.
+    pub winds: u64,
+    /// Edges of all cells.
+    pub edges: Vec<f64>,
+    /// First edge of each cell, and the end (`cells + 1` entries).
+    pub first_edge: Vec<u32>,
+    /// First counter of the spacing each edge starts.
+    pub edge_counter: Vec<u32>,
+    /// First and last edge of every bracket, numbered from its cell's first edge.
+    pub brackets: Vec<[u32; 2]>,
+    /// First bracket of each cell, and the end (`cells + 1` entries).
+    pub first_bracket: Vec<u32>,
+    /// Exact tail size per cell (0: none).
+    pub tail: Vec<u32>,
+    /// Per cell, the edge (numbered inside the cell) of the tail's floor: maxima keep
+    /// values at or above it (the −∞ edge: all), minima values below it (+∞: all).
+    pub tail_floor: Vec<u32>,
+    /// Shift of each cell's moment sums (the pilot mean).
+    pub shift: Vec<f64>,
+}
+
+/// One cell's layout before it is laid out with the others: shift, tail size, and its
+/// finite edges with whether the spacing each starts is cut into bins, and its brackets
+/// (first and last of those edges).
+struct CellPlan {
+    shift: f64,
+    tail: u32,
+    tail_floor: u32,
+    edges: Vec<(f64, bool)>,
+    brackets: Vec<[u32; 2]>,
+}
+
+impl CellLayout {
+    /// Layout from the pilot values of every cell (`pilot[cell]`, sorted in place); odd
+    /// cells are minima.
+    pub fn from_pilot(pilot: &mut [Vec<f64>], percentiles: &[f64], winds: u64) -> CellLayout {
+        use rayon::prelude::*;
+        // Each cell's brackets on its own (in parallel: sorting the pilot is most of it),
+        // then laid out one after the other.
+        let plans: Vec<CellPlan> = pilot
+            .par_iter_mut()
+            .enumerate()
+            .map(|(cell, values)| Self::cell_plan(values, percentiles, winds, cell % 2 == 1))
+            .collect();
+        let cells = plans.len();
+        let mut layout = CellLayout {
+            winds,
+            edges: Vec::new(),
+            first_edge: Vec::with_capacity(cells + 1),
+            edge_counter: Vec::new(),
+            brackets: Vec::new(),
+            first_bracket: Vec::with_capacity(cells + 1),
+            tail: Vec::with_capacity(cells),
+            tail_floor: Vec::with_capacity(cells),
+            shift: Vec::with_capacity(cells),
+        };
+        let mut counter = 0u32;
+        for plan in plans {
+            layout.shift.push(plan.shift);
+            layout.tail.push(plan.tail);
+            layout.tail_floor.push(plan.tail_floor);
+            layout.first_edge.push(layout.edges.len() as u32);
+            layout.first_bracket.push(layout.brackets.len() as u32);
+            // Edges are numbered after the −∞ one.
+            layout.brackets.extend(plan.brackets.iter().map(|&[a, b]| [a + 1, b + 1]));
+            let gap_below = std::iter::once((f64::NEG_INFINITY, false));
+            for (edge, binned) in gap_below.chain(plan.edges) {
+                layout.edges.push(edge);
+                layout.edge_counter.push(counter);
+                counter += if binned { SUB_BINS as u32 } else { 1 };
+            }
+            layout.edges.push(f64::INFINITY);
+            layout.edge_counter.push(counter);
+        }
+        layout.first_edge.push(layout.edges.len() as u32);
+        layout.first_bracket.push(layout.brackets.len() as u32);
+        layout
+    }
+
+    /// One cell's layout from its pilot values (sorted in place).
+    fn cell_plan(values: &mut [f64], percentiles: &[f64], winds: u64, is_min: bool) -> CellPlan {
+        sort_total(values);
+        let n = values.len();
+        let shift = values.iter().sum::<f64>() / n as f64;
+        let mut tail = 0;
+        // Intervals in probability, joined where they overlap.
+        let mut intervals: Vec<(f64, f64)> = Vec::new();
+        for q in levels(percentiles, is_min) {
+            let k = tail_size(q, winds, is_min);
+            if k <= TAIL_MAX {
+                tail = tail.max(k as u32);
+                continue;
+            }
+            let half = 4.0 * (q * (1.0 - q) / n as f64).sqrt() + 2.0 / n as f64;
+            let (a, b) = (q - half, q + half);
+            match intervals.last_mut() {
+                Some(last) if a <= last.1 => last.1 = b,
+                _ => intervals.push((a, b)),
+            }
+        }
+        let mut edges: Vec<(f64, bool)> = Vec::new();
+        let mut brackets = Vec::new();
+        let last = (n - 1) as f64;
+        let held = |v: f64| values.partition_point(|&x| x <= v) - values.partition_point(|&x| x < v);
+        // Each big atom taken out of a bracket adds one.
+        let mut splits = MAX_BRACKETS.saturating_sub(intervals.len());
+        for (a, b) in intervals {
+            let mut start = edges.len();
+            let from = (a.max(0.0) * last).floor() as usize;
+            let to = (b.min(1.0) * last).ceil() as usize;
+            for &v in &values[from..=to] {
+                match edges.last_mut() {
+                    Some(e) if v < e.0 => {}
+                    // A repeated pilot value: the spacing it starts holds it alone.
+                    Some(e) if v == e.0 => {
+                        e.1 = false;
+                        let atom = edges.len() - 1;
+                        edges.push((v.next_up(), true));
+                        // A big one ends its bracket, which goes on after it.
+                        if atom >= start && splits > 0 && held(v) >= BIG_ATOM {
+                            brackets.push([start as u32, atom as u32]);
+                            start = atom + 1;
+                            splits -= 1;
+                        }
+                    }
+                    _ => edges.push((v, true)),
+                }
+            }
+            // The spacing after a bracket is a gap.
+            if edges.len() > start {
+                edges.last_mut().expect("a new edge").1 = false;
+                brackets.push([start as u32, (edges.len() - 1) as u32]);
+            }
+        }
+        let tail_floor = Self::tail_floor(values, &edges, tail, winds, is_min);
+        CellPlan { shift, tail, tail_floor, edges, brackets }
+    }
+
+    /// The floor of a tail of `k` values in an ensemble of `winds` (see the module's
+    /// doc), from the sorted pilot `values` and the cell's finite `edges`: the edge
+    /// nearest the chosen pilot value on the side that keeps more (numbered with the
+    /// infinite edges, as in [`CellLayout`]).
+    fn tail_floor(values: &[f64], edges: &[(f64, bool)], k: u32, winds: u64, is_min: bool) -> u32 {
+        let n = values.len();
+        let all = if is_min { edges.len() as u32 + 1 } else { 0 };
+        // Pilot values expected beyond the tail's least extreme value.
+        let expected = n as f64 * k as f64 / winds as f64;
+        let beyond = (4.0 * expected).ceil() as usize + 16;
+        if k == 0 || beyond >= n {
+            return all;
+        }
+        if is_min {
+            // The first edge above the pilot's `beyond`-th smallest value.
+            let v = values[beyond - 1];
+            edges.partition_point(|e| e.0 <= v) as u32 + 1
+        } else {
+            // The last edge at or below its `beyond`-th largest.
+            let v = values[n - beyond];
+            edges.partition_point(|e| e.0 <= v) as u32
+        }
+    }
+
+    /// Number of counters.
+    pub fn counters(&self) -> usize {
+        self.edge_counter.last().map_or(0, |&c| c as usize)
+    }
+
+    /// Empty counters and tails for this layout.
+    pub fn empty(&self) -> EnvelopeCounts {
+        EnvelopeCounts { counts: vec![0; self.counters()], tails: self.empty_tails() }
+    }
+
+    /// Empty tails for this layout.
+    pub fn empty_tails(&self) -> Vec<Tail> {
+        (0..self.tail.len()).map(|cell| Tail::new(cell % 2 == 1, self.floor_value(cell))).collect()
+    }
+
+    /// The cell's first counter: bins are numbered from it (they fit 16 bits, see
+    /// [`Self::from_pilot`]).
+    pub(super) fn first_counter(&self, cell: usize) -> usize {
+        self.edge_counter[self.first_edge[cell] as usize] as usize
+    }
+
+    /// The value of the tail floor of `cell`.
+    fn floor_value(&self, cell: usize) -> f64 {
+        self.edges[(self.first_edge[cell] + self.tail_floor[cell]) as usize]
+    }
+}

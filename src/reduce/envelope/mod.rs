@@ -1,0 +1,285 @@
+//! Envelopes over time: statistics across the ensemble of each wind's maximum and minimum
+//! inside each time window, per output ("cell" = output × window × {max, min}).
+//!
+//! Memory must not grow with N × windows, so values are not stored. Instead:
+//!
+//! - **Pilot.** [`PILOT_WINDS`] winds spread evenly over the ensemble's indices are
+//!   simulated first and their cell values kept. If the ensemble is no larger, all of it is
+//!   the pilot and every statistic is exact.
+//! - **Exact tails.** A percentile whose rank lies within [`TAIL_MAX`] values of the
+//!   sample's end (P99.865 of maxima for N up to about 370,000; for minima the lower tail)
+//!   is exact: each cell keeps its largest (maxima) or smallest (minima) values. Only
+//!   values beyond a floor are candidates: a pilot value (one of the cell's edges) with
+//!   four times the pilot values beyond it that the tail needs, and 16 more, so that many
+//!   times the tail's values lie beyond it (a shard keeps a few dozen values per cell
+//!   instead of the whole tail size). Whether enough did is known from the counters (the
+//!   floor is an edge); a level the values beyond the floor do not reach, which no
+//!   realistic pilot leaves, is read from the bins like the others, with its rank error.
+//! - **Brackets.** For the other percentiles q (for minima the lower tail 1 − q), the
+//!   pilot gives a bracket around the q-quantile, wide enough (±(4σ + 2/P) in probability,
+//!   σ = √(q(1−q)/P)) that the true quantile falls inside it. Overlapping brackets are
+//!   joined. The pilot values inside a bracket are its edges, and each spacing between two
+//!   of them is cut into [`SUB_BINS`] equal bins. Bins therefore follow the distribution:
+//!   each holds about 1/(P·[`SUB_BINS`]) of the sample wherever the density is, also in a
+//!   narrow spike of nearly equal values. A value the pilot holds more than once (an atom,
+//!   such as an exactly zero response) gets a bin of its own. The main pass counts values
+//!   per bin and per gap below, between and above the brackets. An atom holding at least
+//!   [`BIG_ATOM`] pilot values (in windows that most winds leave unloaded, the zero
+//!   response of every wind that is calm there) is taken out of its bracket, which ends at
+//!   it and goes on after it: its values are then counted like a gap's, from the
+//!   comparisons with the bracket ends, instead of searched one by one.
+//! - **Query.** The percentile at numpy's rank r = q(N−1) is read from the cumulative
+//!   counts and placed inside its bin (clipped to the cell's min and max) by rank. The
+//!   true order statistic lies in the same bin, so the rank error is at most that bin's
+//!   count, which is reported with every row (`rank_error`, as a fraction of N; zero where
+//!   exact, and where every value of the bin is the same number). Tests against exact
+//!   sorting keep it below 0.001 at N = 20,000.
+//! - **Determinism.** Counts are integers and tails keep the same multiset of values
+//!   whatever the order of pushes and merges, so both merge the same in any order.
+//!   Mean and standard deviation come from sums of `x − shift` and `(x − shift)²`
+//!   (shift = the pilot mean, for accuracy) per block, added in an order fixed by each
+//!   value's place in the block, and merged in block order.
+
+mod counting;
+mod held;
+mod layout;
+mod quantiles;
+mod tails;
+
+pub use held::PendingBins;
+pub use layout::CellLayout;
+pub use tails::Tail;
+
+/// Winds in the pilot.
+pub const PILOT_WINDS: u64 = 2048;
+/// Bins per spacing between two consecutive pilot values inside a bracket.
+pub const SUB_BINS: usize = 8;
+/// Largest tail (values from the sample's end) kept exactly per cell.
+pub const TAIL_MAX: u64 = 512;
+/// Pilot values an atom must hold to be taken out of its bracket: it saves a search for
+/// each of its values, and costs two more bracket ends to compare every value with.
+pub const BIG_ATOM: usize = PILOT_WINDS as usize / 16;
+
+/// Levels (probabilities) whose quantiles a cell needs: q for maxima, 1 − q for minima.
+pub fn levels(percentiles: &[f64], is_min: bool) -> Vec<f64> {
+    let mut l: Vec<f64> = percentiles.iter().map(|&q| if is_min { 1.0 - q } else { q }).collect();
+    l.sort_by(f64::total_cmp);
+    l
+}
+
+/// Values a tail must hold for level q to be exact in a sample of n: the order
+/// statistics around rank q(n−1), counted from the cell's own end.
+fn tail_size(q: f64, n: u64, is_min: bool) -> u64 {
+    let rank = q * (n as f64 - 1.0);
+    let from_end = if is_min { rank.ceil() } else { (n as f64 - 1.0) - rank.floor() };
+    from_end as u64 + 1
+}
+
+/// Counters and tails of some winds, mergeable in any order.
+#[derive(Debug, Clone)]
+pub struct EnvelopeCounts {
+    /// Flat counters (see [`CellLayout::push`]).
+    pub counts: Vec<u32>,
+    /// Exact tails per cell.
+    pub tails: Vec<Tail>,
+}
+
+impl EnvelopeCounts {
+    /// Back to no winds, keeping the allocations.
+    pub fn clear(&mut self) {
+        self.counts.fill(0);
+        for tail in &mut self.tails {
+            tail.clear();
+        }
+    }
+
+    /// Add `other`'s counts and tails, in sections side by side on the current pool.
+    pub fn merge(&mut self, other: &EnvelopeCounts, layout: &CellLayout) {
+        use rayon::prelude::*;
+        const SECTION: usize = 1 << 16;
+        self.counts.par_chunks_mut(SECTION).zip(other.counts.par_chunks(SECTION)).for_each(|(a, b)| {
+            for (a, b) in a.iter_mut().zip(b) {
+                *a += b;
+            }
+        });
+        self.tails.par_iter_mut().zip(&other.tails).enumerate().for_each(|(cell, (a, b))| {
+            a.push_all(&b.values, layout.tail[cell] as usize);
+        });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::reduce::percentile_sorted;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+    use rand_distr::{Distribution, LogNormal, Normal};
+
+    /// Rank of `v` among sorted `x` (positions of values ≤ v and < v bracket it).
+    fn rank_error(sorted: &[f64], v: f64, rank: f64) -> f64 {
+        let below = sorted.partition_point(|&x| x < v) as f64;
+        let at_or_below = sorted.partition_point(|&x| x <= v) as f64;
+        if rank < below {
+            below - rank
+        } else if rank > at_or_below {
+            rank - at_or_below
+        } else {
+            0.0
+        }
+    }
+
+    /// Checks every level of a max and a min cell against sorting: the reported bound
+    /// never understates the true rank error, and for `continuous` samples both stay
+    /// within 0.001·N.
+    fn check(name: &str, values: Vec<f64>, continuous: bool) {
+        let n = values.len() as u64;
+        let percentiles = [0.5, 0.9, 0.95, 0.99, 0.99865];
+        // One "max" cell and one "min" cell over the same values.
+        let pilot = values[..PILOT_WINDS as usize].to_vec();
+        let layout = CellLayout::from_pilot(&mut [pilot.clone(), pilot], &percentiles, n);
+        // Pushed in blocks of 1000 into two accumulators (as two workers would, each
+        // holding bins back across blocks), then merged.
+        let mut groups = [layout.empty(), layout.empty()];
+        let mut pending = [PendingBins::new(2), PendingBins::new(2)];
+        for (b, block) in values.chunks(1000).enumerate() {
+            layout.push_all(0, block, &mut groups[b % 2], &mut pending[b % 2]);
+            layout.push_all(1, block, &mut groups[b % 2], &mut pending[b % 2]);
+        }
+        for (acc, pending) in groups.iter_mut().zip(&mut pending) {
+            pending.add_all(&layout, acc);
+        }
+        let [mut acc, odd] = groups;
+        acc.merge(&odd, &layout);
+        let mut sorted = values.clone();
+        sorted.sort_by(f64::total_cmp);
+        let range = [sorted[0], sorted[sorted.len() - 1]];
+        for (cell, is_min) in [(0, false), (1, true)] {
+            let levels = levels(&percentiles, is_min);
+            let quantiles = layout.quantiles(cell, &acc, n, range, &levels);
+            for (&q, &(v, bound)) in levels.iter().zip(&quantiles) {
+                let rank = q * (n as f64 - 1.0);
+                let err = rank_error(&sorted, v, rank);
+                let exact = percentile_sorted(&sorted, q);
+                if bound == 0 {
+                    assert_eq!(v, exact, "{name} q={q}: an exact tail differs from sorting");
+                }
+                assert!(err <= bound as f64 + 1.0, "{name} q={q}: error {err} above bound {bound}");
+                if continuous {
+                    assert!(
+                        err <= 0.001 * n as f64,
+                        "{name} q={q}: rank error {err} of {n} (estimate {v}, exact {exact})"
+                    );
+                    assert!((bound as f64) <= 0.001 * n as f64, "{name} q={q}: bound {bound} of {n}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn rank_error_within_a_thousandth_against_sorting() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let n = 20_000;
+        let normal = Normal::new(3e7, 4e6).unwrap();
+        check("normal", (0..n).map(|_| normal.sample(&mut rng)).collect(), true);
+        let skewed = LogNormal::new(0.0, 0.8).unwrap();
+        check("lognormal", (0..n).map(|_| skewed.sample(&mut rng)).collect(), true);
+        let bimodal: Vec<f64> =
+            (0..n).map(|i| if i % 3 == 0 { normal.sample(&mut rng) } else { -normal.sample(&mut rng) }).collect();
+        check("bimodal", bimodal, true);
+        // Heavy ties (a few distinct values): bins are wide in rank, and the bound says so.
+        check("ties", (0..n).map(|_| (normal.sample(&mut rng) / 1e6).round()).collect(), false);
+        let heavy = LogNormal::new(0.0, 2.0).unwrap();
+        check("heavy tail", (0..n).map(|_| heavy.sample(&mut rng)).collect(), true);
+        // A narrow spike of nearly equal values holding 8 % of the sample at the median,
+        // as in windows where many winds barely load the vehicle: bins follow the pilot
+        // into the spike.
+        let spike: Vec<f64> = (0..n)
+            .map(|i| if i % 25 < 2 { normal.sample(&mut rng) * 1e-9 } else { normal.sample(&mut rng) - 3e7 })
+            .collect();
+        check("spike", spike, true);
+        // An atom: a quarter of the values exactly zero. Its own bin makes the quantiles
+        // inside it exact.
+        let atom: Vec<f64> = (0..n).map(|i| if i % 4 == 1 { 0.0 } else { normal.sample(&mut rng) - 3e7 }).collect();
+        check("atom", atom, true);
+    }
+
+    /// A pilot unlike the rest of the ensemble (its values far above all others) puts a
+    /// maxima tail's floor so high that fewer values than P99 needs lie beyond it: P99 is
+    /// then read from the bins, with a rank error bound that holds, while P99.865, which
+    /// the values beyond the floor reach, stays exact, and so do the minima's tails.
+    #[test]
+    fn tails_short_of_their_floor_fall_back_to_the_bins() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let (high, low) = (Normal::new(10.0, 1.0).unwrap(), Normal::new(0.0, 1.0).unwrap());
+        let n = 20_000u64;
+        let values: Vec<f64> =
+            (0..n).map(|i| if i < PILOT_WINDS { high.sample(&mut rng) } else { low.sample(&mut rng) }).collect();
+        let percentiles = [0.5, 0.9, 0.95, 0.99, 0.99865];
+        let pilot = values[..PILOT_WINDS as usize].to_vec();
+        let layout = CellLayout::from_pilot(&mut [pilot.clone(), pilot], &percentiles, n);
+        let (mut acc, mut pending) = (layout.empty(), PendingBins::new(2));
+        layout.push_all(0, &values, &mut acc, &mut pending);
+        layout.push_all(1, &values, &mut acc, &mut pending);
+        pending.add_all(&layout, &mut acc);
+        assert!(layout.beyond_floor(0, &acc) < 201, "the maxima floor leaves P99's 201 values short");
+        let mut sorted = values.clone();
+        sorted.sort_by(f64::total_cmp);
+        let range = [sorted[0], sorted[sorted.len() - 1]];
+        for (cell, is_min) in [(0, false), (1, true)] {
+            let levels = levels(&percentiles, is_min);
+            for (&q, &(v, bound)) in levels.iter().zip(&layout.quantiles(cell, &acc, n, range, &levels)) {
+                let err = rank_error(&sorted, v, q * (n as f64 - 1.0));
+                assert!(err <= bound as f64 + 1.0, "q={q}: error {err} above bound {bound}");
+                let exact = percentile_sorted(&sorted, q);
+                // The tail levels: P99 and P99.865 (for minima, their mirrors near 0).
+                let tail_level = if is_min { q < 0.02 } else { q > 0.98 };
+                if !is_min && q == 0.99 {
+                    assert!(bound > 0, "P99 of maxima cannot be exact here");
+                } else if tail_level {
+                    assert_eq!((v, bound), (exact, 0), "q={q} (min: {is_min}) is exact");
+                }
+            }
+        }
+    }
+
+    /// A big atom at the median (the zero response of the three fifths of the winds that
+    /// are calm in a window) is taken out of its bracket: its values are counted without
+    /// a search, and the median is exact. An atom below [`BIG_ATOM`] stays in its bracket.
+    #[test]
+    fn big_atoms_are_counted_without_a_search() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let normal = Normal::new(0.0, 1.0).unwrap();
+        let sample = |zeros_in_100: usize, n: usize, rng: &mut ChaCha8Rng| -> Vec<f64> {
+            (0..n).map(|i| if i % 100 < zeros_in_100 { 0.0 } else { normal.sample(rng) }).collect()
+        };
+        let n = 10_000;
+        let values = sample(60, n, &mut rng);
+        let layout = CellLayout::from_pilot(&mut [values[..PILOT_WINDS as usize].to_vec()], &[0.5, 0.9], n as u64);
+        let (mut acc, mut pending) = (layout.empty(), PendingBins::new(1));
+        layout.push_all(0, &[0.0; 1000], &mut acc, &mut pending);
+        assert!(pending.found.is_empty(), "{} zeros searched", pending.found.len());
+        layout.push_all(0, &values, &mut acc, &mut pending);
+        pending.add_all(&layout, &mut acc);
+        let quantiles = layout.quantiles(0, &acc, (n + 1000) as u64, [-5.0, 5.0], &[0.5]);
+        assert_eq!(quantiles, vec![(0.0, 0)]);
+        // Two zeros in a hundred: 42 of the pilot's values, fewer than BIG_ATOM.
+        let small = sample(2, n, &mut rng);
+        let pilot = &small[..PILOT_WINDS as usize];
+        assert!(pilot.iter().filter(|&&v| v == 0.0).count() < BIG_ATOM);
+        let layout = CellLayout::from_pilot(&mut [pilot.to_vec()], &[0.5, 0.9], n as u64);
+        layout.push_all(0, &[0.0; 1000], &mut layout.empty(), &mut pending);
+        assert_eq!(pending.found.len(), 1000, "a small atom's values are searched");
+    }
+
+    #[test]
+    fn constant_cells_are_exact() {
+        let mut pilot = vec![vec![0.0; PILOT_WINDS as usize]; 2];
+        let layout = CellLayout::from_pilot(&mut pilot, &[0.5, 0.9], 5000);
+        let mut acc = layout.empty();
+        let mut pending = PendingBins::new(2);
+        layout.push_all(0, &[0.0; 5000], &mut acc, &mut pending);
+        pending.add_all(&layout, &mut acc);
+        assert_eq!(layout.quantiles(0, &acc, 5000, [0.0, 0.0], &[0.5, 0.9]), vec![(0.0, 0); 2]);
+    }
+}

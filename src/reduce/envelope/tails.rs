@@ -1,0 +1,140 @@
+//! A cell's exact tail: its most extreme values, kept whole, so that the percentiles near
+//! the sample's end are exact.
+
+use crate::reduce::percentile::lerp;
+
+/// A cell's most extreme values (largest for maxima, smallest for minima), kept exactly:
+/// candidates beyond the current threshold are appended, and when twice the tail size is
+/// reached the buffer is cut back to the tail size by selection. Amortised O(1) per push,
+/// and the kept multiset does not depend on the order of pushes or merges.
+#[derive(Debug, Clone)]
+pub struct Tail {
+    is_min: bool,
+    /// The threshold with no values yet: the floor (see [`CellLayout::tail_floor`]).
+    start: f64,
+    threshold: f64,
+    pub(super) values: Vec<f64>,
+}
+
+impl Tail {
+    /// A tail that keeps values at or above `floor` (maxima), or below it (minima).
+    pub(super) fn new(is_min: bool, floor: f64) -> Tail {
+        // Candidates are values at or beyond the threshold.
+        let start = if is_min { floor.next_down() } else { floor };
+        Tail { is_min, start, threshold: start, values: Vec::new() }
+    }
+
+    /// Whether `v` is at or beyond the threshold (a candidate for the tail).
+    #[inline]
+    fn beyond(&self, v: f64) -> bool {
+        if self.is_min { v <= self.threshold } else { v >= self.threshold }
+    }
+
+    #[inline]
+    fn push(&mut self, v: f64, k: usize) {
+        if self.beyond(v) {
+            self.keep(v, k);
+        }
+    }
+
+    /// Keep a candidate `v`, cutting back to `k` values when twice as many are kept.
+    #[inline]
+    fn keep(&mut self, v: f64, k: usize) {
+        self.values.push(v);
+        if self.values.len() >= 2 * k {
+            self.cut(k);
+        }
+    }
+
+    /// Push every value. Once the tail is full few values pass its threshold, so runs of
+    /// values are first checked all at once (a count of comparisons, which vectorises) and
+    /// skipped when none does.
+    pub(super) fn push_all(&mut self, values: &[f64], k: usize) {
+        const RUN: usize = 32;
+        for run in values.chunks(RUN) {
+            if self.is_min {
+                self.push_run(run, k, |v, t| v <= t);
+            } else {
+                self.push_run(run, k, |v, t| v >= t);
+            }
+        }
+    }
+
+    /// [`Self::push`] for each of `run`, with the side of the threshold known (`beyond`)
+    /// and the threshold read again only after a value is kept (a cut may move it).
+    #[inline(always)]
+    fn push_run(&mut self, run: &[f64], k: usize, beyond: impl Fn(f64, f64) -> bool) {
+        let mut t = self.threshold;
+        if run.iter().map(|&v| beyond(v, t) as u32).sum::<u32>() == 0 {
+            return;
+        }
+        for &v in run {
+            if beyond(v, t) {
+                self.keep(v, k);
+                t = self.threshold;
+            }
+        }
+    }
+
+    /// Keep the k most extreme values; the threshold becomes the least extreme kept.
+    fn cut(&mut self, k: usize) {
+        if self.values.len() > k {
+            let order = extreme_first(self.is_min);
+            self.values.select_nth_unstable_by(k - 1, order);
+            self.values.truncate(k);
+        }
+        if self.values.len() == k {
+            let order = extreme_first(self.is_min);
+            self.threshold = *self.values.iter().max_by(|a, b| order(a, b)).expect("k values");
+        }
+    }
+
+    pub(super) fn clear(&mut self) {
+        self.threshold = self.start;
+        self.values.clear();
+    }
+
+    /// The `k` most extreme kept values, most extreme first: all a tail of size `k` needs.
+    pub fn most_extreme(&self, k: usize) -> Vec<f64> {
+        let mut tail = self.clone();
+        tail.cut(k);
+        tail.values.sort_unstable_by(extreme_first(self.is_min));
+        tail.values
+    }
+
+    /// Add `values` given most extreme first (a saved partial's, see [`Self::most_extreme`])
+    /// to a tail of size `k`: the first that is not beyond the threshold ends it, since
+    /// the rest are less extreme still and the threshold only rises.
+    pub fn merge_most_extreme_first(&mut self, values: impl IntoIterator<Item = f64>, k: usize) {
+        for v in values {
+            if !self.beyond(v) {
+                break;
+            }
+            self.push(v, k);
+        }
+    }
+
+    /// The q-quantile of the full sample of n values, from its kept end.
+    pub(super) fn quantile(&self, q: f64, n: u64, k: usize) -> f64 {
+        // Ascending: the most extreme first is already so for minima.
+        let mut kept = self.most_extreme(k);
+        if !self.is_min {
+            kept.reverse();
+        }
+        // Rank r of the full ascending sample: the smallest values for minima, the
+        // largest (the last `len` ranks) for maxima.
+        let skipped = if self.is_min { 0 } else { n as usize - kept.len() };
+        let at = |r: usize| kept[r - skipped];
+        let rank = q * (n as f64 - 1.0);
+        let lo = rank.floor() as usize;
+        let f = rank - lo as f64;
+        if lo + 1 >= n as usize || f == 0.0 { at(lo) } else { lerp(at(lo), at(lo + 1), f) }
+    }
+}
+
+/// Ordering with the kept end first: ascending for minima, descending for maxima.
+fn extreme_first(is_min: bool) -> impl Fn(&f64, &f64) -> std::cmp::Ordering + Copy {
+    move |a: &f64, b: &f64| {
+        if is_min { a.total_cmp(b) } else { b.total_cmp(a) }
+    }
+}
