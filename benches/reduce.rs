@@ -6,6 +6,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use windload::reduce::envelope::{CellLayout, PILOT_WINDS, PendingBins, levels};
+use windload::schema::Extreme;
 
 fn reduce(c: &mut Criterion) {
     let percentiles = [0.5, 0.9, 0.95, 0.99, 0.99865];
@@ -50,7 +51,7 @@ fn reduce(c: &mut Criterion) {
     group.finish();
     pending.add_all(&layout, &mut counts);
     let n = (counts.counts.iter().map(|&c| c as u64).sum::<u64>() / 2).max(1);
-    let levels = levels(&percentiles, false);
+    let levels = levels(&percentiles, Extreme::Max);
     c.bench_function("reduce/quantiles (one cell, 5 levels)", |b| {
         b.iter(|| layout.quantiles(0, &counts, n, [-1e9, 1e9], &levels))
     });

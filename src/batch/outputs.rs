@@ -6,7 +6,7 @@ use super::run::{BlockOutcome, Engine, EnvelopeData, RunResult};
 use crate::accuracy::AccuracyCheck;
 use crate::error::Result;
 use crate::io::{Column, Provenance, write_parquet, write_parquet_batches};
-use crate::reduce::envelope::levels;
+use crate::reduce::envelope::{cell_index, levels};
 use crate::reduce::{lower_bound_index, min_n_for_bound, percentile_sorted, sort_total, upper_bound_index};
 use crate::schema::{
     Extreme, RANK_ERROR_UNIT, STATUS_FAILED, STATUS_OK, UNIT_OF_ROW, bound_min_n_name, bound_name, column,
@@ -211,8 +211,8 @@ pub fn write_envelopes(path: &Path, engine: &Engine, result: &RunResult, prov: &
     let mut pct = vec![Vec::new(); qs.len()];
     for (e, &j) in engine.settings.envelope_outputs.iter().enumerate() {
         for w in 0..engine.windows {
-            for (x, extreme) in Extreme::BOTH.into_iter().enumerate() {
-                let cell = (w * engine.settings.envelope_outputs.len() + e) * 2 + x;
+            for extreme in Extreme::BOTH {
+                let cell = cell_index(w, e, engine.settings.envelope_outputs.len(), extreme);
                 keys.push(&engine.setup.model.outputs[j], extreme);
                 start.push(grid.time(w * steps));
                 end.push(grid.time(((w + 1) * steps).min(grid.steps)));
@@ -235,7 +235,7 @@ pub fn write_envelopes(path: &Path, engine: &Engine, result: &RunResult, prov: &
                 mean.push(shift + s1 / nf);
                 std.push(if n > 1 { ((s2 - s1 * s1 / nf) / (nf - 1.0)).max(0.0).sqrt() } else { f64::NAN });
                 let mut worst = worst;
-                let levels = levels(qs, x == 1);
+                let levels = levels(qs, extreme);
                 let quantiles = match &result.envelope {
                     EnvelopeData::Exact(values) => {
                         levels.iter().map(|&q| (percentile_sorted(&values[cell], q), 0)).collect()
@@ -244,7 +244,7 @@ pub fn write_envelopes(path: &Path, engine: &Engine, result: &RunResult, prov: &
                 };
                 for (k, (v, bound)) in quantiles.into_iter().enumerate() {
                     // `levels` sorts: for minima the highest percentile comes first.
-                    let column = if x == 1 { qs.len() - 1 - k } else { k };
+                    let column = if extreme == Extreme::Min { qs.len() - 1 - k } else { k };
                     worst = worst.max(bound);
                     pct[column].push(v);
                 }

@@ -363,8 +363,8 @@ impl<'a> Engine<'a> {
     }
 
     /// Simulate winds `indices` (increasing), [`GROUPS`] groups of `LANES` at a time, the
-    /// window extremes of each group (`cells[cell · LANES + lane]`, cell = (window · E +
-    /// envelope) · 2 + {0 max, 1 min}) written into the room `sink` gives.
+    /// window extremes of each group (`cells[cell · LANES + lane]`, cells numbered by
+    /// [`crate::reduce::envelope::cell_index`]) written into the room `sink` gives.
     fn simulate(
         &self,
         indices: &[u64],

@@ -6,6 +6,7 @@ use std::path::Path;
 use crate::common::{self, edited_default_config, f64_column, read_parquet, str_column, u64_column, windload};
 use windload::batch::run::{Engine, EnvelopeData};
 use windload::config::{ConfigSource, Setup};
+use windload::reduce::envelope::{cell_extreme, levels};
 use windload::reduce::{min_n_for_bound, percentile_sorted, upper_bound_index};
 
 fn run(config: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
@@ -155,7 +156,7 @@ fn envelope_percentiles_match_exact_sorting_within_the_rank_error() {
     let mut worst: f64 = 0.0;
     for (cell, sorted) in values.iter().enumerate() {
         assert_eq!(sorted.len() as u64, n);
-        let levels = windload::reduce::envelope::levels(percentiles, cell % 2 == 1);
+        let levels = levels(percentiles, cell_extreme(cell));
         let range = [sorted[0], sorted[sorted.len() - 1]];
         for (&q, &(v, bound)) in levels.iter().zip(&layout.quantiles(cell, counts, n, range, &levels)) {
             let rank = q * (n as f64 - 1.0);

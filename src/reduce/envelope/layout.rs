@@ -3,8 +3,9 @@
 //! laid out in flat arrays shared read-only by every worker.
 
 use super::tails::Tail;
-use super::{BIG_ATOM, EnvelopeCounts, SUB_BINS, TAIL_MAX, levels, tail_size};
+use super::{BIG_ATOM, EnvelopeCounts, SUB_BINS, TAIL_MAX, cell_extreme, levels, tail_size};
 use crate::reduce::percentile::sort_total;
+use crate::schema::Extreme;
 
 /// Most brackets a cell is cut into when atoms are taken out: the most for which
 /// [`super::counting`] keeps its counts per bracket end in registers.
@@ -58,8 +59,8 @@ struct CellPlan {
 }
 
 impl CellLayout {
-    /// Layout from the pilot values of every cell (`pilot[cell]`, sorted in place); odd
-    /// cells are minima.
+    /// Layout from the pilot values of every cell (`pilot[cell]`, sorted in place); each
+    /// cell of the extreme [`cell_extreme`] says.
     pub fn from_pilot(pilot: &mut [Vec<f64>], percentiles: &[f64], winds: u64) -> CellLayout {
         use rayon::prelude::*;
         // Each cell's brackets on its own (in parallel: sorting the pilot is most of it),
@@ -67,7 +68,7 @@ impl CellLayout {
         let plans: Vec<CellPlan> = pilot
             .par_iter_mut()
             .enumerate()
-            .map(|(cell, values)| Self::cell_plan(values, percentiles, winds, cell % 2 == 1))
+            .map(|(cell, values)| Self::cell_plan(values, percentiles, winds, cell_extreme(cell)))
             .collect();
         let cells = plans.len();
         let mut layout = CellLayout {
@@ -105,15 +106,15 @@ impl CellLayout {
     }
 
     /// One cell's layout from its pilot values (sorted in place).
-    fn cell_plan(values: &mut [f64], percentiles: &[f64], winds: u64, is_min: bool) -> CellPlan {
+    fn cell_plan(values: &mut [f64], percentiles: &[f64], winds: u64, extreme: Extreme) -> CellPlan {
         sort_total(values);
         let n = values.len();
         let shift = values.iter().sum::<f64>() / n as f64;
         let mut tail = 0;
         // Intervals in probability, joined where they overlap.
         let mut intervals: Vec<(f64, f64)> = Vec::new();
-        for q in levels(percentiles, is_min) {
-            let k = tail_size(q, winds, is_min);
+        for q in levels(percentiles, extreme) {
+            let k = tail_size(q, winds, extreme);
             if k <= TAIL_MAX {
                 tail = tail.max(k as u32);
                 continue;
@@ -159,7 +160,7 @@ impl CellLayout {
                 brackets.push([start as u32, (edges.len() - 1) as u32]);
             }
         }
-        let tail_floor = Self::tail_floor(values, &edges, tail, winds, is_min);
+        let tail_floor = Self::tail_floor(values, &edges, tail, winds, extreme);
         CellPlan { shift, tail, tail_floor, edges, brackets }
     }
 
@@ -167,23 +168,29 @@ impl CellLayout {
     /// doc), from the sorted pilot `values` and the cell's finite `edges`: the edge
     /// nearest the chosen pilot value on the side that keeps more (numbered with the
     /// infinite edges, as in [`CellLayout`]).
-    fn tail_floor(values: &[f64], edges: &[(f64, bool)], k: u32, winds: u64, is_min: bool) -> u32 {
+    fn tail_floor(values: &[f64], edges: &[(f64, bool)], k: u32, winds: u64, extreme: Extreme) -> u32 {
         let n = values.len();
-        let all = if is_min { edges.len() as u32 + 1 } else { 0 };
+        let all = match extreme {
+            Extreme::Min => edges.len() as u32 + 1,
+            Extreme::Max => 0,
+        };
         // Pilot values expected beyond the tail's least extreme value.
         let expected = n as f64 * k as f64 / winds as f64;
         let beyond = (4.0 * expected).ceil() as usize + 16;
         if k == 0 || beyond >= n {
             return all;
         }
-        if is_min {
-            // The first edge above the pilot's `beyond`-th smallest value.
-            let v = values[beyond - 1];
-            edges.partition_point(|e| e.0 <= v) as u32 + 1
-        } else {
-            // The last edge at or below its `beyond`-th largest.
-            let v = values[n - beyond];
-            edges.partition_point(|e| e.0 <= v) as u32
+        match extreme {
+            Extreme::Min => {
+                // The first edge above the pilot's `beyond`-th smallest value.
+                let v = values[beyond - 1];
+                edges.partition_point(|e| e.0 <= v) as u32 + 1
+            }
+            Extreme::Max => {
+                // The last edge at or below its `beyond`-th largest.
+                let v = values[n - beyond];
+                edges.partition_point(|e| e.0 <= v) as u32
+            }
         }
     }
 
@@ -199,7 +206,7 @@ impl CellLayout {
 
     /// Empty tails for this layout.
     pub fn empty_tails(&self) -> Vec<Tail> {
-        (0..self.tail.len()).map(|cell| Tail::new(cell % 2 == 1, self.floor_value(cell))).collect()
+        (0..self.tail.len()).map(|cell| Tail::new(cell_extreme(cell), self.floor_value(cell))).collect()
     }
 
     /// The cell's first counter: bins are numbered from it (they fit 16 bits, see

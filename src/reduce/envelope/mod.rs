@@ -50,6 +50,8 @@ pub use held::PendingBins;
 pub use layout::CellLayout;
 pub use tails::Tail;
 
+use crate::schema::Extreme;
+
 /// Winds in the pilot.
 pub const PILOT_WINDS: u64 = 2048;
 /// Bins per spacing between two consecutive pilot values inside a bracket.
@@ -60,18 +62,38 @@ pub const TAIL_MAX: u64 = 512;
 /// each of its values, and costs two more bracket ends to compare every value with.
 pub const BIG_ATOM: usize = PILOT_WINDS as usize / 16;
 
-/// Levels (probabilities) whose quantiles a cell needs: q for maxima, 1 − q for minima.
-pub fn levels(percentiles: &[f64], is_min: bool) -> Vec<f64> {
-    let mut l: Vec<f64> = percentiles.iter().map(|&q| if is_min { 1.0 - q } else { q }).collect();
+/// The extreme `cell` holds. Cells are numbered `(window · E + envelope output) · 2 +
+/// {0 max, 1 min}` ([`cell_index`]), the order in which the propagation kernel writes
+/// each window's extremes.
+pub fn cell_extreme(cell: usize) -> Extreme {
+    if cell % 2 == 0 { Extreme::Max } else { Extreme::Min }
+}
+
+/// The cell of `extreme` of envelope output `output` (of `outputs`) in `window`.
+pub fn cell_index(window: usize, output: usize, outputs: usize, extreme: Extreme) -> usize {
+    let side = match extreme {
+        Extreme::Max => 0,
+        Extreme::Min => 1,
+    };
+    (window * outputs + output) * 2 + side
+}
+
+/// Levels (probabilities) whose quantiles a cell of `extreme` needs, increasing: q for
+/// maxima, 1 − q for minima.
+pub fn levels(percentiles: &[f64], extreme: Extreme) -> Vec<f64> {
+    let mut l: Vec<f64> = percentiles.iter().map(|&q| extreme.level(q)).collect();
     l.sort_by(f64::total_cmp);
     l
 }
 
 /// Values a tail must hold for level q to be exact in a sample of n: the order
 /// statistics around rank q(n−1), counted from the cell's own end.
-fn tail_size(q: f64, n: u64, is_min: bool) -> u64 {
+fn tail_size(q: f64, n: u64, extreme: Extreme) -> u64 {
     let rank = q * (n as f64 - 1.0);
-    let from_end = if is_min { rank.ceil() } else { (n as f64 - 1.0) - rank.floor() };
+    let from_end = match extreme {
+        Extreme::Min => rank.ceil(),
+        Extreme::Max => (n as f64 - 1.0) - rank.floor(),
+    };
     from_end as u64 + 1
 }
 
@@ -154,8 +176,8 @@ mod tests {
         let mut sorted = values.clone();
         sorted.sort_by(f64::total_cmp);
         let range = [sorted[0], sorted[sorted.len() - 1]];
-        for (cell, is_min) in [(0, false), (1, true)] {
-            let levels = levels(&percentiles, is_min);
+        for (cell, extreme) in [(0, Extreme::Max), (1, Extreme::Min)] {
+            let levels = levels(&percentiles, extreme);
             let quantiles = layout.quantiles(cell, &acc, n, range, &levels);
             for (&q, &(v, bound)) in levels.iter().zip(&quantiles) {
                 let rank = q * (n as f64 - 1.0);
@@ -226,8 +248,9 @@ mod tests {
         let mut sorted = values.clone();
         sorted.sort_by(f64::total_cmp);
         let range = [sorted[0], sorted[sorted.len() - 1]];
-        for (cell, is_min) in [(0, false), (1, true)] {
-            let levels = levels(&percentiles, is_min);
+        for (cell, extreme) in [(0, Extreme::Max), (1, Extreme::Min)] {
+            let is_min = extreme == Extreme::Min;
+            let levels = levels(&percentiles, extreme);
             for (&q, &(v, bound)) in levels.iter().zip(&layout.quantiles(cell, &acc, n, range, &levels)) {
                 let err = rank_error(&sorted, v, q * (n as f64 - 1.0));
                 assert!(err <= bound as f64 + 1.0, "q={q}: error {err} above bound {bound}");

@@ -2,7 +2,8 @@
 //! otherwise from the cumulative counts, placed inside the bin that holds the rank, with
 //! that bin's count as the bound on the rank error.
 
-use super::{CellLayout, EnvelopeCounts, tail_size};
+use super::{CellLayout, EnvelopeCounts, cell_extreme, tail_size};
+use crate::schema::Extreme;
 
 impl CellLayout {
     /// Values of `cell` beyond its tail floor (all of which its tail holds, up to its size),
@@ -10,8 +11,10 @@ impl CellLayout {
     pub(super) fn beyond_floor(&self, cell: usize, acc: &EnvelopeCounts) -> u64 {
         let (e0, e1) = (self.first_edge[cell] as usize, self.first_edge[cell + 1] as usize);
         let at = self.edge_counter[e0 + self.tail_floor[cell] as usize] as usize;
-        let counters =
-            if cell % 2 == 1 { self.edge_counter[e0] as usize..at } else { at..self.edge_counter[e1 - 1] as usize };
+        let counters = match cell_extreme(cell) {
+            Extreme::Min => self.edge_counter[e0] as usize..at,
+            Extreme::Max => at..self.edge_counter[e1 - 1] as usize,
+        };
         acc.counts[counters].iter().map(|&c| c as u64).sum()
     }
     /// The quantiles of `cell` at `levels` (increasing; numpy's rank convention) over `n`
@@ -25,12 +28,12 @@ impl CellLayout {
         range: [f64; 2],
         levels: &[f64],
     ) -> Vec<(f64, u64)> {
-        let is_min = cell % 2 == 1;
+        let extreme = cell_extreme(cell);
         let mut out = vec![(f64::NAN, n); levels.len()];
         let mut pending: Vec<(usize, f64)> = Vec::new();
         let exact = (self.tail[cell] as u64).min(self.beyond_floor(cell, acc));
         for (i, &q) in levels.iter().enumerate() {
-            if tail_size(q, n, is_min) <= exact {
+            if tail_size(q, n, extreme) <= exact {
                 out[i] = (acc.tails[cell].quantile(q, n, self.tail[cell] as usize), 0);
             } else {
                 pending.push((i, q * (n as f64 - 1.0)));

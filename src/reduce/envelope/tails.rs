@@ -2,6 +2,7 @@
 //! the sample's end are exact.
 
 use crate::reduce::percentile::lerp;
+use crate::schema::Extreme;
 
 /// A cell's most extreme values (largest for maxima, smallest for minima), kept exactly:
 /// candidates beyond the current threshold are appended, and when twice the tail size is
@@ -9,7 +10,7 @@ use crate::reduce::percentile::lerp;
 /// and the kept multiset does not depend on the order of pushes or merges.
 #[derive(Debug, Clone)]
 pub struct Tail {
-    is_min: bool,
+    extreme: Extreme,
     /// The threshold with no values yet: the floor (see [`CellLayout::tail_floor`]).
     start: f64,
     threshold: f64,
@@ -18,16 +19,22 @@ pub struct Tail {
 
 impl Tail {
     /// A tail that keeps values at or above `floor` (maxima), or below it (minima).
-    pub(super) fn new(is_min: bool, floor: f64) -> Tail {
+    pub(super) fn new(extreme: Extreme, floor: f64) -> Tail {
         // Candidates are values at or beyond the threshold.
-        let start = if is_min { floor.next_down() } else { floor };
-        Tail { is_min, start, threshold: start, values: Vec::new() }
+        let start = match extreme {
+            Extreme::Min => floor.next_down(),
+            Extreme::Max => floor,
+        };
+        Tail { extreme, start, threshold: start, values: Vec::new() }
     }
 
     /// Whether `v` is at or beyond the threshold (a candidate for the tail).
     #[inline]
     fn beyond(&self, v: f64) -> bool {
-        if self.is_min { v <= self.threshold } else { v >= self.threshold }
+        match self.extreme {
+            Extreme::Min => v <= self.threshold,
+            Extreme::Max => v >= self.threshold,
+        }
     }
 
     #[inline]
@@ -52,10 +59,9 @@ impl Tail {
     pub(super) fn push_all(&mut self, values: &[f64], k: usize) {
         const RUN: usize = 32;
         for run in values.chunks(RUN) {
-            if self.is_min {
-                self.push_run(run, k, |v, t| v <= t);
-            } else {
-                self.push_run(run, k, |v, t| v >= t);
+            match self.extreme {
+                Extreme::Min => self.push_run(run, k, |v, t| v <= t),
+                Extreme::Max => self.push_run(run, k, |v, t| v >= t),
             }
         }
     }
@@ -79,12 +85,12 @@ impl Tail {
     /// Keep the k most extreme values; the threshold becomes the least extreme kept.
     fn cut(&mut self, k: usize) {
         if self.values.len() > k {
-            let order = extreme_first(self.is_min);
+            let order = extreme_first(self.extreme);
             self.values.select_nth_unstable_by(k - 1, order);
             self.values.truncate(k);
         }
         if self.values.len() == k {
-            let order = extreme_first(self.is_min);
+            let order = extreme_first(self.extreme);
             self.threshold = *self.values.iter().max_by(|a, b| order(a, b)).expect("k values");
         }
     }
@@ -98,7 +104,7 @@ impl Tail {
     pub fn most_extreme(&self, k: usize) -> Vec<f64> {
         let mut tail = self.clone();
         tail.cut(k);
-        tail.values.sort_unstable_by(extreme_first(self.is_min));
+        tail.values.sort_unstable_by(extreme_first(self.extreme));
         tail.values
     }
 
@@ -118,12 +124,15 @@ impl Tail {
     pub(super) fn quantile(&self, q: f64, n: u64, k: usize) -> f64 {
         // Ascending: the most extreme first is already so for minima.
         let mut kept = self.most_extreme(k);
-        if !self.is_min {
+        if self.extreme == Extreme::Max {
             kept.reverse();
         }
         // Rank r of the full ascending sample: the smallest values for minima, the
         // largest (the last `len` ranks) for maxima.
-        let skipped = if self.is_min { 0 } else { n as usize - kept.len() };
+        let skipped = match self.extreme {
+            Extreme::Min => 0,
+            Extreme::Max => n as usize - kept.len(),
+        };
         let at = |r: usize| kept[r - skipped];
         let rank = q * (n as f64 - 1.0);
         let lo = rank.floor() as usize;
@@ -133,8 +142,9 @@ impl Tail {
 }
 
 /// Ordering with the kept end first: ascending for minima, descending for maxima.
-fn extreme_first(is_min: bool) -> impl Fn(&f64, &f64) -> std::cmp::Ordering + Copy {
-    move |a: &f64, b: &f64| {
-        if is_min { a.total_cmp(b) } else { b.total_cmp(a) }
+fn extreme_first(extreme: Extreme) -> impl Fn(&f64, &f64) -> std::cmp::Ordering + Copy {
+    move |a: &f64, b: &f64| match extreme {
+        Extreme::Min => a.total_cmp(b),
+        Extreme::Max => b.total_cmp(a),
     }
 }
