@@ -14,7 +14,9 @@
 
 pub mod confidence;
 pub mod envelope;
+pub mod moments;
 pub mod percentile;
+pub mod staged;
 
 pub use confidence::{interval_indices, lower_bound_index, min_n_for_bound, min_n_for_rank, upper_bound_index};
 pub use percentile::{percentile_sorted, sort_total};

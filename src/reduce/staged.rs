@@ -1,0 +1,85 @@
+//! The stage between the propagation kernel and the statistics: a worker's window
+//! extremes of several lane groups, written by the kernel group by group and read back
+//! cell by cell, so that each cell's statistics are visited once per batch of winds.
+
+use crate::propagate::LANES;
+
+/// Lane groups staged before their values are counted.
+const STAGED_GROUPS: usize = 64;
+/// Cells whose staged values are gathered together into one cache-sized tile.
+const TILE_CELLS: usize = 32;
+
+/// Window extremes of up to [`STAGED_GROUPS`] lane groups, written there by the kernel
+/// (`[group][cell][lane]`), and counted cell by cell:
+/// counting visits each cell's counters once per batch of winds instead of once per wind
+/// (the counters of all cells are far larger than a core's cache). The values are
+/// gathered into cell-major rows [`TILE_CELLS`] cells at a time, so the gather reads a
+/// few long runs per group instead of one short run per cell and page.
+pub struct Staged {
+    cells: usize,
+    groups: Vec<f64>,
+    ok: Vec<[bool; LANES]>,
+    tile: Vec<f64>,
+}
+
+impl Staged {
+    /// An empty stage for `cells` cells.
+    pub fn new(cells: usize) -> Staged {
+        Staged {
+            cells,
+            groups: vec![0.0; STAGED_GROUPS * cells * LANES],
+            ok: Vec::with_capacity(STAGED_GROUPS),
+            tile: vec![0.0; TILE_CELLS * STAGED_GROUPS * LANES],
+        }
+    }
+
+    /// Whether `groups` more groups fit beside those staged.
+    pub fn has_room(&self, groups: usize) -> bool {
+        self.ok.len() + groups <= STAGED_GROUPS
+    }
+
+    /// Room for the next `groups` groups (`cells[cell · LANES + lane]` each).
+    pub fn room(&mut self, groups: usize) -> &mut [f64] {
+        let block = self.cells * LANES;
+        &mut self.groups[self.ok.len() * block..(self.ok.len() + groups) * block]
+    }
+
+    /// The groups last given [`Self::room`] are written; `ok[g][lane]`: whether the lane
+    /// holds a good wind (only good winds are counted).
+    pub fn filled(&mut self, ok: &[[bool; LANES]]) {
+        self.ok.extend_from_slice(ok);
+    }
+
+    /// Call `each(cell, values)` for every cell with its staged good values in wind
+    /// order, then empty the stage.
+    pub fn drain(&mut self, mut each: impl FnMut(usize, &[f64])) {
+        if self.ok.is_empty() {
+            return;
+        }
+        let block = self.cells * LANES;
+        let winds: usize = self.ok.iter().map(|ok| ok.iter().filter(|&&ok| ok).count()).sum();
+        for first in (0..self.cells).step_by(TILE_CELLS) {
+            let tile_cells = TILE_CELLS.min(self.cells - first);
+            let mut at = 0;
+            for (g, ok) in self.ok.iter().enumerate() {
+                let lanes = &self.groups[g * block + first * LANES..g * block + (first + tile_cells) * LANES];
+                let good = ok.iter().filter(|&&ok| ok).count();
+                for (c, lanes) in lanes.chunks_exact(LANES).enumerate() {
+                    let row = &mut self.tile[c * winds + at..c * winds + at + good];
+                    if good == LANES {
+                        row.copy_from_slice(lanes);
+                    } else {
+                        for (slot, (&v, _)) in row.iter_mut().zip(lanes.iter().zip(ok).filter(|(_, ok)| **ok)) {
+                            *slot = v;
+                        }
+                    }
+                }
+                at += good;
+            }
+            for c in 0..tile_cells {
+                each(first + c, &self.tile[c * winds..(c + 1) * winds]);
+            }
+        }
+        self.ok.clear();
+    }
+}
