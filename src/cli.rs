@@ -15,6 +15,7 @@ use crate::config::{ConfigSource, Setup};
 use crate::error::{Error, Result};
 use crate::io::Provenance;
 use crate::profiles::{export_ensemble, import_sounding};
+use crate::reduce::{DesignLoad, design_loads};
 use crate::schema::percentile_name;
 use crate::simulate::{plane_wind, response, write_history};
 use crate::validate::validate as run_validation;
@@ -443,7 +444,12 @@ fn write_and_report(
             || {
                 rayon::join(
                     || {
-                        let loads = outputs::design_loads(engine, result);
+                        let loads = design_loads(
+                            &engine.setup.model.outputs,
+                            result.outcomes.iter().map(|b| b.peaks.as_slice()),
+                            &engine.settings.percentiles,
+                            engine.settings.confidence,
+                        );
                         outputs::write_design_loads(&out.join("design_loads.parquet"), engine, &loads, &prov)
                             .map(|()| loads)
                     },
@@ -509,7 +515,7 @@ fn write_and_report(
 /// The per-station table at the end of a run.
 fn print_summary(
     engine: &Engine,
-    loads: &[outputs::DesignLoad],
+    loads: &[DesignLoad],
     failed: usize,
     wall_s: f64,
     result: &RunResult,

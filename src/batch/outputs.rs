@@ -1,90 +1,19 @@
-//! The run's outputs: per-wind peaks, design loads and envelopes, as long-form Parquet.
+//! The run's outputs: per-wind peaks, design loads and envelopes, written as long-form
+//! Parquet (the statistics themselves are [`crate::reduce`]'s).
 
 use std::path::Path;
 
-use super::run::{BlockOutcome, Engine, EnvelopeData, RunResult};
+use super::run::{BlockOutcome, Engine, RunResult};
 use crate::accuracy::AccuracyCheck;
 use crate::error::Result;
 use crate::io::{Column, Provenance, write_parquet, write_parquet_batches};
-use crate::reduce::envelope::{cell_index, levels};
-use crate::reduce::{lower_bound_index, min_n_for_bound, percentile_sorted, sort_total, upper_bound_index};
+use crate::reduce::DesignLoad;
+use crate::reduce::envelope::cell_index;
+use crate::reduce::moments::summary;
 use crate::schema::{
     Extreme, RANK_ERROR_UNIT, STATUS_FAILED, STATUS_OK, UNIT_OF_ROW, bound_min_n_name, bound_name, column,
     percentile_name,
 };
-
-/// Design loads of one output and extreme.
-#[derive(Debug, Clone, serde::Serialize)]
-pub struct DesignLoad {
-    /// Quantity.
-    pub quantity: String,
-    /// Station, m.
-    pub station_m: Option<f64>,
-    /// Unit.
-    pub unit: String,
-    /// `max` (upper tail of the peak maxima) or `min` (lower tail of the peak minima).
-    pub extreme: Extreme,
-    /// Winds that count (failed winds excluded).
-    pub winds: u64,
-    /// Per percentile: value, one-sided bound at the run's confidence (upper for `max`,
-    /// lower for `min`; `None` where N is too small), and the N a bound needs.
-    pub percentiles: Vec<(f64, Option<f64>, u64)>,
-}
-
-/// Design loads: percentiles of each wind's peak, exact from sorting all N peaks, with
-/// distribution-free order-statistic bounds. For `min`, percentile q is read at 1 − q.
-pub fn design_loads(engine: &Engine, result: &RunResult) -> Vec<DesignLoad> {
-    use rayon::prelude::*;
-    let p = engine.propagator.p;
-    let mut out = Vec::with_capacity(2 * p);
-    let conf = engine.settings.confidence;
-    // Every output's maxima and minima (failed winds' NaN left out), gathered in one pass
-    // over the peaks (wind-major, megabytes per output), then sorted side by side.
-    let winds: usize = result.outcomes.iter().map(|b| b.sources.len()).sum();
-    let mut sorted = vec![Vec::with_capacity(winds); 2 * p];
-    for peaks in result.outcomes.iter().flat_map(|b| b.peaks.chunks(p)) {
-        for (j, peak) in peaks.iter().enumerate() {
-            for (x, v) in [peak.max, peak.min].into_iter().enumerate() {
-                if !v.is_nan() {
-                    sorted[2 * j + x].push(v);
-                }
-            }
-        }
-    }
-    sorted.par_iter_mut().for_each(|v| sort_total(v));
-    for (j, o) in engine.setup.model.outputs.iter().enumerate() {
-        for (x, extreme) in Extreme::BOTH.into_iter().enumerate() {
-            let v = &sorted[2 * j + x];
-            let n = v.len();
-            let percentiles = engine
-                .settings
-                .percentiles
-                .iter()
-                .map(|&q| {
-                    let need = min_n_for_bound(q, conf);
-                    if n == 0 {
-                        return (f64::NAN, None, need);
-                    }
-                    let level = extreme.level(q);
-                    let bound = match extreme {
-                        Extreme::Max => upper_bound_index(n, level, conf),
-                        Extreme::Min => lower_bound_index(n, level, conf),
-                    };
-                    (percentile_sorted(v, level), bound.map(|i| v[i]), need)
-                })
-                .collect();
-            out.push(DesignLoad {
-                quantity: o.quantity.clone(),
-                station_m: o.station_m,
-                unit: o.unit.clone(),
-                extreme,
-                winds: n as u64,
-                percentiles,
-            });
-        }
-    }
-    out
-}
 
 /// Provenance shared by the run's files.
 pub fn provenance(engine: &Engine, command: &str, accuracy: &AccuracyCheck) -> Provenance {
@@ -217,38 +146,17 @@ pub fn write_envelopes(path: &Path, engine: &Engine, result: &RunResult, prov: &
                 start.push(grid.time(w * steps));
                 end.push(grid.time(((w + 1) * steps).min(grid.steps)));
                 winds.push(n);
-                let (mut s1, mut s2) = (0.0, 0.0);
-                let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-                for b in &result.outcomes {
-                    s1 += b.sums[cell][0];
-                    s2 += b.sums[cell][1];
-                    lo = lo.min(b.range[cell][0]);
-                    hi = hi.max(b.range[cell][1]);
+                let blocks = result.outcomes.iter().map(|b| (&b.sums[cell], &b.range[cell]));
+                let summary = summary(blocks, result.envelope.shift(cell), n);
+                min.push(summary.min);
+                max.push(summary.max);
+                mean.push(summary.mean);
+                std.push(summary.std);
+                let (values, worst) = result.envelope.percentiles(cell, qs, n, [summary.min, summary.max]);
+                for (percentile_column, v) in pct.iter_mut().zip(values) {
+                    percentile_column.push(v);
                 }
-                let nf = n as f64;
-                let (shift, worst) = match &result.envelope {
-                    EnvelopeData::Exact(_) => (0.0, 0u64),
-                    EnvelopeData::Sketch { layout, .. } => (layout.shift[cell], 0u64),
-                };
-                min.push(lo);
-                max.push(hi);
-                mean.push(shift + s1 / nf);
-                std.push(if n > 1 { ((s2 - s1 * s1 / nf) / (nf - 1.0)).max(0.0).sqrt() } else { f64::NAN });
-                let mut worst = worst;
-                let levels = levels(qs, extreme);
-                let quantiles = match &result.envelope {
-                    EnvelopeData::Exact(values) => {
-                        levels.iter().map(|&q| (percentile_sorted(&values[cell], q), 0)).collect()
-                    }
-                    EnvelopeData::Sketch { layout, counts } => layout.quantiles(cell, counts, n, [lo, hi], &levels),
-                };
-                for (k, (v, bound)) in quantiles.into_iter().enumerate() {
-                    // `levels` sorts: for minima the highest percentile comes first.
-                    let column = if extreme == Extreme::Min { qs.len() - 1 - k } else { k };
-                    worst = worst.max(bound);
-                    pct[column].push(v);
-                }
-                rank_error.push(worst as f64 / nf);
+                rank_error.push(worst as f64 / n as f64);
             }
         }
     }

@@ -11,7 +11,7 @@ use crate::config::{RunSettings, Setup};
 use crate::accuracy::AccuracyCheck;
 use crate::error::{Error, Result};
 use crate::propagate::{GROUPS, GridSampling, LANES, LaneBuffers, Peak, Propagator, window_count};
-use crate::reduce::envelope::{CellLayout, EnvelopeCounts, PILOT_WINDS, PendingBins};
+use crate::reduce::envelope::{CellLayout, EnvelopeCounts, EnvelopeData, PILOT_WINDS, PendingBins};
 use crate::reduce::moments::add_moments;
 use crate::reduce::staged::Staged;
 use crate::simulate::plane_wind;
@@ -620,19 +620,6 @@ impl RunState {
         self.blocks.extend(other.blocks);
         self.timing.add(&other.timing);
     }
-}
-
-/// Envelope values of a run: every value (small ensembles) or the sketch.
-pub enum EnvelopeData {
-    /// Every cell's values, sorted.
-    Exact(Vec<Vec<f64>>),
-    /// Brackets and counts.
-    Sketch {
-        /// Where values were counted.
-        layout: Arc<CellLayout>,
-        /// The counts and exact tails of every wind.
-        counts: EnvelopeCounts,
-    },
 }
 
 /// A finished run, before writing.

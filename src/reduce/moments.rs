@@ -51,3 +51,37 @@ fn add_to_way([s1, s2, lo, hi]: &mut [[f64; WAYS]; 4], l: usize, v: f64, shift: 
     lo[l] = if v < lo[l] { v } else { lo[l] };
     hi[l] = if v > hi[l] { v } else { hi[l] };
 }
+
+/// The smallest, largest, mean and sample standard deviation of a cell's values.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Summary {
+    /// Smallest value.
+    pub min: f64,
+    /// Largest value.
+    pub max: f64,
+    /// Mean.
+    pub mean: f64,
+    /// Sample standard deviation (NaN for fewer than two values).
+    pub std: f64,
+}
+
+/// The [`Summary`] of `n` values from the sums and ranges that [`add_moments`] gave each
+/// block with `shift`, `(sums, range)` in block order: added in that order, the result
+/// is the same bits however the blocks were run.
+pub fn summary<'a>(blocks: impl IntoIterator<Item = (&'a [f64; 2], &'a [f64; 2])>, shift: f64, n: u64) -> Summary {
+    let (mut s1, mut s2) = (0.0, 0.0);
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for (sums, range) in blocks {
+        s1 += sums[0];
+        s2 += sums[1];
+        lo = lo.min(range[0]);
+        hi = hi.max(range[1]);
+    }
+    let nf = n as f64;
+    Summary {
+        min: lo,
+        max: hi,
+        mean: shift + s1 / nf,
+        std: if n > 1 { ((s2 - s1 * s1 / nf) / (nf - 1.0)).max(0.0).sqrt() } else { f64::NAN },
+    }
+}

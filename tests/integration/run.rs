@@ -4,9 +4,9 @@
 use std::path::Path;
 
 use crate::common::{self, edited_default_config, f64_column, read_parquet, str_column, u64_column, windload};
-use windload::batch::run::{Engine, EnvelopeData};
+use windload::batch::run::Engine;
 use windload::config::{ConfigSource, Setup};
-use windload::reduce::envelope::{cell_extreme, levels};
+use windload::reduce::envelope::{EnvelopeData, cell_extreme, levels};
 use windload::reduce::{min_n_for_bound, percentile_sorted, upper_bound_index};
 
 fn run(config: &Path, out: &Path, extra: &[&str]) -> std::process::Output {

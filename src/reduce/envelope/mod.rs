@@ -50,6 +50,9 @@ pub use held::PendingBins;
 pub use layout::CellLayout;
 pub use tails::Tail;
 
+use std::sync::Arc;
+
+use crate::reduce::percentile_sorted;
 use crate::schema::Extreme;
 
 /// Winds in the pilot.
@@ -130,10 +133,52 @@ impl EnvelopeCounts {
     }
 }
 
+/// Envelope values of a run: every value (small ensembles) or the sketch.
+pub enum EnvelopeData {
+    /// Every cell's values, sorted.
+    Exact(Vec<Vec<f64>>),
+    /// Brackets and counts.
+    Sketch {
+        /// Where values were counted.
+        layout: Arc<CellLayout>,
+        /// The counts and exact tails of every wind.
+        counts: EnvelopeCounts,
+    },
+}
+
+impl EnvelopeData {
+    /// The shift of `cell`'s moment sums: the pilot mean with the sketch, 0 where every
+    /// value is kept.
+    pub fn shift(&self, cell: usize) -> f64 {
+        match self {
+            EnvelopeData::Exact(_) => 0.0,
+            EnvelopeData::Sketch { layout, .. } => layout.shift[cell],
+        }
+    }
+
+    /// The `percentiles` (increasing) of `cell`, in their order, over its `n` values whose
+    /// smallest and largest are `range`, and the largest bound on their rank errors (a
+    /// number of values; 0 where exact). For a minima cell percentile q is read at 1 − q.
+    pub fn percentiles(&self, cell: usize, percentiles: &[f64], n: u64, range: [f64; 2]) -> (Vec<f64>, u64) {
+        let extreme = cell_extreme(cell);
+        let levels = levels(percentiles, extreme);
+        let quantiles: Vec<(f64, u64)> = match self {
+            EnvelopeData::Exact(values) => levels.iter().map(|&q| (percentile_sorted(&values[cell], q), 0)).collect(),
+            EnvelopeData::Sketch { layout, counts } => layout.quantiles(cell, counts, n, range, &levels),
+        };
+        let worst = quantiles.iter().fold(0, |worst, &(_, bound)| worst.max(bound));
+        let mut values: Vec<f64> = quantiles.into_iter().map(|(v, _)| v).collect();
+        // `levels` sorts: for minima the highest percentile comes first.
+        if extreme == Extreme::Min {
+            values.reverse();
+        }
+        (values, worst)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::reduce::percentile_sorted;
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
     use rand_distr::{Distribution, LogNormal, Normal};
