@@ -1,0 +1,124 @@
+//! Comparing two runs: every percentile of every design load and envelope cell judged,
+//! with intervals Bonferroni-corrected within each file.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+
+use super::compat::incompatibility;
+use super::intervals::{Estimate, Intervals, corrected, interpolate};
+use super::load::{EnvelopeCell, Run, level};
+use super::verdict::{Counts, Difference, Verdict, count, judge};
+use crate::error::{Error, Result};
+use crate::schema::percentile_name;
+
+/// Per-interval confidences, `[baseline, candidate]`, of each file's statistics.
+#[derive(Debug, Clone, Serialize)]
+pub struct Confidences {
+    /// Of the design loads.
+    pub design_loads: [f64; 2],
+    /// Of the envelope percentiles.
+    pub envelopes: [f64; 2],
+}
+
+/// The result of comparing two runs.
+#[derive(Debug, Clone, Serialize)]
+pub struct Comparison {
+    /// Baseline directory.
+    pub baseline: PathBuf,
+    /// Candidate directory.
+    pub candidate: PathBuf,
+    /// Relative tolerance.
+    pub rtol: f64,
+    /// Winds of each run (`windload.winds`).
+    pub baseline_winds: u64,
+    /// Winds of the candidate.
+    pub candidate_winds: u64,
+    /// Confidence of the baseline's intervals.
+    pub baseline_confidence: f64,
+    /// Confidence of the candidate's intervals.
+    pub candidate_confidence: f64,
+    /// The Bonferroni-corrected confidence of each interval, per file.
+    pub interval_confidence: Confidences,
+    /// `stable` or `changed`.
+    pub verdict: &'static str,
+    /// Verdict counts over all statistics.
+    pub counts: Counts,
+    /// Verdict counts of the design loads alone.
+    pub design_load_counts: Counts,
+    /// The most significant differences, by separation, most first.
+    pub rows: Vec<Difference>,
+}
+
+/// Compare the design loads and envelopes of two run directories; `top` rows are kept.
+///
+/// # Errors
+/// [`Error::Input`] when a file is missing or unreadable, or the runs are not comparable.
+pub fn compare(baseline: &Path, candidate: &Path, rtol: f64, top: usize) -> Result<Comparison> {
+    if !(rtol >= 0.0 && rtol.is_finite()) {
+        return Err(Error::Input(format!("--rtol {rtol}: a relative tolerance must be zero or positive")));
+    }
+    let base = Run::read(baseline)?;
+    let cand = Run::read(candidate)?;
+    if let Some(reason) = incompatibility(&base, &cand) {
+        return Err(Error::Input(format!(
+            "{} and {} are not comparable: {reason}",
+            baseline.display(),
+            candidate.display()
+        )));
+    }
+    let names: Vec<String> = base.percentiles.iter().map(|&q| percentile_name(q)).collect();
+    let mut rows = Vec::new();
+    let mut cache = Intervals::default();
+    let design_family = base.design.len() * names.len();
+    let envelope_family = base.envelopes.len() * names.len();
+    let (bd, cd) = (corrected(base.confidence, design_family), corrected(cand.confidence, design_family));
+    let (be, ce) = (corrected(base.confidence, envelope_family), corrected(cand.confidence, envelope_family));
+    let cand_design: HashMap<_, _> = cand.design.iter().map(|(k, _)| (k.id(), k)).collect();
+    for (key, _) in &base.design {
+        let ckey = cand_design[&key.id()];
+        let (bs, cs) = (base.sorted_peaks(key, |_| true)?, cand.sorted_peaks(ckey, |_| true)?);
+        for (&q, name) in base.percentiles.iter().zip(&names) {
+            let l = level(&key.extreme, q);
+            let b = Estimate::order_statistics(&bs, l, bd, &mut cache);
+            let c = Estimate::order_statistics(&cs, l, cd, &mut cache);
+            rows.push(judge("design_loads", key, name.clone(), b, c, rtol));
+        }
+    }
+    let design_load_counts = count(&rows);
+    let cand_cells: HashMap<_, _> = cand.envelopes.iter().map(|c| (c.key.id(), c)).collect();
+    for bc in &base.envelopes {
+        let cc = cand_cells[&bc.key.id()];
+        for (&q, name) in base.percentiles.iter().zip(&names) {
+            let l = level(&bc.key.extreme, q);
+            let value = |cell: &EnvelopeCell| interpolate(&cell.points, l);
+            let b = Estimate::envelope(bc, l, value(bc), be, &mut cache);
+            let c = Estimate::envelope(cc, l, value(cc), ce, &mut cache);
+            rows.push(judge("envelopes", &bc.key, name.clone(), b, c, rtol));
+        }
+    }
+    let counts = count(&rows);
+    // Changed first, then by separation; ties (open intervals) by the relative difference.
+    rows.sort_by(|a, b| {
+        (b.verdict == Verdict::Changed)
+            .cmp(&(a.verdict == Verdict::Changed))
+            .then(b.separation.total_cmp(&a.separation))
+            .then(b.relative_difference.total_cmp(&a.relative_difference))
+    });
+    rows.truncate(top);
+    Ok(Comparison {
+        baseline: baseline.to_path_buf(),
+        candidate: candidate.to_path_buf(),
+        rtol,
+        baseline_winds: base.winds,
+        candidate_winds: cand.winds,
+        baseline_confidence: base.confidence,
+        candidate_confidence: cand.confidence,
+        interval_confidence: Confidences { design_loads: [bd, cd], envelopes: [be, ce] },
+        verdict: if counts.changed > 0 { "changed" } else { "stable" },
+        counts,
+        design_load_counts,
+        rows,
+    })
+}

@@ -1,0 +1,236 @@
+//! Reading a run directory: its provenance, the rows of its design loads and envelopes,
+//! and every good wind's peaks, checked to be the files of one run.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+use super::parquet::Table;
+use crate::error::{Error, Result};
+use crate::reduce::percentile_sorted;
+use crate::schema::percentile_name;
+
+/// An output of the vehicle: quantity and station (`None` for vehicle-level quantities).
+/// The station is compared by its bits: both runs read it from a table, not computed.
+#[derive(Debug, Clone, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub(super) struct Output {
+    pub(super) quantity: String,
+    pub(super) station_bits: Option<u64>,
+}
+
+impl Output {
+    fn new(quantity: &str, station: Option<f64>) -> Output {
+        Output { quantity: quantity.to_string(), station_bits: station.map(f64::to_bits) }
+    }
+    pub(super) fn station(&self) -> Option<f64> {
+        self.station_bits.map(f64::from_bits)
+    }
+    pub(super) fn describe(&self) -> String {
+        match self.station() {
+            Some(s) => format!("{} at {s} m", self.quantity),
+            None => self.quantity.clone(),
+        }
+    }
+}
+
+/// One row of `design_loads.parquet` or `envelopes.parquet`: which output and extreme,
+/// and for envelopes which window.
+#[derive(Debug, Clone)]
+pub(super) struct RowKey {
+    pub(super) output: Output,
+    pub(super) unit: String,
+    pub(super) extreme: String,
+    /// `None` for design loads (the peak over the whole flight).
+    pub(super) window: Option<(f64, f64)>,
+}
+
+impl RowKey {
+    pub(super) fn id(&self) -> (Output, String, Option<(u64, u64)>) {
+        (self.output.clone(), self.extreme.clone(), self.window.map(|(a, b)| (a.to_bits(), b.to_bits())))
+    }
+}
+
+/// Per-wind peaks of one output, of the winds that did not fail.
+#[derive(Default)]
+struct Peaks {
+    wind_index: Vec<u64>,
+    max: Vec<f64>,
+    min: Vec<f64>,
+}
+
+/// An envelope cell: its points of the quantile function and what it was counted from.
+pub(super) struct EnvelopeCell {
+    pub(super) key: RowKey,
+    pub(super) n_winds: u64,
+    pub(super) rank_error: f64,
+    /// `(level, value)` ascending in level: `(0, min)`, the percentile columns, `(1, max)`.
+    pub(super) points: Vec<(f64, f64)>,
+}
+
+/// One run directory, read.
+pub(super) struct Run {
+    dir: PathBuf,
+    pub(super) version: String,
+    pub(super) percentiles: Vec<f64>,
+    pub(super) confidence: f64,
+    pub(super) winds: u64,
+    pub(super) design_columns: Vec<String>,
+    /// Rows of `design_loads.parquet`, with their percentile values.
+    pub(super) design: Vec<(RowKey, Vec<f64>)>,
+    peaks: HashMap<Output, Peaks>,
+    pub(super) envelopes: Vec<EnvelopeCell>,
+}
+
+fn parse_meta<T: std::str::FromStr>(table: &Table, key: &str) -> Result<T> {
+    let text = table.meta(key)?;
+    text.parse().map_err(|_| Error::in_file(&table.path, None, format!("`windload.{key}` = {text:?} is not a number")))
+}
+
+/// `windload.percentiles`, written as a Rust list such as `[0.5, 0.99865]`.
+fn parse_percentiles(table: &Table) -> Result<Vec<f64>> {
+    let text = table.meta("percentiles")?;
+    let bad = || Error::in_file(&table.path, None, format!("`windload.percentiles` = {text:?} is not a list of fractions in (0, 1)"));
+    let inner = text.trim().strip_prefix('[').and_then(|t| t.strip_suffix(']')).ok_or_else(bad)?;
+    let levels: Vec<f64> = inner.split(',').map(|s| s.trim().parse::<f64>()).collect::<std::result::Result<_, _>>().map_err(|_| bad())?;
+    if levels.is_empty() || levels.iter().any(|&q| !(q > 0.0 && q < 1.0)) {
+        return Err(bad());
+    }
+    Ok(levels)
+}
+
+/// The level of percentile `q` on an extreme's own tail: `q` for `max`, `1 − q` for `min`.
+pub(super) fn level(extreme: &str, q: f64) -> f64 {
+    if extreme == "min" { 1.0 - q } else { q }
+}
+
+fn row_keys(table: &Table, with_window: bool) -> Result<Vec<RowKey>> {
+    let quantity = table.required("quantity", table.str("quantity")?)?;
+    let unit = table.required("unit", table.str("unit")?)?;
+    let extreme = table.required("extreme", table.str("extreme")?)?;
+    let station = table.f64("station_m")?;
+    let windows = if with_window {
+        let start = table.required("window_start_s", table.f64("window_start_s")?)?;
+        let end = table.required("window_end_s", table.f64("window_end_s")?)?;
+        start.into_iter().zip(end).map(Some).collect()
+    } else {
+        vec![None; quantity.len()]
+    };
+    quantity
+        .iter()
+        .zip(&unit)
+        .zip(&extreme)
+        .zip(station)
+        .zip(windows)
+        .enumerate()
+        .map(|(i, ((((q, u), x), s), window))| {
+            if *x != "max" && *x != "min" {
+                return Err(Error::in_file(&table.path, None, format!("row {i}: extreme {x:?} is neither \"max\" nor \"min\"")));
+            }
+            Ok(RowKey { output: Output::new(q, s), unit: u.to_string(), extreme: x.to_string(), window })
+        })
+        .collect()
+}
+
+impl Run {
+    pub(super) fn read(dir: &Path) -> Result<Run> {
+        if !dir.is_dir() {
+            return Err(Error::Input(format!("{}: no such run directory", dir.display())));
+        }
+        let design = Table::read(&dir.join("design_loads.parquet"))?;
+        let peaks = Table::read(&dir.join("peaks.parquet"))?;
+        let envelopes = Table::read(&dir.join("envelopes.parquet"))?;
+        if design.meta("engine")? != "windload" {
+            return Err(Error::in_file(&design.path, None, "`windload.engine` is not windload"));
+        }
+        let percentiles = parse_percentiles(&design)?;
+        let names: Vec<String> = percentiles.iter().map(|&q| percentile_name(q)).collect();
+
+        let keys = row_keys(&design, false)?;
+        let values = names.iter().map(|n| design.required(n, design.f64(n)?)).collect::<Result<Vec<_>>>()?;
+        let design_rows = keys.into_iter().enumerate().map(|(i, k)| (k, values.iter().map(|v| v[i]).collect())).collect();
+
+        let mut by_output: HashMap<Output, Peaks> = HashMap::new();
+        let (index, status) = (peaks.required("wind_index", peaks.u64("wind_index")?)?, peaks.required("status", peaks.str("status")?)?);
+        let quantity = peaks.required("quantity", peaks.str("quantity")?)?;
+        let (station, max, min) = (peaks.f64("station_m")?, peaks.f64("max")?, peaks.f64("min")?);
+        for i in 0..index.len() {
+            let (Some(hi), Some(lo)) = (max[i], min[i]) else { continue };
+            if status[i] != "ok" {
+                continue;
+            }
+            let p = by_output.entry(Output::new(quantity[i], station[i])).or_default();
+            p.wind_index.push(index[i]);
+            p.max.push(hi);
+            p.min.push(lo);
+        }
+
+        let env_keys = row_keys(&envelopes, true)?;
+        let n_winds = envelopes.required("n_winds", envelopes.u64("n_winds")?)?;
+        let rank_error = envelopes.required("rank_error", envelopes.f64("rank_error")?)?;
+        let (env_min, env_max) =
+            (envelopes.required("min", envelopes.f64("min")?)?, envelopes.required("max", envelopes.f64("max")?)?);
+        let env_pct = names.iter().map(|n| envelopes.required(n, envelopes.f64(n)?)).collect::<Result<Vec<_>>>()?;
+        let cells = env_keys
+            .into_iter()
+            .enumerate()
+            .map(|(i, key)| {
+                let mut points = vec![(0.0, env_min[i]), (1.0, env_max[i])];
+                points.extend(percentiles.iter().zip(&env_pct).map(|(&q, v)| (level(&key.extreme, q), v[i])));
+                points.sort_by(|a, b| a.0.total_cmp(&b.0));
+                EnvelopeCell { key, n_winds: n_winds[i], rank_error: rank_error[i], points }
+            })
+            .collect();
+
+        let run = Run {
+            dir: dir.to_path_buf(),
+            version: design.meta("engine_version")?.to_string(),
+            confidence: parse_meta(&design, "confidence")?,
+            winds: parse_meta(&design, "winds")?,
+            percentiles,
+            design_columns: design.columns.clone(),
+            design: design_rows,
+            peaks: by_output,
+            envelopes: cells,
+        };
+        if !(run.confidence > 0.0 && run.confidence < 1.0) {
+            return Err(Error::in_file(&design.path, None, format!("`windload.confidence` = {} is not in (0, 1)", run.confidence)));
+        }
+        run.check_design_against_peaks(&design.path)?;
+        Ok(run)
+    }
+
+    /// The sorted peaks of `key`'s output and extreme, restricted to the winds `keep` admits.
+    pub(super) fn sorted_peaks(&self, key: &RowKey, keep: impl Fn(u64) -> bool) -> Result<Vec<f64>> {
+        let peaks = self.peaks.get(&key.output).ok_or_else(|| {
+            Error::Input(format!("{}: no peaks for {}", self.dir.join("peaks.parquet").display(), key.output.describe()))
+        })?;
+        let values = if key.extreme == "max" { &peaks.max } else { &peaks.min };
+        let mut v: Vec<f64> = values.iter().zip(&peaks.wind_index).filter(|(_, i)| keep(**i)).map(|(v, _)| *v).collect();
+        v.sort_by(f64::total_cmp);
+        Ok(v)
+    }
+
+    /// The design loads must be the percentiles of the peaks beside them; otherwise the
+    /// intervals computed from the peaks would not be about the values compared.
+    fn check_design_against_peaks(&self, path: &Path) -> Result<()> {
+        for (key, values) in &self.design {
+            let sorted = self.sorted_peaks(key, |_| true)?;
+            for (&q, &stored) in self.percentiles.iter().zip(values) {
+                let recomputed = if sorted.is_empty() { f64::NAN } else { percentile_sorted(&sorted, level(&key.extreme, q)) };
+                let same = (recomputed.is_nan() && stored.is_nan()) || (recomputed - stored).abs() <= 1e-12 * stored.abs();
+                if !same {
+                    return Err(Error::in_file(
+                        path,
+                        None,
+                        format!(
+                            "{} of {} {} is {stored} but peaks.parquet gives {recomputed}: the files are not from one run",
+                            percentile_name(q),
+                            key.output.describe(),
+                            key.extreme
+                        ),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+}

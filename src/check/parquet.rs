@@ -1,0 +1,82 @@
+//! A Parquet file of a run read whole: its provenance (the schema metadata) and its
+//! columns by name and type, with errors that name the file and the column.
+
+use std::fs::File;
+use std::path::{Path, PathBuf};
+
+use arrow_array::{Array, Float64Array, RecordBatch, StringArray, UInt64Array};
+use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+
+use crate::error::{Error, Result};
+
+/// A Parquet file read whole: schema metadata, column names and record batches.
+pub(super) struct Table {
+    pub(super) path: PathBuf,
+    metadata: arrow_schema::Metadata,
+    pub(super) columns: Vec<String>,
+    batches: Vec<RecordBatch>,
+}
+
+impl Table {
+    pub(super) fn read(path: &Path) -> Result<Table> {
+        let file = File::open(path).map_err(|e| Error::Input(format!("cannot read {}: {e}", path.display())))?;
+        let unreadable = |e: parquet::errors::ParquetError| Error::in_file(path, None, format!("not a readable Parquet file: {e}"));
+        let builder = ParquetRecordBatchReaderBuilder::try_new(file).map_err(unreadable)?;
+        let schema = builder.schema().clone();
+        let batches = builder
+            .build()
+            .map_err(unreadable)?
+            .collect::<std::result::Result<Vec<_>, _>>()
+            .map_err(|e| Error::in_file(path, None, format!("cannot decode: {e}")))?;
+        Ok(Table {
+            path: path.to_path_buf(),
+            metadata: schema.metadata().clone(),
+            columns: schema.fields().iter().map(|f| f.name().clone()).collect(),
+            batches,
+        })
+    }
+
+    /// Provenance value `windload.KEY`.
+    pub(super) fn meta(&self, key: &str) -> Result<&str> {
+        self.metadata
+            .get(&format!("windload.{key}"))
+            .map(String::as_str)
+            .ok_or_else(|| Error::in_file(&self.path, None, format!("no `windload.{key}` in the schema metadata: not a windload run output")))
+    }
+
+    fn arrays<'a, T: Array + 'static>(&'a self, name: &str, kind: &str) -> Result<Vec<&'a T>> {
+        self.batches
+            .iter()
+            .map(|b| {
+                let column = b
+                    .column_by_name(name)
+                    .ok_or_else(|| Error::in_file(&self.path, None, format!("no column `{name}`")))?;
+                column
+                    .as_any()
+                    .downcast_ref::<T>()
+                    .ok_or_else(|| Error::in_file(&self.path, None, format!("column `{name}` is {}, not {kind}", column.data_type())))
+            })
+            .collect()
+    }
+
+    pub(super) fn f64(&self, name: &str) -> Result<Vec<Option<f64>>> {
+        Ok(self.arrays::<Float64Array>(name, "float64")?.into_iter().flat_map(|a| a.iter()).collect())
+    }
+
+    pub(super) fn u64(&self, name: &str) -> Result<Vec<Option<u64>>> {
+        Ok(self.arrays::<UInt64Array>(name, "uint64")?.into_iter().flat_map(|a| a.iter()).collect())
+    }
+
+    pub(super) fn str(&self, name: &str) -> Result<Vec<Option<&str>>> {
+        Ok(self.arrays::<StringArray>(name, "utf8")?.into_iter().flat_map(|a| a.iter()).collect())
+    }
+
+    /// A column that must have no nulls, for the keys of a row.
+    pub(super) fn required<T>(&self, name: &str, values: Vec<Option<T>>) -> Result<Vec<T>> {
+        values
+            .into_iter()
+            .enumerate()
+            .map(|(i, v)| v.ok_or_else(|| Error::in_file(&self.path, None, format!("column `{name}` is null in row {i}"))))
+            .collect()
+    }
+}

@@ -1,0 +1,121 @@
+//! The text reports of a comparison and of a convergence check (their JSON is their
+//! serialisation).
+
+use std::fmt::Write as _;
+
+use super::intervals::Estimate;
+use super::{Comparison, Convergence};
+
+fn station_text(s: Option<f64>) -> String {
+    s.map_or("-".to_string(), |s| format!("{s}"))
+}
+
+fn interval_text(e: &Estimate) -> String {
+    let end = |v: f64| if v.is_finite() { format!("{v:.4e}") } else { "open".to_string() };
+    format!("[{}, {}]", end(e.lower), end(e.upper))
+}
+
+impl Comparison {
+    /// The report as a text table.
+    pub fn table(&self) -> String {
+        let mut s = String::new();
+        let c = &self.counts;
+        let _ = writeln!(
+            s,
+            "check: {} ({} winds, confidence {}) vs {} ({} winds, confidence {}), rtol {}",
+            self.baseline.display(),
+            self.baseline_winds,
+            self.baseline_confidence,
+            self.candidate.display(),
+            self.candidate_winds,
+            self.candidate_confidence,
+            self.rtol
+        );
+        let _ = writeln!(
+            s,
+            "intervals at confidence {:.6} (design loads) and {:.8} (envelopes), corrected for the number of statistics",
+            self.interval_confidence.design_loads[0], self.interval_confidence.envelopes[0]
+        );
+        let _ = writeln!(
+            s,
+            "{} statistics: {} changed, {} beyond the noise within the tolerance, {} within the noise (design loads: {} changed of {})",
+            c.compared, c.changed, c.within_tolerance, c.within_noise, self.design_load_counts.changed, self.design_load_counts.compared
+        );
+        let _ = writeln!(
+            s,
+            "{:<16} {:>9} {:>13} {:>4} {:>9} {:>11} {:>11} {:>7} {:>6}  {:<16} {}",
+            "quantity", "station_m", "window_s", "ext", "stat", "baseline", "candidate", "ratio", "sep", "verdict", "intervals"
+        );
+        for r in &self.rows {
+            let window = match (r.window_start_s, r.window_end_s) {
+                (Some(a), Some(b)) => format!("{a}-{b}"),
+                _ => "peak".to_string(),
+            };
+            let _ = writeln!(
+                s,
+                "{:<16} {:>9} {:>13} {:>4} {:>9} {:>11.4e} {:>11.4e} {:>7.4} {:>6.2}  {:<16} {} {}",
+                r.quantity,
+                station_text(r.station_m),
+                window,
+                r.extreme,
+                r.statistic,
+                r.baseline.value,
+                r.candidate.value,
+                r.ratio,
+                r.separation,
+                r.verdict.name(),
+                interval_text(&r.baseline),
+                interval_text(&r.candidate)
+            );
+        }
+        let _ = writeln!(s, "verdict: {}", self.verdict);
+        s
+    }
+}
+
+impl Convergence {
+    /// The report as a text table.
+    pub fn table(&self) -> String {
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "check --convergence: {} ({} winds in halves A and B by a hash of the wind index; confidence {}, halves {:.6}), precision {}",
+            self.run.display(),
+            self.winds,
+            self.confidence,
+            self.half_confidence,
+            self.precision
+        );
+        let _ = writeln!(
+            s,
+            "{:<16} {:>9} {:>4} {:>9} {:>11} {:>11} {:>11} {:>6} {:>9} {:>14}",
+            "quantity", "station_m", "ext", "stat", "all", "half A", "half B", "sep", "rel_hw", "N_needed (est)"
+        );
+        for r in &self.rows {
+            let _ = writeln!(
+                s,
+                "{:<16} {:>9} {:>4} {:>9} {:>11.4e} {:>11.4e} {:>11.4e} {:>6.2} {:>9.2e} {:>14}",
+                r.quantity,
+                station_text(r.station_m),
+                r.extreme,
+                r.statistic,
+                r.all.value,
+                r.half_a.value,
+                r.half_b.value,
+                r.separation,
+                r.relative_half_width,
+                r.needed_winds_estimate.map_or("-".to_string(), |n| n.to_string())
+            );
+        }
+        let needed = self.needed_winds_estimate.map_or("-".to_string(), |n| n.to_string());
+        let _ = writeln!(
+            s,
+            "halves {}: {} of {} statistics disagree; estimated winds for precision {} everywhere: {needed}",
+            if self.agree { "agree" } else { "disagree" },
+            self.disagreeing,
+            self.rows.len(),
+            self.precision
+        );
+        s
+    }
+}
