@@ -16,7 +16,7 @@ use crate::error::{Error, Result};
 use crate::io::Provenance;
 use crate::profiles::{export_ensemble, import_sounding};
 use crate::reduce::{DesignLoad, design_loads};
-use crate::schema::percentile_name;
+use crate::schema::{DESIGN_LOADS_FILE, ENVELOPES_FILE, PEAKS_FILE, percentile_name};
 use crate::simulate::{plane_wind, response, write_history};
 use crate::validate::validate as run_validation;
 use crate::wind::{Coverage, Profile};
@@ -440,7 +440,7 @@ fn write_and_report(
     // The three files are independent: written side by side on the run's threads.
     let (peaks, (loads, envelopes)) = pool.install(|| {
         rayon::join(
-            || outputs::write_peaks(&out.join("peaks.parquet"), engine, result, &prov),
+            || outputs::write_peaks(&out.join(PEAKS_FILE), engine, result, &prov),
             || {
                 rayon::join(
                     || {
@@ -450,10 +450,10 @@ fn write_and_report(
                             &engine.settings.percentiles,
                             engine.settings.confidence,
                         );
-                        outputs::write_design_loads(&out.join("design_loads.parquet"), engine, &loads, &prov)
+                        outputs::write_design_loads(&out.join(DESIGN_LOADS_FILE), engine, &loads, &prov)
                             .map(|()| loads)
                     },
-                    || outputs::write_envelopes(&out.join("envelopes.parquet"), engine, result, &prov),
+                    || outputs::write_envelopes(&out.join(ENVELOPES_FILE), engine, result, &prov),
                 )
             },
         )

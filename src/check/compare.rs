@@ -8,7 +8,7 @@ use serde::Serialize;
 
 use super::compat::incompatibility;
 use super::intervals::{Estimate, Intervals, corrected, interpolate};
-use super::load::{EnvelopeCell, Run, level};
+use super::load::{EnvelopeCell, Run};
 use super::verdict::{Counts, Difference, Verdict, count, judge};
 use crate::error::{Error, Result};
 use crate::schema::percentile_name;
@@ -80,7 +80,7 @@ pub fn compare(baseline: &Path, candidate: &Path, rtol: f64, top: usize) -> Resu
         let ckey = cand_design[&key.id()];
         let (bs, cs) = (base.sorted_peaks(key, |_| true)?, cand.sorted_peaks(ckey, |_| true)?);
         for (&q, name) in base.percentiles.iter().zip(&names) {
-            let l = level(&key.extreme, q);
+            let l = key.extreme.level(q);
             let b = Estimate::order_statistics(&bs, l, bd, &mut cache);
             let c = Estimate::order_statistics(&cs, l, cd, &mut cache);
             rows.push(judge("design_loads", key, name.clone(), b, c, rtol));
@@ -91,7 +91,7 @@ pub fn compare(baseline: &Path, candidate: &Path, rtol: f64, top: usize) -> Resu
     for bc in &base.envelopes {
         let cc = cand_cells[&bc.key.id()];
         for (&q, name) in base.percentiles.iter().zip(&names) {
-            let l = level(&bc.key.extreme, q);
+            let l = bc.key.extreme.level(q);
             let value = |cell: &EnvelopeCell| interpolate(&cell.points, l);
             let b = Estimate::envelope(bc, l, value(bc), be, &mut cache);
             let c = Estimate::envelope(cc, l, value(cc), ce, &mut cache);

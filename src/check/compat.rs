@@ -5,6 +5,7 @@
 use std::collections::BTreeSet;
 
 use super::load::{Output, Run};
+use crate::schema::Extreme;
 
 /// The engine's major version: the first number, and the second too for 0.x (semver).
 fn major(version: &str) -> String {
@@ -66,9 +67,9 @@ pub(super) fn incompatibility(base: &Run, cand: &Run) -> Option<String> {
     let cells = |r: &Run| r.envelopes.iter().map(|c| c.key.id()).collect::<BTreeSet<_>>();
     let (be, ce) = (cells(base), cells(cand));
     if be != ce {
-        let describe = |id: &(Output, String, Option<(u64, u64)>)| {
+        let describe = |id: &(Output, Extreme, Option<(u64, u64)>)| {
             let (a, b) = id.2.map_or((f64::NAN, f64::NAN), |(a, b)| (f64::from_bits(a), f64::from_bits(b)));
-            format!("{} {} {a}-{b} s", id.0.describe(), id.1)
+            format!("{} {} {a}-{b} s", id.0.describe(), id.1.name())
         };
         let example = be.symmetric_difference(&ce).next().map(describe).unwrap_or_default();
         return Some(format!(

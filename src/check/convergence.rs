@@ -6,9 +6,9 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 
 use super::intervals::{Estimate, Intervals, corrected, separation};
-use super::load::{Run, level};
+use super::load::Run;
 use crate::error::{Error, Result};
-use crate::schema::percentile_name;
+use crate::schema::{Extreme, percentile_name};
 
 /// One design-load percentile of a run and of its two halves.
 #[derive(Debug, Clone, Serialize)]
@@ -20,7 +20,7 @@ pub struct HalfAgreement {
     /// Unit.
     pub unit: String,
     /// `max` or `min`.
-    pub extreme: String,
+    pub extreme: Extreme,
     /// Percentile column.
     pub statistic: String,
     /// The whole run.
@@ -89,7 +89,7 @@ pub fn convergence(dir: &Path, precision: f64) -> Result<Convergence> {
         let half_a = run.sorted_peaks(key, |i| !half_of(i))?;
         let half_b = run.sorted_peaks(key, half_of)?;
         for &q in &run.percentiles {
-            let l = level(&key.extreme, q);
+            let l = key.extreme.level(q);
             let a = Estimate::order_statistics(&all, l, run.confidence, &mut cache);
             let a_half = Estimate::order_statistics(&half_a, l, half_confidence, &mut cache);
             let b_half = Estimate::order_statistics(&half_b, l, half_confidence, &mut cache);
@@ -101,7 +101,7 @@ pub fn convergence(dir: &Path, precision: f64) -> Result<Convergence> {
                 quantity: key.output.quantity.clone(),
                 station_m: key.output.station(),
                 unit: key.unit.clone(),
-                extreme: key.extreme.clone(),
+                extreme: key.extreme,
                 statistic: percentile_name(q),
                 all: a,
                 half_a: a_half,

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use super::parquet::Table;
 use crate::error::{Error, Result};
 use crate::reduce::percentile_sorted;
-use crate::schema::percentile_name;
+use crate::schema::{DESIGN_LOADS_FILE, ENVELOPES_FILE, Extreme, PEAKS_FILE, STATUS_OK, column, percentile_name};
 
 /// An output of the vehicle: quantity and station (`None` for vehicle-level quantities).
 /// The station is compared by its bits: both runs read it from a table, not computed.
@@ -38,14 +38,14 @@ impl Output {
 pub(super) struct RowKey {
     pub(super) output: Output,
     pub(super) unit: String,
-    pub(super) extreme: String,
+    pub(super) extreme: Extreme,
     /// `None` for design loads (the peak over the whole flight).
     pub(super) window: Option<(f64, f64)>,
 }
 
 impl RowKey {
-    pub(super) fn id(&self) -> (Output, String, Option<(u64, u64)>) {
-        (self.output.clone(), self.extreme.clone(), self.window.map(|(a, b)| (a.to_bits(), b.to_bits())))
+    pub(super) fn id(&self) -> (Output, Extreme, Option<(u64, u64)>) {
+        (self.output.clone(), self.extreme, self.window.map(|(a, b)| (a.to_bits(), b.to_bits())))
     }
 }
 
@@ -97,19 +97,14 @@ fn parse_percentiles(table: &Table) -> Result<Vec<f64>> {
     Ok(levels)
 }
 
-/// The level of percentile `q` on an extreme's own tail: `q` for `max`, `1 − q` for `min`.
-pub(super) fn level(extreme: &str, q: f64) -> f64 {
-    if extreme == "min" { 1.0 - q } else { q }
-}
-
 fn row_keys(table: &Table, with_window: bool) -> Result<Vec<RowKey>> {
-    let quantity = table.required("quantity", table.str("quantity")?)?;
-    let unit = table.required("unit", table.str("unit")?)?;
-    let extreme = table.required("extreme", table.str("extreme")?)?;
-    let station = table.f64("station_m")?;
+    let quantity = table.required(column::QUANTITY, table.str(column::QUANTITY)?)?;
+    let unit = table.required(column::UNIT, table.str(column::UNIT)?)?;
+    let extreme = table.required(column::EXTREME, table.str(column::EXTREME)?)?;
+    let station = table.f64(column::STATION_M)?;
     let windows = if with_window {
-        let start = table.required("window_start_s", table.f64("window_start_s")?)?;
-        let end = table.required("window_end_s", table.f64("window_end_s")?)?;
+        let start = table.required(column::WINDOW_START_S, table.f64(column::WINDOW_START_S)?)?;
+        let end = table.required(column::WINDOW_END_S, table.f64(column::WINDOW_END_S)?)?;
         start.into_iter().zip(end).map(Some).collect()
     } else {
         vec![None; quantity.len()]
@@ -122,10 +117,11 @@ fn row_keys(table: &Table, with_window: bool) -> Result<Vec<RowKey>> {
         .zip(windows)
         .enumerate()
         .map(|(i, ((((q, u), x), s), window))| {
-            if *x != "max" && *x != "min" {
-                return Err(Error::in_file(&table.path, None, format!("row {i}: extreme {x:?} is neither \"max\" nor \"min\"")));
-            }
-            Ok(RowKey { output: Output::new(q, s), unit: u.to_string(), extreme: x.to_string(), window })
+            let [max, min] = Extreme::BOTH.map(Extreme::name);
+            let extreme = Extreme::parse(x).ok_or_else(|| {
+                Error::in_file(&table.path, None, format!("row {i}: extreme {x:?} is neither {max:?} nor {min:?}"))
+            })?;
+            Ok(RowKey { output: Output::new(q, s), unit: u.to_string(), extreme, window })
         })
         .collect()
 }
@@ -135,9 +131,9 @@ impl Run {
         if !dir.is_dir() {
             return Err(Error::Input(format!("{}: no such run directory", dir.display())));
         }
-        let design = Table::read(&dir.join("design_loads.parquet"))?;
-        let peaks = Table::read(&dir.join("peaks.parquet"))?;
-        let envelopes = Table::read(&dir.join("envelopes.parquet"))?;
+        let design = Table::read(&dir.join(DESIGN_LOADS_FILE))?;
+        let peaks = Table::read(&dir.join(PEAKS_FILE))?;
+        let envelopes = Table::read(&dir.join(ENVELOPES_FILE))?;
         if design.meta("engine")? != "windload" {
             return Err(Error::in_file(&design.path, None, "`windload.engine` is not windload"));
         }
@@ -149,12 +145,13 @@ impl Run {
         let design_rows = keys.into_iter().enumerate().map(|(i, k)| (k, values.iter().map(|v| v[i]).collect())).collect();
 
         let mut by_output: HashMap<Output, Peaks> = HashMap::new();
-        let (index, status) = (peaks.required("wind_index", peaks.u64("wind_index")?)?, peaks.required("status", peaks.str("status")?)?);
-        let quantity = peaks.required("quantity", peaks.str("quantity")?)?;
-        let (station, max, min) = (peaks.f64("station_m")?, peaks.f64("max")?, peaks.f64("min")?);
+        let index = peaks.required(column::WIND_INDEX, peaks.u64(column::WIND_INDEX)?)?;
+        let status = peaks.required(column::STATUS, peaks.str(column::STATUS)?)?;
+        let quantity = peaks.required(column::QUANTITY, peaks.str(column::QUANTITY)?)?;
+        let (station, max, min) = (peaks.f64(column::STATION_M)?, peaks.f64(column::MAX)?, peaks.f64(column::MIN)?);
         for i in 0..index.len() {
             let (Some(hi), Some(lo)) = (max[i], min[i]) else { continue };
-            if status[i] != "ok" {
+            if status[i] != STATUS_OK {
                 continue;
             }
             let p = by_output.entry(Output::new(quantity[i], station[i])).or_default();
@@ -164,17 +161,17 @@ impl Run {
         }
 
         let env_keys = row_keys(&envelopes, true)?;
-        let n_winds = envelopes.required("n_winds", envelopes.u64("n_winds")?)?;
-        let rank_error = envelopes.required("rank_error", envelopes.f64("rank_error")?)?;
-        let (env_min, env_max) =
-            (envelopes.required("min", envelopes.f64("min")?)?, envelopes.required("max", envelopes.f64("max")?)?);
+        let n_winds = envelopes.required(column::N_WINDS, envelopes.u64(column::N_WINDS)?)?;
+        let rank_error = envelopes.required(column::RANK_ERROR, envelopes.f64(column::RANK_ERROR)?)?;
+        let env_min = envelopes.required(column::MIN, envelopes.f64(column::MIN)?)?;
+        let env_max = envelopes.required(column::MAX, envelopes.f64(column::MAX)?)?;
         let env_pct = names.iter().map(|n| envelopes.required(n, envelopes.f64(n)?)).collect::<Result<Vec<_>>>()?;
         let cells = env_keys
             .into_iter()
             .enumerate()
             .map(|(i, key)| {
                 let mut points = vec![(0.0, env_min[i]), (1.0, env_max[i])];
-                points.extend(percentiles.iter().zip(&env_pct).map(|(&q, v)| (level(&key.extreme, q), v[i])));
+                points.extend(percentiles.iter().zip(&env_pct).map(|(&q, v)| (key.extreme.level(q), v[i])));
                 points.sort_by(|a, b| a.0.total_cmp(&b.0));
                 EnvelopeCell { key, n_winds: n_winds[i], rank_error: rank_error[i], points }
             })
@@ -201,9 +198,12 @@ impl Run {
     /// The sorted peaks of `key`'s output and extreme, restricted to the winds `keep` admits.
     pub(super) fn sorted_peaks(&self, key: &RowKey, keep: impl Fn(u64) -> bool) -> Result<Vec<f64>> {
         let peaks = self.peaks.get(&key.output).ok_or_else(|| {
-            Error::Input(format!("{}: no peaks for {}", self.dir.join("peaks.parquet").display(), key.output.describe()))
+            Error::Input(format!("{}: no peaks for {}", self.dir.join(PEAKS_FILE).display(), key.output.describe()))
         })?;
-        let values = if key.extreme == "max" { &peaks.max } else { &peaks.min };
+        let values = match key.extreme {
+            Extreme::Max => &peaks.max,
+            Extreme::Min => &peaks.min,
+        };
         let mut v: Vec<f64> = values.iter().zip(&peaks.wind_index).filter(|(_, i)| keep(**i)).map(|(v, _)| *v).collect();
         v.sort_by(f64::total_cmp);
         Ok(v)
@@ -215,7 +215,7 @@ impl Run {
         for (key, values) in &self.design {
             let sorted = self.sorted_peaks(key, |_| true)?;
             for (&q, &stored) in self.percentiles.iter().zip(values) {
-                let recomputed = if sorted.is_empty() { f64::NAN } else { percentile_sorted(&sorted, level(&key.extreme, q)) };
+                let recomputed = if sorted.is_empty() { f64::NAN } else { percentile_sorted(&sorted, key.extreme.level(q)) };
                 let same = (recomputed.is_nan() && stored.is_nan()) || (recomputed - stored).abs() <= 1e-12 * stored.abs();
                 if !same {
                     return Err(Error::in_file(
@@ -225,7 +225,7 @@ impl Run {
                             "{} of {} {} is {stored} but peaks.parquet gives {recomputed}: the files are not from one run",
                             percentile_name(q),
                             key.output.describe(),
-                            key.extreme
+                            key.extreme.name()
                         ),
                     ));
                 }

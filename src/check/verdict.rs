@@ -5,6 +5,7 @@ use serde::Serialize;
 
 use super::intervals::{Estimate, separation};
 use super::load::RowKey;
+use crate::schema::Extreme;
 
 /// What a compared statistic is judged to be.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -40,7 +41,7 @@ pub struct Difference {
     /// Unit.
     pub unit: String,
     /// `max` or `min`.
-    pub extreme: String,
+    pub extreme: Extreme,
     /// Envelope window start, s (`null` for design loads: the peak over the flight).
     pub window_start_s: Option<f64>,
     /// Envelope window end, s.
@@ -90,7 +91,7 @@ pub(super) fn judge(file: &'static str, key: &RowKey, statistic: String, b: Esti
         quantity: key.output.quantity.clone(),
         station_m: key.output.station(),
         unit: key.unit.clone(),
-        extreme: key.extreme.clone(),
+        extreme: key.extreme,
         window_start_s: key.window.map(|w| w.0),
         window_end_s: key.window.map(|w| w.1),
         statistic,
