@@ -15,6 +15,8 @@ use crate::config::{ConfigSource, Setup};
 use crate::error::{Error, Result};
 use crate::io::Provenance;
 use crate::profiles::{export_ensemble, import_sounding};
+use crate::reduce::{DesignLoad, design_loads};
+use crate::schema::{DESIGN_LOADS_FILE, ENVELOPES_FILE, PEAKS_FILE, percentile_name};
 use crate::simulate::write_history;
 use crate::validate::validate as run_validation;
 use crate::wind::{plane_wind, Coverage, Profile};
@@ -438,15 +440,20 @@ fn write_and_report(
     // The three files are independent: written side by side on the run's threads.
     let (peaks, (loads, envelopes)) = pool.install(|| {
         rayon::join(
-            || outputs::write_peaks(&out.join("peaks.parquet"), engine, result, &prov),
+            || outputs::write_peaks(&out.join(PEAKS_FILE), engine, result, &prov),
             || {
                 rayon::join(
                     || {
-                        let loads = outputs::design_loads(engine, result);
-                        outputs::write_design_loads(&out.join("design_loads.parquet"), engine, &loads, &prov)
+                        let loads = design_loads(
+                            &engine.setup.model.outputs,
+                            result.outcomes.iter().map(|b| b.peaks.as_slice()),
+                            &engine.settings.percentiles,
+                            engine.settings.confidence,
+                        );
+                        outputs::write_design_loads(&out.join(DESIGN_LOADS_FILE), engine, &loads, &prov)
                             .map(|()| loads)
                     },
-                    || outputs::write_envelopes(&out.join("envelopes.parquet"), engine, result, &prov),
+                    || outputs::write_envelopes(&out.join(ENVELOPES_FILE), engine, result, &prov),
                 )
             },
         )
@@ -508,7 +515,7 @@ fn write_and_report(
 /// The per-station table at the end of a run.
 fn print_summary(
     engine: &Engine,
-    loads: &[outputs::DesignLoad],
+    loads: &[DesignLoad],
     failed: usize,
     wall_s: f64,
     result: &RunResult,
@@ -516,7 +523,7 @@ fn print_summary(
 ) {
     let qs = &engine.settings.percentiles;
     let top = qs.len() - 1;
-    let name = outputs::percentile_name(qs[top]);
+    let name = percentile_name(qs[top]);
     let conf = (engine.settings.confidence * 100.0).round();
     outln!(
         "windload run: {} winds ({failed} failed), seed {}, {:.2} s, {:.0} winds/s",

@@ -4,15 +4,16 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
-use multiversion::multiversion;
 use rayon::prelude::*;
 
-use super::envelope::{CellLayout, EnvelopeCounts, PILOT_WINDS, PendingBins};
 use super::plan::Blocks;
 use crate::config::{RunSettings, Setup};
 use crate::accuracy::AccuracyCheck;
 use crate::error::{Error, Result};
 use crate::propagate::{GROUPS, GridSampling, LANES, LaneBuffers, Peak, PlaneWind, Propagator, window_count};
+use crate::reduce::envelope::{CellLayout, EnvelopeCounts, EnvelopeData, PILOT_WINDS, PendingBins};
+use crate::reduce::moments::add_moments;
+use crate::reduce::staged::Staged;
 use crate::wind::{plane_wind, Ensemble};
 
 /// Where the time of a run goes, summed over worker threads.
@@ -110,78 +111,6 @@ struct Worker {
     scratch: Scratch,
 }
 
-/// Lane groups staged before their values are counted.
-const STAGED_GROUPS: usize = 64;
-/// Cells whose staged values are gathered together into one cache-sized tile.
-const TILE_CELLS: usize = 32;
-
-/// Window extremes of up to [`STAGED_GROUPS`] lane groups, written there by the kernel
-/// (`[group][cell][lane]`), and counted cell by cell:
-/// counting visits each cell's counters once per batch of winds instead of once per wind
-/// (the counters of all cells are far larger than a core's cache). The values are
-/// gathered into cell-major rows [`TILE_CELLS`] cells at a time, so the gather reads a
-/// few long runs per group instead of one short run per cell and page.
-struct Staged {
-    cells: usize,
-    groups: Vec<f64>,
-    ok: Vec<[bool; LANES]>,
-    tile: Vec<f64>,
-}
-
-impl Staged {
-    fn new(cells: usize) -> Staged {
-        Staged {
-            cells,
-            groups: vec![0.0; STAGED_GROUPS * cells * LANES],
-            ok: Vec::with_capacity(STAGED_GROUPS),
-            tile: vec![0.0; TILE_CELLS * STAGED_GROUPS * LANES],
-        }
-    }
-
-    fn has_room(&self, groups: usize) -> bool {
-        self.ok.len() + groups <= STAGED_GROUPS
-    }
-
-    /// Room for the next `groups` groups (`cells[cell · LANES + lane]` each).
-    fn room(&mut self, groups: usize) -> &mut [f64] {
-        let block = self.cells * LANES;
-        &mut self.groups[self.ok.len() * block..(self.ok.len() + groups) * block]
-    }
-
-    /// Call `each(cell, values)` for every cell with its staged good values in wind
-    /// order, then empty the stage.
-    fn drain(&mut self, mut each: impl FnMut(usize, &[f64])) {
-        if self.ok.is_empty() {
-            return;
-        }
-        let block = self.cells * LANES;
-        let winds: usize = self.ok.iter().map(|ok| ok.iter().filter(|&&ok| ok).count()).sum();
-        for first in (0..self.cells).step_by(TILE_CELLS) {
-            let tile_cells = TILE_CELLS.min(self.cells - first);
-            let mut at = 0;
-            for (g, ok) in self.ok.iter().enumerate() {
-                let lanes = &self.groups[g * block + first * LANES..g * block + (first + tile_cells) * LANES];
-                let good = ok.iter().filter(|&&ok| ok).count();
-                for (c, lanes) in lanes.chunks_exact(LANES).enumerate() {
-                    let row = &mut self.tile[c * winds + at..c * winds + at + good];
-                    if good == LANES {
-                        row.copy_from_slice(lanes);
-                    } else {
-                        for (slot, (&v, _)) in row.iter_mut().zip(lanes.iter().zip(ok).filter(|(_, ok)| **ok)) {
-                            *slot = v;
-                        }
-                    }
-                }
-                at += good;
-            }
-            for c in 0..tile_cells {
-                each(first + c, &self.tile[c * winds..(c + 1) * winds]);
-            }
-        }
-        self.ok.clear();
-    }
-}
-
 /// Where [`Engine::simulate`] puts the window extremes of the lane groups it runs: the
 /// kernel writes them straight into the room a sink gives (no copy per group).
 trait Sink {
@@ -252,56 +181,8 @@ impl Sink for BlockCount<'_> {
     }
 
     fn filled(&mut self, ok: &[[bool; LANES]]) {
-        self.staged.ok.extend_from_slice(ok);
+        self.staged.filled(ok);
     }
-}
-
-/// Ways of [`add_moments`]: values per step of its accumulators.
-const WAYS: usize = 8;
-
-/// Σ(x − shift), Σ(x − shift)², and the smallest and largest of `values`, added to
-/// `sums` and `range`. Eight interleaved sums keep the additions independent (they
-/// vectorise); which value goes to which sum depends on its place in `values` alone, so
-/// the result is the same for any threads or scheduling.
-fn add_moments(values: &[f64], shift: f64, sums: &mut [f64; 2], range: &mut [f64; 2]) {
-    let whole = values.len() / WAYS * WAYS;
-    let start = [[0.0; WAYS], [0.0; WAYS], [range[0]; WAYS], [range[1]; WAYS]];
-    let mut acc = accumulate_ways(&values[..whole], shift, start);
-    for (l, &v) in values[whole..].iter().enumerate() {
-        add_to_way(&mut acc, l, v, shift);
-    }
-    let [s1, s2, lo, hi] = acc;
-    sums[0] += s1.iter().sum::<f64>();
-    sums[1] += s2.iter().sum::<f64>();
-    range[0] = lo.into_iter().fold(range[0], f64::min);
-    range[1] = hi.into_iter().fold(range[1], f64::max);
-}
-
-/// The accumulators of [`add_moments`] (Σ d, Σ d², min, max per way, d = x − shift) over
-/// `values`, whose length is a multiple of [`WAYS`]. A function of its own, compiled for
-/// AVX-512, AVX2 and baseline x86-64 and chosen at run time: each update is then one
-/// vector instruction (inside `add_moments`, whose sums over the ways read every way
-/// alone, the compiler kept all of it scalar). Every variant gives the same bits.
-#[multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2+avx"))]
-fn accumulate_ways(values: &[f64], shift: f64, mut acc: [[f64; WAYS]; 4]) -> [[f64; WAYS]; 4] {
-    for chunk in values.chunks_exact(WAYS) {
-        let v: &[f64; WAYS] = chunk.try_into().expect("WAYS values");
-        for (l, &v) in v.iter().enumerate() {
-            add_to_way(&mut acc, l, v, shift);
-        }
-    }
-    acc
-}
-
-/// Value `v` added to way `l` of the accumulators `[Σ d, Σ d², min, max]` (d = v − shift).
-#[inline(always)]
-fn add_to_way([s1, s2, lo, hi]: &mut [[f64; WAYS]; 4], l: usize, v: f64, shift: f64) {
-    let d = v - shift;
-    s1[l] += d;
-    s2[l] += d * d;
-    // Comparisons rather than `f64::min` (no NaN here: failed winds are not staged).
-    lo[l] = if v < lo[l] { v } else { lo[l] };
-    hi[l] = if v > hi[l] { v } else { hi[l] };
 }
 
 /// A sink that keeps nothing: for runs that want the peaks only.
@@ -361,8 +242,8 @@ impl<'a> Engine<'a> {
     }
 
     /// Simulate winds `indices` (increasing), [`GROUPS`] groups of `LANES` at a time, the
-    /// window extremes of each group (`cells[cell · LANES + lane]`, cell = (window · E +
-    /// envelope) · 2 + {0 max, 1 min}) written into the room `sink` gives.
+    /// window extremes of each group (`cells[cell · LANES + lane]`, cells numbered by
+    /// [`crate::reduce::envelope::cell_index`]) written into the room `sink` gives.
     fn simulate(
         &self,
         indices: &[u64],
@@ -548,7 +429,7 @@ impl<'a> Engine<'a> {
     ///
     /// An ensemble no larger than the pilot keeps every cell value and its envelope
     /// statistics are exact; a larger one runs the pilot first, then counts values in the
-    /// brackets the pilot gives (see [`super::envelope`]).
+    /// brackets the pilot gives (see [`crate::reduce::envelope`]).
     pub fn run(&self, threads: &rayon::ThreadPool, progress: &(dyn Fn(u64) + Sync)) -> RunResult {
         let start = Instant::now();
         let layout = self.layout(threads);
@@ -737,19 +618,6 @@ impl RunState {
         self.blocks.extend(other.blocks);
         self.timing.add(&other.timing);
     }
-}
-
-/// Envelope values of a run: every value (small ensembles) or the sketch.
-pub enum EnvelopeData {
-    /// Every cell's values, sorted.
-    Exact(Vec<Vec<f64>>),
-    /// Brackets and counts.
-    Sketch {
-        /// Where values were counted.
-        layout: Arc<CellLayout>,
-        /// The counts and exact tails of every wind.
-        counts: EnvelopeCounts,
-    },
 }
 
 /// A finished run, before writing.
