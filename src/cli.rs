@@ -394,10 +394,10 @@ pub fn plan(
     let plan = make_plan(&engine, &pool, config, shards, out, accuracy)?;
     outln!(
         "planned {} winds (seed {}) in {} blocks of {} as {} shards in {}; submit with {}",
-        plan.winds,
-        plan.seed,
+        plan.spec.winds,
+        plan.spec.seed,
         engine.blocks.count(),
-        plan.block_size,
+        plan.spec.block_size,
         plan.shards.len(),
         out.display(),
         out.join("submit.sh").display()

@@ -7,3 +7,4 @@ pub mod run;
 pub mod outputs;
 pub mod partial;
 pub mod shard;
+pub mod spec;

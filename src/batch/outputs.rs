@@ -4,6 +4,7 @@ use std::path::Path;
 
 use super::envelope::levels;
 use super::run::{BlockOutcome, Engine, EnvelopeData, RunResult};
+use super::spec::RunSpec;
 use crate::accuracy::AccuracyCheck;
 use crate::error::Result;
 use crate::io::{Column, Provenance, write_parquet, write_parquet_batches};
@@ -94,10 +95,7 @@ pub fn design_loads(engine: &Engine, result: &RunResult) -> Vec<DesignLoad> {
 /// Provenance shared by the run's files.
 pub fn provenance(engine: &Engine, command: &str, accuracy: &AccuracyCheck) -> Provenance {
     let setup = engine.setup;
-    let mut prov = Provenance::new(command, &setup.sha256, &setup.text);
-    prov.push("seed", engine.ensemble.seed());
-    prov.push("winds", engine.blocks.winds);
-    prov.push("block_size", engine.blocks.block_size);
+    let mut prov = RunSpec::of(engine).provenance(command, &setup.text);
     prov.push("method", setup.method.name());
     prov.push("propagator", engine.propagator.report.to_json());
     prov.push("accuracy_check", accuracy.to_json());

@@ -35,6 +35,7 @@ use std::sync::Arc;
 
 use super::envelope::CellLayout;
 use super::run::{BlockOutcome, Engine, RunState, Timing};
+use super::spec::RunSpec;
 use crate::error::{Error, Result};
 use crate::io::write_atomic;
 use crate::propagate::Peak;
@@ -49,16 +50,9 @@ pub const FORMAT_VERSION: u32 = 3;
 pub struct Identity {
     /// Partial format version.
     pub format_version: u32,
-    /// Engine version that wrote it.
-    pub engine_version: String,
-    /// SHA-256 of the config text.
-    pub config_sha256: String,
-    /// Master seed.
-    pub seed: u64,
-    /// Ensemble size.
-    pub winds: u64,
-    /// Winds per block.
-    pub block_size: u64,
+    /// The run it belongs to; its fields sit in the header beside the others.
+    #[serde(flatten)]
+    pub spec: RunSpec,
     /// XXH3-64 of the envelope layout's bytes (or `exact`).
     pub layout_hash: String,
     /// Envelope cells.
@@ -164,11 +158,7 @@ pub fn read_layout(path: &Path) -> Result<(Option<CellLayout>, String)> {
 pub fn identity(engine: &Engine, layout_hash: String) -> Identity {
     Identity {
         format_version: FORMAT_VERSION,
-        engine_version: env!("CARGO_PKG_VERSION").into(),
-        config_sha256: engine.setup.sha256.clone(),
-        seed: engine.ensemble.seed(),
-        winds: engine.blocks.winds,
-        block_size: engine.blocks.block_size,
+        spec: RunSpec::of(engine),
         layout_hash,
         cells: engine.cells(),
         outputs: engine.propagator.p,
@@ -461,19 +451,21 @@ pub fn read_deferred(
             path.display()
         ))
     };
+    // The field named as in the header, where the spec's fields sit beside the others.
     macro_rules! same {
-        ($field:ident) => {
-            if id.$field != expected.$field {
-                return Err(differs(stringify!($field), format!("{:?}", id.$field), format!("{:?}", expected.$field)));
+        ($($path:ident).+) => {
+            if id.$($path).+ != expected.$($path).+ {
+                let field = [$(stringify!($path)),+].last().copied().expect("a field");
+                return Err(differs(field, format!("{:?}", id.$($path).+), format!("{:?}", expected.$($path).+)));
             }
         };
     }
     same!(format_version);
-    same!(engine_version);
-    same!(config_sha256);
-    same!(seed);
-    same!(winds);
-    same!(block_size);
+    same!(spec.engine_version);
+    same!(spec.config_sha256);
+    same!(spec.seed);
+    same!(spec.winds);
+    same!(spec.block_size);
     same!(layout_hash);
     same!(cells);
     same!(outputs);

@@ -16,33 +16,61 @@ use super::envelope::CellLayout;
 use crate::accuracy::AccuracyCheck;
 use super::partial::{self, Identity};
 use super::run::{Engine, RunState};
+use super::spec::RunSpec;
 use crate::config::{ConfigSource, Setup};
 use crate::error::{Error, Result};
 use crate::io::write_atomic;
 
-/// `plan.json`.
+/// A plan: `plan.json`.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(from = "PlanFile", into = "PlanFile")]
 pub struct Plan {
     /// Plan format version.
     pub format_version: u32,
-    /// Engine version that made the plan.
-    pub engine_version: String,
+    /// The run the shards make up; its config SHA-256 is the config's when planned, and
+    /// shards refuse a changed config.
+    pub spec: RunSpec,
     /// The config, as an absolute path.
     pub config: PathBuf,
-    /// SHA-256 of the config text when planned; shards refuse a changed config.
-    pub config_sha256: String,
-    /// Master seed.
-    pub seed: u64,
-    /// Ensemble size.
-    pub winds: u64,
-    /// Winds per block.
-    pub block_size: u64,
     /// Blocks of each shard.
     pub shards: Vec<Range<u64>>,
     /// The accuracy check made when planning (a function of the config and the ensemble),
     /// for the merged outputs' provenance.
     pub accuracy: AccuracyCheck,
+}
+
+/// `plan.json` field by field: the config's path sits between the spec's engine version
+/// and config SHA-256, an order `#[serde(flatten)]` cannot give, and unknown fields are
+/// refused (which `flatten` does not support either).
+#[derive(serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PlanFile {
+    format_version: u32,
+    engine_version: String,
+    config: PathBuf,
+    config_sha256: String,
+    seed: u64,
+    winds: u64,
+    block_size: u64,
+    shards: Vec<Range<u64>>,
+    accuracy: AccuracyCheck,
+}
+
+impl From<PlanFile> for Plan {
+    fn from(f: PlanFile) -> Plan {
+        let PlanFile { format_version, engine_version, config, config_sha256, seed, winds, block_size, shards, accuracy } =
+            f;
+        let spec = RunSpec { engine_version, config_sha256, seed, winds, block_size };
+        Plan { format_version, spec, config, shards, accuracy }
+    }
+}
+
+impl From<Plan> for PlanFile {
+    fn from(plan: Plan) -> PlanFile {
+        let Plan { format_version, spec, config, shards, accuracy } = plan;
+        let RunSpec { engine_version, config_sha256, seed, winds, block_size } = spec;
+        PlanFile { format_version, engine_version, config, config_sha256, seed, winds, block_size, shards, accuracy }
+    }
 }
 
 const PLAN: &str = "plan.json";
@@ -77,12 +105,8 @@ pub fn make_plan(
     let config = std::fs::canonicalize(config).map_err(|e| Error::Input(format!("{}: {e}", config.display())))?;
     let plan = Plan {
         format_version: partial::FORMAT_VERSION,
-        engine_version: env!("CARGO_PKG_VERSION").into(),
+        spec: RunSpec::of(engine),
         config,
-        config_sha256: engine.setup.sha256.clone(),
-        seed: engine.ensemble.seed(),
-        winds: engine.blocks.winds,
-        block_size: engine.blocks.block_size,
         shards: split(blocks, shards),
         accuracy,
     };
@@ -161,22 +185,22 @@ pub fn read_plan(dir: &Path) -> Result<(Plan, Setup)> {
         .map_err(|e| Error::Input(format!("cannot read plan {}: {e}", path.display())))?;
     let plan: Plan = serde_json::from_str(&text)
         .map_err(|e| Error::Input(format!("{}: not a windload plan: {e}", path.display())))?;
-    if plan.format_version != partial::FORMAT_VERSION || plan.engine_version != env!("CARGO_PKG_VERSION") {
+    if plan.format_version != partial::FORMAT_VERSION || plan.spec.engine_version != env!("CARGO_PKG_VERSION") {
         return Err(Error::Input(format!(
             "{}: made by windload {} (format {}), this is {}: plan again",
             path.display(),
-            plan.engine_version,
+            plan.spec.engine_version,
             plan.format_version,
             env!("CARGO_PKG_VERSION")
         )));
     }
     let setup = Setup::load(ConfigSource::File(plan.config.clone()))?;
-    if setup.sha256 != plan.config_sha256 {
+    if setup.sha256 != plan.spec.config_sha256 {
         return Err(Error::Input(format!(
             "{}: the config {} changed since it was planned (SHA-256 {} then, {} now): plan again",
             path.display(),
             plan.config.display(),
-            plan.config_sha256,
+            plan.spec.config_sha256,
             setup.sha256
         )));
     }
@@ -189,7 +213,7 @@ impl<'a> Planned<'a> {
         let path = dir.join(LAYOUT);
         // Independent, and each a sizeable part of a shard's or merge's start: side by side.
         let (engine, read) =
-            rayon::join(|| Engine::new(setup, Some(plan.winds), Some(plan.seed)), || partial::read_layout(&path));
+            rayon::join(|| Engine::new(setup, Some(plan.spec.winds), Some(plan.spec.seed)), || partial::read_layout(&path));
         let (engine, (layout, layout_hash)) = (engine?, read?);
         let layout = layout.map(Arc::new);
         if layout.is_some() != (engine.blocks.winds > engine.pilot_winds) {
