@@ -7,9 +7,9 @@ use std::sync::Mutex;
 use std::time::Instant;
 
 use crate::accuracy::AccuracyCheck;
+use crate::batch::job::{self, Checkpoint, Job, PartialFile, ProgressFn, Written};
 use crate::batch::outputs;
-use crate::batch::partial;
-use crate::batch::run::{Checkpoint, Engine, RunResult, RunState};
+use crate::batch::run::{Engine, RunResult};
 use crate::batch::shard::{Planned, make_plan, read_plan, shard_partial};
 use crate::config::{ConfigSource, Setup};
 use crate::error::{Error, Result};
@@ -218,16 +218,17 @@ pub struct RunOptions {
 }
 
 /// Progress on stderr: a bar with winds/s and ETA on a terminal, a plain line every few
-/// seconds otherwise (logs of batch jobs).
-struct Progress {
+/// seconds otherwise (logs of batch jobs); a resumed job names the partial it goes on from.
+struct Progress<'a> {
     bar: Option<indicatif::ProgressBar>,
     total: u64,
-    start: Instant,
+    resumed_from: &'a Path,
+    start: Mutex<Instant>,
     last_line: Mutex<Instant>,
 }
 
-impl Progress {
-    fn new(total: u64) -> Progress {
+impl Progress<'_> {
+    fn new(total: u64, resumed_from: &Path) -> Progress<'_> {
         let bar = std::io::stderr().is_terminal().then(|| {
             let bar = indicatif::ProgressBar::new(total);
             bar.set_style(
@@ -236,10 +237,20 @@ impl Progress {
             );
             bar
         });
-        Progress { bar, total, start: Instant::now(), last_line: Mutex::new(Instant::now()) }
+        Progress { bar, total, resumed_from, start: Mutex::new(Instant::now()), last_line: Mutex::new(Instant::now()) }
+    }
+}
+
+impl job::Progress for Progress<'_> {
+    fn begin(&self, done: usize, blocks: usize) {
+        if done > 0 {
+            eprintln!("resuming from {}: {done} of {blocks} blocks done", self.resumed_from.display());
+        }
+        *self.start.lock().expect("progress lock") = Instant::now();
+        *self.last_line.lock().expect("progress lock") = Instant::now();
     }
 
-    fn update(&self, done: u64) {
+    fn advanced(&self, done: u64) {
         if let Some(bar) = &self.bar {
             bar.set_position(done);
             return;
@@ -247,14 +258,14 @@ impl Progress {
         let mut last = self.last_line.lock().expect("progress lock");
         if last.elapsed().as_secs_f64() >= 5.0 || done == self.total {
             *last = Instant::now();
-            let t = self.start.elapsed().as_secs_f64();
+            let t = self.start.lock().expect("progress lock").elapsed().as_secs_f64();
             let rate = done as f64 / t.max(1e-9);
             let eta = (self.total - done) as f64 / rate.max(1e-9);
             eprintln!("run: {done}/{} winds, {rate:.0} winds/s, ETA {eta:.0} s", self.total);
         }
     }
 
-    fn finish(&self) {
+    fn finished(&self) {
         if let Some(bar) = &self.bar {
             bar.finish_and_clear();
         }
@@ -269,55 +280,6 @@ fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
         .num_threads(threads.unwrap_or(0))
         .build()
         .map_err(|e| Error::Input(format!("cannot start {} worker threads: {e}", threads.unwrap_or(0))))
-}
-
-/// Least time between saves, in multiples of the last save's duration: a save holds every
-/// worker and costs more as blocks are done (it holds their per-wind peaks), so without
-/// this a long run would spend ever more of its time saving; with it, under 5 %.
-const SAVE_SPACING: f64 = 19.0;
-
-/// Saves a run's state to `path` at most every `every_s` seconds, and at most every
-/// [`SAVE_SPACING`] times the last save's duration.
-struct Saver<'a> {
-    path: &'a Path,
-    identity: &'a partial::Identity,
-    every_s: f64,
-    last: Instant,
-    last_save_s: f64,
-}
-
-impl Checkpoint for Saver<'_> {
-    fn due(&self) -> bool {
-        self.last.elapsed().as_secs_f64() >= self.every_s.max(SAVE_SPACING * self.last_save_s)
-    }
-    fn save(&mut self, state: &RunState) -> Result<()> {
-        let start = Instant::now();
-        let saved = partial::write(self.path, self.identity, state);
-        self.last_save_s = start.elapsed().as_secs_f64();
-        self.last = Instant::now();
-        saved
-    }
-}
-
-/// Run `blocks` into `state`, saving it to `path` at most every `checkpoint_s` seconds.
-fn run_with_checkpoints(
-    engine: &Engine,
-    pool: &rayon::ThreadPool,
-    blocks: &[u64],
-    state: &mut RunState,
-    path: &Path,
-    identity: &partial::Identity,
-    checkpoint_s: f64,
-) -> Result<()> {
-    let done = state.blocks.len();
-    if done > 0 {
-        eprintln!("resuming from {}: {done} of {} blocks done", path.display(), blocks.len());
-    }
-    let progress = Progress::new(engine.blocks.winds);
-    let mut saver = Saver { path, identity, every_s: checkpoint_s, last: Instant::now(), last_save_s: 0.0 };
-    engine.run_blocks(pool, blocks, state, &mut saver, &|done| progress.update(done))?;
-    progress.finish();
-    Ok(())
 }
 
 /// `windload run CONFIG --out DIR`: the ensemble through the vehicle, reduced to per-wind
@@ -341,19 +303,12 @@ pub fn run(config: &Path, opts: &RunOptions) -> Result<()> {
     let accuracy = engine.check_accuracy(&pool, opts.allow_inaccurate)?;
     warn_accuracy(&setup, &accuracy);
     std::fs::create_dir_all(&opts.out).map_err(|e| Error::writing(&opts.out, e))?;
-    let start = Instant::now();
-    let layout = engine.layout(&pool);
-    let pilot_s = start.elapsed().as_secs_f64();
-    let identity = partial::identity(&engine, partial::layout_hash(layout.as_deref()));
-    let mut state = if resuming { partial::read(&checkpoint, &identity, layout)? } else { RunState::new(layout) };
-    let all: Vec<u64> = (0..engine.blocks.count()).collect();
-    run_with_checkpoints(&engine, &pool, &all, &mut state, &checkpoint, &identity, opts.checkpoint_s)?;
-    let mut result = engine.finish(state);
-    result.pilot_s = pilot_s;
-    result.run_s = start.elapsed().as_secs_f64();
+    let saved = PartialFile::new(checkpoint, resuming, opts.checkpoint_s);
+    let progress = Progress::new(engine.blocks.winds, saved.path());
+    let result = Job::whole(&engine).run(&pool, &saved, &progress)?.finish();
     let outcome = write_and_report(&engine, &accuracy, &result, &opts.out, opts.json, &pool);
-    if checkpoint.exists() {
-        std::fs::remove_file(&checkpoint).map_err(|e| Error::writing(&checkpoint, e))?;
+    if saved.path().exists() {
+        std::fs::remove_file(saved.path()).map_err(|e| Error::writing(saved.path(), e))?;
     }
     outcome
 }
@@ -364,12 +319,13 @@ pub fn run_shard(dir: &Path, shard: usize, threads: Option<usize>, checkpoint_s:
     let planned = Planned::new(dir, plan, &setup)?;
     let blocks = planned.shard_blocks(shard)?;
     let pool = thread_pool(threads)?;
-    let path = shard_partial(dir, shard);
+    let (first, end) = (blocks[0], blocks[blocks.len() - 1] + 1);
     std::fs::create_dir_all(dir.join("partials")).map_err(|e| Error::writing(dir, e))?;
-    let mut state = planned.resume(&path)?;
-    run_with_checkpoints(&planned.engine, &pool, &blocks, &mut state, &path, &planned.identity, checkpoint_s)?;
-    partial::write(&path, &planned.identity, &state)?;
-    eprintln!("shard {shard}: blocks {}..{} written to {}", blocks[0], blocks[blocks.len() - 1] + 1, path.display());
+    let saved = PartialFile::new(shard_partial(dir, shard), true, checkpoint_s);
+    let progress = Progress::new(planned.engine.blocks.winds, saved.path());
+    let ran = planned.job(blocks, Instant::now()).run(&pool, &saved, &progress)?;
+    saved.save(&ran.identity, &ran.state)?;
+    eprintln!("shard {shard}: blocks {first}..{end} written to {}", saved.path().display());
     Ok(())
 }
 
@@ -411,17 +367,17 @@ pub fn merge(dir: &Path, out: Option<&Path>, force: bool, json: bool) -> Result<
     let (plan, setup) = read_plan(dir)?;
     let planned = Planned::new(dir, plan, &setup)?;
     let out = out.map_or_else(|| dir.join("out"), Path::to_path_buf);
+    let pool = thread_pool(None)?;
     if out.exists() && !force {
         return Err(Error::Input(format!(
             "output directory {} exists: pass --force to replace its files",
             out.display()
         )));
     }
-    let state = planned.merged(dir)?;
+    let shards = planned.finished_shards(dir);
+    let ran = planned.job((0..planned.engine.blocks.count()).collect(), start).run(&pool, &shards, &ProgressFn(&|_| {}))?;
     std::fs::create_dir_all(&out).map_err(|e| Error::writing(&out, e))?;
-    let mut result = planned.engine.finish(state);
-    result.run_s = start.elapsed().as_secs_f64();
-    write_and_report(&planned.engine, &planned.plan.accuracy, &result, &out, json, &thread_pool(None)?)
+    write_and_report(&planned.engine, &planned.plan.accuracy, &ran.finish(), &out, json, &pool)
 }
 
 /// Write a finished run's outputs, print the summary, and fail when too many winds failed.
@@ -433,28 +389,7 @@ fn write_and_report(
     json: bool,
     pool: &rayon::ThreadPool,
 ) -> Result<()> {
-    let write_start = Instant::now();
-    let prov = outputs::provenance(engine, "run", accuracy);
-    // The three files are independent: written side by side on the run's threads.
-    let (peaks, (loads, envelopes)) = pool.install(|| {
-        rayon::join(
-            || outputs::write_peaks(&out.join("peaks.parquet"), engine, result, &prov),
-            || {
-                rayon::join(
-                    || {
-                        let loads = outputs::design_loads(engine, result);
-                        outputs::write_design_loads(&out.join("design_loads.parquet"), engine, &loads, &prov)
-                            .map(|()| loads)
-                    },
-                    || outputs::write_envelopes(&out.join("envelopes.parquet"), engine, result, &prov),
-                )
-            },
-        )
-    });
-    peaks?;
-    let loads = loads?;
-    envelopes?;
-    let write_s = write_start.elapsed().as_secs_f64();
+    let Written { loads, write_s } = job::write_outputs(engine, accuracy, result, out, pool)?;
     let threads = pool.current_num_threads();
 
     let failures: Vec<&(u64, String)> = result.outcomes.iter().flat_map(|b| &b.failures).collect();

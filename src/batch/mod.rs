@@ -2,6 +2,7 @@
 //! precomputed propagator, reduce, write.
 
 pub mod envelope;
+pub mod job;
 pub mod plan;
 pub mod run;
 pub mod outputs;

@@ -8,6 +8,7 @@ use multiversion::multiversion;
 use rayon::prelude::*;
 
 use super::envelope::{CellLayout, EnvelopeCounts, PILOT_WINDS, PendingBins};
+use super::job::{Job, NoCheckpoint, ProgressFn};
 use super::plan::Blocks;
 use crate::config::{RunSettings, Setup};
 use crate::accuracy::AccuracyCheck;
@@ -81,26 +82,6 @@ pub struct BlockOutcome {
 struct Scratch {
     lanes: LaneBuffers,
     staged: Staged,
-}
-
-/// When and how [`Engine::run_blocks`] saves its state.
-pub trait Checkpoint: Sync {
-    /// Whether a save is due now (asked by the workers after every block).
-    fn due(&self) -> bool;
-    /// Save `state`, which is then up to date with every block run.
-    fn save(&mut self, state: &RunState) -> Result<()>;
-}
-
-/// Never save.
-pub struct NoCheckpoint;
-
-impl Checkpoint for NoCheckpoint {
-    fn due(&self) -> bool {
-        false
-    }
-    fn save(&mut self, _: &RunState) -> Result<()> {
-        Ok(())
-    }
 }
 
 /// What one worker thread of [`Engine::run_blocks`] holds: its scratch, and the counts
@@ -546,28 +527,20 @@ impl<'a> Engine<'a> {
         })
     }
 
-    /// Run every block in one go; `progress(winds_done)` is called as blocks finish.
+    /// Run every block in one go, saving nothing; `progress(winds_done)` is called as
+    /// blocks finish.
     ///
     /// An ensemble no larger than the pilot keeps every cell value and its envelope
     /// statistics are exact; a larger one runs the pilot first, then counts values in the
     /// brackets the pilot gives (see [`super::envelope`]).
     pub fn run(&self, threads: &rayon::ThreadPool, progress: &(dyn Fn(u64) + Sync)) -> RunResult {
-        let start = Instant::now();
-        let layout = self.layout(threads);
-        let pilot_s = start.elapsed().as_secs_f64();
-        let mut state = RunState::new(layout);
-        let all: Vec<u64> = (0..self.blocks.count()).collect();
-        self.run_blocks(threads, &all, &mut state, &mut NoCheckpoint, progress).expect("no checkpoint to fail");
-        let mut result = self.finish(state);
-        result.pilot_s = pilot_s;
-        result.run_s = start.elapsed().as_secs_f64();
-        result
+        Job::whole(self).run(threads, &NoCheckpoint, &ProgressFn(progress)).expect("no checkpoint to fail").finish()
     }
 
     /// Run `blocks` (skipping those `state` has done) and add them to `state`. When a
-    /// worker finishes a block and `checkpoint` says a save is due, the workers start no
-    /// more blocks; once the running ones are done, the state is brought up to date and
-    /// saved, so an interrupted run loses at most what ran since, and the run goes on.
+    /// worker finishes a block and `checkpoint_due()`, the workers start no more blocks; once
+    /// the running ones are done, the state is brought up to date and given to `save`, so
+    /// an interrupted run loses at most what ran since, and the run goes on.
     /// Without a save the workers never wait for each other before the end (fixed chunks
     /// of blocks would make every chunk wait for its slowest block). The state is the same
     /// whatever the saves, threads or scheduling.
@@ -576,7 +549,8 @@ impl<'a> Engine<'a> {
         threads: &rayon::ThreadPool,
         blocks: &[u64],
         state: &mut RunState,
-        checkpoint: &mut dyn Checkpoint,
+        checkpoint_due: &(dyn Fn() -> bool + Sync),
+        save: &mut dyn FnMut(&RunState) -> Result<()>,
         progress: &(dyn Fn(u64) + Sync),
     ) -> Result<()> {
         let mut todo: Vec<u64> = blocks.iter().copied().filter(|b| !state.blocks.contains_key(b)).collect();
@@ -600,7 +574,6 @@ impl<'a> Engine<'a> {
         while !todo.is_empty() {
             save_due.store(false, Ordering::Relaxed);
             let workers: Vec<Mutex<Worker>> = idle.drain(..).map(Mutex::new).collect();
-            let shared_checkpoint: &dyn Checkpoint = checkpoint;
             let results: Vec<Option<(BlockOutcome, Vec<Vec<f64>>)>> = threads.install(|| {
                 todo.par_iter()
                     .map(|&b| {
@@ -628,7 +601,7 @@ impl<'a> Engine<'a> {
                         outcome.range = range;
                         let n = indices.len() as u64;
                         progress(done.fetch_add(n, Ordering::Relaxed) + n);
-                        if shared_checkpoint.due() {
+                        if checkpoint_due() {
                             save_due.store(true, Ordering::Relaxed);
                         }
                         Some((outcome, kept))
@@ -641,7 +614,7 @@ impl<'a> Engine<'a> {
             }
             todo.retain(|b| !state.blocks.contains_key(b));
             let last = todo.is_empty();
-            if last || checkpoint.due() {
+            if last || checkpoint_due() {
                 // Each worker adds the bins it holds to its own counts, side by side.
                 threads.install(|| {
                     idle.par_iter_mut().for_each(|w| {
@@ -668,7 +641,7 @@ impl<'a> Engine<'a> {
                 state.counts = first.counts.take();
                 // After the last round the caller has the finished state.
                 if !last {
-                    checkpoint.save(state)?;
+                    save(state)?;
                     first.counts = state.counts.take();
                 }
             }

@@ -12,10 +12,13 @@ use std::ops::Range;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+use std::time::Instant;
+
 use super::envelope::CellLayout;
-use crate::accuracy::AccuracyCheck;
+use super::job::{Checkpoint, Job, Layout};
 use super::partial::{self, Identity};
 use super::run::{Engine, RunState};
+use crate::accuracy::AccuracyCheck;
 use super::spec::RunSpec;
 use crate::config::{ConfigSource, Setup};
 use crate::error::{Error, Result};
@@ -174,8 +177,8 @@ pub struct Planned<'a> {
     pub engine: Engine<'a>,
     /// The layout every shard counts with.
     pub layout: Option<Arc<CellLayout>>,
-    /// What partials of this plan must carry.
-    pub identity: Identity,
+    /// Its hash, part of the identity of the plan's partials.
+    pub layout_hash: String,
 }
 
 /// Read `plan.json` and load its config (which must not have changed).
@@ -223,8 +226,17 @@ impl<'a> Planned<'a> {
                 engine.blocks.winds
             )));
         }
-        let identity = partial::identity(&engine, layout_hash);
-        Ok(Planned { plan, engine, layout, identity })
+        Ok(Planned { plan, engine, layout, layout_hash })
+    }
+
+    /// The job of the plan's blocks `blocks`, counted with its layout, starting at `started`.
+    pub fn job(&self, blocks: Vec<u64>, started: Instant) -> Job<'_> {
+        Job {
+            engine: &self.engine,
+            layout: Layout::Planned(self.layout.clone(), self.layout_hash.clone()),
+            blocks,
+            started,
+        }
     }
 
     /// The blocks of shard `k`.
@@ -234,29 +246,35 @@ impl<'a> Planned<'a> {
         })
     }
 
-    /// The state saved in `path`, or a new one when there is none.
-    pub fn resume(&self, path: &Path) -> Result<RunState> {
-        if path.exists() {
-            partial::read(path, &self.identity, self.layout.clone())
-        } else {
-            Ok(RunState::new(self.layout.clone()))
-        }
+    /// The finished shards of the plan in `dir`, for a merge to go on from.
+    pub fn finished_shards<'p>(&'p self, dir: &'p Path) -> FinishedShards<'p> {
+        FinishedShards { shards: &self.plan.shards, dir }
     }
+}
 
+/// The finished shards of a plan as the state a merge goes on from: every block done, so
+/// that the merge has none left to run and finishes as a single-process run would.
+pub struct FinishedShards<'p> {
+    shards: &'p [Range<u64>],
+    dir: &'p Path,
+}
+
+impl Checkpoint for FinishedShards<'_> {
     /// Every shard's partial, merged; an error names the shards missing or incomplete.
     /// Read on all cores: each thread reads a contiguous run of shards into its own state
     /// (blocks and tails), and the states are then added up. The envelope counts, the
     /// bulk, are added last, one section of the counters at a time across every partial,
     /// so that the counters being added to stay in cache. Counts and tails merge the same
     /// in any order.
-    pub fn merged(&self, dir: &Path) -> Result<RunState> {
+    fn resume(&self, identity: &Identity, layout: Option<Arc<CellLayout>>) -> Result<Option<RunState>> {
         use rayon::prelude::*;
-        let shards: Vec<(usize, &Range<u64>)> = self.plan.shards.iter().enumerate().collect();
+        let dir = self.dir;
+        let shards: Vec<(usize, &Range<u64>)> = self.shards.iter().enumerate().collect();
         let per_thread = shards.len().div_ceil(rayon::current_num_threads()).max(1);
         let parts: Vec<(RunState, Vec<usize>, Vec<partial::SparseCounts>)> = shards
             .par_chunks(per_thread)
             .map(|group| {
-                let mut state = RunState::without_counters(self.layout.clone());
+                let mut state = RunState::without_counters(layout.clone());
                 let mut missing = Vec::new();
                 let mut sparse = Vec::new();
                 let mut buffer = Vec::new();
@@ -267,7 +285,7 @@ impl<'a> Planned<'a> {
                         continue;
                     }
                     let before = state.blocks.len();
-                    sparse.extend(partial::read_deferred(&path, &self.identity, &mut state, &mut buffer)?);
+                    sparse.extend(partial::read_deferred(&path, identity, &mut state, &mut buffer)?);
                     if state.blocks.len() - before != blocks.clone().count()
                         || blocks.clone().any(|b| !state.blocks.contains_key(&b))
                     {
@@ -284,7 +302,7 @@ impl<'a> Planned<'a> {
             missing.extend(part_missing);
             sparse.extend(part_sparse);
         }
-        if let (Some(c), Some(layout)) = (state.counts.as_mut(), self.layout.as_deref()) {
+        if let (Some(c), Some(layout)) = (state.counts.as_mut(), layout.as_deref()) {
             c.counts = vec![0; layout.counters()];
             let len = c.counts.len();
             let mut sections = Vec::with_capacity(partial::SECTIONS);
@@ -303,10 +321,20 @@ impl<'a> Planned<'a> {
             return Err(Error::Input(format!(
                 "{}: shards {missing:?} of {} have not finished (no complete partial in {}); run them, then merge",
                 dir.display(),
-                self.plan.shards.len(),
+                self.shards.len(),
                 dir.join("partials").display()
             )));
         }
-        Ok(state)
+        Ok(Some(state))
+    }
+
+    /// Never: a merge runs no block.
+    fn due(&self) -> bool {
+        false
+    }
+
+    /// Nothing to save: a merge runs no block.
+    fn save(&self, _: &Identity, _: &RunState) -> Result<()> {
+        Ok(())
     }
 }
