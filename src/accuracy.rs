@@ -21,7 +21,6 @@
 use std::time::Instant;
 
 use crate::config::Setup;
-use crate::error::{Error, Result};
 use crate::propagate::Propagator;
 use crate::reference::{self, Tolerance};
 use crate::simulate::response;
@@ -31,6 +30,15 @@ use crate::wind::PlaneWind;
 /// Tolerance of the reference solution in the check: far inside any output tolerance
 /// (differences are measured to 1e-4 of a peak), and cheaper than `validate`'s.
 const CHECK_TOLERANCE: Tolerance = Tolerance { rtol: 1e-9, atol: 1e-12 };
+
+/// Whether a command goes on with the propagator it checked.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Verdict {
+    /// Within the tolerance, or above it as the user allowed: go on, recording the check.
+    Accepted(AccuracyCheck),
+    /// Above the tolerance: nothing is run or written (exit code 1), for the reason given.
+    Refused(String),
+}
 
 /// The measured accuracy of a propagator on one wind.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -114,22 +122,22 @@ impl AccuracyCheck {
         output_name(&self.quantity, self.station_m)
     }
 
-    /// The check as a verdict: within the tolerance, or allowed by the user (then marked),
-    /// or an error (exit 1) naming the output, the error and the fix.
-    pub fn verdict(mut self, setup: &Setup, allow: bool) -> Result<AccuracyCheck> {
+    /// The check as a verdict: accepted within the tolerance, or above it when the user
+    /// allows it (then marked); else refused, naming the output, the error and the fix.
+    pub fn verdict(mut self, setup: &Setup, allow: bool) -> Verdict {
         if self.passed() {
-            return Ok(self);
+            return Verdict::Accepted(self);
         }
         if allow {
             self.allowed_above_tolerance = true;
-            return Ok(self);
+            return Verdict::Accepted(self);
         }
         let fix = if setup.explicit_method() {
             "remove the [propagator] table (method \"auto\" builds to the tolerance) or shorten propagator.subinterval_s"
         } else {
             "check the model's tables near the time of the difference (`windload validate` shows every output)"
         };
-        Err(Error::Check(format!(
+        Verdict::Refused(format!(
             "{}: accuracy check on {}: {} differs from the reference integrator by {:.2e} of its peak, above \
              validate.tolerance = {:.1e}; nothing was run or written. To fix: {fix}; --allow-inaccurate writes \
              anyway and records it in the outputs",
@@ -138,7 +146,7 @@ impl AccuracyCheck {
             self.output(),
             self.error,
             self.tolerance
-        )))
+        ))
     }
 
     /// What a user should read on stderr, if anything: always for an explicitly chosen

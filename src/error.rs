@@ -12,10 +12,12 @@ pub enum Error {
     /// The user's input is wrong: exit code 2, nothing written.
     #[error("{0}")]
     Input(String),
-    /// The computation ran but its result fails a check the user asked for
-    /// (a tolerance, a failure fraction): exit code 1.
+    /// The computation could not give a result (a response that is not finite, an
+    /// ensemble none of whose scanned winds could be simulated): exit code 1. A result
+    /// that fails a check the user asked for is no error but a command's verdict
+    /// ([`crate::commands::Status::Failed`]).
     #[error("{0}")]
-    Check(String),
+    Computation(String),
     /// Writing an output failed (disk full, permissions): exit code 1.
     #[error("{0}")]
     Output(String),
@@ -26,7 +28,7 @@ impl Error {
     pub fn exit_code(&self) -> i32 {
         match self {
             Error::Input(_) => 2,
-            Error::Check(_) | Error::Output(_) => 1,
+            Error::Computation(_) | Error::Output(_) => 1,
         }
     }
 

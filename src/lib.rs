@@ -20,7 +20,7 @@ pub mod simulate;
 pub mod validate;
 pub mod accuracy;
 pub mod vehicle;
-pub mod cli;
+pub mod commands;
 pub mod reduce;
 pub mod batch;
 pub mod check;

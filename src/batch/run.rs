@@ -11,7 +11,7 @@ use super::envelope::{CellLayout, EnvelopeCounts, PILOT_WINDS, PendingBins};
 use super::job::{Job, NoCheckpoint, ProgressFn};
 use super::plan::Blocks;
 use crate::config::{RunSettings, Setup};
-use crate::accuracy::AccuracyCheck;
+use crate::accuracy::{AccuracyCheck, Verdict};
 use crate::error::{Error, Result};
 use crate::propagate::{GROUPS, GridSampling, LANES, LaneBuffers, Peak, Propagator, window_count};
 use crate::simulate::plane_wind;
@@ -462,10 +462,10 @@ impl<'a> Engine<'a> {
 
     /// The accuracy check of this run's propagator on [`Self::check_wind`], as a verdict
     /// ([`AccuracyCheck::verdict`]; `allow`: write anyway above the tolerance).
-    pub fn check_accuracy(&self, threads: &rayon::ThreadPool, allow: bool) -> Result<AccuracyCheck> {
+    pub fn check_accuracy(&self, threads: &rayon::ThreadPool, allow: bool) -> Result<Verdict> {
         let start = Instant::now();
         let index = self.check_wind(threads).ok_or_else(|| {
-            Error::Check(format!(
+            Error::Computation(format!(
                 "{}: none of the ensemble's first winds could be simulated (every one failed), so the propagator \
                  cannot be checked: see the failures with a small `windload run --winds 16`",
                 self.setup.source.display()
@@ -477,7 +477,7 @@ impl<'a> Engine<'a> {
         let label = format!("wind {index} ({source})");
         let mut check = AccuracyCheck::measure(self.setup, &self.propagator, &wind, label);
         check.cost_s = start.elapsed().as_secs_f64();
-        check.verdict(self.setup, allow)
+        Ok(check.verdict(self.setup, allow))
     }
 
     /// The pilot winds: evenly spread over the ensemble (sources are contiguous ranges of

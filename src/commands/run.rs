@@ -1,0 +1,264 @@
+//! `windload run CONFIG --out DIR`: the ensemble through the vehicle, reduced to per-wind
+//! peaks, design loads and envelopes; or `windload run --plan DIR --shard K`: one shard of
+//! a plan, into `DIR/partials/`.
+//!
+//! A checkpoint in DIR (`.windload-run.part`), or the shard's partial, lets the same
+//! command, run again after a crash, skip the blocks already done.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use clap::{ArgGroup, Args};
+
+use super::progress::Progress;
+use super::{EnsembleArgs, EnsembleChoice, Status, Threads, accepted, outln};
+use crate::accuracy::AccuracyCheck;
+use crate::batch::job::{self, Checkpoint, Job, PartialFile, Written};
+use crate::batch::outputs::{DesignLoad, percentile_name};
+use crate::batch::run::{Engine, RunResult};
+use crate::batch::shard::{Planned, read_plan, shard_partial};
+use crate::config::{ConfigSource, Setup};
+use crate::error::{Error, Result};
+
+/// The arguments of `windload run`.
+#[derive(Args)]
+#[command(group(ArgGroup::new("what").required(true).args(["config", "plan"])))]
+pub struct RunArgs {
+    /// The config (TOML).
+    #[arg(requires = "out")]
+    config: Option<PathBuf>,
+    /// Output directory.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Run one shard of the plan in this directory (instead of CONFIG).
+    #[arg(long, requires = "shard", conflicts_with_all = ["out", "winds", "seed", "force", "json"])]
+    plan: Option<PathBuf>,
+    /// The shard to run (with --plan).
+    #[arg(long, requires = "plan")]
+    shard: Option<usize>,
+    #[command(flatten)]
+    ensemble: EnsembleArgs,
+    /// Replace the files of an existing output directory.
+    #[arg(long)]
+    force: bool,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    json: bool,
+    /// Least seconds between checkpoints, which let the same command resume after a crash
+    /// (and at least 19 times the last save's duration, so saving stays under 5 %).
+    #[arg(long, default_value_t = 60.0)]
+    checkpoint_s: f64,
+    /// Run even when the accuracy check finds the propagator beyond validate.tolerance
+    /// (recorded in the outputs' provenance; a shard follows its plan).
+    #[arg(long, conflicts_with = "plan")]
+    allow_inaccurate: bool,
+}
+
+/// `windload run CONFIG`: the whole ensemble.
+struct WholeRun {
+    config: PathBuf,
+    out: PathBuf,
+    ensemble: EnsembleChoice,
+    force: bool,
+    json: bool,
+    checkpoint_s: f64,
+    allow_inaccurate: bool,
+}
+
+/// `windload run --plan DIR --shard K`: one shard of a plan.
+struct ShardRun {
+    plan: PathBuf,
+    shard: usize,
+    threads: Threads,
+    checkpoint_s: f64,
+}
+
+/// What `windload run` runs.
+enum RunChoice {
+    Whole(WholeRun),
+    Shard(ShardRun),
+}
+
+impl RunArgs {
+    /// Checked once: the ensemble (`--winds`, `--threads`), and which run it is.
+    fn resolve(self) -> Result<RunChoice> {
+        let ensemble = self.ensemble.resolve()?;
+        Ok(match (self.config, self.out, self.plan, self.shard) {
+            (Some(config), Some(out), _, _) => RunChoice::Whole(WholeRun {
+                config,
+                out,
+                ensemble,
+                force: self.force,
+                json: self.json,
+                checkpoint_s: self.checkpoint_s,
+                allow_inaccurate: self.allow_inaccurate,
+            }),
+            (_, _, Some(plan), Some(shard)) => {
+                RunChoice::Shard(ShardRun { plan, shard, threads: ensemble.threads, checkpoint_s: self.checkpoint_s })
+            }
+            _ => unreachable!("clap requires CONFIG with --out, or --plan with --shard"),
+        })
+    }
+}
+
+/// Run `windload run`.
+pub fn run(args: RunArgs) -> Result<Status> {
+    match args.resolve()? {
+        RunChoice::Whole(run) => run_whole(run),
+        RunChoice::Shard(shard) => run_shard(shard),
+    }
+}
+
+/// The whole ensemble into `out`, going on from the checkpoint there unless `--force`.
+fn run_whole(run: WholeRun) -> Result<Status> {
+    let setup = Setup::load(ConfigSource::File(run.config))?;
+    let pool = run.ensemble.threads.pool()?;
+    let checkpoint = run.out.join(".windload-run.part");
+    let resuming = checkpoint.exists() && !run.force;
+    if run.out.exists() && !run.force && !resuming {
+        return Err(Error::Input(format!(
+            "output directory {} exists: choose another --out or pass --force to replace its files",
+            run.out.display()
+        )));
+    }
+    let engine = Engine::new(&setup, run.ensemble.winds, run.ensemble.seed)?;
+    let accuracy = match accepted(&setup, engine.check_accuracy(&pool, run.allow_inaccurate)?) {
+        Ok(accuracy) => accuracy,
+        Err(refused) => return Ok(refused),
+    };
+    std::fs::create_dir_all(&run.out).map_err(|e| Error::writing(&run.out, e))?;
+    let saved = PartialFile::new(checkpoint, resuming, run.checkpoint_s);
+    let progress = Progress::new(engine.blocks.winds, saved.path());
+    let result = Job::whole(&engine).run(&pool, &saved, &progress)?.finish();
+    // Every block is done: the checkpoint goes whether or not the outputs could be written.
+    let status = report(&engine, &accuracy, &result, &run.out, run.json, &pool);
+    if saved.path().exists() {
+        std::fs::remove_file(saved.path()).map_err(|e| Error::writing(saved.path(), e))?;
+    }
+    status
+}
+
+/// One shard of a plan, into its partial.
+fn run_shard(run: ShardRun) -> Result<Status> {
+    let dir = &run.plan;
+    let (plan, setup) = read_plan(dir)?;
+    let planned = Planned::new(dir, plan, &setup)?;
+    let blocks = planned.shard_blocks(run.shard)?;
+    let pool = run.threads.pool()?;
+    let (first, end) = (blocks[0], blocks[blocks.len() - 1] + 1);
+    std::fs::create_dir_all(dir.join("partials")).map_err(|e| Error::writing(dir, e))?;
+    let saved = PartialFile::new(shard_partial(dir, run.shard), true, run.checkpoint_s);
+    let progress = Progress::new(planned.engine.blocks.winds, saved.path());
+    let ran = planned.job(blocks, Instant::now()).run(&pool, &saved, &progress)?;
+    saved.save(&ran.identity, &ran.state)?;
+    eprintln!("shard {}: blocks {first}..{end} written to {}", run.shard, saved.path().display());
+    Ok(Status::Passed)
+}
+
+/// Write a finished run's outputs into `out` and print its summary; failed when more
+/// winds failed than `run.max_failure_fraction` allows. `windload merge` reports alike.
+pub fn report(
+    engine: &Engine,
+    accuracy: &AccuracyCheck,
+    result: &RunResult,
+    out: &Path,
+    json: bool,
+    pool: &rayon::ThreadPool,
+) -> Result<Status> {
+    let Written { loads, write_s } = job::write_outputs(engine, accuracy, result, out, pool)?;
+    let threads = pool.current_num_threads();
+
+    let failures: Vec<&(u64, String)> = result.outcomes.iter().flat_map(|b| &b.failures).collect();
+    let n = engine.blocks.winds;
+    let wall_s = result.run_s + write_s;
+    if json {
+        let doc = serde_json::json!({
+            "winds": n,
+            "failed": failures.len(),
+            "seed": engine.ensemble.seed(),
+            "block_size": engine.blocks.block_size,
+            "threads": threads,
+            "wall_s": wall_s,
+            "winds_per_s": n as f64 / wall_s,
+            "pilot_s": result.pilot_s,
+            "write_s": write_s,
+            "thread_time_s": result.timing,
+            "accuracy_check": accuracy,
+            "accuracy_check_s": accuracy.cost_s,
+            "setup_s": { "read": engine.setup.load_s, "propagator": engine.propagator.build_s },
+            "propagator": engine.propagator.report,
+            "failures": failures.iter().take(20).map(|(i, r)| serde_json::json!({"wind_index": i, "reason": r})).collect::<Vec<_>>(),
+            "design_loads": loads,
+        });
+        outln!("{}", serde_json::to_string_pretty(&doc).expect("summary serialises"));
+    } else {
+        print_summary(engine, &loads, failures.len(), wall_s, result, write_s);
+        let report = &engine.propagator.report;
+        outln!(
+            "setup: config and tables read in {:.2} s; propagator ({}{}) built in {:.2} s",
+            engine.setup.load_s,
+            report.method.name(),
+            report.max_substeps.map_or(String::new(), |s| format!(", at most {s} sub-steps per output step")),
+            engine.propagator.build_s
+        );
+        outln!("{}", accuracy.summary());
+    }
+    let fraction = failures.len() as f64 / n as f64;
+    if fraction > engine.settings.max_failure_fraction {
+        let (i, reason) = failures[0];
+        return Ok(Status::Failed(format!(
+            "{} of {n} winds failed ({:.3} %), above run.max_failure_fraction = {}; the first, wind {i}: {reason}",
+            failures.len(),
+            100.0 * fraction,
+            engine.settings.max_failure_fraction
+        )));
+    }
+    Ok(Status::Passed)
+}
+
+/// The per-station table at the end of a run.
+fn print_summary(engine: &Engine, loads: &[DesignLoad], failed: usize, wall_s: f64, result: &RunResult, write_s: f64) {
+    let qs = &engine.settings.percentiles;
+    let top = qs.len() - 1;
+    let name = percentile_name(qs[top]);
+    let conf = (engine.settings.confidence * 100.0).round();
+    outln!(
+        "windload run: {} winds ({failed} failed), seed {}, {:.2} s, {:.0} winds/s",
+        engine.blocks.winds,
+        engine.ensemble.seed(),
+        wall_s,
+        engine.blocks.winds as f64 / wall_s
+    );
+    outln!(
+        "time (summed over threads): wind {:.2} s, propagation {:.2} s, reduction {:.2} s; pilot {:.2} s; writing {:.2} s",
+        result.timing.wind_s,
+        result.timing.propagate_s,
+        result.timing.reduce_s,
+        result.pilot_s,
+        write_s
+    );
+    outln!(
+        "{:<16} {:>9} {:>8} {:>13} {:>13} {:>13} {:>13}",
+        "quantity",
+        "station_m",
+        "unit",
+        format!("max {name}"),
+        format!("bound {conf}%"),
+        format!("min {name}"),
+        format!("bound {conf}%")
+    );
+    let fmt = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.4e}"));
+    for pair in loads.chunks(2) {
+        let (hi, lo) = (&pair[0], &pair[1]);
+        outln!(
+            "{:<16} {:>9} {:>8} {:>13} {:>13} {:>13} {:>13}",
+            hi.quantity,
+            hi.station_m.map_or("-".to_string(), |s| format!("{s}")),
+            hi.unit,
+            fmt(Some(hi.percentiles[top].0)),
+            fmt(hi.percentiles[top].1),
+            fmt(Some(lo.percentiles[top].0)),
+            fmt(lo.percentiles[top].1)
+        );
+    }
+}

@@ -1,0 +1,113 @@
+//! `windload simulate CONFIG (--wind FILE | --wind-index K) [--coverage C] --out FILE.parquet`:
+//! one wind through the vehicle, the time history of every output to Parquet.
+
+use std::path::PathBuf;
+
+use clap::{ArgGroup, Args};
+
+use super::{Status, accepted};
+use crate::accuracy::AccuracyCheck;
+use crate::config::{ConfigSource, Setup};
+use crate::error::{Error, Result};
+use crate::io::Provenance;
+use crate::simulate::{plane_wind, response, write_history};
+use crate::wind::{Coverage, Profile};
+
+/// The arguments of `windload simulate`.
+#[derive(Args)]
+#[command(group(ArgGroup::new("which_wind").required(true).args(["wind", "wind_index"])))]
+pub struct SimulateArgs {
+    /// The config (TOML).
+    config: PathBuf,
+    /// Wind profile file (CSV: altitude_m,u_mps,v_mps | altitude_m,speed_mps,direction_deg | altitude_m,wind_mps).
+    #[arg(long)]
+    wind: Option<PathBuf>,
+    /// Member K of the config's [winds] ensemble, instead of a file.
+    #[arg(long)]
+    wind_index: Option<u64>,
+    /// Altitudes flown outside the profile: error, hold or taper:LENGTH_M
+    /// (default: the config's winds.coverage, else error).
+    #[arg(long)]
+    coverage: Option<Coverage>,
+    /// Output Parquet file.
+    #[arg(long)]
+    out: PathBuf,
+    /// Write even when the accuracy check finds the propagator beyond validate.tolerance
+    /// (recorded in the output's provenance).
+    #[arg(long)]
+    allow_inaccurate: bool,
+}
+
+/// The wind `simulate` runs: a profile file, or a member of the config's ensemble.
+#[derive(Debug, Clone, PartialEq)]
+enum WindChoice {
+    /// `--wind FILE`: a profile CSV in any layout of [`Profile::read_csv`].
+    File(PathBuf),
+    /// `--wind-index K`: member K of the `[winds]` ensemble.
+    Index(u64),
+}
+
+impl SimulateArgs {
+    /// The wind chosen (clap requires exactly one of `--wind` and `--wind-index`).
+    fn wind(&self) -> WindChoice {
+        match (&self.wind, self.wind_index) {
+            (_, Some(k)) => WindChoice::Index(k),
+            (Some(file), None) => WindChoice::File(file.clone()),
+            (None, None) => unreachable!("clap requires --wind or --wind-index"),
+        }
+    }
+}
+
+/// The coverage policy when the command line gives none: the config's `[winds].coverage`,
+/// so that one wind simulated alone is treated as the ensemble treats it; `error` for a
+/// config without `[winds]`.
+fn configured_coverage(setup: &Setup) -> Result<Coverage> {
+    let coverage = setup.raw.winds.as_ref().map_or(Coverage::Error, |w| w.coverage);
+    coverage.validate(&format!("{}: winds.coverage", setup.source.display()))?;
+    Ok(coverage)
+}
+
+/// Run `windload simulate`.
+pub fn run(args: SimulateArgs) -> Result<Status> {
+    let wind = args.wind();
+    let setup = Setup::load(ConfigSource::File(args.config))?;
+    let coverage = match args.coverage {
+        Some(c) => c,
+        None => configured_coverage(&setup)?,
+    };
+    let mut prov = Provenance::new("simulate", &setup.sha256, &setup.text);
+    let profile = match wind {
+        WindChoice::File(path) => Profile::read_csv(&path)?,
+        WindChoice::Index(k) => {
+            let ensemble = setup.ensemble(None, None)?;
+            let member = ensemble.member(k).map_err(|e| Error::Input(format!("--wind-index: {e}")))?;
+            prov.push("wind_index", k);
+            prov.push("seed", ensemble.seed());
+            member.profile
+        }
+    };
+    let plane = plane_wind(&setup, &profile, coverage)?;
+    let propagator = setup.propagator(setup.method)?;
+    let check = AccuracyCheck::measure(&setup, &propagator, &plane, profile.source.clone());
+    let accuracy = match accepted(&setup, check.verdict(&setup, args.allow_inaccurate)) {
+        Ok(accuracy) => accuracy,
+        Err(refused) => return Ok(refused),
+    };
+    let values = response(&propagator, &plane);
+    if let Some(k) = values.iter().position(|v| !v.is_finite()) {
+        let p = setup.model.p();
+        return Err(Error::Computation(format!(
+            "the response to {} is not finite at t = {} s ({}): nothing written",
+            profile.source,
+            setup.grid.time(k / p),
+            setup.model.outputs[k % p].quantity
+        )));
+    }
+    prov.push("wind_source", &profile.source);
+    prov.push("coverage", coverage.cli_name());
+    prov.push("method", setup.method.name());
+    prov.push("propagator", propagator.report.to_json());
+    prov.push("accuracy_check", accuracy.to_json());
+    write_history(&args.out, &setup, &values, &prov)?;
+    Ok(Status::Passed)
+}
