@@ -290,7 +290,7 @@ impl ConfigSource {
     fn read_config(&self) -> Result<String> {
         match self {
             ConfigSource::File(p) => std::fs::read_to_string(p)
-                .map_err(|e| Error::Input(format!("cannot read config {}: {e}", p.display()))),
+                .map_err(|e| Error::reading(format_args!("cannot read config {}", p.display()), e)),
         }
     }
 
@@ -299,7 +299,8 @@ impl ConfigSource {
     pub fn read_table(&self, key: &str, rel: &Path) -> Result<Table> {
         let path = self.base_dir().join(rel);
         Table::read(&path, |e| {
-            Error::Input(format!("{}: {key} = \"{}\": cannot read {}: {e}", self.display(), rel.display(), path.display()))
+            let what = format!("{}: {key} = \"{}\": cannot read {}", self.display(), rel.display(), path.display());
+            Error::reading(what, e)
         })
     }
 }
@@ -350,13 +351,16 @@ impl Setup {
     pub fn load(source: ConfigSource) -> Result<Setup> {
         let start = std::time::Instant::now();
         let text = source.read_config()?;
+        // The message on one line, with the line and column of the span, not the toml
+        // crate's multi-line snippet.
         let raw: RawConfig = toml::from_str(&text).map_err(|e| {
             let at = e.span().map(|s| line_col(&text, s.start));
             let msg = e.message().trim().replace('\n', " ");
-            match at {
-                Some((l, c)) => Error::Input(format!("{}, line {l}, column {c}: {msg}", source.display())),
-                None => Error::Input(format!("{}: {msg}", source.display())),
-            }
+            let message = match at {
+                Some((l, c)) => format!("{}, line {l}, column {c}: {msg}", source.display()),
+                None => format!("{}: {msg}", source.display()),
+            };
+            Error::Unreadable { message, source: e.into() }
         })?;
         let sha256 = hex(&Sha256::digest(text.as_bytes()));
         let model = build_model(&source, &raw.vehicle)?;

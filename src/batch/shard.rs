@@ -105,7 +105,7 @@ pub fn make_plan(
             engine.blocks.block_size
         )));
     }
-    let config = std::fs::canonicalize(config).map_err(|e| Error::Input(format!("{}: {e}", config.display())))?;
+    let config = std::fs::canonicalize(config).map_err(|e| Error::reading(config.display(), e))?;
     let plan = Plan {
         format_version: partial::FORMAT_VERSION,
         spec: RunSpec::of(engine),
@@ -185,9 +185,9 @@ pub struct Planned<'a> {
 pub fn read_plan(dir: &Path) -> Result<(Plan, Setup)> {
     let path = dir.join(PLAN);
     let text = std::fs::read_to_string(&path)
-        .map_err(|e| Error::Input(format!("cannot read plan {}: {e}", path.display())))?;
+        .map_err(|e| Error::reading(format_args!("cannot read plan {}", path.display()), e))?;
     let plan: Plan = serde_json::from_str(&text)
-        .map_err(|e| Error::Input(format!("{}: not a windload plan: {e}", path.display())))?;
+        .map_err(|e| Error::reading(format_args!("{}: not a windload plan", path.display()), e))?;
     if plan.format_version != partial::FORMAT_VERSION || plan.spec.engine_version != env!("CARGO_PKG_VERSION") {
         return Err(Error::Input(format!(
             "{}: made by windload {} (format {}), this is {}: plan again",

@@ -89,11 +89,7 @@ impl WindDb {
     pub fn open(dir: &Path) -> Result<WindDb> {
         let index = dir.join(INDEX_FILE);
         let text = std::fs::read_to_string(&index).map_err(|e| {
-            Error::Input(format!(
-                "{} is not a wind_db directory: cannot read {}: {e}",
-                dir.display(),
-                index.display()
-            ))
+            Error::reading(format_args!("{} is not a wind_db directory: cannot read {}", dir.display(), index.display()), e)
         })?;
         let table = Table::parse_csv(&index, &text)?;
         table.require_columns(&REQUIRED, &OPTIONAL)?;
@@ -211,7 +207,7 @@ impl WindDb {
         let mut row = csv::WriterBuilder::new().has_headers(false).from_writer(Vec::new());
         let fields = [&entry.id, &entry.file.display().to_string(), &entry.source, &entry.site, &entry.date, &entry.notes];
         row.write_record(fields).map_err(|e| Error::writing(&index, e))?;
-        let row = row.into_inner().map_err(|e| Error::writing(&index, e))?;
+        let row = row.into_inner().map_err(|e| Error::writing(&index, e.into_error()))?;
         let mut text = Vec::new();
         if index.exists() {
             // The row is written with every column; an index with other columns (a

@@ -178,7 +178,7 @@ impl WindsConfig {
     pub fn from_toml(path: &Path, text: &str) -> Result<WindsConfig> {
         toml::from_str::<WindsDocument>(text)
             .map(|d| d.winds)
-            .map_err(|e| Error::in_file(path, None, format!("invalid wind config: {e}")))
+            .map_err(|e| Error::reading(format_args!("{}: invalid wind config", path.display()), e))
     }
 }
 

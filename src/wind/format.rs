@@ -134,7 +134,7 @@ impl Profile {
 }
 
 fn read_text(path: &Path) -> Result<String> {
-    std::fs::read_to_string(path).map_err(|e| Error::in_file(path, None, format!("cannot read the wind file: {e}")))
+    std::fs::read_to_string(path).map_err(|e| Error::reading(format_args!("{}: cannot read the wind file", path.display()), e))
 }
 
 /// Parse a profile; `expected` forces a layout (the header must then be exactly it).

@@ -69,7 +69,7 @@ impl fmt::Display for UwyoReport {
 /// Read a `TEXT:LIST` sounding file.
 pub fn read_text_list(path: &Path) -> Result<(Profile, UwyoReport)> {
     let text = std::fs::read_to_string(path)
-        .map_err(|e| Error::in_file(path, None, format!("cannot read the sounding: {e}")))?;
+        .map_err(|e| Error::reading(format_args!("{}: cannot read the sounding", path.display()), e))?;
     parse_text_list(path, &text)
 }
 
