@@ -80,8 +80,8 @@ impl Checkpoint for NoCheckpoint {
 const SAVE_SPACING: f64 = 19.0;
 
 /// A partial file ([`partial`]) that a job goes on from, when there is one, and saves to
-/// at most every `every_s` seconds and at most every [`SAVE_SPACING`] times the last
-/// save's duration.
+/// at most every `every_s` seconds ([`PartialFile::new`]) and at most every 19 times the
+/// last save's duration (`SAVE_SPACING`).
 pub struct PartialFile {
     path: PathBuf,
     resume: bool,
@@ -160,7 +160,12 @@ impl<'a> Job<'a> {
 
     /// Run the job: its layout (the pilot, timed), its identity, the state `checkpoint`
     /// goes on from, then the blocks not yet done, saved to `checkpoint` as it asks.
-    pub fn run(self, threads: &rayon::ThreadPool, checkpoint: &dyn Checkpoint, progress: &dyn Progress) -> Result<Ran<'a>> {
+    pub fn run(
+        self,
+        threads: &rayon::ThreadPool,
+        checkpoint: &dyn Checkpoint,
+        progress: &dyn Progress,
+    ) -> Result<Ran<'a>> {
         let Job { engine, layout, blocks, started } = self;
         let (layout, layout_hash, pilot_s) = match layout {
             Layout::Pilot => {

@@ -11,15 +11,14 @@
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-
 use std::time::Instant;
 
 use super::envelope::CellLayout;
 use super::job::{Checkpoint, Job, Layout};
 use super::partial::{self, Identity};
 use super::run::{Engine, RunState};
-use crate::accuracy::AccuracyCheck;
 use super::spec::RunSpec;
+use crate::accuracy::AccuracyCheck;
 use crate::config::{ConfigSource, Setup};
 use crate::error::{Error, Result};
 use crate::io::write_atomic;
@@ -60,9 +59,9 @@ struct PlanFile {
 }
 
 impl From<PlanFile> for Plan {
-    fn from(f: PlanFile) -> Plan {
+    fn from(file: PlanFile) -> Plan {
         let PlanFile { format_version, engine_version, config, config_sha256, seed, winds, block_size, shards, accuracy } =
-            f;
+            file;
         let spec = RunSpec { engine_version, config_sha256, seed, winds, block_size };
         Plan { format_version, spec, config, shards, accuracy }
     }
@@ -215,8 +214,8 @@ impl<'a> Planned<'a> {
     pub fn new(dir: &Path, plan: Plan, setup: &'a Setup) -> Result<Planned<'a>> {
         let path = dir.join(LAYOUT);
         // Independent, and each a sizeable part of a shard's or merge's start: side by side.
-        let (engine, read) =
-            rayon::join(|| Engine::new(setup, Some(plan.spec.winds), Some(plan.spec.seed)), || partial::read_layout(&path));
+        let (winds, seed) = (plan.spec.winds, plan.spec.seed);
+        let (engine, read) = rayon::join(|| Engine::new(setup, Some(winds), Some(seed)), || partial::read_layout(&path));
         let (engine, (layout, layout_hash)) = (engine?, read?);
         let layout = layout.map(Arc::new);
         if layout.is_some() != (engine.blocks.winds > engine.pilot_winds) {
