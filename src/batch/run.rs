@@ -6,9 +6,10 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
+use super::job::{Job, NoCheckpoint, ProgressFn};
 use super::plan::Blocks;
 use crate::config::{RunSettings, Setup};
-use crate::accuracy::AccuracyCheck;
+use crate::accuracy::{AccuracyCheck, Verdict};
 use crate::error::{Error, Result};
 use crate::propagate::{GROUPS, GridSampling, LANES, LaneBuffers, Peak, PlaneWind, Propagator, window_count};
 use crate::reduce::envelope::{CellLayout, EnvelopeCounts, EnvelopeData, PILOT_WINDS, PendingBins};
@@ -80,26 +81,6 @@ pub struct BlockOutcome {
 struct Scratch {
     lanes: LaneBuffers,
     staged: Staged,
-}
-
-/// When and how [`Engine::run_blocks`] saves its state.
-pub trait Checkpoint: Sync {
-    /// Whether a save is due now (asked by the workers after every block).
-    fn due(&self) -> bool;
-    /// Save `state`, which is then up to date with every block run.
-    fn save(&mut self, state: &RunState) -> Result<()>;
-}
-
-/// Never save.
-pub struct NoCheckpoint;
-
-impl Checkpoint for NoCheckpoint {
-    fn due(&self) -> bool {
-        false
-    }
-    fn save(&mut self, _: &RunState) -> Result<()> {
-        Ok(())
-    }
 }
 
 /// What one worker thread of [`Engine::run_blocks`] holds: its scratch, and the counts
@@ -360,10 +341,10 @@ impl<'a> Engine<'a> {
 
     /// The accuracy check of this run's propagator on [`Self::check_wind`], as a verdict
     /// ([`AccuracyCheck::verdict`]; `allow`: write anyway above the tolerance).
-    pub fn check_accuracy(&self, threads: &rayon::ThreadPool, allow: bool) -> Result<AccuracyCheck> {
+    pub fn check_accuracy(&self, threads: &rayon::ThreadPool, allow: bool) -> Result<Verdict> {
         let start = Instant::now();
         let index = self.check_wind(threads).ok_or_else(|| {
-            Error::Check(format!(
+            Error::Computation(format!(
                 "{}: none of the ensemble's first winds could be simulated (every one failed), so the propagator \
                  cannot be checked: see the failures with a small `windload run --winds 16`",
                 self.setup.source.display()
@@ -375,7 +356,7 @@ impl<'a> Engine<'a> {
         let label = format!("wind {index} ({source})");
         let mut check = AccuracyCheck::measure(self.setup, &self.propagator, &wind, label);
         check.cost_s = start.elapsed().as_secs_f64();
-        check.verdict(self.setup, allow)
+        Ok(check.verdict(self.setup, allow))
     }
 
     /// The pilot winds: evenly spread over the ensemble (sources are contiguous ranges of
@@ -425,28 +406,20 @@ impl<'a> Engine<'a> {
         })
     }
 
-    /// Run every block in one go; `progress(winds_done)` is called as blocks finish.
+    /// Run every block in one go, saving nothing; `progress(winds_done)` is called as
+    /// blocks finish.
     ///
     /// An ensemble no larger than the pilot keeps every cell value and its envelope
     /// statistics are exact; a larger one runs the pilot first, then counts values in the
     /// brackets the pilot gives (see [`crate::reduce::envelope`]).
     pub fn run(&self, threads: &rayon::ThreadPool, progress: &(dyn Fn(u64) + Sync)) -> RunResult {
-        let start = Instant::now();
-        let layout = self.layout(threads);
-        let pilot_s = start.elapsed().as_secs_f64();
-        let mut state = RunState::new(layout);
-        let all: Vec<u64> = (0..self.blocks.count()).collect();
-        self.run_blocks(threads, &all, &mut state, &mut NoCheckpoint, progress).expect("no checkpoint to fail");
-        let mut result = self.finish(state);
-        result.pilot_s = pilot_s;
-        result.run_s = start.elapsed().as_secs_f64();
-        result
+        Job::whole(self).run(threads, &NoCheckpoint, &ProgressFn(progress)).expect("no checkpoint to fail").finish()
     }
 
     /// Run `blocks` (skipping those `state` has done) and add them to `state`. When a
-    /// worker finishes a block and `checkpoint` says a save is due, the workers start no
-    /// more blocks; once the running ones are done, the state is brought up to date and
-    /// saved, so an interrupted run loses at most what ran since, and the run goes on.
+    /// worker finishes a block and `checkpoint_due()`, the workers start no more blocks; once
+    /// the running ones are done, the state is brought up to date and given to `save`, so
+    /// an interrupted run loses at most what ran since, and the run goes on.
     /// Without a save the workers never wait for each other before the end (fixed chunks
     /// of blocks would make every chunk wait for its slowest block). The state is the same
     /// whatever the saves, threads or scheduling.
@@ -455,7 +428,8 @@ impl<'a> Engine<'a> {
         threads: &rayon::ThreadPool,
         blocks: &[u64],
         state: &mut RunState,
-        checkpoint: &mut dyn Checkpoint,
+        checkpoint_due: &(dyn Fn() -> bool + Sync),
+        save: &mut dyn FnMut(&RunState) -> Result<()>,
         progress: &(dyn Fn(u64) + Sync),
     ) -> Result<()> {
         let mut todo: Vec<u64> = blocks.iter().copied().filter(|b| !state.blocks.contains_key(b)).collect();
@@ -479,7 +453,6 @@ impl<'a> Engine<'a> {
         while !todo.is_empty() {
             save_due.store(false, Ordering::Relaxed);
             let workers: Vec<Mutex<Worker>> = idle.drain(..).map(Mutex::new).collect();
-            let shared_checkpoint: &dyn Checkpoint = checkpoint;
             let results: Vec<Option<(BlockOutcome, Vec<Vec<f64>>)>> = threads.install(|| {
                 todo.par_iter()
                     .map(|&b| {
@@ -507,7 +480,7 @@ impl<'a> Engine<'a> {
                         outcome.range = range;
                         let n = indices.len() as u64;
                         progress(done.fetch_add(n, Ordering::Relaxed) + n);
-                        if shared_checkpoint.due() {
+                        if checkpoint_due() {
                             save_due.store(true, Ordering::Relaxed);
                         }
                         Some((outcome, kept))
@@ -520,7 +493,7 @@ impl<'a> Engine<'a> {
             }
             todo.retain(|b| !state.blocks.contains_key(b));
             let last = todo.is_empty();
-            if last || checkpoint.due() {
+            if last || checkpoint_due() {
                 // Each worker adds the bins it holds to its own counts, side by side.
                 threads.install(|| {
                     idle.par_iter_mut().for_each(|w| {
@@ -547,7 +520,7 @@ impl<'a> Engine<'a> {
                 state.counts = first.counts.take();
                 // After the last round the caller has the finished state.
                 if !last {
-                    checkpoint.save(state)?;
+                    save(state)?;
                     first.counts = state.counts.take();
                 }
             }

@@ -11,38 +11,68 @@
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
+use std::time::Instant;
 
-use crate::accuracy::AccuracyCheck;
+use super::job::{Checkpoint, Job, Layout};
 use super::partial::{self, Identity};
 use super::run::{Engine, RunState};
+use super::spec::RunSpec;
+use crate::accuracy::AccuracyCheck;
 use crate::config::{ConfigSource, Setup};
 use crate::error::{Error, Result};
 use crate::io::write_atomic;
 use crate::reduce::envelope::CellLayout;
 
-/// `plan.json`.
+/// A plan: `plan.json`.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(from = "PlanFile", into = "PlanFile")]
 pub struct Plan {
     /// Plan format version.
     pub format_version: u32,
-    /// Engine version that made the plan.
-    pub engine_version: String,
+    /// The run the shards make up; its config SHA-256 is the config's when planned, and
+    /// shards refuse a changed config.
+    pub spec: RunSpec,
     /// The config, as an absolute path.
     pub config: PathBuf,
-    /// SHA-256 of the config text when planned; shards refuse a changed config.
-    pub config_sha256: String,
-    /// Master seed.
-    pub seed: u64,
-    /// Ensemble size.
-    pub winds: u64,
-    /// Winds per block.
-    pub block_size: u64,
     /// Blocks of each shard.
     pub shards: Vec<Range<u64>>,
     /// The accuracy check made when planning (a function of the config and the ensemble),
     /// for the merged outputs' provenance.
     pub accuracy: AccuracyCheck,
+}
+
+/// `plan.json` field by field: the config's path sits between the spec's engine version
+/// and config SHA-256, an order `#[serde(flatten)]` cannot give, and unknown fields are
+/// refused (which `flatten` does not support either).
+#[derive(serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PlanFile {
+    format_version: u32,
+    engine_version: String,
+    config: PathBuf,
+    config_sha256: String,
+    seed: u64,
+    winds: u64,
+    block_size: u64,
+    shards: Vec<Range<u64>>,
+    accuracy: AccuracyCheck,
+}
+
+impl From<PlanFile> for Plan {
+    fn from(file: PlanFile) -> Plan {
+        let PlanFile { format_version, engine_version, config, config_sha256, seed, winds, block_size, shards, accuracy } =
+            file;
+        let spec = RunSpec { engine_version, config_sha256, seed, winds, block_size };
+        Plan { format_version, spec, config, shards, accuracy }
+    }
+}
+
+impl From<Plan> for PlanFile {
+    fn from(plan: Plan) -> PlanFile {
+        let Plan { format_version, spec, config, shards, accuracy } = plan;
+        let RunSpec { engine_version, config_sha256, seed, winds, block_size } = spec;
+        PlanFile { format_version, engine_version, config, config_sha256, seed, winds, block_size, shards, accuracy }
+    }
 }
 
 const PLAN: &str = "plan.json";
@@ -74,15 +104,11 @@ pub fn make_plan(
             engine.blocks.block_size
         )));
     }
-    let config = std::fs::canonicalize(config).map_err(|e| Error::Input(format!("{}: {e}", config.display())))?;
+    let config = std::fs::canonicalize(config).map_err(|e| Error::reading(config.display(), e))?;
     let plan = Plan {
         format_version: partial::FORMAT_VERSION,
-        engine_version: env!("CARGO_PKG_VERSION").into(),
+        spec: RunSpec::of(engine),
         config,
-        config_sha256: engine.setup.sha256.clone(),
-        seed: engine.ensemble.seed(),
-        winds: engine.blocks.winds,
-        block_size: engine.blocks.block_size,
         shards: split(blocks, shards),
         accuracy,
     };
@@ -150,33 +176,33 @@ pub struct Planned<'a> {
     pub engine: Engine<'a>,
     /// The layout every shard counts with.
     pub layout: Option<Arc<CellLayout>>,
-    /// What partials of this plan must carry.
-    pub identity: Identity,
+    /// Its hash, part of the identity of the plan's partials.
+    pub layout_hash: String,
 }
 
 /// Read `plan.json` and load its config (which must not have changed).
 pub fn read_plan(dir: &Path) -> Result<(Plan, Setup)> {
     let path = dir.join(PLAN);
     let text = std::fs::read_to_string(&path)
-        .map_err(|e| Error::Input(format!("cannot read plan {}: {e}", path.display())))?;
+        .map_err(|e| Error::reading(format_args!("cannot read plan {}", path.display()), e))?;
     let plan: Plan = serde_json::from_str(&text)
-        .map_err(|e| Error::Input(format!("{}: not a windload plan: {e}", path.display())))?;
-    if plan.format_version != partial::FORMAT_VERSION || plan.engine_version != env!("CARGO_PKG_VERSION") {
+        .map_err(|e| Error::reading(format_args!("{}: not a windload plan", path.display()), e))?;
+    if plan.format_version != partial::FORMAT_VERSION || plan.spec.engine_version != env!("CARGO_PKG_VERSION") {
         return Err(Error::Input(format!(
             "{}: made by windload {} (format {}), this is {}: plan again",
             path.display(),
-            plan.engine_version,
+            plan.spec.engine_version,
             plan.format_version,
             env!("CARGO_PKG_VERSION")
         )));
     }
     let setup = Setup::load(ConfigSource::File(plan.config.clone()))?;
-    if setup.sha256 != plan.config_sha256 {
+    if setup.sha256 != plan.spec.config_sha256 {
         return Err(Error::Input(format!(
             "{}: the config {} changed since it was planned (SHA-256 {} then, {} now): plan again",
             path.display(),
             plan.config.display(),
-            plan.config_sha256,
+            plan.spec.config_sha256,
             setup.sha256
         )));
     }
@@ -188,8 +214,8 @@ impl<'a> Planned<'a> {
     pub fn new(dir: &Path, plan: Plan, setup: &'a Setup) -> Result<Planned<'a>> {
         let path = dir.join(LAYOUT);
         // Independent, and each a sizeable part of a shard's or merge's start: side by side.
-        let (engine, read) =
-            rayon::join(|| Engine::new(setup, Some(plan.winds), Some(plan.seed)), || partial::read_layout(&path));
+        let (winds, seed) = (plan.spec.winds, plan.spec.seed);
+        let (engine, read) = rayon::join(|| Engine::new(setup, Some(winds), Some(seed)), || partial::read_layout(&path));
         let (engine, (layout, layout_hash)) = (engine?, read?);
         let layout = layout.map(Arc::new);
         if layout.is_some() != (engine.blocks.winds > engine.pilot_winds) {
@@ -199,8 +225,17 @@ impl<'a> Planned<'a> {
                 engine.blocks.winds
             )));
         }
-        let identity = partial::identity(&engine, layout_hash);
-        Ok(Planned { plan, engine, layout, identity })
+        Ok(Planned { plan, engine, layout, layout_hash })
+    }
+
+    /// The job of the plan's blocks `blocks`, counted with its layout, starting at `started`.
+    pub fn job(&self, blocks: Vec<u64>, started: Instant) -> Job<'_> {
+        Job {
+            engine: &self.engine,
+            layout: Layout::Planned(self.layout.clone(), self.layout_hash.clone()),
+            blocks,
+            started,
+        }
     }
 
     /// The blocks of shard `k`.
@@ -210,29 +245,35 @@ impl<'a> Planned<'a> {
         })
     }
 
-    /// The state saved in `path`, or a new one when there is none.
-    pub fn resume(&self, path: &Path) -> Result<RunState> {
-        if path.exists() {
-            partial::read(path, &self.identity, self.layout.clone())
-        } else {
-            Ok(RunState::new(self.layout.clone()))
-        }
+    /// The finished shards of the plan in `dir`, for a merge to go on from.
+    pub fn finished_shards<'p>(&'p self, dir: &'p Path) -> FinishedShards<'p> {
+        FinishedShards { shards: &self.plan.shards, dir }
     }
+}
 
+/// The finished shards of a plan as the state a merge goes on from: every block done, so
+/// that the merge has none left to run and finishes as a single-process run would.
+pub struct FinishedShards<'p> {
+    shards: &'p [Range<u64>],
+    dir: &'p Path,
+}
+
+impl Checkpoint for FinishedShards<'_> {
     /// Every shard's partial, merged; an error names the shards missing or incomplete.
     /// Read on all cores: each thread reads a contiguous run of shards into its own state
     /// (blocks and tails), and the states are then added up. The envelope counts, the
     /// bulk, are added last, one section of the counters at a time across every partial,
     /// so that the counters being added to stay in cache. Counts and tails merge the same
     /// in any order.
-    pub fn merged(&self, dir: &Path) -> Result<RunState> {
+    fn resume(&self, identity: &Identity, layout: Option<Arc<CellLayout>>) -> Result<Option<RunState>> {
         use rayon::prelude::*;
-        let shards: Vec<(usize, &Range<u64>)> = self.plan.shards.iter().enumerate().collect();
+        let dir = self.dir;
+        let shards: Vec<(usize, &Range<u64>)> = self.shards.iter().enumerate().collect();
         let per_thread = shards.len().div_ceil(rayon::current_num_threads()).max(1);
         let parts: Vec<(RunState, Vec<usize>, Vec<partial::SparseCounts>)> = shards
             .par_chunks(per_thread)
             .map(|group| {
-                let mut state = RunState::without_counters(self.layout.clone());
+                let mut state = RunState::without_counters(layout.clone());
                 let mut missing = Vec::new();
                 let mut sparse = Vec::new();
                 let mut buffer = Vec::new();
@@ -243,7 +284,7 @@ impl<'a> Planned<'a> {
                         continue;
                     }
                     let before = state.blocks.len();
-                    sparse.extend(partial::read_deferred(&path, &self.identity, &mut state, &mut buffer)?);
+                    sparse.extend(partial::read_deferred(&path, identity, &mut state, &mut buffer)?);
                     if state.blocks.len() - before != blocks.clone().count()
                         || blocks.clone().any(|b| !state.blocks.contains_key(&b))
                     {
@@ -260,7 +301,7 @@ impl<'a> Planned<'a> {
             missing.extend(part_missing);
             sparse.extend(part_sparse);
         }
-        if let (Some(c), Some(layout)) = (state.counts.as_mut(), self.layout.as_deref()) {
+        if let (Some(c), Some(layout)) = (state.counts.as_mut(), layout.as_deref()) {
             c.counts = vec![0; layout.counters()];
             let len = c.counts.len();
             let mut sections = Vec::with_capacity(partial::SECTIONS);
@@ -279,10 +320,20 @@ impl<'a> Planned<'a> {
             return Err(Error::Input(format!(
                 "{}: shards {missing:?} of {} have not finished (no complete partial in {}); run them, then merge",
                 dir.display(),
-                self.plan.shards.len(),
+                self.shards.len(),
                 dir.join("partials").display()
             )));
         }
-        Ok(state)
+        Ok(Some(state))
+    }
+
+    /// Never: a merge runs no block.
+    fn due(&self) -> bool {
+        false
+    }
+
+    /// Nothing to save: a merge runs no block.
+    fn save(&self, _: &Identity, _: &RunState) -> Result<()> {
+        Ok(())
     }
 }
