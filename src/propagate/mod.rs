@@ -330,7 +330,8 @@ fn controlled_steps(model: &LtvModel, grid: &Grid, local_tolerance: f64) -> Resu
 
 /// The message for an output step that could not be built.
 fn step_error(grid: &Grid, k: usize, failure: StepFailure, local_tolerance: f64) -> Error {
-    let (t0, t1) = (grid.time(k), grid.time(k + 1));
+    // Grid times to the microsecond: 73.99, not 73.99000000000001.
+    let [t0, t1] = [k, k + 1].map(|k| (grid.time(k) * 1e6).round() / 1e6);
     match failure {
         StepFailure::NotFinite => Error::Input(format!(
             "the vehicle model between t = {t0} s and {t1} s gives a transition matrix that is not finite: \
@@ -342,6 +343,13 @@ fn step_error(grid: &Grid, k: usize, failure: StepFailure, local_tolerance: f64)
              are too large or vary too fast there: check the table rows near t = {t0} s, or loosen \
              validate.tolerance",
             1u32 << steps::MAX_DEPTH
+        )),
+        StepFailure::TooStiff(reach) => Error::Input(format!(
+            "the vehicle model between t = {t0} s and {t1} s: ‖A‖·h = {reach:.3e} (balanced, h = {} s) is beyond \
+             the {:.0} the matrix exponential can take; a coefficient is far too large or a divisor (velocity, \
+             mass, inertia) far too small: check the table rows near t = {t0} s",
+            grid.step_s,
+            steps::MAX_REACH
         )),
     }
 }
@@ -368,6 +376,17 @@ fn scheduled_steps(model: &LtvModel, grid: &Grid, method: Method, schedule: &Sch
             let tau = len as f64 * h;
             let a0 = a_at(t0);
             let a1 = a_at(t0 + tau);
+            let reach = [&a0, &a_at(t0 + 0.5 * tau), &a1].map(|a| steps::reach(a, tau)).into_iter().fold(0.0, f64::max);
+            if !(reach <= steps::MAX_REACH) {
+                return Err(Error::Input(format!(
+                    "method {}: the vehicle model on the subinterval {t0} s to {} s: ‖A‖·τ = {reach:.3e} (balanced) \
+                     is beyond the {:.0} the matrix exponential can take; a coefficient is far too large or a \
+                     divisor (velocity, mass, inertia) far too small: check the table rows near t = {t0} s",
+                    method.name(),
+                    t0 + tau,
+                    steps::MAX_REACH
+                )));
+            }
             // α_i = (1/τ)∫A dt by Simpson's rule (paper, after eq. 21).
             let alpha = (&a0 + a_at(t0 + 0.5 * tau) * 4.0 + &a1) / 6.0;
             let psi_taylor = if method == Method::Second {
@@ -412,9 +431,9 @@ fn scheduled_steps(model: &LtvModel, grid: &Grid, method: Method, schedule: &Sch
                 steps.push(&step);
                 b_start = b_end;
             }
-            steps
+            Ok(steps)
         })
-        .collect();
+        .collect::<Result<_>>()?;
     let steps = Steps::concat(pieces, grid.steps, n, m);
     let not_finite = |values: &[f64], per_step: usize| values.iter().position(|v| !v.is_finite()).map(|i| i / per_step);
     let first = [not_finite(&steps.phi, n * n), not_finite(&steps.gamma0, n * m), not_finite(&steps.gamma1, n * m)];

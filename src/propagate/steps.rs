@@ -135,12 +135,32 @@ pub(super) enum StepFailure {
     NotFinite,
     /// [`MAX_DEPTH`] was reached with this estimate still above the tolerance.
     NoConvergence(f64),
+    /// `‖A‖·h` (balanced) is beyond [`MAX_REACH`]: even the deepest sub-division could not
+    /// bring a sub-step inside the Magnus expansion's reach, so the step is refused before
+    /// any exponential is spent on it.
+    TooStiff(f64),
 }
+
+/// Balanced `‖A‖·h`: infinite where A is not finite.
+pub(super) fn reach(a: &DMatrix<f64>, h: f64) -> f64 {
+    Scales::balancing(&(a.clone(), DMatrix::zeros(a.nrows(), 0))).a_norm * h
+}
+
+/// Largest balanced `‖A‖·h` of an output step or a subinterval: at [`MAX_DEPTH`] each sub-step would still
+/// have `‖A‖τ` of 1 (the Magnus series converges for `∫‖A‖ < π`). A 1 kHz mode at a 0.01 s
+/// output step is about 60; coefficients this far out are a table error, not stiffness.
+pub(super) const MAX_REACH: f64 = (1u32 << MAX_DEPTH) as f64;
 
 /// Output step `[t, t + h]` by step doubling from one sub-step, to `tolerance` in the
 /// balanced units of [`Scales`] (at the step's midpoint).
 pub(super) fn controlled_step(model: &LtvModel, t: f64, h: f64, tolerance: f64) -> Result<Controlled, StepFailure> {
     let mut samples = sample_points(model, t, h, 0, Vec::new());
+    // The ends as well as the midpoint: A is linear between table rows, and a row with a
+    // wild coefficient at an output time would otherwise pass unseen into the exponential.
+    let reach = samples.iter().map(|(a, _)| reach(a, h)).fold(0.0, |r: f64, x| if x.is_nan() { x } else { r.max(x) });
+    if !(reach <= MAX_REACH) {
+        return Err(StepFailure::TooStiff(reach));
+    }
     let scales = Scales::balancing(&samples[1]);
     let mut coarse = substeps(&samples, h);
     let mut estimate = f64::INFINITY;
@@ -168,6 +188,8 @@ pub(super) fn controlled_step(model: &LtvModel, t: f64, h: f64, tolerance: f64) 
 pub(super) struct Scales {
     state: Vec<f64>,
     wind: Vec<f64>,
+    /// `‖D⁻¹ A D‖∞`, the balanced A's largest row sum.
+    a_norm: f64,
 }
 
 impl Scales {
@@ -206,7 +228,12 @@ impl Scales {
                 if column > 0.0 && largest > 0.0 { largest / column } else { 1.0 }
             })
             .collect();
-        Scales { state: d, wind }
+        let a_norm = if a.iter().all(|v| v.is_finite()) {
+            (0..n).map(|i| (0..n).map(|j| (a[(i, j)] * d[j] / d[i]).abs()).sum::<f64>()).fold(0.0, f64::max)
+        } else {
+            f64::INFINITY
+        };
+        Scales { state: d, wind, a_norm }
     }
 
     /// `‖S⁻¹ (fine − coarse) S‖∞` over the rows of `[Φ, Γ0, Γ1]`, relative to the same norm of
