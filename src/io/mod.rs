@@ -16,9 +16,15 @@ pub fn temporary_path(path: &Path) -> PathBuf {
     path.with_file_name(format!(".{name}.tmp-{}", std::process::id()))
 }
 
-/// Write `bytes` to [`temporary_path`], then rename it over `path`.
+/// Write `bytes` to [`temporary_path`], then rename it over `path`. A failed write (a full
+/// disk) removes the temporary file, so the space comes back and nothing is left behind.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     let tmp = temporary_path(path);
-    std::fs::write(&tmp, bytes).map_err(|e| Error::writing(&tmp, e))?;
-    std::fs::rename(&tmp, path).map_err(|e| Error::writing(path, e))
+    let written = std::fs::write(&tmp, bytes)
+        .map_err(|e| Error::writing(&tmp, e))
+        .and_then(|()| std::fs::rename(&tmp, path).map_err(|e| Error::writing(path, e)));
+    if written.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    written
 }

@@ -13,7 +13,7 @@
 //!
 //! | column | required | meaning |
 //! | --- | --- | --- |
-//! | `id` | yes | unique name of the profile: letters, digits, `.`, `_`, `-` |
+//! | `id` | yes | unique name of the profile: letters, digits, `.`, `_`, `-`, not starting with `.`, at most 100 characters |
 //! | `file` | yes | the profile file, relative to the directory (no absolute paths, no `..`) |
 //! | `source` | yes | where the data came from (archive, instrument, URL) — kept with every result |
 //! | `site` | no | launch site or station |
@@ -67,9 +67,21 @@ pub struct WindDb {
     by_id: HashMap<String, usize>,
 }
 
+/// Longest id: its profile file (`<id>.csv`) stays well inside any file system's limit on a
+/// name (255 bytes).
+const MAX_ID_LEN: usize = 100;
+
+/// An id is also a file name: letters, digits, `.`, `_`, `-`, not starting with `.` (which
+/// would make `.`, `..` or a hidden file), and at most [`MAX_ID_LEN`] characters.
 fn check_id(id: &str) -> std::result::Result<(), String> {
     if id.is_empty() || !id.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '.' | '_' | '-')) {
         return Err(format!("id `{id}` must be non-empty and use only letters, digits, `.`, `_` and `-`"));
+    }
+    if id.starts_with('.') {
+        return Err(format!("id `{id}` must not start with `.`; start it with a letter or digit"));
+    }
+    if id.len() > MAX_ID_LEN {
+        return Err(format!("id `{}…` has {} characters; use at most {MAX_ID_LEN}", &id[..20], id.len()));
     }
     Ok(())
 }

@@ -129,7 +129,7 @@ impl Profile {
 
     /// Write the profile as CSV (see [`Profile::to_csv`]).
     pub fn write_csv(&self, path: &Path) -> Result<()> {
-        std::fs::write(path, self.to_csv()).map_err(|e| Error::writing(path, e))
+        crate::io::write_atomic(path, self.to_csv().as_bytes())
     }
 }
 
