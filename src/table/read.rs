@@ -115,6 +115,7 @@ impl Table {
         if headers.is_empty() || headers.iter().all(|h| h.is_empty()) {
             return Err(Error::in_file(path, None, "the file is empty: expected a header row and data rows"));
         }
+        check_unique(path, &headers)?;
         let mut lines = LineCounter::new(text);
         let mut fields: Vec<LargeStringBuilder> = headers.iter().map(|_| LargeStringBuilder::new()).collect();
         let mut row_lines = Vec::new();
@@ -176,6 +177,7 @@ impl Table {
         if headers.is_empty() {
             return Err(Error::in_file(path, None, "the Parquet table has no columns"));
         }
+        check_unique(path, &headers)?;
         let mut columns = vec![Vec::new(); headers.len()];
         let mut rows = 0;
         for batch in builder.build().map_err(|e| bad(&e))? {
@@ -417,6 +419,21 @@ pub fn check_increasing(path: &Path, column: &str, values: &[f64], at: impl Fn(u
                     values[i - 1],
                     at(i - 1)
                 ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// A column named twice would be read from one of its copies and the other silently
+/// ignored: refused, naming both positions.
+fn check_unique(path: &Path, headers: &[String]) -> Result<()> {
+    for (j, name) in headers.iter().enumerate() {
+        if let Some(i) = headers[..j].iter().position(|h| h == name) {
+            return Err(Error::in_file(
+                path,
+                None,
+                format!("the header names column `{name}` twice (columns {} and {}); keep one", i + 1, j + 1),
             ));
         }
     }
