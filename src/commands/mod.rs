@@ -70,11 +70,19 @@ pub fn exit(outcome: Result<Status>) -> ExitCode {
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Threads(Option<usize>);
 
+/// Most worker threads: far above any machine this runs on, far below the thousands of
+/// threads whose stacks and start-up would stall the run before it began.
+pub const MAX_THREADS: usize = 1024;
+
 impl Threads {
-    /// `--threads T`: at least one; `None` for one per core.
+    /// `--threads T`: at least one and at most [`MAX_THREADS`]; `None` for one per core.
     pub fn resolve(threads: Option<usize>) -> Result<Threads> {
         match threads {
             Some(0) => Err(Error::Input("--threads 0: give at least one thread, or leave it out for one per core".into())),
+            Some(t) if t > MAX_THREADS => Err(Error::Input(format!(
+                "--threads {t}: at most {MAX_THREADS} (this machine has {} cores); leave it out for one per core",
+                std::thread::available_parallelism().map_or(1, |n| n.get())
+            ))),
             t => Ok(Threads(t)),
         }
     }

@@ -84,6 +84,12 @@ impl RunArgs {
     /// Checked once: the ensemble (`--winds`, `--threads`), and which run it is.
     fn resolve(self) -> Result<RunChoice> {
         let ensemble = self.ensemble.resolve()?;
+        if !(self.checkpoint_s.is_finite() && self.checkpoint_s >= 0.0) {
+            return Err(Error::Input(format!(
+                "--checkpoint-s {}: give a number of seconds, 0 or more (0 saves after every block)",
+                self.checkpoint_s
+            )));
+        }
         Ok(match (self.config, self.out, self.plan, self.shard) {
             (Some(config), Some(out), _, _) => RunChoice::Whole(WholeRun {
                 config,

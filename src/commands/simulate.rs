@@ -1,7 +1,7 @@
 //! `windload simulate CONFIG (--wind FILE | --wind-index K) [--coverage C] --out FILE.parquet`:
 //! one wind through the vehicle, the time history of every output to Parquet.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use clap::{ArgGroup, Args};
 
@@ -67,8 +67,28 @@ fn configured_coverage(setup: &Setup) -> Result<Coverage> {
     Ok(coverage)
 }
 
+/// `--out` must not be one of the command's own inputs: the history would replace the
+/// config or the wind it was computed from.
+fn check_out_is_not_an_input(args: &SimulateArgs) -> Result<()> {
+    let same = |input: &Path| match (std::fs::canonicalize(input), std::fs::canonicalize(&args.out)) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    };
+    for (flag, input) in [("CONFIG", Some(&args.config)), ("--wind", args.wind.as_ref())] {
+        if let Some(input) = input.filter(|i| same(i)) {
+            return Err(Error::Input(format!(
+                "--out {} is the {flag} file {}: writing the history would replace it; choose another --out",
+                args.out.display(),
+                input.display()
+            )));
+        }
+    }
+    Ok(())
+}
+
 /// Run `windload simulate`.
 pub fn run(args: SimulateArgs) -> Result<Status> {
+    check_out_is_not_an_input(&args)?;
     let wind = args.wind();
     let setup = Setup::load(ConfigSource::File(args.config))?;
     let coverage = match args.coverage {
