@@ -1,0 +1,266 @@
+//! The catalogue of hostile inputs: one row per case, each run against the binary on a
+//! fresh copy of the default vehicle. Every row states the exit code it must give, the
+//! files that must not exist afterwards, and what the message must name (the file, line,
+//! key or value, and what to change). A row is named for what it guards.
+
+use std::path::{Path, PathBuf};
+
+use crate::common::{jet_gust_csv, windload};
+
+/// One hostile input.
+struct Hostile {
+    /// What the row guards.
+    name: &'static str,
+    /// `(file, from, to)`: the first `from` in the case's file replaced by `to`.
+    edits: &'static [(&'static str, &'static str, &'static str)],
+    /// `(file, text)`: files written into the case's folder.
+    files: &'static [(&'static str, &'static str)],
+    /// The command line; `{dir}` is the case's folder, which holds the default config as
+    /// `v.toml`, its tables and the jet-plus-gust wind as `wind.csv`.
+    args: &'static [&'static str],
+    /// The exit code.
+    exit: i32,
+    /// Paths (under `{dir}`) that must not exist afterwards.
+    not_written: &'static [&'static str],
+    /// Fragments the first paragraph of stderr must contain.
+    message: &'static [&'static str],
+}
+
+/// A simulate of `v.toml` with `wind.csv` into `out.parquet`.
+const SIMULATE: &[&str] = &["simulate", "{dir}/v.toml", "--wind", "{dir}/wind.csv", "--out", "{dir}/out.parquet"];
+
+/// A made-up sounding in the University of Wyoming `TEXT:LIST` layout (four levels, west
+/// winds in knots).
+const SOUNDING: &str = "\
+-----------------------------------------------------------------------------
+   PRES   HGHT   TEMP   DWPT   RELH   MIXR   DRCT   SKNT   THTA   THTE   THTV
+    hPa     m      C      C      %    g/kg    deg   knot     K      K      K
+-----------------------------------------------------------------------------
+ 1000.0    100   20.0   10.0     50   8.00    270     10  293.0  315.0  294.0
+  500.0   5500  -20.0  -30.0     40   0.50    270     40  310.0  312.0  310.1
+  200.0  12000  -55.0  -65.0     20   0.02    270     90  340.0  340.1  340.0
+   10.0  31000  -40.0  -70.0      5   0.00    270     20  800.0  800.0  800.0
+";
+
+/// `winds import` of [`SOUNDING`] into `db/` under `id`.
+macro_rules! import_as {
+    ($id:expr) => {
+        &["winds", "import", "{dir}/sounding.txt", "--db", "{dir}/db", "--id", $id, "--site", "test", "--date", "2026-12-17"]
+    };
+}
+
+const CATALOGUE: &[Hostile] = &[
+    Hostile {
+        name: "a coefficient far too large is refused at once, naming the time",
+        edits: &[("saturn_v_rigid/coefficients.csv", "76,10439.5,393.457,30240.5,1.32237,18.8093,", "76,10439.5,393.457,30240.5,1.32237,1e80,")],
+        files: &[],
+        args: SIMULATE,
+        exit: 2,
+        not_written: &["out.parquet"],
+        message: &["‖A‖·h", "check the table rows near t = 7"],
+    },
+    Hostile {
+        name: "a coefficient far too large is refused at once by an explicit schedule too",
+        edits: &[
+            ("saturn_v_rigid/coefficients.csv", "76,10439.5,393.457,30240.5,1.32237,18.8093,", "76,10439.5,393.457,30240.5,1.32237,1e80,"),
+            ("v.toml", "[analysis]", "[propagator]\nmethod = \"magnus4\"\nsubinterval_s = 0.5\n\n[analysis]"),
+        ],
+        files: &[],
+        args: SIMULATE,
+        exit: 2,
+        not_written: &["out.parquet"],
+        message: &["method magnus4", "‖A‖·τ", "check the table rows near t = 7"],
+    },
+    Hostile {
+        name: "a velocity far too small is refused at once, naming the time",
+        edits: &[("saturn_v_rigid/coefficients.csv", "76,10439.5,393.457,", "76,10439.5,1e-300,")],
+        files: &[],
+        args: SIMULATE,
+        exit: 2,
+        not_written: &["out.parquet"],
+        message: &["‖A‖·h", "check the table rows near t = 7"],
+    },
+    Hostile {
+        name: "the made-up sounding imports under a plain id (the control of the id rows)",
+        edits: &[],
+        files: &[("sounding.txt", SOUNDING)],
+        args: import_as!("plain_id-1.0"),
+        exit: 0,
+        not_written: &[],
+        message: &[],
+    },
+    Hostile {
+        name: "an id `..` would name the database's parent: refused, nothing created",
+        edits: &[],
+        files: &[("sounding.txt", SOUNDING)],
+        args: import_as!(".."),
+        exit: 2,
+        not_written: &["db", ".csv", "...csv"],
+        message: &["id `..`", "must not start with `.`"],
+    },
+    Hostile {
+        name: "an id starting with `.` would be a hidden file: refused",
+        edits: &[],
+        files: &[("sounding.txt", SOUNDING)],
+        args: import_as!(".hidden"),
+        exit: 2,
+        not_written: &["db"],
+        message: &["id `.hidden`", "must not start with `.`"],
+    },
+    Hostile {
+        name: "an id too long for a file name is refused before the database is created",
+        edits: &[],
+        files: &[("sounding.txt", SOUNDING)],
+        args: import_as!(concat!(
+            "aaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaa",
+            "aaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaa"
+        )),
+        exit: 2,
+        not_written: &["db"],
+        message: &["has 300 characters", "use at most 100"],
+    },
+    Hostile {
+        name: "simulate --out naming its own wind file is refused, the wind kept",
+        edits: &[],
+        files: &[],
+        args: &["simulate", "{dir}/v.toml", "--wind", "{dir}/wind.csv", "--out", "{dir}/wind.csv"],
+        exit: 2,
+        not_written: &[],
+        message: &["--out", "is the --wind file", "choose another --out"],
+    },
+    Hostile {
+        name: "simulate --out naming its config is refused",
+        edits: &[],
+        files: &[],
+        args: &["simulate", "{dir}/v.toml", "--wind", "{dir}/wind.csv", "--out", "{dir}/v.toml"],
+        exit: 2,
+        not_written: &[],
+        message: &["is the CONFIG file"],
+    },
+    Hostile {
+        name: "a column named twice in a wind file is refused",
+        edits: &[],
+        files: &[("twice.csv", "altitude_m,wind_mps,wind_mps\n0,1,2\n100000,1,2\n")],
+        args: &["simulate", "{dir}/v.toml", "--wind", "{dir}/twice.csv", "--out", "{dir}/out.parquet"],
+        exit: 2,
+        not_written: &["out.parquet"],
+        message: &["twice.csv", "column `wind_mps` twice (columns 2 and 3)"],
+    },
+    Hostile {
+        name: "a column named twice in a vehicle table is refused",
+        edits: &[("saturn_v_rigid/coefficients.csv", "t_s,altitude_m,", "t_s,t_s,")],
+        files: &[],
+        args: SIMULATE,
+        exit: 2,
+        not_written: &["out.parquet"],
+        message: &["coefficients.csv", "column `t_s` twice (columns 1 and 2)"],
+    },
+    Hostile {
+        name: "--checkpoint-s NaN is refused",
+        edits: &[],
+        files: &[],
+        args: &["run", "{dir}/v.toml", "--winds", "100", "--out", "{dir}/out", "--checkpoint-s", "NaN"],
+        exit: 2,
+        not_written: &["out"],
+        message: &["--checkpoint-s NaN", "0 or more"],
+    },
+    Hostile {
+        name: "--checkpoint-s -5 is refused",
+        edits: &[],
+        files: &[],
+        args: &["run", "{dir}/v.toml", "--winds", "100", "--out", "{dir}/out", "--checkpoint-s=-5"],
+        exit: 2,
+        not_written: &["out"],
+        message: &["--checkpoint-s -5", "0 or more"],
+    },
+    Hostile {
+        name: "--checkpoint-s inf is refused",
+        edits: &[],
+        files: &[],
+        args: &["run", "{dir}/v.toml", "--winds", "100", "--out", "{dir}/out", "--checkpoint-s", "inf"],
+        exit: 2,
+        not_written: &["out"],
+        message: &["--checkpoint-s inf", "0 or more"],
+    },
+    Hostile {
+        name: "--threads 100000 is refused instead of stalling",
+        edits: &[],
+        files: &[],
+        args: &["run", "{dir}/v.toml", "--winds", "100", "--out", "{dir}/out", "--threads", "100000"],
+        exit: 2,
+        not_written: &["out"],
+        message: &["--threads 100000", "at most 1024"],
+    },
+];
+
+/// The default config, its tables and a covering wind in a fresh folder, `edits` applied.
+fn prepare(case: &Hostile) -> tempfile::TempDir {
+    let dir = tempfile::tempdir().unwrap();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    std::fs::create_dir(dir.path().join("saturn_v_rigid")).unwrap();
+    for f in ["coefficients.csv", "stations.csv"] {
+        std::fs::copy(root.join("configs/saturn_v_rigid").join(f), dir.path().join("saturn_v_rigid").join(f)).unwrap();
+    }
+    let config = std::fs::read_to_string(root.join("configs/saturn_v_rigid.toml"))
+        .unwrap()
+        .replace("\"../wind_db\"", &format!("\"{}\"", root.join("wind_db").display()));
+    std::fs::write(dir.path().join("v.toml"), config).unwrap();
+    std::fs::write(dir.path().join("wind.csv"), jet_gust_csv(75.0)).unwrap();
+    for (file, text) in case.files {
+        std::fs::write(dir.path().join(file), text).unwrap();
+    }
+    for (file, from, to) in case.edits {
+        let path = dir.path().join(file);
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert!(text.contains(from), "{}: {file} has no `{from}`", case.name);
+        std::fs::write(&path, text.replacen(from, to, 1)).unwrap();
+    }
+    dir
+}
+
+/// Run one row; the failures found, as text.
+fn check(case: &Hostile) -> Vec<String> {
+    let dir = prepare(case);
+    let at = |s: &str| s.replace("{dir}", dir.path().to_str().unwrap());
+    let args: Vec<String> = case.args.iter().map(|a| at(a)).collect();
+    let result = windload(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    let message = stderr.split("\n\n").next().unwrap_or("").trim();
+    let mut failures = Vec::new();
+    if result.status.code() != Some(case.exit) {
+        failures.push(format!("exit {:?}, expected {}", result.status.code(), case.exit));
+    }
+    for fragment in case.message {
+        if !message.contains(fragment) {
+            failures.push(format!("`{fragment}` not in the message"));
+        }
+    }
+    for path in case.not_written.iter().map(|p| PathBuf::from(at(&format!("{{dir}}/{p}")))) {
+        if path.exists() {
+            failures.push(format!("{} was written", path.display()));
+        }
+    }
+    let leftovers = std::fs::read_dir(dir.path())
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().contains(".tmp-"))
+        .count();
+    if leftovers > 0 {
+        failures.push(format!("{leftovers} temporary files left behind"));
+    }
+    failures.into_iter().map(|f| format!("{}: {f}\n    stderr: {message}", case.name)).collect()
+}
+
+#[test]
+fn every_hostile_input_is_refused_as_the_catalogue_says() {
+    let failures: Vec<String> = CATALOGUE.iter().flat_map(check).collect();
+    assert!(failures.is_empty(), "{} of {} cases:\n{}", failures.len(), CATALOGUE.len(), failures.join("\n"));
+}
+
+#[test]
+fn the_catalogue_names_each_case_once() {
+    let mut names: Vec<&str> = CATALOGUE.iter().map(|c| c.name).collect();
+    names.sort_unstable();
+    names.dedup();
+    assert_eq!(names.len(), CATALOGUE.len());
+}
