@@ -295,9 +295,10 @@ impl<'a> Engine<'a> {
 
     /// The member the accuracy check runs: of up to [`CHECK_SCAN`] winds spread evenly over
     /// the ensemble, the most severe, i.e. the one whose peaks, each relative to the largest
-    /// of the scan for its output, add up to most (first on ties); `None` when every
-    /// scanned wind failed. A function of the ensemble alone, so run, shards and merge agree.
-    pub fn check_wind(&self, threads: &rayon::ThreadPool) -> Option<u64> {
+    /// of the scan for its output, add up to most (first on ties). When every scanned wind
+    /// failed, the first failure (index and reason) instead. A function of the ensemble
+    /// alone, so run, shards and merge agree.
+    pub fn check_wind(&self, threads: &rayon::ThreadPool) -> std::result::Result<u64, (u64, String)> {
         let n = self.blocks.winds;
         let count = n.min(CHECK_SCAN);
         let indices: Vec<u64> = (0..count).map(|i| (i as u128 * n as u128 / count as u128) as u64).collect();
@@ -337,17 +338,19 @@ impl<'a> Engine<'a> {
                 _ => Some((s, index)),
             })
             .map(|(_, index)| index)
+            .ok_or_else(|| outcomes.iter().flat_map(|o| o.failures.iter()).next().cloned().expect("a failed wind has a reason"))
     }
 
     /// The accuracy check of this run's propagator on [`Self::check_wind`], as a verdict
     /// ([`AccuracyCheck::verdict`]; `allow`: write anyway above the tolerance).
     pub fn check_accuracy(&self, threads: &rayon::ThreadPool, allow: bool) -> Result<Verdict> {
         let start = Instant::now();
-        let index = self.check_wind(threads).ok_or_else(|| {
+        let index = self.check_wind(threads).map_err(|(first, reason)| {
             Error::Computation(format!(
-                "{}: none of the ensemble's first winds could be simulated (every one failed), so the propagator \
-                 cannot be checked: see the failures with a small `windload run --winds 16`",
-                self.setup.source.display()
+                "{}: every one of the {} winds scanned over the ensemble failed, so nothing was run or written; \
+                 the first, wind {first}: {reason}",
+                self.setup.source.display(),
+                self.blocks.winds.min(CHECK_SCAN)
             ))
         })?;
         let member = self.ensemble.member(index)?;

@@ -225,6 +225,16 @@ impl<'a> Planned<'a> {
                 engine.blocks.winds
             )));
         }
+        // A plan's shards are `split` of its blocks; any other ranges (an edited plan.json)
+        // would run blocks past the ensemble or leave some out.
+        let blocks = engine.blocks.count();
+        if plan.shards.is_empty() || plan.shards != split(blocks, plan.shards.len() as u64) {
+            return Err(Error::Input(format!(
+                "{}: the shards' blocks are not the plan's {blocks} blocks cut into {} shards: plan again",
+                dir.join(PLAN).display(),
+                plan.shards.len()
+            )));
+        }
         Ok(Planned { plan, engine, layout, layout_hash })
     }
 

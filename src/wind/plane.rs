@@ -16,12 +16,37 @@ use super::{Coverage, Profile};
 /// over `grid`: a profile that falls short is an error under [`Coverage::Error`] (naming
 /// the missing altitudes and when they are flown), or is extended by the policy.
 pub fn plane_wind(model: &LtvModel, grid: &Grid, profile: &Profile, coverage: Coverage) -> Result<PlaneWind> {
+    check_plausible(profile)?;
     let wind = project(profile, &model.inputs, model.flight_azimuth_deg)?;
     let (lo, hi) = model.altitude.extremes(0, grid.start_s, grid.end_s());
     match (check_covers(&wind, lo, hi), coverage) {
         (Ok(()), _) => Ok(wind),
         (Err(e), Coverage::Error) => Err(e),
         (Err(_), policy) => policy.apply_to_plane_wind(&wind, lo.0, hi.0),
+    }
+}
+
+/// Strongest horizontal wind accepted, m/s: above the strongest jet-stream winds measured
+/// (about 110 m/s) with room to spare. A faster wind is a unit or data error (knots read as
+/// m/s, a missing-value code), and a profile of 1e300 m/s would give loads of 1e306 N·m.
+pub const MAX_WIND_SPEED_MPS: f64 = 150.0;
+
+/// Refuse a profile with a horizontal speed above [`MAX_WIND_SPEED_MPS`] (or not finite),
+/// naming the profile, the altitude and the speed.
+pub fn check_plausible(profile: &Profile) -> Result<()> {
+    let speed = |i: usize| match &profile.components {
+        super::Components::InPlane { w_mps } => w_mps[i].abs(),
+        super::Components::Horizontal { east_mps, north_mps } => east_mps[i].hypot(north_mps[i]),
+    };
+    match (0..profile.altitude_m.len()).find(|&i| !(speed(i) <= MAX_WIND_SPEED_MPS)) {
+        None => Ok(()),
+        Some(i) => Err(Error::Input(format!(
+            "wind profile {}: a horizontal wind of {:.4e} m/s at {} m, above the {MAX_WIND_SPEED_MPS} m/s of the \
+             strongest winds measured: check the units (knots or m/s) and missing-value codes",
+            profile.source,
+            speed(i),
+            profile.altitude_m[i]
+        ))),
     }
 }
 

@@ -28,6 +28,8 @@ struct Hostile {
 
 /// A simulate of `v.toml` with `wind.csv` into `out.parquet`.
 const SIMULATE: &[&str] = &["simulate", "{dir}/v.toml", "--wind", "{dir}/wind.csv", "--out", "{dir}/out.parquet"];
+/// A small run of `v.toml` into `out/`.
+const RUN: &[&str] = &["run", "{dir}/v.toml", "--winds", "300", "--out", "{dir}/out"];
 
 /// A made-up sounding in the University of Wyoming `TEXT:LIST` layout (four levels, west
 /// winds in knots).
@@ -48,6 +50,31 @@ macro_rules! import_as {
         &["winds", "import", "{dir}/sounding.txt", "--db", "{dir}/db", "--id", $id, "--site", "test", "--date", "2026-12-17"]
     };
 }
+
+/// A config whose one wind is a 0-5 km profile, under `coverage = "error"`: every wind fails.
+const ALL_FAIL: &str = "\
+[vehicle]
+model = \"rigid_body\"
+coefficients = \"saturn_v_rigid/coefficients.csv\"
+stations = \"saturn_v_rigid/stations.csv\"
+flight_azimuth_deg = 72.0
+
+[analysis]
+start_s = 10.0
+end_s = 150.0
+output_step_s = 0.01
+
+[winds]
+seed = 1
+coverage = \"error\"
+
+[[winds.sources]]
+kind = \"file\"
+paths = [\"short.csv\"]
+";
+
+/// A 2-row in-plane profile of 1e300 m/s.
+const FAR_TOO_FAST: &str = "altitude_m,wind_mps\n0,1e300\n100000,1e300\n";
 
 const CATALOGUE: &[Hostile] = &[
     Hostile {
@@ -190,6 +217,42 @@ const CATALOGUE: &[Hostile] = &[
         exit: 2,
         not_written: &["out"],
         message: &["--threads 100000", "at most 1024"],
+    },
+    Hostile {
+        name: "a run where every wind fails writes nothing and names the first failure",
+        edits: &[],
+        files: &[("all_fail.toml", ALL_FAIL), ("short.csv", "altitude_m,wind_mps\n0,10\n5000,20\n")],
+        args: &["run", "{dir}/all_fail.toml", "--out", "{dir}/out"],
+        exit: 1,
+        not_written: &["out"],
+        message: &["every one of the 1 winds scanned", "nothing was run or written", "wind 0", "short.csv) covers 0-5000 m"],
+    },
+    Hostile {
+        name: "a profile of 1e300 m/s is refused by simulate",
+        edits: &[],
+        files: &[("fast.csv", FAR_TOO_FAST)],
+        args: &["simulate", "{dir}/v.toml", "--wind", "{dir}/fast.csv", "--out", "{dir}/out.parquet"],
+        exit: 2,
+        not_written: &["out.parquet"],
+        message: &["fast.csv", "1.0000e300 m/s at 0 m", "above the 150 m/s"],
+    },
+    Hostile {
+        name: "a profile of 1e300 m/s is refused by validate",
+        edits: &[],
+        files: &[("fast.csv", FAR_TOO_FAST)],
+        args: &["validate", "{dir}/v.toml", "--wind", "{dir}/fast.csv"],
+        exit: 2,
+        not_written: &[],
+        message: &["fast.csv", "above the 150 m/s"],
+    },
+    Hostile {
+        name: "a jet speed distribution drawing absurd speeds fails those winds, never ok",
+        edits: &[("v.toml", "mean = 45.0, std_dev = 15.0, min = 5.0, max = 110.0", "mean = 1e308, std_dev = 1e308, min = 0.0")],
+        files: &[],
+        args: RUN,
+        exit: 1,
+        not_written: &[],
+        message: &["winds failed", "above the 150 m/s"],
     },
 ];
 

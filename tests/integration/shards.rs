@@ -145,3 +145,26 @@ fn slurm_job_array_and_merge_match_the_single_run() {
     assert_same_outputs(&plan.join("out"), &single);
     eprintln!("Slurm job array and merge: {:.1} s", start.elapsed().as_secs_f64());
 }
+
+/// A plan.json edited so that a shard's blocks run past the ensemble (a busy loop once) is
+/// refused by the shard and by the merge, naming the plan, and nothing is written.
+#[test]
+fn an_edited_plan_whose_shards_run_past_the_ensemble_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = config(dir.path());
+    let plan = dir.path().join("plan");
+    ok(&["plan", s(&config), "--shards", "2", "--out", s(&plan), "--winds", WINDS]);
+    let path = plan.join("plan.json");
+    let mut doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    doc["shards"][1]["end"] = serde_json::json!(1_000_000_000u64);
+    std::fs::write(&path, serde_json::to_string_pretty(&doc).unwrap()).unwrap();
+    let before: Vec<_> = std::fs::read_dir(&plan).unwrap().map(|e| e.unwrap().file_name()).collect();
+    for args in [vec!["run", "--plan", s(&plan), "--shard", "1"], vec!["merge", s(&plan)]] {
+        let out = windload(&args);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(stderr.contains("plan.json") && stderr.contains("cut into 2 shards: plan again"), "{stderr}");
+        let after: Vec<_> = std::fs::read_dir(&plan).unwrap().map(|e| e.unwrap().file_name()).collect();
+        assert_eq!(before, after, "{args:?} wrote into the plan directory");
+    }
+}
