@@ -47,7 +47,7 @@ pub struct RunArgs {
     json: bool,
     /// Least seconds between checkpoints, which let the same command resume after a crash
     /// (and at least 19 times the last save's duration, so saving stays under 5 %).
-    #[arg(long, default_value_t = 60.0)]
+    #[arg(long, default_value_t = 5.0)]
     checkpoint_s: f64,
     /// Run even when the accuracy check finds the propagator beyond validate.tolerance
     /// (recorded in the outputs' provenance; a shard follows its plan).
@@ -116,13 +116,64 @@ pub fn run(args: RunArgs) -> Result<Status> {
     }
 }
 
+/// The lock file of an output directory: held (advisory `flock`) by the run writing there.
+const LOCK: &str = ".windload-run.lock";
+
+/// Whether `dir` holds nothing a run left but its lock and temporary files (a run killed
+/// before its first checkpoint, or a directory made for the run): such a directory is
+/// started afresh, the temporary files of dead runs removed.
+fn holds_no_results(dir: &Path) -> Result<bool> {
+    let entries = std::fs::read_dir(dir).map_err(|e| Error::writing(dir, e))?;
+    let mut stale = Vec::new();
+    for entry in entries {
+        let entry = entry.map_err(|e| Error::writing(dir, e))?;
+        let name = entry.file_name().to_string_lossy().to_string();
+        match name.as_str() {
+            LOCK => {}
+            n if n.starts_with('.') && n.contains(".tmp-") => stale.push(entry.path()),
+            _ => return Ok(false),
+        }
+    }
+    for path in stale {
+        let _ = std::fs::remove_file(path);
+    }
+    Ok(true)
+}
+
+/// Take the lock of `out` (created if need be), or say which run holds it.
+fn lock(out: &Path) -> Result<std::fs::File> {
+    std::fs::create_dir_all(out).map_err(|e| Error::writing(out, e))?;
+    let path = out.join(LOCK);
+    let file = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&path)
+        .map_err(|e| Error::writing(&path, e))?;
+    match file.try_lock() {
+        Ok(()) => Ok(file),
+        Err(std::fs::TryLockError::WouldBlock) => Err(Error::Input(format!(
+            "output directory {}: another windload run is writing there (it holds {LOCK}); wait for it to \
+             finish or choose another --out",
+            out.display()
+        ))),
+        Err(std::fs::TryLockError::Error(e)) => Err(Error::writing(&path, e)),
+    }
+}
+
 /// The whole ensemble into `out`, going on from the checkpoint there unless `--force`.
 fn run_whole(run: WholeRun) -> Result<Status> {
+    if run.out.exists() && !run.out.is_dir() {
+        return Err(Error::Input(format!(
+            "--out {} is a file, not a directory: choose a directory for the three output files",
+            run.out.display()
+        )));
+    }
     let setup = Setup::load(ConfigSource::File(run.config))?;
     let pool = run.ensemble.threads.pool()?;
     let checkpoint = run.out.join(".windload-run.part");
     let resuming = checkpoint.exists() && !run.force;
-    if run.out.exists() && !run.force && !resuming {
+    if run.out.exists() && !run.force && !resuming && !holds_no_results(&run.out)? {
         return Err(Error::Input(format!(
             "output directory {} exists: choose another --out or pass --force to replace its files",
             run.out.display()
@@ -133,16 +184,24 @@ fn run_whole(run: WholeRun) -> Result<Status> {
         Ok(accuracy) => accuracy,
         Err(refused) => return Ok(refused),
     };
-    std::fs::create_dir_all(&run.out).map_err(|e| Error::writing(&run.out, e))?;
+    let _lock = lock(&run.out)?;
+    // Looked at again under the lock: a run that finished into `out` meanwhile is not replaced.
+    if !run.force && resuming != checkpoint.exists() || !run.force && !resuming && !holds_no_results(&run.out)? {
+        return Err(Error::Input(format!(
+            "output directory {}: another run wrote there meanwhile; choose another --out or pass --force",
+            run.out.display()
+        )));
+    }
     let saved = PartialFile::new(checkpoint, resuming, run.checkpoint_s);
     let progress = Progress::new(engine.blocks.winds, saved.path());
     let result = Job::whole(&engine).run(&pool, &saved, &progress)?.finish();
-    // Every block is done: the checkpoint goes whether or not the outputs could be written.
-    let status = report(&engine, &accuracy, &result, &run.out, run.json, &pool);
+    // The checkpoint goes once the outputs are written; if writing failed (a full disk) it
+    // stays, so that the same command, once there is room, writes them without running again.
+    let status = report(&engine, &accuracy, &result, &run.out, run.json, &pool)?;
     if saved.path().exists() {
         std::fs::remove_file(saved.path()).map_err(|e| Error::writing(saved.path(), e))?;
     }
-    status
+    Ok(status)
 }
 
 /// One shard of a plan, into its partial.

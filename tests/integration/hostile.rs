@@ -13,7 +13,7 @@ struct Hostile {
     name: &'static str,
     /// `(file, from, to)`: the first `from` in the case's file replaced by `to`.
     edits: &'static [(&'static str, &'static str, &'static str)],
-    /// `(file, text)`: files written into the case's folder.
+    /// `(file, text)`: files written into the case's folder (`name/`: an empty directory).
     files: &'static [(&'static str, &'static str)],
     /// The command line; `{dir}` is the case's folder, which holds the default config as
     /// `v.toml`, its tables and the jet-plus-gust wind as `wind.csv`.
@@ -254,6 +254,33 @@ const CATALOGUE: &[Hostile] = &[
         not_written: &[],
         message: &["winds failed", "above the 150 m/s"],
     },
+    Hostile {
+        name: "run --out naming a file is refused before anything is computed, even with --force",
+        edits: &[],
+        files: &[("out", "not a directory")],
+        args: &["run", "{dir}/v.toml", "--winds", "100", "--out", "{dir}/out", "--force"],
+        exit: 2,
+        not_written: &[],
+        message: &["--out", "is a file, not a directory"],
+    },
+    Hostile {
+        name: "an empty --out made beforehand is accepted",
+        edits: &[],
+        files: &[("out/", "")],
+        args: &["run", "{dir}/v.toml", "--winds", "100", "--out", "{dir}/out"],
+        exit: 0,
+        not_written: &[],
+        message: &[],
+    },
+    Hostile {
+        name: "a run killed before its first checkpoint starts again with the same command",
+        edits: &[],
+        files: &[("out/.windload-run.lock", ""), ("out/.windload-run.part.tmp-999999", "half a checkpoint")],
+        args: &["run", "{dir}/v.toml", "--winds", "100", "--out", "{dir}/out"],
+        exit: 0,
+        not_written: &["out/.windload-run.part.tmp-999999"],
+        message: &[],
+    },
 ];
 
 /// The default config, its tables and a covering wind in a fresh folder, `edits` applied.
@@ -270,7 +297,12 @@ fn prepare(case: &Hostile) -> tempfile::TempDir {
     std::fs::write(dir.path().join("v.toml"), config).unwrap();
     std::fs::write(dir.path().join("wind.csv"), jet_gust_csv(75.0)).unwrap();
     for (file, text) in case.files {
-        std::fs::write(dir.path().join(file), text).unwrap();
+        // `name/` is a directory; a file's folders are made for it.
+        let path = dir.path().join(file);
+        std::fs::create_dir_all(if file.ends_with('/') { &path } else { path.parent().unwrap() }).unwrap();
+        if !file.ends_with('/') {
+            std::fs::write(path, text).unwrap();
+        }
     }
     for (file, from, to) in case.edits {
         let path = dir.path().join(file);
@@ -326,4 +358,32 @@ fn the_catalogue_names_each_case_once() {
     names.sort_unstable();
     names.dedup();
     assert_eq!(names.len(), CATALOGUE.len());
+}
+
+/// A second run into the directory a run is writing is refused while the first holds it.
+#[test]
+fn a_second_run_into_a_busy_output_directory_is_refused() {
+    let case = Hostile { name: "busy", edits: &[], files: &[], args: &[], exit: 0, not_written: &[], message: &[] };
+    let dir = prepare(&case);
+    let (config, out) = (dir.path().join("v.toml"), dir.path().join("out"));
+    let mut first = std::process::Command::new(env!("CARGO_BIN_EXE_windload"))
+        .args(["run", config.to_str().unwrap(), "--winds", "200000", "--threads", "1", "--out", out.to_str().unwrap()])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    // The lock is taken after the accuracy check, before the first block.
+    let start = std::time::Instant::now();
+    while !out.join(".windload-run.lock").exists() && start.elapsed().as_secs() < 120 {
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(200));
+    let second = windload(&["run", config.to_str().unwrap(), "--winds", "100", "--out", out.to_str().unwrap()]);
+    let still_running = first.try_wait().unwrap().is_none();
+    first.kill().unwrap();
+    first.wait().unwrap();
+    assert!(still_running, "the first run ended before the second started");
+    let stderr = String::from_utf8_lossy(&second.stderr);
+    assert_eq!(second.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("another windload run is writing there"), "{stderr}");
 }
