@@ -495,6 +495,9 @@ impl Setup {
 
     /// The propagator of this setup (or of another method on the same schedule).
     pub fn propagator(&self, method: Method) -> Result<Propagator> {
+        let (n, m, p) = (self.model.n(), self.model.m(), self.model.p());
+        crate::resources::Estimate::propagator(self.grid.steps, n, m, p)
+            .check(crate::resources::available_memory(), &format!("{}: the propagator", self.source.display()))?;
         Propagator::build(&self.model, self.grid, &self.construction(method), self.z0.clone())
     }
 

@@ -16,6 +16,7 @@ pub mod io;
 pub mod profiles;
 pub mod propagate;
 pub mod reference;
+pub mod resources;
 pub mod simulate;
 pub mod validate;
 pub mod accuracy;

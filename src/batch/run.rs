@@ -8,6 +8,7 @@ use rayon::prelude::*;
 
 use super::job::{Job, NoCheckpoint, ProgressFn};
 use super::plan::Blocks;
+use crate::resources::{Estimate, available_memory};
 use crate::config::{RunSettings, Setup};
 use crate::accuracy::{AccuracyCheck, Verdict};
 use crate::error::{Error, Result};
@@ -188,6 +189,11 @@ impl<'a> Engine<'a> {
     pub fn new(setup: &'a Setup, winds: Option<u64>, seed: Option<u64>) -> Result<Engine<'a>> {
         let ensemble = setup.ensemble(winds, seed)?;
         let settings = setup.run.clone();
+        let (n, m, p) = (setup.model.n(), setup.model.m(), setup.model.p());
+        let cells = settings.envelope_outputs.len() * window_count(setup.grid.steps, settings.envelope_steps) * 2;
+        Estimate::propagator(setup.grid.steps, n, m, p)
+            .run(ensemble.len(), p, cells, rayon::current_num_threads())
+            .check(available_memory(), &format!("{}: a run of {} winds", setup.source.display(), ensemble.len()))?;
         let propagator = setup.propagator(setup.method)?;
         let mut envelope_slot = vec![None; propagator.p];
         for (e, &j) in settings.envelope_outputs.iter().enumerate() {

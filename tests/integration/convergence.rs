@@ -31,7 +31,7 @@ fn errors(method_body: &str, taus: &[f64]) -> Vec<(f64, f64)> {
             let setup = reference_vehicle(dir.path(), &format!("{method_body}\nsubinterval_s = {tau}"));
             let profile = Profile::parse_in_plane_csv(
                 std::path::Path::new("linear.csv"),
-                "altitude_m,wind_mps\n0,0\n70000,210\n",
+                "altitude_m,wind_mps\n0,0\n70000,140\n",
             )
             .unwrap();
             let wind = plane_wind(&setup.model, &setup.grid, &profile, Coverage::Error).unwrap();

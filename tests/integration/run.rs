@@ -226,9 +226,12 @@ fn failed_winds_are_recorded_and_end_the_run_non_zero() {
 
 #[test]
 fn an_existing_output_directory_needs_force() {
+    // A directory holding anything but a run's lock and temporary files (an empty one is
+    // taken as made for the run: tests/integration/hostile.rs).
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out");
     std::fs::create_dir(&out).unwrap();
+    std::fs::write(out.join("notes.txt"), "someone's file").unwrap();
     let config = common::default_config();
     common::expect_refused(
         &["run", config.to_str().unwrap(), "--out", out.to_str().unwrap(), "--winds", "100"],
