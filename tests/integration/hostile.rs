@@ -281,6 +281,24 @@ const CATALOGUE: &[Hostile] = &[
         not_written: &["out/.windload-run.part.tmp-999999"],
         message: &[],
     },
+    Hostile {
+        name: "a trillion winds are refused up front with the memory they would need",
+        edits: &[],
+        files: &[],
+        args: &["run", "{dir}/v.toml", "--winds", "1000000000000", "--out", "{dir}/out"],
+        exit: 2,
+        not_written: &["out"],
+        message: &["a run of 1000000000000 winds needs about", "per-wind peaks", "is free: nothing was run", "--winds"],
+    },
+    Hostile {
+        name: "a microsecond output step is refused up front for its propagator's memory",
+        edits: &[("v.toml", "output_step_s = 0.01", "output_step_s = 1e-6")],
+        files: &[],
+        args: SIMULATE,
+        exit: 2,
+        not_written: &["out.parquet"],
+        message: &["the propagator needs about", "analysis.output_step_s"],
+    },
 ];
 
 /// The default config, its tables and a covering wind in a fresh folder, `edits` applied.
