@@ -365,7 +365,10 @@ impl Setup {
         let sha256 = hex(&Sha256::digest(text.as_bytes()));
         let model = build_model(&source, &raw.vehicle)?;
         let a = &raw.analysis;
-        let grid = Grid::new(a.start_s, a.end_s, a.output_step_s)?;
+        let grid = Grid::new(a.start_s, a.end_s, a.output_step_s).map_err(|e| match e {
+            Error::Input(msg) => Error::Input(format!("{}: {msg}", source.display())),
+            other => other,
+        })?;
         check_window(&source, &model, &grid)?;
         let z0 = match &a.initial_state {
             None => vec![0.0; model.n()],
