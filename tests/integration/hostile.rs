@@ -33,7 +33,7 @@ const RUN: &[&str] = &["run", "{dir}/v.toml", "--winds", "300", "--out", "{dir}/
 
 /// A made-up sounding in the University of Wyoming `TEXT:LIST` layout (four levels, west
 /// winds in knots).
-const SOUNDING: &str = "\
+pub(crate) const SOUNDING: &str = "\
 -----------------------------------------------------------------------------
    PRES   HGHT   TEMP   DWPT   RELH   MIXR   DRCT   SKNT   THTA   THTE   THTV
     hPa     m      C      C      %    g/kg    deg   knot     K      K      K
@@ -298,6 +298,15 @@ const CATALOGUE: &[Hostile] = &[
         exit: 2,
         not_written: &["out.parquet"],
         message: &["the propagator needs about", "analysis.output_step_s"],
+    },
+    Hostile {
+        name: "a bad analysis window names the config file",
+        edits: &[("v.toml", "output_step_s = 0.01", "output_step_s = -1")],
+        files: &[],
+        args: SIMULATE,
+        exit: 2,
+        not_written: &["out.parquet"],
+        message: &["v.toml: analysis.output_step_s = -1", "positive"],
     },
 ];
 

@@ -12,6 +12,7 @@ mod bad_input;
 mod check;
 mod convergence;
 mod flexible;
+mod fuzz;
 mod hostile;
 mod resultant;
 mod run;

@@ -1,0 +1,165 @@
+//! Seeded mutation fuzzing of the readers: a valid input of each (config TOML, vehicle CSV
+//! table, wind profile, University of Wyoming sounding, plan.json, envelope layout) mutated
+//! many times (bytes flipped, deleted and inserted, lines dropped and doubled, numbers made
+//! extreme), each mutant read with a panic caught. Any outcome but a panic passes: an error
+//! or a reading. The budget is `WINDLOAD_FUZZ_CASES` mutants per reader (default 300, about a
+//! minute for all of them on two cores; `WINDLOAD_FUZZ_CASES=20000` for a long run), and the
+//! generator is ChaCha8 from a fixed seed, so a failure reproduces.
+
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::path::Path;
+
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::common::{default_config, jet_gust_csv};
+
+/// Mutants per reader.
+fn cases() -> usize {
+    std::env::var("WINDLOAD_FUZZ_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(300)
+}
+
+/// Numbers a mutation puts in place of a number.
+const EXTREMES: [&str; 12] =
+    ["0", "-0", "1e308", "-1e308", "1e-320", "nan", "inf", "-inf", "18446744073709551616", "-1", "1e80", ""];
+
+/// One mutant of `text`.
+fn mutate(text: &str, rng: &mut ChaCha8Rng) -> String {
+    let mut bytes = text.as_bytes().to_vec();
+    for _ in 0..rng.random_range(1..4) {
+        if bytes.is_empty() {
+            bytes.push(b'0');
+        }
+        let at = rng.random_range(0..bytes.len());
+        match rng.random_range(0..6) {
+            0 => bytes[at] ^= 1 << rng.random_range(0..8),
+            1 => {
+                let end = (at + rng.random_range(1..40)).min(bytes.len());
+                bytes.drain(at..end);
+            }
+            2 => {
+                let insert = [b',', b'\n', b'"', b'#', b'[', b'=', b' ', 0xff][rng.random_range(0..8)];
+                bytes.insert(at, insert);
+            }
+            3 => {
+                // A line doubled or dropped.
+                let text = String::from_utf8_lossy(&bytes).to_string();
+                let mut lines: Vec<&str> = text.lines().collect();
+                let k = rng.random_range(0..lines.len().max(1));
+                if k < lines.len() {
+                    if rng.random_bool(0.5) {
+                        let line = lines[k];
+                        lines.insert(k, line);
+                    } else {
+                        lines.remove(k);
+                    }
+                }
+                bytes = lines.join("\n").into_bytes();
+            }
+            _ => {
+                // The number around `at` made extreme.
+                let is_num = |b: u8| b.is_ascii_digit() || b == b'.' || b == b'e' || b == b'-';
+                let (mut start, mut end) = (at, at);
+                while start > 0 && is_num(bytes[start - 1]) {
+                    start -= 1;
+                }
+                while end < bytes.len() && is_num(bytes[end]) {
+                    end += 1;
+                }
+                let extreme = EXTREMES[rng.random_range(0..EXTREMES.len())].as_bytes();
+                bytes.splice(start..end, extreme.iter().copied());
+            }
+        }
+    }
+    String::from_utf8_lossy(&bytes).to_string()
+}
+
+/// Read `cases()` mutants of `seed` with `read`; the mutants that panicked, shown.
+fn fuzz(name: &str, seed: &str, stream: u64, read: impl Fn(&str)) -> Vec<String> {
+    let mut rng = ChaCha8Rng::seed_from_u64(0x5EED_F022 ^ stream);
+    let mut panics = Vec::new();
+    for case in 0..cases() {
+        let mutant = mutate(seed, &mut rng);
+        if catch_unwind(AssertUnwindSafe(|| read(&mutant))).is_err() {
+            panics.push(format!("{name} case {case}:\n{mutant}"));
+        }
+    }
+    panics
+}
+
+#[test]
+fn no_reader_panics_on_mutated_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let tables = root.join("configs/saturn_v_rigid");
+    // The config beside copies of its tables, so the mutants read them as the real one does.
+    std::fs::create_dir(dir.path().join("saturn_v_rigid")).unwrap();
+    for f in ["coefficients.csv", "stations.csv"] {
+        std::fs::copy(tables.join(f), dir.path().join("saturn_v_rigid").join(f)).unwrap();
+    }
+    let config = std::fs::read_to_string(default_config())
+        .unwrap()
+        .replace("\"../wind_db\"", &format!("\"{}\"", root.join("wind_db").display()));
+    let config_path = dir.path().join("fuzzed.toml");
+    let mut panics = fuzz("config", &config, 1, |text| {
+        std::fs::write(&config_path, text).unwrap();
+        let _ = windload::config::Setup::load(windload::config::ConfigSource::File(config_path.clone()));
+    });
+
+    let coefficients = std::fs::read_to_string(tables.join("coefficients.csv")).unwrap();
+    panics.extend(fuzz("table", &coefficients, 2, |text| {
+        let _ = windload::table::read::Table::parse_csv(Path::new("coefficients.csv"), text);
+    }));
+    let profile = jet_gust_csv(75.0);
+    panics.extend(fuzz("profile", &profile, 3, |text| {
+        let _ = windload::wind::Profile::parse_csv(Path::new("wind.csv"), text);
+    }));
+    panics.extend(fuzz("sounding", crate::hostile::SOUNDING, 4, |text| {
+        let _ = windload::wind::parse_text_list(Path::new("sounding.txt"), text);
+    }));
+
+    // A plan and its layout, as `windload plan` writes them.
+    let plan = dir.path().join("plan");
+    let made = crate::common::windload(&[
+        "plan",
+        config_path_for_plan(dir.path(), &config).to_str().unwrap(),
+        "--shards",
+        "2",
+        "--winds",
+        "3000",
+        "--out",
+        plan.to_str().unwrap(),
+    ]);
+    assert!(made.status.success(), "{}", String::from_utf8_lossy(&made.stderr));
+    let plan_json = std::fs::read_to_string(plan.join("plan.json")).unwrap();
+    panics.extend(fuzz("plan.json", &plan_json, 5, |text| {
+        std::fs::write(plan.join("plan.json"), text).unwrap();
+        let _ = windload::batch::shard::read_plan(&plan);
+    }));
+    let layout = std::fs::read(plan.join("layout.bin")).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(6);
+    for case in 0..cases() {
+        let mut mutant = layout.clone();
+        for _ in 0..rng.random_range(1..4) {
+            let at = rng.random_range(0..mutant.len());
+            match rng.random_range(0..3) {
+                0 => mutant[at] ^= 1 << rng.random_range(0..8),
+                1 => mutant.truncate(at),
+                _ => mutant[at] = 0xff,
+            }
+        }
+        let path = dir.path().join("layout.bin");
+        std::fs::write(&path, &mutant).unwrap();
+        if catch_unwind(|| windload::batch::partial::read_layout(&path)).is_err() {
+            panics.push(format!("layout.bin case {case}"));
+        }
+    }
+    assert!(panics.is_empty(), "{} mutants panicked:\n{}", panics.len(), panics.join("\n\n"));
+}
+
+/// The unmutated config, written for `windload plan` (which keeps its path in plan.json).
+fn config_path_for_plan(dir: &Path, config: &str) -> std::path::PathBuf {
+    let path = dir.join("planned.toml");
+    std::fs::write(&path, config).unwrap();
+    path
+}
