@@ -7,7 +7,7 @@ use std::path::PathBuf;
 
 use clap::{ArgGroup, Args};
 
-use super::Status;
+use super::{Status, out, outln};
 use crate::error::Result;
 
 /// The arguments of `windload check`.
@@ -65,9 +65,9 @@ pub fn run(args: CheckArgs) -> Result<Status> {
         CheckChoice::Runs { baseline, candidate, rtol, top } => {
             let comparison = crate::check::compare(&baseline, &candidate, rtol, top)?;
             if json {
-                println!("{}", serde_json::to_string_pretty(&comparison).expect("comparison serialises"));
+                outln!("{}", serde_json::to_string_pretty(&comparison).expect("comparison serialises"));
             } else {
-                print!("{}", comparison.table());
+                out!("{}", comparison.table());
             }
             if comparison.counts.changed > 0 {
                 return Ok(Status::Failed(format!(
@@ -79,9 +79,9 @@ pub fn run(args: CheckArgs) -> Result<Status> {
         CheckChoice::Convergence { dir, precision } => {
             let report = crate::check::convergence(&dir, precision)?;
             if json {
-                println!("{}", serde_json::to_string_pretty(&report).expect("report serialises"));
+                outln!("{}", serde_json::to_string_pretty(&report).expect("report serialises"));
             } else {
-                print!("{}", report.table());
+                out!("{}", report.table());
             }
             if !report.agree {
                 return Ok(Status::Failed(format!(
