@@ -201,6 +201,9 @@ fn run_whole(run: WholeRun) -> Result<Status> {
     if saved.path().exists() {
         std::fs::remove_file(saved.path()).map_err(|e| Error::writing(saved.path(), e))?;
     }
+    // Done: the directory holds the outputs alone (a run that took the lock meanwhile finds
+    // them and stops, see above).
+    let _ = std::fs::remove_file(run.out.join(LOCK));
     Ok(status)
 }
 
