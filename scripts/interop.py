@@ -128,6 +128,11 @@ def read_everywhere(check, where, path, columns):
     units = polars.group_by("quantity").agg(pl.col("unit").n_unique().alias("n"), pl.col("unit").first())
     check.expect((units["n"] == 1).all(), where, f"quantities with several units: {units.filter(pl.col('n') > 1)['quantity'].to_list()}")
     check.expect((polars["unit"].str.len_chars() > 0).all(), where, "rows with an empty `unit`")
+    # Provenance as plain key-value metadata too, for readers that do not decode ARROW:schema.
+    kv = {k.decode(): v.decode() for k, v in con.execute(f"SELECT key, value FROM parquet_kv_metadata('{path}')").fetchall()}
+    meta = {k.decode(): v.decode() for k, v in (table.schema.metadata or {}).items()}
+    check.expect(all(kv.get(k) == v for k, v in meta.items() if k.startswith("windload.")) and "windload.config_sha256" in kv,
+                 where, "DuckDB's parquet_kv_metadata lacks the provenance of the schema metadata")
     return table, frame, polars
 
 

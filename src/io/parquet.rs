@@ -16,6 +16,7 @@ use arrow_array::{ArrayRef, Float64Array, RecordBatch, StringArray, UInt64Array}
 use arrow_schema::{Field, Schema};
 use parquet::arrow::ArrowWriter;
 use parquet::basic::Compression;
+use parquet::file::metadata::KeyValue;
 use parquet::file::properties::WriterProperties;
 
 use crate::error::{Error, Result};
@@ -44,8 +45,13 @@ impl Provenance {
         self.entries.push((key.to_string(), value.to_string()));
     }
 
+    /// The entries under the keys they are written with.
+    fn keyed(&self) -> impl Iterator<Item = (String, String)> + '_ {
+        self.entries.iter().map(|(k, v)| (format!("windload.{k}"), v.clone()))
+    }
+
     fn to_map(&self) -> HashMap<String, String> {
-        self.entries.iter().map(|(k, v)| (format!("windload.{k}"), v.clone())).collect()
+        self.keyed().collect()
     }
 }
 
@@ -146,7 +152,14 @@ pub fn write_parquet_batches(
     };
     let tmp = super::temporary_path(path);
     let result = (|| -> Result<()> {
-        let props = WriterProperties::builder().set_compression(Compression::SNAPPY).build();
+        // The provenance also as the file's own key-value metadata: the Arrow writer keeps the
+        // schema's metadata only inside `ARROW:schema`, which readers without Arrow (DuckDB's
+        // `parquet_kv_metadata`, parquet-tools) do not decode.
+        let provenance_kv = provenance.keyed().map(|(k, v)| KeyValue::new(k, v));
+        let props = WriterProperties::builder()
+            .set_compression(Compression::SNAPPY)
+            .set_key_value_metadata(Some(provenance_kv.collect()))
+            .build();
         let max_rows = props.max_row_group_row_count().unwrap_or(usize::MAX);
         let mut open: Option<Open> = None;
         for columns in batches {
