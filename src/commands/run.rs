@@ -121,8 +121,9 @@ const LOCK: &str = ".windload-run.lock";
 
 /// Whether `dir` holds nothing a run left but its lock and temporary files (a run killed
 /// before its first checkpoint, or a directory made for the run): such a directory is
-/// started afresh, the temporary files of dead runs removed.
-fn holds_no_results(dir: &Path) -> Result<bool> {
+/// started afresh. With `clean` (only under the lock, when no live run can own them) the
+/// temporary files of dead runs are removed.
+fn holds_no_results(dir: &Path, clean: bool) -> Result<bool> {
     let entries = std::fs::read_dir(dir).map_err(|e| Error::writing(dir, e))?;
     let mut stale = Vec::new();
     for entry in entries {
@@ -134,7 +135,7 @@ fn holds_no_results(dir: &Path) -> Result<bool> {
             _ => return Ok(false),
         }
     }
-    for path in stale {
+    for path in stale.into_iter().filter(|_| clean) {
         let _ = std::fs::remove_file(path);
     }
     Ok(true)
@@ -173,7 +174,7 @@ fn run_whole(run: WholeRun) -> Result<Status> {
     let pool = run.ensemble.threads.pool()?;
     let checkpoint = run.out.join(".windload-run.part");
     let resuming = checkpoint.exists() && !run.force;
-    if run.out.exists() && !run.force && !resuming && !holds_no_results(&run.out)? {
+    if run.out.exists() && !run.force && !resuming && !holds_no_results(&run.out, false)? {
         return Err(Error::Input(format!(
             "output directory {} exists: choose another --out or pass --force to replace its files",
             run.out.display()
@@ -186,7 +187,7 @@ fn run_whole(run: WholeRun) -> Result<Status> {
     };
     let _lock = lock(&run.out)?;
     // Looked at again under the lock: a run that finished into `out` meanwhile is not replaced.
-    if !run.force && resuming != checkpoint.exists() || !run.force && !resuming && !holds_no_results(&run.out)? {
+    if !run.force && resuming != checkpoint.exists() || !run.force && !resuming && !holds_no_results(&run.out, true)? {
         return Err(Error::Input(format!(
             "output directory {}: another run wrote there meanwhile; choose another --out or pass --force",
             run.out.display()
