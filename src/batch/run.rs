@@ -190,7 +190,8 @@ impl<'a> Engine<'a> {
         let ensemble = setup.ensemble(winds, seed)?;
         let settings = setup.run.clone();
         let (n, m, p) = (setup.model.n(), setup.model.m(), setup.model.p());
-        let cells = settings.envelope_outputs.len() * window_count(setup.grid.steps, settings.envelope_steps) * 2;
+        let windows = window_count(setup.grid.steps, settings.envelope_steps);
+        let cells = settings.envelope_outputs.len() * windows * 2;
         Estimate::propagator(setup.grid.steps, n, m, p)
             .run(ensemble.len(), p, cells, rayon::current_num_threads())
             .check(available_memory(), &format!("{}: a run of {} winds", setup.source.display(), ensemble.len()))?;
@@ -199,7 +200,6 @@ impl<'a> Engine<'a> {
         for (e, &j) in settings.envelope_outputs.iter().enumerate() {
             envelope_slot[j] = Some(e);
         }
-        let windows = window_count(propagator.grid.steps, settings.envelope_steps);
         let blocks = Blocks { winds: ensemble.len(), block_size: settings.block_size };
         let grid_sampling = propagator.grid_sampling(ensemble.grid().points_m());
         Ok(Engine {

@@ -187,7 +187,7 @@ fn run_whole(run: WholeRun) -> Result<Status> {
     };
     let _lock = lock(&run.out)?;
     // Looked at again under the lock: a run that finished into `out` meanwhile is not replaced.
-    if !run.force && resuming != checkpoint.exists() || !run.force && !resuming && !holds_no_results(&run.out, true)? {
+    if !run.force && (resuming != checkpoint.exists() || !resuming && !holds_no_results(&run.out, true)?) {
         return Err(Error::Input(format!(
             "output directory {}: another run wrote there meanwhile; choose another --out or pass --force",
             run.out.display()

@@ -375,8 +375,9 @@ fn scheduled_steps(model: &LtvModel, grid: &Grid, method: Method, schedule: &Sch
             let t0 = grid.time(k0);
             let tau = len as f64 * h;
             let a0 = a_at(t0);
+            let a_mid = a_at(t0 + 0.5 * tau);
             let a1 = a_at(t0 + tau);
-            let reach = [&a0, &a_at(t0 + 0.5 * tau), &a1].map(|a| steps::reach(a, tau)).into_iter().fold(0.0, f64::max);
+            let reach = [&a0, &a_mid, &a1].map(|a| steps::reach(a, tau)).into_iter().fold(0.0, f64::max);
             if !(reach <= steps::MAX_REACH) {
                 return Err(Error::Input(format!(
                     "method {}: the vehicle model on the subinterval {t0} s to {} s: ‖A‖·τ = {reach:.3e} (balanced) \
@@ -388,7 +389,7 @@ fn scheduled_steps(model: &LtvModel, grid: &Grid, method: Method, schedule: &Sch
                 )));
             }
             // α_i = (1/τ)∫A dt by Simpson's rule (paper, after eq. 21).
-            let alpha = (&a0 + a_at(t0 + 0.5 * tau) * 4.0 + &a1) / 6.0;
+            let alpha = (&a0 + &a_mid * 4.0 + &a1) / 6.0;
             let psi_taylor = if method == Method::Second {
                 psi_derivatives(&alpha, &(&a0 - &alpha), &((&a1 - &a0) / tau), series_order)
             } else {

@@ -143,7 +143,12 @@ pub(super) enum StepFailure {
 
 /// Balanced `‖A‖·h`: infinite where A is not finite.
 pub(super) fn reach(a: &DMatrix<f64>, h: f64) -> f64 {
-    Scales::balancing(&(a.clone(), DMatrix::zeros(a.nrows(), 0))).a_norm * h
+    if !a.iter().all(|v| v.is_finite()) {
+        return f64::INFINITY;
+    }
+    let d = osborne(a);
+    let n = a.nrows();
+    (0..n).map(|i| (0..n).map(|j| (a[(i, j)] * d[j] / d[i]).abs()).sum::<f64>()).fold(0.0, f64::max) * h
 }
 
 /// Largest balanced `‖A‖·h` of an output step or a subinterval: at [`MAX_DEPTH`] each sub-step would still
@@ -157,7 +162,7 @@ pub(super) fn controlled_step(model: &LtvModel, t: f64, h: f64, tolerance: f64) 
     let mut samples = sample_points(model, t, h, 0, Vec::new());
     // The ends as well as the midpoint: A is linear between table rows, and a row with a
     // wild coefficient at an output time would otherwise pass unseen into the exponential.
-    let reach = samples.iter().map(|(a, _)| reach(a, h)).fold(0.0, |r: f64, x| if x.is_nan() { x } else { r.max(x) });
+    let reach = samples.iter().map(|(a, _)| reach(a, h)).fold(0.0, f64::max);
     if !(reach <= MAX_REACH) {
         return Err(StepFailure::TooStiff(reach));
     }
@@ -188,36 +193,42 @@ pub(super) fn controlled_step(model: &LtvModel, t: f64, h: f64, tolerance: f64) 
 pub(super) struct Scales {
     state: Vec<f64>,
     wind: Vec<f64>,
-    /// `‖D⁻¹ A D‖∞`, the balanced A's largest row sum.
-    a_norm: f64,
+}
+
+/// Osborne's balancing of A in powers of two: the diagonal D that makes the row and column
+/// sums of `|D⁻¹ A D|` off the diagonal alike.
+fn osborne(a: &DMatrix<f64>) -> Vec<f64> {
+    let n = a.nrows();
+    let mut d = vec![1.0f64; n];
+    for _sweep in 0..64 {
+        let mut changed = false;
+        for i in 0..n {
+            let (mut col, mut row) = (0.0, 0.0);
+            for j in (0..n).filter(|&j| j != i) {
+                col += a[(j, i)].abs() * d[i] / d[j];
+                row += a[(i, j)].abs() * d[j] / d[i];
+            }
+            if col == 0.0 || row == 0.0 || !(col + row).is_finite() {
+                continue;
+            }
+            // Scaling d_i by f multiplies column i by f and divides row i by f.
+            let f = 2f64.powi(((row / col).log2() / 2.0).round() as i32);
+            if col * f + row / f < 0.95 * (col + row) {
+                d[i] *= f;
+                changed = true;
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
+    d
 }
 
 impl Scales {
     fn balancing((a, b): &Dynamics) -> Scales {
         let n = a.nrows();
-        let mut d = vec![1.0f64; n];
-        for _sweep in 0..64 {
-            let mut changed = false;
-            for i in 0..n {
-                let (mut col, mut row) = (0.0, 0.0);
-                for j in (0..n).filter(|&j| j != i) {
-                    col += a[(j, i)].abs() * d[i] / d[j];
-                    row += a[(i, j)].abs() * d[j] / d[i];
-                }
-                if col == 0.0 || row == 0.0 || !(col + row).is_finite() {
-                    continue;
-                }
-                // Scaling d_i by f multiplies column i by f and divides row i by f.
-                let f = 2f64.powi(((row / col).log2() / 2.0).round() as i32);
-                if col * f + row / f < 0.95 * (col + row) {
-                    d[i] *= f;
-                    changed = true;
-                }
-            }
-            if !changed {
-                break;
-            }
-        }
+        let d = osborne(a);
         let largest = (0..n)
             .flat_map(|i| (0..n).map(move |j| (i, j)))
             .map(|(i, j)| (a[(i, j)] * d[j] / d[i]).abs())
@@ -228,12 +239,7 @@ impl Scales {
                 if column > 0.0 && largest > 0.0 { largest / column } else { 1.0 }
             })
             .collect();
-        let a_norm = if a.iter().all(|v| v.is_finite()) {
-            (0..n).map(|i| (0..n).map(|j| (a[(i, j)] * d[j] / d[i]).abs()).sum::<f64>()).fold(0.0, f64::max)
-        } else {
-            f64::INFINITY
-        };
-        Scales { state: d, wind, a_norm }
+        Scales { state: d, wind }
     }
 
     /// `‖S⁻¹ (fine − coarse) S‖∞` over the rows of `[Φ, Γ0, Γ1]`, relative to the same norm of
