@@ -342,29 +342,41 @@ class Winds:
         self.inputs = model.inputs
         self.rng = np.random.default_rng(seed)
 
-    def chunk(self, count):
-        """`count` winds: the grid speeds (count × G), their directions, and the plane winds
-        at the output times, (K+1) × m × count."""
+    def chunk(self, count, block=256):
+        """`count` winds: the first one's grid speeds, their directions, and the plane winds
+        at the output times, (K+1) × m × count. The profiles are made `block` winds at a
+        time, so their temporaries (block × grid points) stay in cache."""
         s, rng, h = self.source, self.rng, self.grid_m
         from_deg = draw(s.get("direction_from_deg", {"dist": "fixed", "value": 270.0}), rng, count)
-        speed = np.zeros((count, len(h)))
+        params = {}
         if "jet" in s:
-            j = s["jet"]
-            v, hp, th = (draw(j[k], rng, count) for k in ("peak_speed_mps", "peak_altitude_m", "thickness_m"))
-            speed += v[:, None] * np.exp(-4.0 * math.log(2.0) * ((h[None, :] - hp[:, None]) / th[:, None]) ** 2)
+            for k in ("peak_speed_mps", "peak_altitude_m", "thickness_m"):
+                params["jet_" + k] = draw(s["jet"][k], rng, count)
         if "gust" in s:
-            g = s["gust"]
-            amp, length, centre = (draw(g[k], rng, count) for k in ("amplitude_mps", "length_m", "altitude_m"))
-            speed += gust_speed(g.get("shape", "one_minus_cosine"), amp, length, centre, h)
-        at_outputs = speed[:, self.i] * (1.0 - self.f) + speed[:, self.i + 1] * self.f  # count × (K+1)
+            for k in ("amplitude_mps", "length_m", "altitude_m"):
+                params["gust_" + k] = draw(s["gust"][k], rng, count)
+        at_outputs = np.empty((len(self.i), count))  # (K+1) × count
+        first = None
+        for lo in range(0, count, block):
+            hi = min(lo + block, count)
+            speed = np.zeros((hi - lo, len(h)))
+            if "jet" in s:
+                v, hp, th = (params["jet_" + k][lo:hi] for k in ("peak_speed_mps", "peak_altitude_m", "thickness_m"))
+                speed += v[:, None] * np.exp(-4.0 * math.log(2.0) * ((h[None, :] - hp[:, None]) / th[:, None]) ** 2)
+            if "gust" in s:
+                amp, length, centre = (params["gust_" + k][lo:hi] for k in ("amplitude_mps", "length_m", "altitude_m"))
+                speed += gust_speed(s["gust"].get("shape", "one_minus_cosine"), amp, length, centre, h)
+            at_outputs[:, lo:hi] = (speed[:, self.i] * (1.0 - self.f) + speed[:, self.i + 1] * self.f).T
+            if first is None:
+                first = speed[0].copy()
         # Unit air velocity toward (east, north) of a wind from `from_deg`, then its plane parts.
         d = np.radians(from_deg)
         east, north = -np.sin(d), -np.cos(d)
         sa, ca = math.sin(self.azimuth_rad), math.cos(self.azimuth_rad)
         parts = {"pitch": -(east * sa + north * ca), "yaw": east * ca - north * sa}
         plane = np.stack([parts[p] for p in self.inputs], axis=0)  # m × count
-        w = np.ascontiguousarray(at_outputs.T[:, None, :] * plane[None, :, :])
-        return speed, from_deg, w
+        w = at_outputs[:, None, :] * plane[None, :, :]
+        return first, from_deg, w
 
 
 # ---------------------------------------------------------------------------------------
@@ -448,7 +460,7 @@ def main():
         wind_s += t2 - t1
         propagate_s += t3 - t2
         if first is None:
-            first = (speed[0].copy(), float(from_deg[0]), umax[:, 0].copy(), umin[:, 0].copy())
+            first = (speed, float(from_deg[0]), umax[:, 0].copy(), umin[:, 0].copy())
         maxima.append(umax)
         minima.append(umin)
         del speed, w
