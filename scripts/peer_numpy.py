@@ -19,17 +19,18 @@ What it does, for a config whose vehicle is `rigid_body` or `state_space`:
   gust along one direction, the source's distributions, truncated normals by rejection),
   drawn with numpy's default_rng(seed): the same distributions as windload, not the same
   draws. Profiles live on the config's altitude grid only (windload also adds the jet's peak
-  and 33 points along each gust to a profile's altitudes; here a gust is resolved at the grid
-  step), are projected onto the model's wind planes with `flight_azimuth_deg` and sampled at
+  and the gust's points to a profile's altitudes; here a gust is resolved at the grid step),
+  are projected onto the model's wind planes with `flight_azimuth_deg` and sampled at
   the reference altitude of every output time (linear interpolation, as np.interp).
 - propagation (`propagate_s`): a chunk of winds as one array Z (n × chunk); per step
   Z ← Φ_k Z + Γ0_k w_k + Γ1_k w_{k+1} and U_k = C_k Z + D_k w_k + off_k, keeping the running
   maximum and minimum of every output (resultants √(a² + b²) from their components).
 
 winds/s is N / (wind_s + propagate_s): setup is left out, as windload's winds/s leaves out
-its own setup (config, tables, propagator). The FLOP count is the dense one numpy performs,
+its own (config, tables, propagator, accuracy check; windload's does count its pilot run and
+the writing of its outputs, which the peer has no counterpart of). The FLOP count is the dense one numpy performs,
 2·(n² + 2nm + p(n+m)) per step (p the linear outputs; resultants and peaks not counted)
-times the K steps.
+times the K steps; GFLOP/s is that count over the propagation's time.
 
 `--check-wind OUT.csv` writes the first wind's profile as an east/north wind-profile CSV
 (`altitude_m,u_mps,v_mps`, numbers in shortest round-trip form) that
@@ -385,8 +386,7 @@ class Winds:
 
 def propagate(phi, g0, g1, c, d, off, z0, resultants, w):
     """Peak maxima and minima of every output (linear then resultants), each p_all × chunk."""
-    steps, n = phi.shape[0], phi.shape[1]
-    chunk = w.shape[2]
+    steps, chunk = phi.shape[0], w.shape[2]
     z = np.repeat(z0[:, None], chunk, axis=1)
     ra = [a for a, _ in resultants]
     rb = [b for _, b in resultants]
@@ -443,8 +443,8 @@ def main():
 
     t0 = time.perf_counter()
     model, t, h, phi, g0, g1, c, d, off, z0 = build(cfg, cfg_path.parent)
+    winds = Winds(cfg, model, t, seed)  # the output altitudes located on the wind grid
     setup_s = time.perf_counter() - t0
-    winds = Winds(cfg, model, t, seed)
 
     wind_s = propagate_s = 0.0
     maxima, minima = [], []
