@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
 # What each part of the reference workload W1 costs end to end: W1 as it is, without its
 # turbulence, without its envelopes, and without both, each through scripts/bench.sh, one
-# after the other (this machine drifts, so compare runs made side by side).
-#   scripts/bench_parts.sh [THREADS] [WINDS]
+# after the other (this machine drifts, so compare runs made side by side). The numpy peer
+# that scripts/bench.sh runs after windload is skipped here (it has neither turbulence nor
+# envelopes, so it would run the same four times); PEER=1 runs it.
+#   [PEER=1] scripts/bench_parts.sh [THREADS] [WINDS]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 threads=${1:-$(nproc)}
@@ -27,5 +29,5 @@ variant w1_no_turbulence "$no_turbulence"
 variant w1_no_envelopes "$no_envelopes"
 variant w1_no_turbulence_no_envelopes "$no_turbulence" "$no_envelopes"
 for name in w1 w1_no_turbulence w1_no_envelopes w1_no_turbulence_no_envelopes; do
-  scripts/bench.sh "$threads" "$winds" "$dir/$name.toml" | sed "s|$dir/||"
+  PEER=${PEER:-0} scripts/bench.sh "$threads" "$winds" "$dir/$name.toml" | sed "s|$dir/||"
 done

@@ -15,11 +15,12 @@ cd "$(dirname "$0")/.."
 limit=${LIMIT:-1e-5}
 configs=("$@")
 [ ${#configs[@]} -gt 0 ] || configs=(configs/w1.toml configs/w2.toml)
+labels=("${configs[@]}")
 [ -x .venv/bin/python ] && .venv/bin/python -c "import pyarrow, scipy" 2>/dev/null || {
     ./scripts/venv.sh >/dev/null
     .venv/bin/python -m pip install --quiet --disable-pip-version-check scipy
 }
-[ -x target/release/windload ] || cargo build --release --quiet
+cargo build --release --quiet
 out=$(mktemp -d)
 variants=()
 trap 'rm -rf "$out" "${variants[@]}"' EXIT
@@ -32,17 +33,19 @@ if [ "${STEPS:-0}" = 1 ]; then
             new=$(python3 -c "print($step / $div)")
             sed "s/^output_step_s *=.*/output_step_s = $new/" "$config" > "$variant"
             configs+=("$variant")
+            labels+=("$config")
         done
     done
 fi
 status=0
-for config in "${configs[@]}"; do
+for i in "${!configs[@]}"; do
+    config=${configs[$i]}
     name=$(basename "$config" .toml)
     step=$(sed -n 's/^output_step_s *= *//p' "$config")
     .venv/bin/python scripts/peer_numpy.py "$config" --winds 16 --json --check-wind "$out/$name.csv" > "$out/$name.json"
     target/release/windload simulate "$config" --wind "$out/$name.csv" --out "$out/$name.parquet" \
         > "$out/$name.log" 2>&1 || { cat "$out/$name.log"; exit 1; }
-    .venv/bin/python - "$out/$name.json" "$out/$name.parquet" "$config" "$limit" "$step" <<'PY' || status=1
+    .venv/bin/python - "$out/$name.json" "$out/$name.parquet" "${labels[$i]}" "$limit" "$step" <<'PY' || status=1
 import json, math, sys
 import pyarrow.parquet as pq
 peer = json.load(open(sys.argv[1]))["check_wind"]["peaks"]
