@@ -1,5 +1,6 @@
-//! The propagation kernel on the reference vehicle: W1's grid (10-150 s every 0.02 s,
-//! 7,001 output times), its 19 outputs and the envelopes of 15 of them on 0.5 s windows;
+//! The propagation kernel on W1 (the reference vehicle: 10-150 s every 0.02 s, 7,001
+//! output times, 19 outputs, envelopes on 15 of them on 0.5 s windows) and on W2 (the
+//! two-plane flexible vehicle on the same grid: 24 states, 154 outputs, 152 envelopes);
 //! and the setup of the two-plane flexible vehicle (24 states, 154 outputs, 14,000 output
 //! steps): reading its tables and building its propagator at the defaults.
 
@@ -10,29 +11,32 @@ use windload::config::{ConfigSource, Setup};
 use windload::propagate::{GROUPS, LANES, LaneBuffers};
 
 fn kernel(c: &mut Criterion) {
-    let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/w1.toml");
-    let setup = Setup::load(ConfigSource::File(config)).expect("configs/w1.toml loads");
-    let prop = setup.propagator(setup.method).unwrap();
-    let envelopes: Vec<usize> = setup.run.envelope_outputs.clone();
-    let mut slot = vec![None; prop.p];
-    for (e, &j) in envelopes.iter().enumerate() {
-        slot[j] = Some(e);
+    for name in ["w1", "w2"] {
+        let config = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("configs/{name}.toml"));
+        let setup = Setup::load(ConfigSource::File(config)).expect("the benchmark configs load");
+        let prop = setup.propagator(setup.method).unwrap();
+        let envelopes: Vec<usize> = setup.run.envelope_outputs.clone();
+        let mut slot = vec![None; prop.p];
+        for (e, &j) in envelopes.iter().enumerate() {
+            slot[j] = Some(e);
+        }
+        let mut buf = LaneBuffers::new(&prop, envelopes.len(), setup.run.envelope_steps);
+        let mut windows = vec![0.0; GROUPS * buf.windows_len()];
+        for (i, w) in buf.wind.iter_mut().enumerate() {
+            *w = 10.0 * ((i / LANES) as f64 * 0.01).sin();
+        }
+        let mut group = c.benchmark_group(format!("propagate {name}"));
+        // One lane group alone, and the groups a worker runs together (sharing each
+        // window's coefficients while they are in cache).
+        for groups in [1, GROUPS] {
+            group.throughput(Throughput::Elements((groups * LANES) as u64));
+            let label = format!("run_lanes ({groups} × LANES winds, {} steps, {} outputs)", prop.times(), prop.p);
+            group.bench_function(label, |b| {
+                b.iter(|| prop.run_lanes(&slot, envelopes.len(), setup.run.envelope_steps, groups, &mut buf, &mut windows))
+            });
+        }
+        group.finish();
     }
-    let mut buf = LaneBuffers::new(&prop, envelopes.len(), setup.run.envelope_steps);
-    let mut windows = vec![0.0; GROUPS * buf.windows_len()];
-    for (i, w) in buf.wind.iter_mut().enumerate() {
-        *w = 10.0 * ((i / LANES) as f64 * 0.01).sin();
-    }
-    let mut group = c.benchmark_group("propagate");
-    // One lane group alone, and the groups a worker runs together (sharing each window's
-    // coefficients while they are in cache).
-    for groups in [1, GROUPS] {
-        group.throughput(Throughput::Elements((groups * LANES) as u64));
-        group.bench_function(format!("run_lanes ({groups} × LANES winds, 7001 steps, 19 outputs)"), |b| {
-            b.iter(|| prop.run_lanes(&slot, envelopes.len(), setup.run.envelope_steps, groups, &mut buf, &mut windows))
-        });
-    }
-    group.finish();
 }
 
 fn setup(c: &mut Criterion) {

@@ -20,6 +20,7 @@
 
 use multiversion::multiversion;
 
+use super::structure::{OutputTask, StateRows, TASK_OUTPUTS};
 use super::{OutputForm, Propagator};
 use crate::vehicle::resultant_squared;
 
@@ -144,29 +145,30 @@ fn lanes(s: &[f64]) -> Lanes {
 /// The running maximum and minimum of an output over a window, per lane.
 type Extremes = (Lanes, Lanes);
 
-/// A matrix dimension: known when the kernel is compiled (small loops unroll and stay in
-/// registers) or read at run time.
+/// The length of a row's columns or inputs: known when the kernel is compiled (small loops
+/// unroll and stay in registers) or read from the row's structure at run time.
 trait Dim: Copy {
-    fn get(self) -> usize;
+    fn len(self, actual: usize) -> usize;
 }
 
-/// A dimension fixed at compile time.
+/// A length fixed at compile time (every block and task of the propagator has it).
 #[derive(Clone, Copy)]
 struct Fixed<const N: usize>;
 impl<const N: usize> Dim for Fixed<N> {
     #[inline(always)]
-    fn get(self) -> usize {
+    fn len(self, actual: usize) -> usize {
+        debug_assert_eq!(N, actual, "a uniform structure");
         N
     }
 }
 
-/// A dimension read at run time.
+/// A length read at run time.
 #[derive(Clone, Copy)]
-struct Runtime(usize);
+struct Runtime;
 impl Dim for Runtime {
     #[inline(always)]
-    fn get(self) -> usize {
-        self.0
+    fn len(self, actual: usize) -> usize {
+        actual
     }
 }
 
@@ -182,28 +184,30 @@ fn propagate_lanes(
     wind: &[f64],
     out: Out,
 ) {
-    // The rigid-body pitch plane (3 states, 1 wind) gets its own unrolled copy.
-    match (t.n, t.m) {
-        (3, 1) => kernel(Fixed::<3>, Fixed::<1>, t, envelope_slot, envelopes, window_steps, groups, lens, wind, out),
-        (n, m) => kernel(Runtime(n), Runtime(m), t, envelope_slot, envelopes, window_steps, groups, lens, wind, out),
+    // The rigid-body pitch plane (every row reads 3 states and 1 wind) gets its own
+    // unrolled copy.
+    // Lanes an output task walks at a time: as many as its sums and extremes keep in
+    // registers (16 with AVX-512's 32 registers of 512 bits, 8 with AVX2's 16 of 256).
+    let wide = multiversion::target::target_cfg_f!(target_feature = "avx512f");
+    let args = (t, envelope_slot, envelopes, window_steps, groups, lens, wind, out);
+    match (t.uniform_structure(), wide) {
+        (Some((3, 1)), true) => kernel::<_, _, LANES>(Fixed::<3>, Fixed::<1>, args),
+        (Some((3, 1)), false) => kernel::<_, _, { LANES / 2 }>(Fixed::<3>, Fixed::<1>, args),
+        (_, true) => kernel::<_, _, LANES>(Runtime, Runtime, args),
+        (_, false) => kernel::<_, _, { LANES / 2 }>(Runtime, Runtime, args),
     }
 }
 
+/// What [`propagate_lanes`] passes on to [`kernel`].
+type KernelArgs<'a> = (&'a Propagator, &'a [Option<usize>], usize, usize, usize, [usize; 3], &'a [f64], Out<'a>);
+
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn kernel<DN: Dim, DM: Dim>(
-    dn: DN,
-    dm: DM,
-    t: &Propagator,
-    envelope_slot: &[Option<usize>],
-    envelopes: usize,
-    window_steps: usize,
-    groups: usize,
-    [wind_len, peaks_len, windows_len]: [usize; 3],
-    wind: &[f64],
-    out: Out,
+fn kernel<DC: Dim, DQ: Dim, const W: usize>(
+    dc: DC,
+    dq: DQ,
+    (t, envelope_slot, envelopes, window_steps, groups, [wind_len, peaks_len, windows_len], wind, out): KernelArgs,
 ) {
-    let (n, m, p) = (dn.get(), dm.get(), t.p);
+    let (n, m, p) = (t.n, t.m, t.p);
     let steps = t.grid.steps;
     let window_total = window_count(steps, window_steps);
     // Per group: the states of the current window's steps (`[(k − first) · n + i]`), the
@@ -219,13 +223,17 @@ fn kernel<DN: Dim, DM: Dim>(
     for pk in &mut peak {
         (pk[0], pk[2]) = ([f64::NEG_INFINITY; LANES], [f64::INFINITY; LANES]);
     }
+    // A window's values of the resultants' components, `[slot · (window_steps + 1) + i]`.
+    let component_span = window_steps + 1;
+    let mut components: Vec<Lanes> = vec![[0.0; LANES]; t.component_slot.iter().flatten().count() * component_span];
+    let mut extremes: Vec<Extremes> = vec![([0.0; LANES], [0.0; LANES]); p];
     for window in 0..window_total {
         // A window holds `window_steps` output steps; the last one also the final time.
         let (first, last) = window_bounds(window, window_steps, steps);
         let len = last - first + 1;
         // The window's states first (and the next window's first state), every group's
         // step k before step k + 1 (the groups' chains of dependent steps interleave), then
-        // each output over the window with its extremes in registers.
+        // the outputs over the window with their extremes in registers.
         for g in 0..groups {
             window_start[g].extend_from_slice(&states[g * span..g * span + n]);
         }
@@ -234,52 +242,31 @@ fn kernel<DN: Dim, DM: Dim>(
             for g in 0..groups {
                 let wind = &wind[g * wind_len..(g + 1) * wind_len];
                 let (now, next) = states[g * span + i * n..g * span + (i + 2) * n].split_at_mut(n);
-                next_state(dn, dm, t, k, now, &wind[k * m * LANES..], &wind[(k + 1) * m * LANES..], next);
+                next_state(dc, dq, &t.state, k, now, &wind[k * m * LANES..], &wind[(k + 1) * m * LANES..], next);
             }
         }
         for g in 0..groups {
             let wind = &wind[g * wind_len..(g + 1) * wind_len];
             let states = &mut states[g * span..(g + 1) * span];
-            // The outputs over the window: neighbouring combinations two at a time (their
-            // two independent chains of additions overlap, and the states and winds loaded
-            // for a step serve both), the others alone.
             let ws = &wind[first * m * LANES..];
-            let mut j = 0;
-            while j < p {
-                let pair = matches!(t.forms.get(j..j + 2), Some([OutputForm::Combination, OutputForm::Combination]));
-                let (count, extremes) = if pair {
-                    (2, combinations(dn, dm, t, [j, j + 1], first, len, states, ws))
-                } else {
-                    let one = match t.forms[j] {
-                        OutputForm::State(i) => {
-                            extremes_of(states.chunks_exact(n).take(len).map(|z| z[i].map(|v| 0.0 + v)))
-                        }
-                        OutputForm::Wind(q) => extremes_of(
-                            ws.chunks_exact(m * LANES).take(len).map(|wk| lanes(&wk[q * LANES..]).map(|v| 0.0 + v)),
-                        ),
-                        OutputForm::Combination => combinations(dn, dm, t, [j], first, len, states, ws)[0],
-                        OutputForm::Resultant(a, b) => resultant_extremes(dn, dm, t, [a, b], first, len, states, ws),
-                    };
-                    (1, [one; 2])
-                };
-                for (jj, (max, min)) in (j..j + count).zip(extremes) {
-                    if let Some(e) = envelope_slot[jj] {
-                        let at = g * windows_len + ((window * envelopes + e) * 2) * LANES;
-                        out.windows[at..at + LANES].copy_from_slice(&max);
-                        out.windows[at + LANES..at + 2 * LANES].copy_from_slice(&min);
-                    }
-                    // A later window with an equal extreme does not replace the first.
-                    let (pk, wf) = (&mut peak[g * p + jj], window as f64);
-                    for l in 0..LANES {
-                        let up = max[l] > pk[0][l];
-                        pk[0][l] = if up { max[l] } else { pk[0][l] };
-                        pk[1][l] = if up { wf } else { pk[1][l] };
-                        let down = min[l] < pk[2][l];
-                        pk[2][l] = if down { min[l] } else { pk[2][l] };
-                        pk[3][l] = if down { wf } else { pk[3][l] };
-                    }
+            let walk = Walk { first, len, n, m, states, wind: ws, component_span };
+            window_extremes::<_, _, W>(dc, dq, t, &walk, &mut components, &mut extremes);
+            for (j, (max, min)) in extremes.iter().enumerate() {
+                if let Some(e) = envelope_slot[j] {
+                    let at = g * windows_len + ((window * envelopes + e) * 2) * LANES;
+                    out.windows[at..at + LANES].copy_from_slice(max);
+                    out.windows[at + LANES..at + 2 * LANES].copy_from_slice(min);
                 }
-                j += count;
+                // A later window with an equal extreme does not replace the first.
+                let (pk, wf) = (&mut peak[g * p + j], window as f64);
+                for l in 0..LANES {
+                    let up = max[l] > pk[0][l];
+                    pk[0][l] = if up { max[l] } else { pk[0][l] };
+                    pk[1][l] = if up { wf } else { pk[1][l] };
+                    let down = min[l] < pk[2][l];
+                    pk[2][l] = if down { min[l] } else { pk[2][l] };
+                    pk[3][l] = if down { wf } else { pk[3][l] };
+                }
             }
             // The next window starts from the state after this one's last step.
             if last < steps {
@@ -316,6 +303,121 @@ fn kernel<DN: Dim, DM: Dim>(
     }
 }
 
+/// One lane group's window: `len` output steps from `first`, their states
+/// (`[(k − first) · n + i]`) and winds (`[((k − first) · m + input) · LANES + lane]`).
+struct Walk<'a> {
+    first: usize,
+    len: usize,
+    n: usize,
+    m: usize,
+    states: &'a [Lanes],
+    wind: &'a [f64],
+    component_span: usize,
+}
+
+/// The extremes of every output over one window (`extremes[j]`): the tasks of linear
+/// outputs walked one after the other (their components of resultants kept per step),
+/// then the outputs read as they are, then the resultants from their kept components.
+#[inline(always)]
+fn window_extremes<DC: Dim, DQ: Dim, const W: usize>(
+    dc: DC,
+    dq: DQ,
+    t: &Propagator,
+    walk: &Walk,
+    components: &mut [Lanes],
+    extremes: &mut [Extremes],
+) {
+    let (n, m, len) = (walk.n, walk.m, walk.len);
+    for task in &t.rows.tasks {
+        let coefs = &t.rows.coefs[task.at + walk.first * task.per_time()..][..len * task.per_time()];
+        match task.outputs.len() {
+            1 => task_extremes::<_, _, 1, W>(dc, dq, t, task, coefs, walk, components, extremes),
+            2 => task_extremes::<_, _, 2, W>(dc, dq, t, task, coefs, walk, components, extremes),
+            3 => task_extremes::<_, _, 3, W>(dc, dq, t, task, coefs, walk, components, extremes),
+            _ => task_extremes::<_, _, TASK_OUTPUTS, W>(dc, dq, t, task, coefs, walk, components, extremes),
+        }
+    }
+    for (j, form) in t.forms.iter().enumerate() {
+        extremes[j] = match *form {
+            _ if t.rows.place.get(j).is_some_and(Option::is_some) => continue,
+            OutputForm::State(i) => extremes_of(walk.states.chunks_exact(n).take(len).map(|z| z[i].map(|v| 0.0 + v))),
+            OutputForm::Wind(q) => extremes_of(
+                walk.wind.chunks_exact(m * LANES).take(len).map(|wk| lanes(&wk[q * LANES..]).map(|v| 0.0 + v)),
+            ),
+            OutputForm::Resultant(a, b) => {
+                let slot = |c: usize| t.component_slot[c].expect("a resultant's component is kept") * walk.component_span;
+                let (ua, ub) = (&components[slot(a)..][..len], &components[slot(b)..][..len]);
+                resultant_extremes(ua, ub)
+            }
+            OutputForm::Combination => unreachable!("every combination is in a task"),
+        };
+    }
+}
+
+/// The extremes of a task's `R` outputs over a window, walked together: at each step the
+/// states and winds the task reads are loaded once for all R outputs, each formed as
+/// `offset + Σ C z + Σ D w` in that order (as [`Propagator::output_one`] adds). The lanes
+/// are walked `W` at a time, so that the R sums and their running extremes stay in the
+/// vector registers (16 lanes of R = 4 outputs would not fit AVX2's sixteen). The values
+/// of outputs that are components of resultants are kept in `components`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn task_extremes<DC: Dim, DQ: Dim, const R: usize, const W: usize>(
+    dc: DC,
+    dq: DQ,
+    t: &Propagator,
+    task: &OutputTask,
+    coefs: &[f64],
+    walk: &Walk,
+    components: &mut [Lanes],
+    extremes: &mut [Extremes],
+) {
+    let (c, q) = (dc.len(task.cols.len()), dq.len(task.inputs.len()));
+    let row_len = c + q + 1;
+    let (cols, inputs) = (&task.cols[..c], &task.inputs[..q]);
+    let slots: [Option<usize>; R] = std::array::from_fn(|r| t.component_slot[task.outputs[r]]);
+    for l0 in (0..LANES).step_by(W) {
+        let mut ext = [([f64::NEG_INFINITY; W], [f64::INFINITY; W]); R];
+        let steps = walk.states.chunks_exact(walk.n).zip(walk.wind.chunks_exact(walk.m * LANES));
+        for (i, ((z, wk), rows)) in steps.zip(coefs.chunks_exact(R * row_len)).take(walk.len).enumerate() {
+            let mut u: [[f64; W]; R] = std::array::from_fn(|r| [rows[r * row_len + c + q]; W]);
+            for (ci, &col) in cols.iter().enumerate() {
+                let zc: [f64; W] = z[col][l0..l0 + W].try_into().expect("W lanes");
+                for r in 0..R {
+                    add_scaled(&mut u[r], rows[r * row_len + ci], &zc);
+                }
+            }
+            for (qi, &input) in inputs.iter().enumerate() {
+                let w: [f64; W] = wk[input * LANES + l0..input * LANES + l0 + W].try_into().expect("W lanes");
+                for r in 0..R {
+                    add_scaled(&mut u[r], rows[r * row_len + c + qi], &w);
+                }
+            }
+            for r in 0..R {
+                let (max, min) = &mut ext[r];
+                track(max, min, &u[r]);
+                if let Some(slot) = slots[r] {
+                    components[slot * walk.component_span + i][l0..l0 + W].copy_from_slice(&u[r]);
+                }
+            }
+        }
+        for (r, &j) in task.outputs.iter().enumerate() {
+            extremes[j].0[l0..l0 + W].copy_from_slice(&ext[r].0);
+            extremes[j].1[l0..l0 + W].copy_from_slice(&ext[r].1);
+        }
+    }
+}
+
+/// `u += a · x`, lane by lane: one loop over the lanes alone, which compiles to vector
+/// multiplies and adds (written inline beside the loop over a task's outputs, the
+/// compiler vectorises across the outputs instead, with shuffles).
+#[inline(always)]
+fn add_scaled<const W: usize>(u: &mut [f64; W], a: f64, x: &[f64; W]) {
+    for l in 0..W {
+        u[l] += a * x[l];
+    }
+}
+
 /// The extremes of a window's values of an output that is a state or a wind.
 #[inline(always)]
 fn extremes_of(values: impl Iterator<Item = Lanes>) -> Extremes {
@@ -326,59 +428,15 @@ fn extremes_of(values: impl Iterator<Item = Lanes>) -> Extremes {
     (max, min)
 }
 
-/// The extremes over a window of `len` steps from `first` of the combination outputs `js`,
-/// walked together so each step's states and winds are loaded once for all of them.
+/// The extremes over a window of the resultant `√(a² + b²)` of linear outputs a and b,
+/// from their values at each step (kept by their tasks' walks, so each component is formed
+/// once for its own extremes and every resultant it enters). The extremes of `a² + b²` are
+/// tracked and their square roots taken at the end, which gives the extremes of the
+/// resultant bit for bit ([`resultant_squared`]) at one square root per window.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn combinations<DN: Dim, DM: Dim, const R: usize>(
-    dn: DN,
-    dm: DM,
-    t: &Propagator,
-    js: [usize; R],
-    first: usize,
-    len: usize,
-    states: &[Lanes],
-    wind: &[f64],
-) -> [Extremes; R] {
-    let (n, m) = (dn.get(), dm.get());
-    let row_len = n + m + 1;
-    let mut ext = [([f64::NEG_INFINITY; LANES], [f64::INFINITY; LANES]); R];
-    let rows = window_rows(t, js, first, len);
-    for (k, (z, wk)) in states.chunks_exact(n).zip(wind.chunks_exact(m * LANES)).take(len).enumerate() {
-        for r in 0..R {
-            let (max, min) = &mut ext[r];
-            track(max, min, &combination(dn, dm, &rows[r][k * row_len..], z, wk));
-        }
-    }
-    ext
-}
-
-/// The extremes over a window of the resultant `√(a² + b²)` of linear outputs a and b.
-/// Both components are formed at each step, while their rows are in cache, as
-/// combinations whatever their own form (the same bits as a state or wind read alone).
-/// The extremes of `a² + b²` are tracked and their square roots taken at the end, which
-/// gives the extremes of the resultant bit for bit ([`resultant_squared`]) at one square
-/// root per window. No closure in the step loop: a closure is compiled on its own,
-/// without the kernel's vector instructions (measured: twice the kernel's time).
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn resultant_extremes<DN: Dim, DM: Dim>(
-    dn: DN,
-    dm: DM,
-    t: &Propagator,
-    components: [usize; 2],
-    first: usize,
-    len: usize,
-    states: &[Lanes],
-    wind: &[f64],
-) -> Extremes {
-    let (n, m) = (dn.get(), dm.get());
-    let row_len = n + m + 1;
+fn resultant_extremes(a: &[Lanes], b: &[Lanes]) -> Extremes {
     let (mut max, mut min) = ([f64::NEG_INFINITY; LANES], [f64::INFINITY; LANES]);
-    let [ra, rb] = window_rows(t, components, first, len);
-    for (k, (z, wk)) in states.chunks_exact(n).zip(wind.chunks_exact(m * LANES)).take(len).enumerate() {
-        let ua = combination(dn, dm, &ra[k * row_len..], z, wk);
-        let ub = combination(dn, dm, &rb[k * row_len..], z, wk);
+    for (ua, ub) in a.iter().zip(b) {
         let mut squared = [0.0; LANES];
         for l in 0..LANES {
             squared[l] = resultant_squared(ua[l], ub[l]);
@@ -391,34 +449,6 @@ fn resultant_extremes<DN: Dim, DM: Dim>(
     (max, min)
 }
 
-/// The rows of the linear outputs `js` over a window of `len` steps from `first`.
-#[inline(always)]
-fn window_rows<const R: usize>(t: &Propagator, js: [usize; R], first: usize, len: usize) -> [&[f64]; R] {
-    let row_len = t.output_row_len();
-    js.map(|j| &t.outputs[t.output_row(first, j)..t.output_row(first, j) + len * row_len])
-}
-
-/// One linear output at one step for all lanes from its row `[C (n), D (m), offset]`:
-/// `offset + Σ C z + Σ D w`, added in that order (as [`Propagator::output_one`] adds).
-#[inline(always)]
-fn combination<DN: Dim, DM: Dim>(dn: DN, dm: DM, row: &[f64], z: &[Lanes], wk: &[f64]) -> Lanes {
-    let (n, m) = (dn.get(), dm.get());
-    let (cj, dj) = (&row[..n], &row[n..n + m]);
-    let mut u = [row[n + m]; LANES];
-    for (&cji, zi) in cj.iter().zip(z) {
-        for l in 0..LANES {
-            u[l] += cji * zi[l];
-        }
-    }
-    for (&djq, wq) in dj.iter().zip(wk.chunks_exact(LANES)) {
-        let wq = lanes(wq);
-        for l in 0..LANES {
-            u[l] += djq * wq[l];
-        }
-    }
-    u
-}
-
 /// Where [`peak_steps`] puts the max step of output j of lane `l` of group g (the min
 /// step follows it); a lane's slots are `2 · p` apart.
 fn peak_slot(g: usize, l: usize, p: usize, j: usize) -> usize {
@@ -429,46 +459,49 @@ fn peak_slot(g: usize, l: usize, p: usize, j: usize) -> usize {
 /// selects so the lane loops stay vector code (`f64::max` would add NaN handling; a
 /// response that is not finite is caught after the final time).
 #[inline(always)]
-fn track(max: &mut Lanes, min: &mut Lanes, u: &Lanes) {
-    for l in 0..LANES {
+fn track<const W: usize>(max: &mut [f64; W], min: &mut [f64; W], u: &[f64; W]) {
+    for l in 0..W {
         max[l] = if u[l] > max[l] { u[l] } else { max[l] };
         min[l] = if u[l] < min[l] { u[l] } else { min[l] };
     }
 }
 
-/// One state step for all lanes: `next = Φ_k z + Γ0_k w_k + Γ1_k w_{k+1}`.
+/// One state step for all lanes, block by block: `next = Φ_k z + Γ0_k w_k + Γ1_k w_{k+1}`
+/// over each block's nonzero columns and inputs, added in [`Propagator::step_one`]'s order.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn next_state<DN: Dim, DM: Dim>(
-    dn: DN,
-    dm: DM,
-    t: &Propagator,
+fn next_state<DC: Dim, DQ: Dim>(
+    dc: DC,
+    dq: DQ,
+    s: &StateRows,
     k: usize,
     z: &[Lanes],
     wk: &[f64],
     wn: &[f64],
     next: &mut [Lanes],
 ) {
-    let (n, m) = (dn.get(), dm.get());
-    let zs = &z[..n];
-    let phi = t.phi[k * n * n..(k + 1) * n * n].chunks_exact(n);
-    let g0 = t.gamma0[k * n * m..(k + 1) * n * m].chunks_exact(m);
-    let g1 = t.gamma1[k * n * m..(k + 1) * n * m].chunks_exact(m);
-    for ((out, (phi_i, g0_i)), g1_i) in next[..n].iter_mut().zip(phi.zip(g0)).zip(g1) {
-        let mut acc = [0.0; LANES];
-        for (&a, zq) in phi_i[..n].iter().zip(zs) {
-            for l in 0..LANES {
-                acc[l] += a * zq[l];
+    let coefs = &s.coefs[k * s.per_step..(k + 1) * s.per_step];
+    for block in &s.blocks {
+        let (c, q) = (dc.len(block.cols.len()), dq.len(block.inputs.len()));
+        let row_len = c + 2 * q;
+        let (cols, inputs) = (&block.cols[..c], &block.inputs[..q]);
+        let rows = coefs[block.at..block.at + block.rows.len() * row_len].chunks_exact(row_len);
+        for (&i, row) in block.rows.iter().zip(rows) {
+            let mut acc = [0.0; LANES];
+            for (&a, &col) in row[..c].iter().zip(cols) {
+                let zc = z[col];
+                for l in 0..LANES {
+                    acc[l] += a * zc[l];
+                }
             }
-        }
-        for q in 0..m {
-            let (a0, a1) = (g0_i[q], g1_i[q]);
-            let (w0, w1) = (lanes(&wk[q * LANES..]), lanes(&wn[q * LANES..]));
-            for l in 0..LANES {
-                acc[l] += a0 * w0[l] + a1 * w1[l];
+            for (g, &input) in row[c..].chunks_exact(2).zip(inputs) {
+                let (w0, w1) = (lanes(&wk[input * LANES..]), lanes(&wn[input * LANES..]));
+                for l in 0..LANES {
+                    acc[l] += g[0] * w0[l] + g[1] * w1[l];
+                }
             }
+            next[i] = acc;
         }
-        *out = acc;
     }
 }
 

@@ -16,6 +16,7 @@ mod kernel;
 mod sampling;
 mod schedule;
 mod steps;
+mod structure;
 
 use nalgebra::DMatrix;
 use rayon::prelude::*;
@@ -28,6 +29,7 @@ pub use schedule::{Grid, Schedule, Segment};
 use crate::error::{Error, Result};
 use crate::vehicle::{LtvModel, Matrices, resultant};
 use steps::{StepFailure, StepMatrices};
+use structure::{OutputRows, StateRows};
 
 /// How the step matrices are made.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -130,15 +132,15 @@ pub struct Propagator {
     pub altitude_m: Vec<f64>,
     /// State at the window start.
     pub z0: Vec<f64>,
-    /// Per step k < K, row-major: Φ_k (n×n), Γ0_k and Γ1_k (n×m).
-    phi: Vec<f64>,
-    gamma0: Vec<f64>,
-    gamma1: Vec<f64>,
-    /// Output rows `[C_kj (n), D_kj (m), offset_kj]` of linear output j at output time
-    /// k ≤ K, at [`Self::output_row`]: output-major, so the kernel, which runs one output
-    /// over the steps of a window, reads them as one contiguous stream. Derived outputs
-    /// have no rows: they are formed from their components' (see [`OutputForm`]).
-    outputs: Vec<f64>,
+    /// Per step k < K: Φ_k, Γ0_k and Γ1_k without their structural zeros.
+    state: StateRows,
+    /// The rows `[C_kj, D_kj, offset_kj]` of the linear outputs formed as combinations,
+    /// without their structural zeros, task by task so that the kernel, which walks a
+    /// task's outputs over the steps of a window, reads one stream. Derived outputs have no
+    /// rows: they are formed from their components' (see [`OutputForm`]).
+    rows: OutputRows,
+    /// Per linear output: its slot among the components of resultants, if it is one.
+    component_slot: Vec<Option<usize>>,
     /// What each output is over the whole grid (see [`OutputForm`]).
     forms: Vec<OutputForm>,
     /// How the step matrices were made.
@@ -225,9 +227,9 @@ fn psi_derivatives(
     psi
 }
 
-/// The output rows of `model`'s linear outputs at every output time (`at_times`: the
-/// matrices at output time k), laid out as [`Propagator::outputs`], and the form of every
-/// output, the linear ones' read from their rows and then the derived ones'.
+/// The dense output rows `[C (n), D (m), offset]` of `model`'s linear outputs at every
+/// output time (`at_times`: the matrices at output time k), output-major, and the form of
+/// every output, the linear ones' read from their rows and then the derived ones'.
 fn output_rows(model: &LtvModel, at_times: &[Matrices]) -> (Vec<f64>, Vec<OutputForm>) {
     let (n, m, p) = (model.n(), model.m(), model.p_linear());
     let (row, times) = (n + m + 1, at_times.len());
@@ -473,18 +475,42 @@ impl Propagator {
             .map(|k| (model.eval(grid.time(k)), model.altitude_at(grid.time(k))))
             .unzip();
         let (outputs, forms) = output_rows(model, &at_times);
+        let state = StateRows::pack(&phi, &gamma0, &gamma1, k_total, n, m);
+        let p_linear = model.p_linear();
+        let mut component_slot = vec![None; p_linear];
+        for &[a, b] in &model.resultants {
+            for c in [a, b] {
+                if component_slot[c].is_none() {
+                    component_slot[c] = Some(component_slot.iter().flatten().count());
+                }
+            }
+        }
+        // Combinations, and the components of resultants whatever their own form (the
+        // same bits, see [`OutputForm`]), are formed from their rows.
+        let combined: Vec<bool> =
+            (0..p_linear).map(|j| forms[j] == OutputForm::Combination || component_slot[j].is_some()).collect();
+        let rows = OutputRows::pack(&outputs, k_total + 1, n, m, &combined);
         let build_s = start.elapsed().as_secs_f64();
-        Ok(Propagator { grid, n, m, p, altitude_m, z0, phi, gamma0, gamma1, outputs, forms, report, build_s })
+        Ok(Propagator { grid, n, m, p, altitude_m, z0, state, rows, component_slot, forms, report, build_s })
     }
 
-    /// Values in an output row: `n + m + 1`.
-    fn output_row_len(&self) -> usize {
-        self.n + self.m + 1
+    /// The lengths (columns, inputs) every state block and output task shares, if they
+    /// all share them: the kernel then knows them when it is compiled.
+    pub(crate) fn uniform_structure(&self) -> Option<(usize, usize)> {
+        let blocks = self.state.blocks.iter().map(|b| (b.cols.len(), b.inputs.len()));
+        let tasks = self.rows.tasks.iter().map(|t| (t.cols.len(), t.inputs.len()));
+        let mut all = blocks.chain(tasks);
+        let first = all.next()?;
+        all.all(|s| s == first).then_some(first)
     }
 
-    /// Where the row of output j at output time k starts in `outputs`.
-    fn output_row(&self, k: usize, j: usize) -> usize {
-        (j * self.times() + k) * self.output_row_len()
+    /// Floating-point operations the kernel does per wind: the multiply-adds of every step
+    /// and output time without the structural zeros, two operations each (the window
+    /// extremes and resultants not counted).
+    pub fn flop_per_wind(&self) -> f64 {
+        let per_step = self.state.multiply_adds() as f64;
+        let per_time = self.rows.multiply_adds() as f64;
+        2.0 * (per_step * self.grid.steps as f64 + per_time * self.times() as f64)
     }
 
     /// Number of output times K + 1.
@@ -559,24 +585,31 @@ impl Propagator {
         }
     }
 
-    /// Linear output j at output time k: `offset + Σ C z + Σ D w`, added in that order.
+    /// Linear output j at output time k: `offset + Σ C z + Σ D w` over its nonzero columns
+    /// and inputs, added in that order; an output read as a state or a wind is `0 + x`.
     #[inline]
     fn linear_one(&self, k: usize, j: usize, z: &[f64], w: impl Fn(usize) -> f64) -> f64 {
-        let (n, m) = (self.n, self.m);
-        let row = &self.outputs[self.output_row(k, j)..][..self.output_row_len()];
-        let (c, d) = (&row[..n], &row[n..n + m]);
-        let mut u = row[n + m];
-        for (ci, zi) in c.iter().zip(z) {
-            u += ci * zi;
+        if self.rows.place[j].is_none() {
+            return match self.forms[j] {
+                OutputForm::State(i) => 0.0 + z[i],
+                OutputForm::Wind(q) => 0.0 + w(q),
+                _ => unreachable!("every combination has its rows"),
+            };
         }
-        for (i, di) in d.iter().enumerate() {
-            u += di * w(i);
+        let (task, row) = self.rows.row(k, j);
+        let (c, q) = (task.cols.len(), task.inputs.len());
+        let mut u = row[c + q];
+        for (a, &col) in row[..c].iter().zip(&task.cols) {
+            u += a * z[col];
+        }
+        for (d, &input) in row[c..c + q].iter().zip(&task.inputs) {
+            u += d * w(input);
         }
         u
     }
 
-    /// The state after step k of one wind: `Φ_k z + Σ (Γ0_k w_k + Γ1_k w_{k+1})`, added in
-    /// the lane kernel's order.
+    /// The state after step k of one wind: `Φ_k z + Σ (Γ0_k w_k + Γ1_k w_{k+1})` over the
+    /// nonzero columns and inputs, added in the lane kernel's order.
     #[inline]
     pub(crate) fn step_one(
         &self,
@@ -586,19 +619,21 @@ impl Propagator {
         wn: impl Fn(usize) -> f64,
         next: &mut [f64],
     ) {
-        let (n, m) = (self.n, self.m);
-        let phi = &self.phi[k * n * n..(k + 1) * n * n];
-        let g0 = &self.gamma0[k * n * m..(k + 1) * n * m];
-        let g1 = &self.gamma1[k * n * m..(k + 1) * n * m];
-        for (i, out) in next.iter_mut().enumerate().take(n) {
-            let mut acc = 0.0;
-            for (a, zq) in phi[i * n..(i + 1) * n].iter().zip(z) {
-                acc += a * zq;
+        let s = &self.state;
+        let coefs = &s.coefs[k * s.per_step..(k + 1) * s.per_step];
+        for block in &s.blocks {
+            let c = block.cols.len();
+            let rows = coefs[block.at..block.at + block.rows.len() * block.row_len()].chunks_exact(block.row_len());
+            for (&i, row) in block.rows.iter().zip(rows) {
+                let mut acc = 0.0;
+                for (a, &col) in row[..c].iter().zip(&block.cols) {
+                    acc += a * z[col];
+                }
+                for (g, &input) in row[c..].chunks_exact(2).zip(&block.inputs) {
+                    acc += g[0] * wk(input) + g[1] * wn(input);
+                }
+                next[i] = acc;
             }
-            for q in 0..m {
-                acc += g0[i * m + q] * wk(q) + g1[i * m + q] * wn(q);
-            }
-            *out = acc;
         }
     }
 
