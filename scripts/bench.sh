@@ -52,11 +52,10 @@ rss_kib = int(re.search(r"Maximum resident set size \(kbytes\): (\d+)", t).group
 wall = re.search(r"Elapsed \(wall clock\) time \(h:mm:ss or m:ss\): (\S+)", t).group(1)
 tt = s["thread_time_s"]
 
-# --- windload's FLOP count and GFLOP/s ---------------------------------------------------
-# Goes here, from a `flop_per_wind` field of windload's --json summary (not there yet), as
-# text for the end of windload's line below, e.g. ", F MFLOP per wind, G GFLOP/s".
-windload_flop = ""
-# --- end of windload's FLOP count ----------------------------------------------------------
+# windload's propagation: the arithmetic it does per wind (structural zeros left out) and
+# its rate over the thread time of the propagation.
+windload_flop = (f", {s['flop_per_wind'] / 1e6:.1f} MFLOP per wind, "
+                 f"{s['propagate_gflop_per_s']:.2f} GFLOP/s in propagation")
 
 print(f"{sys.argv[3]}: {s['winds']} winds on {s['threads']} threads: {s['winds_per_s']:.0f} winds/s, "
       f"run {s['wall_s']:.2f} s (process wall {wall}), peak RSS {rss_kib / 1024:.0f} MiB{windload_flop} {machine}")

@@ -253,6 +253,8 @@ pub fn report(
             "pilot_s": result.pilot_s,
             "write_s": write_s,
             "thread_time_s": result.timing,
+            "flop_per_wind": engine.propagator.flop_per_wind(),
+            "propagate_gflop_per_s": propagate_gflop_per_s(engine, result),
             "accuracy_check": accuracy,
             "accuracy_check_s": accuracy.cost_s,
             "setup_s": { "read": engine.setup.load_s, "propagator": engine.propagator.build_s },
@@ -300,9 +302,12 @@ fn print_summary(engine: &Engine, loads: &[DesignLoad], failed: usize, wall_s: f
         engine.blocks.winds as f64 / wall_s
     );
     outln!(
-        "time (summed over threads): wind {:.2} s, propagation {:.2} s, reduction {:.2} s; pilot {:.2} s; writing {:.2} s",
+        "time (summed over threads): wind {:.2} s, propagation {:.2} s ({:.1} MFLOP per wind, {:.2} GFLOP/s), \
+         reduction {:.2} s; pilot {:.2} s; writing {:.2} s",
         result.timing.wind_s,
         result.timing.propagate_s,
+        engine.propagator.flop_per_wind() / 1e6,
+        propagate_gflop_per_s(engine, result),
         result.timing.reduce_s,
         result.pilot_s,
         write_s
@@ -331,4 +336,10 @@ fn print_summary(engine: &Engine, loads: &[DesignLoad], failed: usize, wall_s: f
             fmt(lo.percentiles[top].1)
         );
     }
+}
+
+/// The propagation kernel's rate over the run's winds, GFLOP/s of thread time (see
+/// [`crate::propagate::Propagator::flop_per_wind`]).
+fn propagate_gflop_per_s(engine: &Engine, result: &RunResult) -> f64 {
+    engine.propagator.flop_per_wind() * engine.blocks.winds as f64 / result.timing.propagate_s.max(f64::MIN_POSITIVE) / 1e9
 }
