@@ -225,7 +225,7 @@ impl<'a> Engine<'a> {
     }
 
     fn scratch(&self) -> Scratch {
-        Scratch { lanes: self.lane_buffers(), staged: Staged::new(self.cells()) }
+        Scratch { lanes: self.lane_buffers(), staged: Staged::new(self.cells(), GROUPS) }
     }
 
     /// Simulate winds `indices` (increasing), [`GROUPS`] groups of `LANES` at a time, the
@@ -388,20 +388,22 @@ impl<'a> Engine<'a> {
                     |lanes, chunk| {
                         let windows_len = lanes.windows_len();
                         let windows = vec![0.0; GROUPS * windows_len];
-                        let mut sink = PilotValues { windows, windows_len, kept: vec![Vec::new(); cells] };
+                        let kept = (0..cells).map(|_| Vec::with_capacity(chunk.len())).collect();
+                        let mut sink = PilotValues { windows, windows_len, kept };
                         self.simulate(chunk, lanes, &mut Timing::default(), &mut sink);
                         sink.kept
                     },
                 )
                 .collect()
         });
-        // Each cell's values in index order, the cells side by side.
-        threads.install(|| {
-            (0..cells)
-                .into_par_iter()
-                .map(|cell| per_chunk.iter().flat_map(|chunk| chunk[cell].iter().copied()).collect())
-                .collect()
-        })
+        // Each cell's values in index order: the first chunk's, with each later chunk's
+        // appended and freed, so the pilot's values are not held twice.
+        let mut chunks = per_chunk.into_iter();
+        let mut kept = chunks.next().unwrap_or_else(|| vec![Vec::new(); cells]);
+        for chunk in chunks {
+            threads.install(|| kept.par_iter_mut().zip(chunk).for_each(|(values, more)| values.extend_from_slice(&more)));
+        }
+        kept
     }
 
     /// The envelope layout from the pilot, or `None` when the ensemble is no larger than

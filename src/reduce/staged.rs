@@ -4,12 +4,16 @@
 
 use crate::propagate::LANES;
 
-/// Lane groups staged before their values are counted.
+/// Most lane groups staged before their values are counted.
 const STAGED_GROUPS: usize = 64;
+/// Most bytes of window extremes a stage holds: with many cells (a flexible vehicle's
+/// stations in two planes and their resultants) fewer groups are staged, so the stage
+/// does not grow with the model beyond this.
+const STAGE_BYTES: usize = 96 << 20;
 /// Cells whose staged values are gathered together into one cache-sized tile.
 const TILE_CELLS: usize = 32;
 
-/// Window extremes of up to [`STAGED_GROUPS`] lane groups, written there by the kernel
+/// Window extremes of up to [`STAGED_GROUPS`] lane groups (fewer for many cells), written there by the kernel
 /// (`[group][cell][lane]`), and counted cell by cell:
 /// counting visits each cell's counters once per batch of winds instead of once per wind
 /// (the counters of all cells are far larger than a core's cache). The values are
@@ -17,6 +21,8 @@ const TILE_CELLS: usize = 32;
 /// few long runs per group instead of one short run per cell and page.
 pub struct Staged {
     cells: usize,
+    /// Groups it holds: [`STAGED_GROUPS`], or fewer to stay within [`STAGE_BYTES`].
+    capacity: usize,
     groups: Vec<f64>,
     ok: Vec<[bool; LANES]>,
     tile: Vec<f64>,
@@ -24,18 +30,22 @@ pub struct Staged {
 
 impl Staged {
     /// An empty stage for `cells` cells.
-    pub fn new(cells: usize) -> Staged {
+    /// An empty stage for `cells` cells, with room for at least `min_groups` groups.
+    pub fn new(cells: usize, min_groups: usize) -> Staged {
+        let group_bytes = (cells * LANES * std::mem::size_of::<f64>()).max(1);
+        let capacity = (STAGE_BYTES / group_bytes).clamp(min_groups, STAGED_GROUPS.max(min_groups));
         Staged {
             cells,
-            groups: vec![0.0; STAGED_GROUPS * cells * LANES],
-            ok: Vec::with_capacity(STAGED_GROUPS),
-            tile: vec![0.0; TILE_CELLS * STAGED_GROUPS * LANES],
+            capacity,
+            groups: vec![0.0; capacity * cells * LANES],
+            ok: Vec::with_capacity(capacity),
+            tile: vec![0.0; TILE_CELLS * capacity * LANES],
         }
     }
 
     /// Whether `groups` more groups fit beside those staged.
     pub fn has_room(&self, groups: usize) -> bool {
-        self.ok.len() + groups <= STAGED_GROUPS
+        self.ok.len() + groups <= self.capacity
     }
 
     /// Room for the next `groups` groups (`cells[cell · LANES + lane]` each).
