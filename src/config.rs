@@ -10,6 +10,7 @@ use sha2::{Digest, Sha256};
 
 use crate::error::{Error, Result};
 use crate::propagate::{Construction, Grid, Method, Propagator, Schedule, Segment};
+use crate::resources::MemoryLimit;
 use crate::table::read::Table;
 use crate::vehicle::{Dynamics, LtvModel, OutputSpec, Plane, RigidBody, Signal, TabulatedStateSpace};
 use crate::wind::{Ensemble, WindsConfig};
@@ -344,6 +345,9 @@ pub struct Setup {
     pub run: RunSettings,
     /// Wall seconds reading and validating the config and its tables took (for reports).
     pub load_s: f64,
+    /// The most memory a job of this setup may take besides what the machine has free
+    /// (`--max-memory`; none as loaded, see [`Setup::with_memory_limit`]).
+    pub memory: MemoryLimit,
 }
 
 impl Setup {
@@ -458,7 +462,14 @@ impl Setup {
             ensemble,
             run,
             load_s: start.elapsed().as_secs_f64(),
+            memory: MemoryLimit::NONE,
         })
+    }
+
+    /// The setup with its jobs held to `memory` (the command's `--max-memory`): every
+    /// memory estimate made for it is checked against that limit too.
+    pub fn with_memory_limit(self, memory: MemoryLimit) -> Setup {
+        Setup { memory, ..self }
     }
 
     /// The ensemble with `total` winds (weighted sources share what the counted ones
@@ -500,7 +511,7 @@ impl Setup {
     pub fn propagator(&self, method: Method) -> Result<Propagator> {
         let (n, m, p) = (self.model.n(), self.model.m(), self.model.p());
         crate::resources::Estimate::propagator(self.grid.steps, n, m, p)
-            .check(crate::resources::available_memory(), &format!("{}: the propagator", self.source.display()))?;
+            .check(self.memory, &format!("{}: the propagator", self.source.display()))?;
         Propagator::build(&self.model, self.grid, &self.construction(method), self.z0.clone())
     }
 

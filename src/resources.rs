@@ -1,8 +1,9 @@
 //! What a job will need, known before it starts: the memory of the propagator's per-step
 //! matrices and of a run's per-wind peaks and envelope state, from the sizes alone (steps,
 //! states, inputs, outputs, winds, envelope cells, threads). A job that would not fit in the
-//! memory the machine has free is refused up front with the estimate and what to change,
-//! instead of aborting hours in on an allocation.
+//! memory the machine has free, or in the limit the user set (`--max-memory`), is refused
+//! up front with the estimate and what to change, instead of aborting hours in on an
+//! allocation (or being killed by a batch system that enforces its own limit).
 
 use crate::error::{Error, Result};
 
@@ -47,12 +48,22 @@ impl Estimate {
         self.propagator.saturating_add(self.peaks).saturating_add(self.envelopes)
     }
 
-    /// Refuse the job when it needs more than `available` bytes, naming each part and the
-    /// change that shrinks the largest.
-    pub fn check(&self, available: u64, what: &str) -> Result<()> {
-        if self.total() <= available {
+    /// Refuse the job when it needs more than the machine has free ([`available_memory`])
+    /// or `limit` allows, naming each part and the change that shrinks the largest.
+    pub fn check(&self, limit: MemoryLimit, what: &str) -> Result<()> {
+        self.check_within(available_memory(), limit, what)
+    }
+
+    /// [`Estimate::check`] with `free` bytes free.
+    fn check_within(&self, free: u64, limit: MemoryLimit, what: &str) -> Result<()> {
+        let allowed = match limit.0 {
+            Some(bytes) if bytes < free => format!("--max-memory allows {} ({} is free)", gib(bytes), gib(free)),
+            _ => format!("{} is free", gib(free)),
+        };
+        if self.total() <= limit.0.unwrap_or(u64::MAX).min(free) {
             return Ok(());
         }
+        let larger = if limit.0.is_some_and(|bytes| bytes < free) { ", or a larger --max-memory" } else { "" };
         let fix = if self.peaks >= self.propagator && self.peaks >= self.envelopes {
             "fewer winds (--winds) or shards (windload plan --shards K), each holding its own winds"
         } else if self.envelopes >= self.propagator {
@@ -61,15 +72,66 @@ impl Estimate {
             "a longer analysis.output_step_s or a shorter analysis window"
         };
         Err(Error::Input(format!(
-            "{what} needs about {} of memory (propagator {}, per-wind peaks {}, envelopes {}) and {} is free: \
-             nothing was run; use {fix}",
+            "{what} needs about {} of memory (propagator {}, per-wind peaks {}, envelopes {}) and {allowed}: \
+             nothing was run; use {fix}{larger}",
             gib(self.total()),
             gib(self.propagator),
             gib(self.peaks),
             gib(self.envelopes),
-            gib(available)
         )))
     }
+}
+
+/// `--max-memory`: the most memory a job may take, bytes, besides what the machine has
+/// free (a batch system's allocation, a share of a machine others use); none by default.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct MemoryLimit(Option<u64>);
+
+impl MemoryLimit {
+    /// No limit but the machine's free memory.
+    pub const NONE: MemoryLimit = MemoryLimit(None);
+
+    /// `--max-memory SIZE`: bytes, or a number with a suffix `K`, `M`, `G`, `T` or `KiB`,
+    /// `MiB`, `GiB`, `TiB` (powers of 1024, any case; `B` alone for bytes), e.g. `4GiB`
+    /// or `1.5G`; at least one byte.
+    pub fn resolve(size: Option<&str>) -> Result<MemoryLimit> {
+        size.map(|s| parse_size(s).map(|bytes| MemoryLimit(Some(bytes)))).unwrap_or(Ok(MemoryLimit::NONE))
+    }
+
+    /// The limit, bytes, if one is set.
+    pub fn bytes(self) -> Option<u64> {
+        self.0
+    }
+}
+
+/// A size such as `4GiB` ([`MemoryLimit::resolve`]), bytes.
+fn parse_size(size: &str) -> Result<u64> {
+    let bad = |why: &str| {
+        Error::Input(format!(
+            "--max-memory {size}: {why}; give bytes or a number with K, M, G or T (or KiB, MiB, GiB, TiB: powers \
+             of 1024), e.g. --max-memory 4GiB"
+        ))
+    };
+    let text = size.trim();
+    let digits = text.find(|c: char| !(c.is_ascii_digit() || c == '.')).unwrap_or(text.len());
+    let (number, suffix) = text.split_at(digits);
+    let scale: u64 = match suffix.trim().to_ascii_lowercase().as_str() {
+        "" | "b" => 1,
+        "k" | "kib" => 1 << 10,
+        "m" | "mib" => 1 << 20,
+        "g" | "gib" => 1 << 30,
+        "t" | "tib" => 1 << 40,
+        _ => return Err(bad(&format!("unknown unit `{}`", suffix.trim()))),
+    };
+    let value: f64 = number.parse().map_err(|_| bad("not a number"))?;
+    let bytes = value * scale as f64;
+    if !(bytes >= 1.0) {
+        return Err(bad("the limit must be at least one byte"));
+    }
+    if bytes >= u64::MAX as f64 {
+        return Err(bad("too large"));
+    }
+    Ok(bytes as u64)
 }
 
 /// Bytes as GiB, for messages.
@@ -100,16 +162,54 @@ mod tests {
         // 8,400 envelope cells, 2 threads: a few hundred MiB.
         let job = Estimate::propagator(14_000, 3, 1, 19).run(10_000, 19, 8_400, 2);
         assert!(job.total() < 1 << 30, "{job:?}");
-        assert!(job.check(4 << 30, "run").is_ok());
+        assert!(job.check_within(4 << 30, MemoryLimit::NONE, "run").is_ok());
         let huge = Estimate::propagator(14_000, 3, 1, 19).run(1_000_000_000_000, 19, 8_400, 2);
-        let message = huge.check(24 << 30, "run configs/v.toml").unwrap_err().to_string();
+        let message = huge.check_within(24 << 30, MemoryLimit::NONE, "run configs/v.toml").unwrap_err().to_string();
         assert!(message.contains("per-wind peaks 1132") && message.contains("fewer winds"), "{message}");
+        assert!(message.contains("and 24.00 GiB is free") && !message.contains("--max-memory"), "{message}");
     }
 
     #[test]
     fn a_microsecond_output_step_is_refused_for_its_propagator() {
         let steps = (140.0 / 1e-6) as usize;
-        let message = Estimate::propagator(steps, 3, 1, 19).check(24 << 30, "simulate").unwrap_err().to_string();
-        assert!(message.contains("longer analysis.output_step_s"), "{message}");
+        let message =
+            Estimate::propagator(steps, 3, 1, 19).check_within(24 << 30, MemoryLimit::NONE, "simulate").unwrap_err();
+        assert!(message.to_string().contains("longer analysis.output_step_s"), "{message}");
+    }
+
+    /// The limit counts when it is below the free memory, and the message says it is the
+    /// limit that refused the job; above the free memory it changes nothing.
+    #[test]
+    fn a_memory_limit_below_the_free_memory_refuses_what_would_fit() {
+        let job = Estimate::propagator(14_000, 3, 1, 19).run(10_000, 19, 8_400, 2);
+        let limit = MemoryLimit::resolve(Some("64MiB")).unwrap();
+        let message = job.check_within(24 << 30, limit, "run v.toml").unwrap_err().to_string();
+        assert!(message.contains("--max-memory allows 0.06 GiB (24.00 GiB is free)"), "{message}");
+        assert!(message.contains("or a larger --max-memory"), "{message}");
+        assert!(job.check_within(24 << 30, MemoryLimit::resolve(Some("4G")).unwrap(), "run").is_ok());
+        let above_free = job.check_within(1 << 20, MemoryLimit::resolve(Some("1T")).unwrap(), "run").unwrap_err();
+        assert!(above_free.to_string().contains("and 0.00 GiB is free: nothing"), "{above_free}");
+    }
+
+    #[test]
+    fn memory_sizes_read_in_bytes_and_powers_of_1024() {
+        let bytes = |s: &str| MemoryLimit::resolve(Some(s)).unwrap().bytes().unwrap();
+        assert_eq!(bytes("4294967296"), 4 << 30);
+        assert_eq!(bytes("4GiB"), 4 << 30);
+        assert_eq!(bytes("4g"), 4 << 30);
+        assert_eq!(bytes("512 MiB"), 512 << 20);
+        assert_eq!(bytes("1.5K"), 1536);
+        assert_eq!(bytes("100B"), 100);
+        assert_eq!(bytes("2T"), 2 << 40);
+        assert_eq!(MemoryLimit::resolve(None).unwrap(), MemoryLimit::NONE);
+        for (bad, why) in
+            [("4XB", "unknown unit `XB`"), ("GiB", "not a number"), ("0", "at least one byte"), ("-1G", "unknown unit"), ("1e30", "unknown unit")]
+        {
+            let message = MemoryLimit::resolve(Some(bad)).unwrap_err().to_string();
+            assert!(message.starts_with(&format!("--max-memory {bad}: ")) && message.contains(why), "{message}");
+            assert!(message.contains("e.g. --max-memory 4GiB"), "{message}");
+        }
+        let huge = MemoryLimit::resolve(Some("99999999999T")).unwrap_err().to_string();
+        assert!(huge.contains("too large"), "{huge}");
     }
 }

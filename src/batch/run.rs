@@ -8,7 +8,7 @@ use rayon::prelude::*;
 
 use super::job::{Job, NoCheckpoint, ProgressFn};
 use super::plan::Blocks;
-use crate::resources::{Estimate, available_memory};
+use crate::resources::Estimate;
 use crate::config::{RunSettings, Setup};
 use crate::accuracy::{AccuracyCheck, Verdict};
 use crate::error::{Error, Result};
@@ -194,7 +194,7 @@ impl<'a> Engine<'a> {
         let cells = settings.envelope_outputs.len() * windows * 2;
         Estimate::propagator(setup.grid.steps, n, m, p)
             .run(ensemble.len(), p, cells, rayon::current_num_threads())
-            .check(available_memory(), &format!("{}: a run of {} winds", setup.source.display(), ensemble.len()))?;
+            .check(setup.memory, &format!("{}: a run of {} winds", setup.source.display(), ensemble.len()))?;
         let propagator = setup.propagator(setup.method)?;
         let mut envelope_slot = vec![None; propagator.p];
         for (e, &j) in settings.envelope_outputs.iter().enumerate() {

@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use clap::Args;
 
-use super::{Status, Threads};
+use super::{MemoryArgs, Status, Threads};
 use crate::batch::job::ProgressFn;
 use crate::batch::shard::{Planned, read_plan};
 use crate::error::{Error, Result};
@@ -25,6 +25,8 @@ pub struct MergeArgs {
     /// Print the summary as JSON.
     #[arg(long)]
     json: bool,
+    #[command(flatten)]
+    memory: MemoryArgs,
 }
 
 /// Run `windload merge`: the plan's job with every block done by its shards, reported as
@@ -33,7 +35,9 @@ pub fn run(args: MergeArgs) -> Result<Status> {
     // The merge's wall time counts reading the plan and building its engine.
     let start = Instant::now();
     let dir = &args.dir;
+    let memory = args.memory.resolve()?;
     let (plan, setup) = read_plan(dir)?;
+    let setup = setup.with_memory_limit(memory);
     let planned = Planned::new(dir, plan, &setup)?;
     let out = args.out.unwrap_or_else(|| dir.join("out"));
     let pool = Threads::default().pool()?;

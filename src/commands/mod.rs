@@ -22,6 +22,7 @@ use clap::Args;
 use crate::accuracy::{AccuracyCheck, Verdict};
 use crate::config::Setup;
 use crate::error::{Error, Result};
+use crate::resources::MemoryLimit;
 
 /// `println!` that ignores a closed stdout (`windload run ... | head`) instead of panicking.
 macro_rules! outln {
@@ -97,6 +98,23 @@ impl Threads {
     }
 }
 
+/// `--max-memory`, of the commands whose memory is estimated before they start.
+#[derive(Args)]
+pub struct MemoryArgs {
+    /// Most memory the command may take, e.g. 4GiB (bytes, or K, M, G, T, KiB, MiB, GiB,
+    /// TiB: powers of 1024); refused up front when its estimate needs more than this or
+    /// the machine has free.
+    #[arg(long, value_name = "SIZE")]
+    max_memory: Option<String>,
+}
+
+impl MemoryArgs {
+    /// Checked: a size of at least one byte, or no limit.
+    pub fn resolve(&self) -> Result<MemoryLimit> {
+        MemoryLimit::resolve(self.max_memory.as_deref())
+    }
+}
+
 /// The ensemble and the pool of `run` and `plan`.
 #[derive(Args)]
 pub struct EnsembleArgs {
@@ -109,6 +127,8 @@ pub struct EnsembleArgs {
     /// Worker threads (default: all cores); the outputs do not depend on it.
     #[arg(long)]
     threads: Option<usize>,
+    #[command(flatten)]
+    memory: MemoryArgs,
 }
 
 /// [`EnsembleArgs`] resolved: the choices the config's defaults fill in.
@@ -120,15 +140,22 @@ pub struct EnsembleChoice {
     pub seed: Option<u64>,
     /// The worker pool.
     pub threads: Threads,
+    /// `--max-memory`.
+    pub memory: MemoryLimit,
 }
 
 impl EnsembleArgs {
-    /// Checked: at least one wind and one thread.
+    /// Checked: at least one wind and one thread, and a memory limit that is a size.
     pub fn resolve(self) -> Result<EnsembleChoice> {
         if self.winds == Some(0) {
             return Err(Error::Input("--winds 0: the ensemble needs at least one wind".into()));
         }
-        Ok(EnsembleChoice { winds: self.winds, seed: self.seed, threads: Threads::resolve(self.threads)? })
+        Ok(EnsembleChoice {
+            winds: self.winds,
+            seed: self.seed,
+            threads: Threads::resolve(self.threads)?,
+            memory: self.memory.resolve()?,
+        })
     }
 }
 

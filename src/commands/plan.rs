@@ -34,7 +34,7 @@ pub struct PlanArgs {
 /// Run `windload plan`.
 pub fn run(args: PlanArgs) -> Result<Status> {
     let ensemble = args.ensemble.resolve()?;
-    let setup = Setup::load(ConfigSource::File(args.config.clone()))?;
+    let setup = Setup::load(ConfigSource::File(args.config.clone()))?.with_memory_limit(ensemble.memory);
     let out = &args.out;
     if out.join("plan.json").exists() {
         return Err(Error::Input(format!("{} already holds a plan: choose another --out", out.display())));

@@ -20,6 +20,7 @@ use crate::batch::run::{Engine, RunResult};
 use crate::batch::shard::{Planned, read_plan, shard_partial};
 use crate::config::{ConfigSource, Setup};
 use crate::error::{Error, Result};
+use crate::resources::MemoryLimit;
 
 /// The arguments of `windload run`.
 #[derive(Args)]
@@ -71,6 +72,7 @@ struct ShardRun {
     plan: PathBuf,
     shard: usize,
     threads: Threads,
+    memory: MemoryLimit,
     checkpoint_s: f64,
 }
 
@@ -101,7 +103,8 @@ impl RunArgs {
                 allow_inaccurate: self.allow_inaccurate,
             }),
             (_, _, Some(plan), Some(shard)) => {
-                RunChoice::Shard(ShardRun { plan, shard, threads: ensemble.threads, checkpoint_s: self.checkpoint_s })
+                let (threads, memory) = (ensemble.threads, ensemble.memory);
+                RunChoice::Shard(ShardRun { plan, shard, threads, memory, checkpoint_s: self.checkpoint_s })
             }
             _ => unreachable!("clap requires CONFIG with --out, or --plan with --shard"),
         })
@@ -170,7 +173,7 @@ fn run_whole(run: WholeRun) -> Result<Status> {
             run.out.display()
         )));
     }
-    let setup = Setup::load(ConfigSource::File(run.config))?;
+    let setup = Setup::load(ConfigSource::File(run.config))?.with_memory_limit(run.ensemble.memory);
     let pool = run.ensemble.threads.pool()?;
     let checkpoint = run.out.join(".windload-run.part");
     let resuming = checkpoint.exists() && !run.force;
@@ -212,6 +215,7 @@ fn run_whole(run: WholeRun) -> Result<Status> {
 fn run_shard(run: ShardRun) -> Result<Status> {
     let dir = &run.plan;
     let (plan, setup) = read_plan(dir)?;
+    let setup = setup.with_memory_limit(run.memory);
     let planned = Planned::new(dir, plan, &setup)?;
     let blocks = planned.shard_blocks(run.shard)?;
     let pool = run.threads.pool()?;

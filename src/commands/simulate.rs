@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use clap::{ArgGroup, Args};
 
-use super::{Status, accepted};
+use super::{MemoryArgs, Status, accepted};
 use crate::accuracy::AccuracyCheck;
 use crate::config::{ConfigSource, Setup};
 use crate::error::{Error, Result};
@@ -36,6 +36,8 @@ pub struct SimulateArgs {
     /// (recorded in the output's provenance).
     #[arg(long)]
     allow_inaccurate: bool,
+    #[command(flatten)]
+    memory: MemoryArgs,
 }
 
 /// The wind `simulate` runs: a profile file, or a member of the config's ensemble.
@@ -89,8 +91,9 @@ fn check_out_is_not_an_input(args: &SimulateArgs) -> Result<()> {
 /// Run `windload simulate`.
 pub fn run(args: SimulateArgs) -> Result<Status> {
     check_out_is_not_an_input(&args)?;
+    let memory = args.memory.resolve()?;
     let wind = args.wind();
-    let setup = Setup::load(ConfigSource::File(args.config))?;
+    let setup = Setup::load(ConfigSource::File(args.config))?.with_memory_limit(memory);
     let coverage = match args.coverage {
         Some(c) => c,
         None => configured_coverage(&setup)?,
