@@ -4,6 +4,13 @@
 //! memory the machine has free, or in the limit the user set (`--max-memory`), is refused
 //! up front with the estimate and what to change, instead of aborting hours in on an
 //! allocation (or being killed by a batch system that enforces its own limit).
+//!
+//! The disk space a job will write (its outputs, its checkpoints or partials) is bounded
+//! alike and checked against the free space of the filesystem it writes to
+//! ([`DiskEstimate`]), so that a full disk refuses the job at its start rather than at
+//! its end.
+
+use std::path::Path;
 
 use crate::error::{Error, Result};
 
@@ -134,6 +141,74 @@ fn parse_size(size: &str) -> Result<u64> {
     Ok(bytes as u64)
 }
 
+/// A job's disk space, by part, bytes: upper bounds from the row counts and column widths
+/// of what it writes (see [`crate::batch::job::disk_estimate`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct DiskEstimate {
+    /// The output files written at the end.
+    pub outputs: u64,
+    /// The checkpoints (a run's) or partials (a plan's shards) at their largest.
+    pub checkpoints: u64,
+    /// What is on disk already and is replaced (the checkpoint a run resumes from).
+    pub replaced: u64,
+}
+
+impl DiskEstimate {
+    /// The most the job has on disk at once, less what it replaces: a save writes the new
+    /// checkpoint beside the old one before renaming it over it, and the outputs are
+    /// written while the last checkpoint is still there (it goes once they are).
+    pub fn total(&self) -> u64 {
+        self.checkpoints.saturating_add(self.checkpoints.max(self.outputs)).saturating_sub(self.replaced)
+    }
+
+    /// Refuse the job when it would write more into `dir` (made if need be) than the
+    /// filesystem there has free; where the free space cannot be asked, no check.
+    pub fn check(&self, dir: &Path, what: &str) -> Result<()> {
+        match free_disk_bytes(dir) {
+            Some(free) => self.check_within(free, dir, what),
+            None => Ok(()),
+        }
+    }
+
+    /// [`DiskEstimate::check`] with `free` bytes free.
+    fn check_within(&self, free: u64, dir: &Path, what: &str) -> Result<()> {
+        if self.total() <= free {
+            return Ok(());
+        }
+        Err(Error::Input(format!(
+            "{what} would write up to {} into {} (outputs {}, checkpoints {}) and its filesystem has {} free: \
+             nothing was run; free some space, choose a --out on a larger filesystem, or run fewer winds \
+             (--winds) or envelope quantities (run.envelope_quantities)",
+            size(self.total()),
+            dir.display(),
+            size(self.outputs),
+            size(self.checkpoints),
+            size(free)
+        )))
+    }
+}
+
+/// Bytes that an unprivileged process may still write on the filesystem of `path`, or of
+/// its nearest existing folder (for a directory not made yet); `None` where the system
+/// cannot say.
+pub fn free_disk_bytes(path: &Path) -> Option<u64> {
+    use std::os::unix::ffi::OsStrExt;
+    let existing = path.ancestors().map(|p| if p.as_os_str().is_empty() { Path::new(".") } else { p }).find(|p| p.exists())?;
+    let c_path = std::ffi::CString::new(existing.as_os_str().as_bytes()).ok()?;
+    // SAFETY: `statvfs` writes only into the struct it is given, and `c_path` is a
+    // NUL-terminated string that outlives the call.
+    let mut stat: libc::statvfs = unsafe { std::mem::zeroed() };
+    if unsafe { libc::statvfs(c_path.as_ptr(), &mut stat) } != 0 {
+        return None;
+    }
+    Some((stat.f_bavail as u64).saturating_mul(stat.f_frsize as u64))
+}
+
+/// Bytes for messages: MiB below a GiB, GiB above.
+fn size(bytes: u64) -> String {
+    if bytes < 1 << 30 { format!("{:.1} MiB", bytes as f64 / (1u64 << 20) as f64) } else { gib(bytes) }
+}
+
 /// Bytes as GiB, for messages.
 fn gib(bytes: u64) -> String {
     format!("{:.2} GiB", bytes as f64 / (1u64 << 30) as f64)
@@ -189,6 +264,33 @@ mod tests {
         assert!(job.check_within(24 << 30, MemoryLimit::resolve(Some("4G")).unwrap(), "run").is_ok());
         let above_free = job.check_within(1 << 20, MemoryLimit::resolve(Some("1T")).unwrap(), "run").unwrap_err();
         assert!(above_free.to_string().contains("and 0.00 GiB is free: nothing"), "{above_free}");
+    }
+
+    /// The disk estimate counts the checkpoint twice (old and new during a save) or beside
+    /// the outputs, less the checkpoint resumed from; the refusal names every part.
+    #[test]
+    fn a_job_that_would_fill_the_disk_is_refused_with_the_estimate_and_the_free_space() {
+        let job = DiskEstimate { outputs: 300 << 20, checkpoints: 100 << 20, replaced: 0 };
+        assert_eq!(job.total(), 400 << 20);
+        assert_eq!(DiskEstimate { outputs: 0, checkpoints: 100 << 20, replaced: 0 }.total(), 200 << 20);
+        assert_eq!(DiskEstimate { replaced: 100 << 20, ..job }.total(), 300 << 20);
+        assert!(job.check_within(400 << 20, Path::new("out"), "run").is_ok());
+        let message = job.check_within(399 << 20, Path::new("out"), "run v.toml").unwrap_err().to_string();
+        for fragment in ["run v.toml would write up to 400.0 MiB into out", "outputs 300.0 MiB", "checkpoints 100.0 MiB"] {
+            assert!(message.contains(fragment), "{fragment}: {message}");
+        }
+        assert!(message.contains("has 399.0 MiB free: nothing was run"), "{message}");
+    }
+
+    /// The free space of a directory not made yet is its parent's, and it is some.
+    #[test]
+    fn free_disk_space_is_asked_of_the_nearest_existing_folder() {
+        let dir = std::env::temp_dir();
+        let free = free_disk_bytes(&dir).expect("the temporary folder's filesystem answers");
+        assert!(free > 0);
+        let below = free_disk_bytes(&dir.join("not/made/yet")).unwrap();
+        assert!(below.abs_diff(free) < 1 << 30, "{below} vs {free}");
+        assert!(free_disk_bytes(Path::new("relative-not-made")).is_some());
     }
 
     #[test]

@@ -26,6 +26,7 @@ use crate::accuracy::AccuracyCheck;
 use crate::error::Result;
 use crate::reduce::envelope::CellLayout;
 use crate::reduce::{DesignLoad, design_loads};
+use crate::resources::DiskEstimate;
 use crate::schema::{DESIGN_LOADS_FILE, ENVELOPES_FILE, PEAKS_FILE};
 
 /// Who is told how far a job is. Asked from the worker threads, hence `Sync`.
@@ -198,6 +199,17 @@ impl Ran<'_> {
         result.pilot_s = self.pilot_s;
         result.run_s = self.started.elapsed().as_secs_f64();
         result
+    }
+}
+
+/// The disk space of a job of the engine's `blocks`: its checkpoint or partial, saved to
+/// `checkpoint` (`None`: never saved; a checkpoint already there is replaced), and, with
+/// `outputs`, the three output files written at its end.
+pub fn disk_estimate(engine: &Engine, blocks: &[u64], checkpoint: Option<&Path>, outputs: bool) -> DiskEstimate {
+    DiskEstimate {
+        outputs: if outputs { outputs::bytes_bound(engine) } else { 0 },
+        checkpoints: checkpoint.map_or(0, |_| partial::bytes_bound(engine, blocks.iter().copied())),
+        replaced: checkpoint.and_then(|c| std::fs::metadata(c).ok()).map_or(0, |m| m.len()),
     }
 }
 

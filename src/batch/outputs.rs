@@ -29,6 +29,41 @@ pub fn provenance(engine: &Engine, command: &str, accuracy: &AccuracyCheck) -> P
     prov
 }
 
+/// Bytes of a Parquet file besides its rows, at most: the footer and schema, and the
+/// provenance, which holds the config's text.
+fn file_overhead_bytes(engine: &Engine) -> u64 {
+    (64 << 10) + engine.setup.text.len() as u64
+}
+
+/// An upper bound of the bytes of the three output files, from their row counts and the
+/// widths of their columns written plain (8 bytes a number, a 4-byte length and the bytes
+/// of a text, a byte of nulls a nullable column); Parquet's dictionaries and Snappy only
+/// shrink them. A failed wind's reason is not known before the run and counted empty.
+pub fn bytes_bound(engine: &Engine) -> u64 {
+    let outputs = &engine.setup.model.outputs;
+    let text = |s: &str| 4 + s.len() as u64;
+    let widest = |of: &dyn Fn(&crate::vehicle::OutputSpec) -> u64| outputs.iter().map(of).max().unwrap_or(0);
+    // quantity, station_m, unit, extreme.
+    let keys = widest(&|o| text(&o.quantity)) + 9 + widest(&|o| text(&o.unit)) + text("max");
+    let ensemble = &engine.ensemble;
+    let source = (0..ensemble.source_count()).map(|s| text(ensemble.source_label(s))).max().unwrap_or(4);
+    // wind_index, source, status, failure, quantity, station_m, unit, max, max_time_s, min, min_time_s.
+    let peak_row = 8 + source + text(STATUS_FAILED) + 5 + keys - text("max") + 4 * 9;
+    let qs = engine.settings.percentiles.len() as u64;
+    // The keys, n_winds, and per percentile its value, bound and bound_min_n.
+    let design_row = keys + 8 + qs * 25;
+    // The keys, window_start_s, window_end_s, n_winds, min, max, mean, std, the
+    // percentiles, rank_error.
+    let envelope_row = keys + 8 * (8 + qs);
+    let p = outputs.len() as u64;
+    peak_row
+        .saturating_mul(engine.blocks.winds)
+        .saturating_mul(p)
+        .saturating_add(design_row * 2 * p)
+        .saturating_add(envelope_row.saturating_mul(engine.cells() as u64))
+        .saturating_add(3 * file_overhead_bytes(engine))
+}
+
 /// `peaks.parquet`: one row per wind and output.
 pub fn write_peaks(path: &Path, engine: &Engine, result: &RunResult, prov: &Provenance) -> Result<()> {
     write_parquet_batches(path, result.outcomes.iter().map(|outcome| peak_columns(engine, outcome)), prov)

@@ -249,6 +249,37 @@ impl SparseCounts {
     }
 }
 
+/// Counters of one envelope cell that hold counts, at most (the layout is known only after
+/// the pilot): about the memory estimate's share of a cell
+/// ([`crate::resources::Estimate::run`]).
+const COUNTERS_PER_CELL: u64 = 4096;
+
+/// An upper bound of the bytes of a partial of the engine's `blocks`, as [`write`] writes it: per cell at most one sparse entry (3 bytes) per counter and per
+/// wind and its tail; per block its moment sums and ranges; per wind its source and peaks.
+/// An exact run (no more winds than the pilot) keeps every cell's values instead of counts.
+/// A failed wind's reason is not known before the run and counted empty. Measured: the
+/// default vehicle's 10,000 winds write 59 MB, bounded by 147 MB.
+pub fn bytes_bound(engine: &Engine, blocks: impl IntoIterator<Item = u64>) -> u64 {
+    let (blocks, winds) = blocks.into_iter().fold((0, 0), |(n, w), b| {
+        let range = engine.blocks.range(b);
+        (n + 1, w + range.end - range.start)
+    });
+    let cells = engine.cells() as u64;
+    let envelope = if engine.blocks.winds <= engine.pilot_winds {
+        winds.saturating_mul(8) + 8
+    } else {
+        (3 * winds.min(COUNTERS_PER_CELL) + 8 * winds.min(crate::reduce::envelope::TAIL_MAX)) + 8
+    };
+    let header = 4096 + 24 * blocks;
+    let per_block = 48 + 32 * cells;
+    let per_wind = 4 + 32 * engine.propagator.p as u64 + 8;
+    (SECTIONS as u64 * 16 + header)
+        .saturating_add(envelope.saturating_mul(cells))
+        .saturating_add(per_block.saturating_mul(blocks))
+        .saturating_add(per_wind.saturating_mul(winds))
+        .saturating_add(MAGIC.len() as u64 + 16)
+}
+
 /// Write `state` atomically (temporary name, then rename).
 pub fn write(path: &Path, identity: &Identity, state: &RunState) -> Result<()> {
     let header = Header {

@@ -14,14 +14,17 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use super::job::{Checkpoint, Job, Layout};
+use super::outputs;
 use super::partial::{self, Identity};
 use super::run::{Engine, RunState};
 use super::spec::RunSpec;
 use crate::accuracy::AccuracyCheck;
 use crate::config::{ConfigSource, Setup};
 use crate::error::{Error, Result};
+use crate::io::outdir::{Writers, remove_temporaries};
 use crate::io::write_atomic;
 use crate::reduce::envelope::CellLayout;
+use crate::resources::DiskEstimate;
 
 /// A plan: `plan.json`.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -112,7 +115,16 @@ pub fn make_plan(
         shards: split(blocks, shards),
         accuracy,
     };
+    // The shards' partials and the merged outputs will go into `dir`.
+    let disk = DiskEstimate {
+        outputs: outputs::bytes_bound(engine),
+        checkpoints: plan.shards.iter().map(|blocks| partial::bytes_bound(engine, blocks.clone())).sum(),
+        replaced: 0,
+    };
+    disk.check(dir, &format!("a plan of {} winds in {shards} shards", engine.blocks.winds))?;
     std::fs::create_dir_all(dir.join("partials")).map_err(|e| Error::writing(dir, e))?;
+    // A plan killed while writing left its temporary files; a live one's stay.
+    remove_temporaries(dir, Writers::Dead);
     let layout = engine.layout(threads);
     partial::write_layout(&dir.join(LAYOUT), layout.as_deref())?;
     write_json(&dir.join(PLAN), &plan)?;

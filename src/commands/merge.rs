@@ -7,9 +7,10 @@ use std::time::Instant;
 use clap::Args;
 
 use super::{MemoryArgs, Status, Threads};
-use crate::batch::job::ProgressFn;
+use crate::batch::job::{self, ProgressFn};
 use crate::batch::shard::{Planned, read_plan};
 use crate::error::{Error, Result};
+use crate::io::outdir::{CHECKPOINT, LOCK, Lock, Writers, holds_results, remove_temporaries};
 
 /// The arguments of `windload merge`.
 #[derive(Args)]
@@ -41,15 +42,38 @@ pub fn run(args: MergeArgs) -> Result<Status> {
     let planned = Planned::new(dir, plan, &setup)?;
     let out = args.out.unwrap_or_else(|| dir.join("out"));
     let pool = Threads::default().pool()?;
-    if out.exists() && !args.force {
+    if out.exists() && !out.is_dir() {
+        return Err(Error::Input(format!(
+            "--out {} is a file, not a directory: choose a directory for the three output files",
+            out.display()
+        )));
+    }
+    // A lock file left in `out` is a merge that did not finish (killed, or its writing
+    // failed): the same command writes there again. A run's checkpoint is another run's.
+    let replaces = |unfinished: bool| -> Result<bool> {
+        Ok(out.join(CHECKPOINT).exists() || !unfinished && holds_results(&out)?)
+    };
+    if out.exists() && !args.force && replaces(out.join(LOCK).exists())? {
         return Err(Error::Input(format!(
             "output directory {} exists: pass --force to replace its files",
             out.display()
         )));
     }
+    job::disk_estimate(&planned.engine, &[], None, true)
+        .check(&out, &format!("the merge of {}", dir.display()))?;
     let every_block = (0..planned.engine.blocks.count()).collect();
     let shards = planned.finished_shards(dir);
     let ran = planned.job(every_block, start).run(&pool, &shards, &ProgressFn(&|_| {}))?;
-    std::fs::create_dir_all(&out).map_err(|e| Error::writing(&out, e))?;
-    super::run::report(&planned.engine, &planned.plan.accuracy, &ran.finish(), &out, args.json, &pool)
+    let lock = Lock::take(&out)?;
+    if !args.force && replaces(lock.unfinished)? {
+        return Err(Error::Input(format!(
+            "output directory {}: another run or merge wrote there meanwhile; pass --force to replace its files",
+            out.display()
+        )));
+    }
+    remove_temporaries(&out, Writers::Any);
+    // The shards' partials stay: a merge whose writing fails is run again as it was.
+    let status = super::run::report(&planned.engine, &planned.plan.accuracy, &ran.finish(), &out, args.json, &pool)?;
+    lock.release(&out);
+    Ok(status)
 }

@@ -20,6 +20,7 @@ use crate::batch::run::{Engine, RunResult};
 use crate::batch::shard::{Planned, read_plan, shard_partial};
 use crate::config::{ConfigSource, Setup};
 use crate::error::{Error, Result};
+use crate::io::outdir::{CHECKPOINT, LOCK, Lock, Writers, holds_results, remove_temporaries};
 use crate::resources::MemoryLimit;
 
 /// The arguments of `windload run`.
@@ -119,52 +120,6 @@ pub fn run(args: RunArgs) -> Result<Status> {
     }
 }
 
-/// The lock file of an output directory: held (advisory `flock`) by the run writing there.
-const LOCK: &str = ".windload-run.lock";
-
-/// Whether `dir` holds nothing a run left but its lock and temporary files (a run killed
-/// before its first checkpoint, or a directory made for the run): such a directory is
-/// started afresh. With `clean` (only under the lock, when no live run can own them) the
-/// temporary files of dead runs are removed.
-fn holds_no_results(dir: &Path, clean: bool) -> Result<bool> {
-    let entries = std::fs::read_dir(dir).map_err(|e| Error::writing(dir, e))?;
-    let mut stale = Vec::new();
-    for entry in entries {
-        let entry = entry.map_err(|e| Error::writing(dir, e))?;
-        let name = entry.file_name().to_string_lossy().to_string();
-        match name.as_str() {
-            LOCK => {}
-            n if n.starts_with('.') && n.contains(".tmp-") => stale.push(entry.path()),
-            _ => return Ok(false),
-        }
-    }
-    for path in stale.into_iter().filter(|_| clean) {
-        let _ = std::fs::remove_file(path);
-    }
-    Ok(true)
-}
-
-/// Take the lock of `out` (created if need be), or say which run holds it.
-fn lock(out: &Path) -> Result<std::fs::File> {
-    std::fs::create_dir_all(out).map_err(|e| Error::writing(out, e))?;
-    let path = out.join(LOCK);
-    let file = std::fs::OpenOptions::new()
-        .create(true)
-        .truncate(false)
-        .write(true)
-        .open(&path)
-        .map_err(|e| Error::writing(&path, e))?;
-    match file.try_lock() {
-        Ok(()) => Ok(file),
-        Err(std::fs::TryLockError::WouldBlock) => Err(Error::Input(format!(
-            "output directory {}: another windload run is writing there (it holds {LOCK}); wait for it to \
-             finish or choose another --out",
-            out.display()
-        ))),
-        Err(std::fs::TryLockError::Error(e)) => Err(Error::writing(&path, e)),
-    }
-}
-
 /// The whole ensemble into `out`, going on from the checkpoint there unless `--force`.
 fn run_whole(run: WholeRun) -> Result<Status> {
     if run.out.exists() && !run.out.is_dir() {
@@ -175,39 +130,47 @@ fn run_whole(run: WholeRun) -> Result<Status> {
     }
     let setup = Setup::load(ConfigSource::File(run.config))?.with_memory_limit(run.ensemble.memory);
     let pool = run.ensemble.threads.pool()?;
-    let checkpoint = run.out.join(".windload-run.part");
+    let checkpoint = run.out.join(CHECKPOINT);
     let resuming = checkpoint.exists() && !run.force;
-    if run.out.exists() && !run.force && !resuming && !holds_no_results(&run.out, false)? {
+    // A lock file left in `out` is a run or merge that did not finish: written again.
+    let finished = |out: &Path| -> Result<bool> { Ok(!out.join(LOCK).exists() && holds_results(out)?) };
+    if run.out.exists() && !run.force && !resuming && finished(&run.out)? {
         return Err(Error::Input(format!(
             "output directory {} exists: choose another --out or pass --force to replace its files",
             run.out.display()
         )));
     }
     let engine = Engine::new(&setup, run.ensemble.winds, run.ensemble.seed)?;
+    let blocks: Vec<u64> = (0..engine.blocks.count()).collect();
+    job::disk_estimate(&engine, &blocks, Some(&checkpoint), true)
+        .check(&run.out, &format!("{}: a run of {} winds", setup.source.display(), engine.blocks.winds))?;
     let accuracy = match accepted(&setup, engine.check_accuracy(&pool, run.allow_inaccurate)?) {
         Ok(accuracy) => accuracy,
         Err(refused) => return Ok(refused),
     };
-    let _lock = lock(&run.out)?;
+    let lock = Lock::take(&run.out)?;
     // Looked at again under the lock: a run that finished into `out` meanwhile is not replaced.
-    if !run.force && (resuming != checkpoint.exists() || !resuming && !holds_no_results(&run.out, true)?) {
+    let meanwhile = resuming != checkpoint.exists() || !resuming && !lock.unfinished && holds_results(&run.out)?;
+    if !run.force && meanwhile {
         return Err(Error::Input(format!(
             "output directory {}: another run wrote there meanwhile; choose another --out or pass --force",
             run.out.display()
         )));
     }
+    remove_temporaries(&run.out, Writers::Any);
     let saved = PartialFile::new(checkpoint, resuming, run.checkpoint_s);
     let progress = Progress::new(engine.blocks.winds, saved.path());
     let result = Job::whole(&engine).run(&pool, &saved, &progress)?.finish();
     // The checkpoint goes once the outputs are written; if writing failed (a full disk) it
-    // stays, so that the same command, once there is room, writes them without running again.
+    // stays, and the lock file with it, so that the same command, once there is room, goes
+    // on from the last checkpoint.
     let status = report(&engine, &accuracy, &result, &run.out, run.json, &pool)?;
     if saved.path().exists() {
         std::fs::remove_file(saved.path()).map_err(|e| Error::writing(saved.path(), e))?;
     }
     // Done: the directory holds the outputs alone (a run that took the lock meanwhile finds
     // them and stops, see above).
-    let _ = std::fs::remove_file(run.out.join(LOCK));
+    lock.release(&run.out);
     Ok(status)
 }
 
@@ -220,8 +183,11 @@ fn run_shard(run: ShardRun) -> Result<Status> {
     let blocks = planned.shard_blocks(run.shard)?;
     let pool = run.threads.pool()?;
     let (first, end) = (blocks[0], blocks[blocks.len() - 1] + 1);
+    let partial = shard_partial(dir, run.shard);
+    job::disk_estimate(&planned.engine, &blocks, Some(&partial), false)
+        .check(dir, &format!("shard {} of {}", run.shard, dir.display()))?;
     std::fs::create_dir_all(dir.join("partials")).map_err(|e| Error::writing(dir, e))?;
-    let saved = PartialFile::new(shard_partial(dir, run.shard), true, run.checkpoint_s);
+    let saved = PartialFile::new(partial, true, run.checkpoint_s);
     let progress = Progress::new(planned.engine.blocks.winds, saved.path());
     let ran = planned.job(blocks, Instant::now()).run(&pool, &saved, &progress)?;
     saved.save(&ran.identity, &ran.state)?;

@@ -32,6 +32,7 @@ use std::io::Write as _;
 use std::path::{Component, Path, PathBuf};
 
 use crate::error::{Error, Result};
+use crate::io::outdir::{Writers, remove_temporaries};
 use crate::table::read::Table;
 
 use super::profile::Profile;
@@ -215,6 +216,8 @@ impl WindDb {
         if let Some(parent) = path.parent() {
             std::fs::create_dir_all(parent).map_err(|e| Error::writing(parent, e))?;
         }
+        // An import killed while writing left its temporary files; a live one's stay.
+        remove_temporaries(&self.dir, Writers::Dead);
         profile.write_csv(&path)?;
         let mut row = csv::WriterBuilder::new().has_headers(false).from_writer(Vec::new());
         let fields = [&entry.id, &entry.file.display().to_string(), &entry.source, &entry.site, &entry.date, &entry.notes];

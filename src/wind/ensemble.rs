@@ -392,6 +392,10 @@ impl Ensemble {
         &self.grid
     }
 
+    /// Number of sources.
+    pub fn source_count(&self) -> usize {
+        self.sources.len()
+    }
 
     /// Label of source `s` (e.g. `winds.sources[1] stochastic`).
     pub fn source_label(&self, s: usize) -> &str {

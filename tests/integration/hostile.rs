@@ -354,6 +354,42 @@ const CATALOGUE: &[Hostile] = &[
         message: &["the propagator needs about", "analysis.output_step_s"],
     },
     Hostile {
+        name: "a run onto a filesystem without room is refused up front with the estimate and the free space",
+        edits: &[],
+        files: &[],
+        args: &["run", "{dir}/v.toml", "--winds", "300", "--out", "/proc/windload-no-room"],
+        exit: 2,
+        not_written: &[],
+        message: &["a run of 300 winds would write up to", "into /proc/windload-no-room", "outputs", "checkpoints", "has 0.0 MiB free: nothing was run"],
+    },
+    Hostile {
+        name: "a plan onto a filesystem without room is refused before it writes",
+        edits: &[],
+        files: &[],
+        args: &["plan", "{dir}/v.toml", "--shards", "2", "--winds", "3000", "--out", "/proc/windload-no-room"],
+        exit: 2,
+        not_written: &[],
+        message: &["a plan of 3000 winds in 2 shards would write up to", "has 0.0 MiB free"],
+    },
+    Hostile {
+        name: "a plan removes a dead plan's temporary file from its directory",
+        edits: &[],
+        files: &[("plan/.plan.json.tmp-4194305", "half a plan")],
+        args: &["plan", "{dir}/v.toml", "--shards", "2", "--winds", "3000", "--out", "{dir}/plan"],
+        exit: 0,
+        not_written: &["plan/.plan.json.tmp-4194305"],
+        message: &[],
+    },
+    Hostile {
+        name: "winds import removes a dead import's temporary file from the wind_db",
+        edits: &[],
+        files: &[("sounding.txt", SOUNDING), ("db/.index.csv.tmp-4194305", "half an index")],
+        args: import_as!("after_a_crash"),
+        exit: 0,
+        not_written: &["db/.index.csv.tmp-4194305"],
+        message: &[],
+    },
+    Hostile {
         name: "a bad analysis window names the config file",
         edits: &[("v.toml", "output_step_s = 0.01", "output_step_s = -1")],
         files: &[],
@@ -439,6 +475,22 @@ fn the_catalogue_names_each_case_once() {
     names.sort_unstable();
     names.dedup();
     assert_eq!(names.len(), CATALOGUE.len());
+}
+
+/// A temporary file of a live process (this test's) in a wind_db is not another import's
+/// to remove: it stays.
+#[test]
+fn winds_import_keeps_a_live_processs_temporary_file() {
+    let case = Hostile { name: "live", edits: &[], files: &[("sounding.txt", SOUNDING)], args: &[], exit: 0, not_written: &[], message: &[] };
+    let dir = prepare(&case);
+    let live = dir.path().join(format!("db/.index.csv.tmp-{}", std::process::id()));
+    std::fs::create_dir(dir.path().join("db")).unwrap();
+    std::fs::write(&live, "being written").unwrap();
+    let at = |p: &str| dir.path().join(p).to_str().unwrap().to_string();
+    let (sounding, db) = (at("sounding.txt"), at("db"));
+    let imported = windload(&["winds", "import", &sounding, "--db", &db, "--id", "live_neighbour"]);
+    assert!(imported.status.success(), "{}", String::from_utf8_lossy(&imported.stderr));
+    assert!(live.exists(), "a live process's temporary file was removed");
 }
 
 /// A second run into the directory a run is writing is refused while the first holds it.

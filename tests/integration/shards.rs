@@ -168,3 +168,65 @@ fn an_edited_plan_whose_shards_run_past_the_ensemble_is_refused() {
         assert_eq!(before, after, "{args:?} wrote into the plan directory");
     }
 }
+
+/// A merge whose writing fails (here a directory stands where `design_loads.parquet` must
+/// go) keeps every shard's partial and its lock file; once the cause is gone, the plain
+/// merge command finishes it without `--force`, and a dead writer's temporary file goes.
+#[test]
+fn a_merge_whose_writing_failed_is_finished_by_the_same_command() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = config(dir.path());
+    let single = dir.path().join("single");
+    ok(&["run", s(&config), "--out", s(&single), "--winds", WINDS]);
+    let plan = dir.path().join("plan");
+    ok(&["plan", s(&config), "--shards", "2", "--out", s(&plan), "--winds", WINDS]);
+    for k in ["0", "1"] {
+        ok(&["run", "--plan", s(&plan), "--shard", k]);
+    }
+    let out = plan.join("out");
+    let blocker = out.join("design_loads.parquet");
+    std::fs::create_dir_all(blocker.join("in-the-way")).unwrap();
+    let failed = windload(&["merge", s(&plan), "--force"]);
+    let stderr = String::from_utf8_lossy(&failed.stderr);
+    assert_eq!(failed.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("cannot write") && stderr.contains("design_loads.parquet"), "{stderr}");
+    for k in [0, 1] {
+        assert!(plan.join(format!("partials/shard-{k}.part")).exists(), "shard {k}'s partial was removed");
+    }
+    assert!(out.join(".windload-run.lock").exists(), "the failed merge's lock file marks it unfinished");
+    std::fs::remove_dir_all(&blocker).unwrap();
+    let stale = out.join(".envelopes.parquet.tmp-4194305");
+    std::fs::write(&stale, "a dead merge's").unwrap();
+    ok(&["merge", s(&plan)]);
+    assert_same_outputs(&out, &single);
+    assert!(!stale.exists() && !out.join(".windload-run.lock").exists());
+    // Finished, the directory is a result again: only --force replaces it.
+    let again = windload(&["merge", s(&plan)]);
+    assert_eq!(again.status.code(), Some(2), "{}", String::from_utf8_lossy(&again.stderr));
+}
+
+/// A run whose writing fails keeps its checkpoint and lock file; once the cause is gone,
+/// the run command (without `--force`) goes on from the checkpoint to the same outputs.
+#[test]
+fn a_run_whose_writing_failed_resumes_from_its_checkpoint() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = config(dir.path());
+    let whole = dir.path().join("whole");
+    ok(&["run", s(&config), "--out", s(&whole), "--winds", WINDS]);
+    let out = dir.path().join("failed");
+    let blocker = out.join("peaks.parquet");
+    std::fs::create_dir_all(blocker.join("in-the-way")).unwrap();
+    let args = ["run", s(&config), "--out", s(&out), "--winds", WINDS, "--checkpoint-s", "0"];
+    let failed = windload(&[&args[..], &["--force"]].concat());
+    let stderr = String::from_utf8_lossy(&failed.stderr);
+    assert_eq!(failed.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("cannot write") && stderr.contains("peaks.parquet"), "{stderr}");
+    assert!(out.join(".windload-run.part").exists(), "the checkpoint was removed");
+    std::fs::remove_dir_all(&blocker).unwrap();
+    let resumed = windload(&args);
+    let stderr = String::from_utf8_lossy(&resumed.stderr);
+    assert!(resumed.status.success(), "{stderr}");
+    assert!(stderr.contains("resuming from"), "{stderr}");
+    assert!(!out.join(".windload-run.part").exists() && !out.join(".windload-run.lock").exists());
+    assert_same_outputs(&out, &whole);
+}
