@@ -290,7 +290,7 @@ impl ConfigSource {
 
     fn read_config(&self) -> Result<String> {
         match self {
-            ConfigSource::File(p) => std::fs::read_to_string(p)
+            ConfigSource::File(p) => crate::io::read_input_text(p)
                 .map_err(|e| Error::reading(format_args!("cannot read config {}", p.display()), e)),
         }
     }

@@ -109,7 +109,9 @@ pub fn write_layout(path: &Path, layout: Option<&CellLayout>) -> Result<()> {
 /// Read a layout written by [`write_layout`], with its [`layout_hash`] (taken from the
 /// file's bytes, which are the layout's: no need to lay it out again to hash it).
 pub fn read_layout(path: &Path) -> Result<(Option<CellLayout>, String)> {
-    let bytes = std::fs::read(path).map_err(|e| Error::reading(format_args!("cannot read {}", path.display()), e))?;
+    let bytes = crate::io::check_regular_file(path)
+        .and_then(|()| std::fs::read(path))
+        .map_err(|e| Error::reading(format_args!("cannot read {}", path.display()), e))?;
     if bytes.is_empty() {
         return Ok((None, hash_of_layout_bytes(None)));
     }
@@ -467,7 +469,7 @@ pub fn read_deferred(
     use std::io::Read;
     let cannot = |e: std::io::Error| Error::reading(format_args!("cannot read partial {}", path.display()), e);
     buffer.clear();
-    std::fs::File::open(path).and_then(|mut f| f.read_to_end(buffer)).map_err(cannot)?;
+    crate::io::open_input(path).and_then(|mut f| f.read_to_end(buffer)).map_err(cannot)?;
     let bytes = &buffer[..];
     let mut r = Reader { path, kind: "partial", bytes, at: 0 };
     r.bytes = r.checked(MAGIC)?;

@@ -195,7 +195,7 @@ pub struct Planned<'a> {
 /// Read `plan.json` and load its config (which must not have changed).
 pub fn read_plan(dir: &Path) -> Result<(Plan, Setup)> {
     let path = dir.join(PLAN);
-    let text = std::fs::read_to_string(&path)
+    let text = crate::io::read_input_text(&path)
         .map_err(|e| Error::reading(format_args!("cannot read plan {}", path.display()), e))?;
     let plan: Plan = serde_json::from_str(&text)
         .map_err(|e| Error::reading(format_args!("{}: not a windload plan", path.display()), e))?;

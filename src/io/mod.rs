@@ -10,6 +10,42 @@ pub use parquet::{Column, Provenance, write_parquet, write_parquet_batches};
 
 use crate::error::{Error, Result};
 
+/// Refuse to read `path` unless it is a regular file: a directory, a device (`/dev/zero`
+/// would be read for ever), a FIFO (which blocks until someone writes to it), a socket or a
+/// file of the kernel's `/proc` or `/sys` is never a config, table, profile or sounding.
+/// Checked on the path, before it is opened (opening a FIFO already blocks); the error
+/// says what the path is, for the caller to name the key and path around it.
+pub fn check_regular_file(path: &Path) -> std::io::Result<()> {
+    use std::os::unix::fs::FileTypeExt;
+    let kind = std::fs::metadata(path)?.file_type();
+    let what = if kind.is_dir() {
+        "a directory"
+    } else if kind.is_char_device() || kind.is_block_device() {
+        "a device"
+    } else if kind.is_fifo() {
+        "a FIFO (named pipe)"
+    } else if kind.is_socket() {
+        "a socket"
+    } else if std::fs::canonicalize(path).is_ok_and(|p| p.starts_with("/proc") || p.starts_with("/sys")) {
+        "a file of the kernel's /proc or /sys"
+    } else {
+        return Ok(());
+    };
+    Err(std::io::Error::new(std::io::ErrorKind::InvalidInput, format!("it is {what}, not a regular file: name a file")))
+}
+
+/// [`std::fs::read_to_string`] of an input, once [`check_regular_file`] passed.
+pub fn read_input_text(path: &Path) -> std::io::Result<String> {
+    check_regular_file(path)?;
+    std::fs::read_to_string(path)
+}
+
+/// [`std::fs::File::open`] of an input, once [`check_regular_file`] passed.
+pub fn open_input(path: &Path) -> std::io::Result<std::fs::File> {
+    check_regular_file(path)?;
+    std::fs::File::open(path)
+}
+
 /// This process's temporary name beside `path`: a file is written there, then renamed
 /// over `path`, so a crash never leaves a truncated file under the real name.
 pub fn temporary_path(path: &Path) -> PathBuf {

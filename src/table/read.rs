@@ -90,9 +90,9 @@ impl Table {
     /// `cannot_read` words the message when the file cannot be opened.
     pub fn read(path: &Path, cannot_read: impl FnOnce(std::io::Error) -> Error) -> Result<Table> {
         if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("parquet")) {
-            Table::read_parquet(path, File::open(path).map_err(cannot_read)?)
+            Table::read_parquet(path, crate::io::open_input(path).map_err(cannot_read)?)
         } else {
-            Table::parse_csv(path, &std::fs::read_to_string(path).map_err(cannot_read)?)
+            Table::parse_csv(path, &crate::io::read_input_text(path).map_err(cannot_read)?)
         }
     }
 
@@ -141,7 +141,7 @@ impl Table {
                         "{} fields where the header has {} ({}): every row needs one value per column",
                         record.len(),
                         headers.len(),
-                        headers.join(",")
+                        header_text(&headers)
                     ),
                 ));
             }
@@ -232,24 +232,32 @@ impl Table {
             Error::in_file(
                 &self.path,
                 None,
-                format!("missing column `{name}` (the header has: {})", self.headers.join(", ")),
+                format!("missing column `{name}` ({})", header_text(&self.headers)),
             )
         })
     }
 
     /// Refuse columns outside `allowed` (a typo in a header must not be ignored).
     pub fn require_columns(&self, required: &[&str], optional: &[&str]) -> Result<()> {
-        for name in required {
-            self.column_index(name)?;
+        let known = || [required, optional].concat().join(", ");
+        if let Some(name) = required.iter().find(|name| !self.has_column(name)) {
+            return Err(Error::in_file(
+                &self.path,
+                None,
+                format!(
+                    "missing column `{name}`: the table needs {} ({})",
+                    required.join(", "),
+                    header_text(&self.headers)
+                ),
+            ));
         }
         for h in &self.headers {
             if !required.contains(&h.as_str()) && !optional.contains(&h.as_str()) {
-                let mut known: Vec<&str> = required.to_vec();
-                known.extend_from_slice(optional);
+                let what = if is_column_name(h) { format!("unknown column `{h}`") } else { "an unknown column".into() };
                 return Err(Error::in_file(
                     &self.path,
                     None,
-                    format!("unknown column `{h}`: the columns this table takes are {}", known.join(", ")),
+                    format!("{what}: the columns this table takes are {}", known()),
                 ));
             }
         }
@@ -425,15 +433,34 @@ pub fn check_increasing(path: &Path, column: &str, values: &[f64], at: impl Fn(u
     Ok(())
 }
 
+/// Whether `name` reads as a column name: short, and of letters, digits and the few marks
+/// names and units use. The first line of a file that is no table (`/etc/passwd`, a
+/// binary) does not, and messages then do not quote it.
+fn is_column_name(name: &str) -> bool {
+    name.len() <= 64 && name.chars().all(|c| c.is_ascii_alphanumeric() || " _-.()[]/%".contains(c))
+}
+
+/// The header for a message: `the header has: a, b, c` when it looks like a CSV header (a
+/// few [`is_column_name`] names), else that the first line is not one, so that a message
+/// never echoes a file's content.
+pub fn header_text(headers: &[String]) -> String {
+    if headers.len() <= 64 && headers.iter().all(|h| is_column_name(h)) {
+        format!("the header has: {}", headers.join(", "))
+    } else {
+        "the first line is not a CSV header".into()
+    }
+}
+
 /// A column named twice would be read from one of its copies and the other silently
 /// ignored: refused, naming both positions.
 fn check_unique(path: &Path, headers: &[String]) -> Result<()> {
     for (j, name) in headers.iter().enumerate() {
         if let Some(i) = headers[..j].iter().position(|h| h == name) {
+            let what = if is_column_name(name) { format!("column `{name}`") } else { "a column".into() };
             return Err(Error::in_file(
                 path,
                 None,
-                format!("the header names column `{name}` twice (columns {} and {}); keep one", i + 1, j + 1),
+                format!("the header names {what} twice (columns {} and {}); keep one", i + 1, j + 1),
             ));
         }
     }

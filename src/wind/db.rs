@@ -101,7 +101,7 @@ impl WindDb {
     /// Open a database: read and check its index.
     pub fn open(dir: &Path) -> Result<WindDb> {
         let index = dir.join(INDEX_FILE);
-        let text = std::fs::read_to_string(&index).map_err(|e| {
+        let text = crate::io::read_input_text(&index).map_err(|e| {
             Error::reading(format_args!("{} is not a wind_db directory: cannot read {}", dir.display(), index.display()), e)
         })?;
         let table = Table::parse_csv(&index, &text)?;
@@ -231,8 +231,8 @@ impl WindDb {
             let table = Table::parse_csv(&index, &old)?;
             if table.headers != [&REQUIRED[..], &OPTIONAL[..]].concat() {
                 return Err(bad(format!(
-                    "its index has columns {}; adding needs the full header {},{}",
-                    table.headers.join(","),
+                    "its index has other columns ({}); adding needs the full header {},{}",
+                    crate::table::read::header_text(&table.headers),
                     REQUIRED.join(","),
                     OPTIONAL.join(",")
                 )));

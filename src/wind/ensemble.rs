@@ -320,8 +320,8 @@ impl Ensemble {
                     if c.paths.is_empty() {
                         return Err(Error::Input(format!("{key}.paths is empty: list at least one profile file")));
                     }
-                    let profiles =
-                        c.paths.iter().map(|p| Profile::read_csv(&base_dir.join(p))).collect::<Result<Vec<_>>>()?;
+                    let read = |p| Profile::read_csv(&base_dir.join(p)).map_err(|e| Error::Input(format!("{key}.paths: {e}")));
+                    let profiles = c.paths.iter().map(read).collect::<Result<Vec<_>>>()?;
                     let n = profiles.len() as u64;
                     (Source::File(profiles), Size::Count(n))
                 }

@@ -58,9 +58,9 @@ impl Layout {
                     path,
                     None,
                     format!(
-                        "header `{}` is not a wind profile layout; use one of `altitude_m,u_mps,v_mps`, \
+                        "the header is not a wind profile layout ({}); use one of `altitude_m,u_mps,v_mps`, \
                          `altitude_m,speed_mps,direction_deg` (direction the wind blows from) or `altitude_m,wind_mps`",
-                        headers.join(",")
+                        crate::table::read::header_text(headers)
                     ),
                 )
             })
@@ -134,7 +134,8 @@ impl Profile {
 }
 
 fn read_text(path: &Path) -> Result<String> {
-    std::fs::read_to_string(path).map_err(|e| Error::reading(format_args!("{}: cannot read the wind file", path.display()), e))
+    crate::io::read_input_text(path)
+        .map_err(|e| Error::reading(format_args!("{}: cannot read the wind file", path.display()), e))
 }
 
 /// Parse a profile; `expected` forces a layout (the header must then be exactly it).

@@ -68,7 +68,7 @@ impl fmt::Display for UwyoReport {
 
 /// Read a `TEXT:LIST` sounding file.
 pub fn read_text_list(path: &Path) -> Result<(Profile, UwyoReport)> {
-    let text = std::fs::read_to_string(path)
+    let text = crate::io::read_input_text(path)
         .map_err(|e| Error::reading(format_args!("{}: cannot read the sounding", path.display()), e))?;
     parse_text_list(path, &text)
 }
@@ -110,6 +110,27 @@ fn field(line: &str, start: usize, end: usize) -> &str {
 fn is_header(line: &str) -> bool {
     let names: Vec<&str> = line.split_whitespace().collect();
     names.contains(&"PRES") && names.contains(&"HGHT")
+}
+
+/// A file cut short (a download broken off) ends inside its last data row, without a
+/// final newline, before the header's last column ends: its last values would be read
+/// wrong (a speed `9` for `90`). A complete row with no newline after it, as the service
+/// may serve, is accepted. `rows` start at line `first` (0-based).
+fn check_last_row_complete(path: &Path, text: &str, rows: &[&str], first: usize, spans: &[(&str, usize, usize)]) -> Result<()> {
+    let (Some(last), Some(&(_, _, width))) = (rows.last(), spans.last()) else { return Ok(()) };
+    if text.ends_with('\n') || first + rows.len() != text.lines().count() || last.len() >= width {
+        return Ok(());
+    }
+    let cut = spans.iter().find(|&&(_, _, end)| last.len() < end).map_or("", |s| s.0);
+    Err(Error::in_file(
+        path,
+        Some((first + rows.len()) as u64),
+        format!(
+            "the file ends inside this row, in column {cut} ({} of the header's {width} characters, no final \
+             newline): it looks cut off; download the sounding again",
+            last.len()
+        ),
+    ))
 }
 
 /// Parse a `TEXT:LIST` sounding (`path` is for messages and the profile's source).
@@ -162,6 +183,7 @@ pub fn parse_text_list(path: &Path, text: &str) -> Result<(Profile, UwyoReport)>
             ),
         ));
     }
+    check_last_row_complete(path, text, &lines[body..end], body, &spans)?;
     let mut altitude_m = Vec::new();
     let mut speed_mps = Vec::new();
     let mut from_deg = Vec::new();

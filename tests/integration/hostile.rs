@@ -24,6 +24,8 @@ struct Hostile {
     not_written: &'static [&'static str],
     /// Fragments the first paragraph of stderr must contain.
     message: &'static [&'static str],
+    /// Fragments stderr must not contain (a file's content a message must not echo).
+    hidden: &'static [&'static str],
 }
 
 /// A simulate of `v.toml` with `wind.csv` into `out.parquet`.
@@ -43,6 +45,26 @@ pub(crate) const SOUNDING: &str = "\
   200.0  12000  -55.0  -65.0     20   0.02    270     90  340.0  340.1  340.0
    10.0  31000  -40.0  -70.0      5   0.00    270     20  800.0  800.0  800.0
 ";
+
+/// [`SOUNDING`] cut off inside its last row, in the SKNT column (`9` of `90`).
+const CUT_SOUNDING: &str = "\
+-----------------------------------------------------------------------------
+   PRES   HGHT   TEMP   DWPT   RELH   MIXR   DRCT   SKNT   THTA   THTE   THTV
+    hPa     m      C      C      %    g/kg    deg   knot     K      K      K
+-----------------------------------------------------------------------------
+ 1000.0    100   20.0   10.0     50   8.00    270     10  293.0  315.0  294.0
+  500.0   5500  -20.0  -30.0     40   0.50    270     40  310.0  312.0  310.1
+  200.0  12000  -55.0  -65.0     20   0.02    270     9";
+
+/// [`SOUNDING`] whose last row, complete, has no newline after it.
+const SOUNDING_NO_FINAL_NEWLINE: &str = "\
+-----------------------------------------------------------------------------
+   PRES   HGHT   TEMP   DWPT   RELH   MIXR   DRCT   SKNT   THTA   THTE   THTV
+    hPa     m      C      C      %    g/kg    deg   knot     K      K      K
+-----------------------------------------------------------------------------
+ 1000.0    100   20.0   10.0     50   8.00    270     10  293.0  315.0  294.0
+  500.0   5500  -20.0  -30.0     40   0.50    270     40  310.0  312.0  310.1
+  200.0  12000  -55.0  -65.0     20   0.02    270     90  340.0  340.1  340.0";
 
 /// `winds import` of [`SOUNDING`] into `db/` under `id`.
 macro_rules! import_as {
@@ -85,6 +107,7 @@ const CATALOGUE: &[Hostile] = &[
         exit: 2,
         not_written: &["out.parquet"],
         message: &["‖A‖·h", "check the table rows near t = 7"],
+        hidden: &[],
     },
     Hostile {
         name: "a coefficient far too large is refused at once by an explicit schedule too",
@@ -97,6 +120,7 @@ const CATALOGUE: &[Hostile] = &[
         exit: 2,
         not_written: &["out.parquet"],
         message: &["method magnus4", "‖A‖·τ", "check the table rows near t = 7"],
+        hidden: &[],
     },
     Hostile {
         name: "a velocity far too small is refused at once, naming the time",
@@ -106,6 +130,7 @@ const CATALOGUE: &[Hostile] = &[
         exit: 2,
         not_written: &["out.parquet"],
         message: &["‖A‖·h", "check the table rows near t = 7"],
+        hidden: &[],
     },
     Hostile {
         name: "the made-up sounding imports under a plain id (the control of the id rows)",
@@ -115,6 +140,27 @@ const CATALOGUE: &[Hostile] = &[
         exit: 0,
         not_written: &[],
         message: &[],
+        hidden: &[],
+    },
+    Hostile {
+        name: "a sounding cut off inside its last row is refused naming the line, nothing imported",
+        edits: &[],
+        files: &[("sounding.txt", CUT_SOUNDING)],
+        args: import_as!("cut"),
+        exit: 2,
+        not_written: &["db"],
+        message: &["sounding.txt, line 7", "ends inside this row, in column SKNT", "download the sounding again"],
+        hidden: &[],
+    },
+    Hostile {
+        name: "a sounding whose complete last row has no final newline imports",
+        edits: &[],
+        files: &[("sounding.txt", SOUNDING_NO_FINAL_NEWLINE)],
+        args: import_as!("no_final_newline"),
+        exit: 0,
+        not_written: &[],
+        message: &[],
+        hidden: &[],
     },
     Hostile {
         name: "an id `..` would name the database's parent: refused, nothing created",
@@ -124,6 +170,7 @@ const CATALOGUE: &[Hostile] = &[
         exit: 2,
         not_written: &["db", ".csv", "...csv"],
         message: &["id `..`", "must not start with `.`"],
+        hidden: &[],
     },
     Hostile {
         name: "an id starting with `.` would be a hidden file: refused",
@@ -133,6 +180,7 @@ const CATALOGUE: &[Hostile] = &[
         exit: 2,
         not_written: &["db"],
         message: &["id `.hidden`", "must not start with `.`"],
+        hidden: &[],
     },
     Hostile {
         name: "an id too long for a file name is refused before the database is created",
@@ -145,6 +193,7 @@ const CATALOGUE: &[Hostile] = &[
         exit: 2,
         not_written: &["db"],
         message: &["has 300 characters", "use at most 100"],
+        hidden: &[],
     },
     Hostile {
         name: "simulate --out naming its own wind file is refused, the wind kept",
@@ -154,6 +203,7 @@ const CATALOGUE: &[Hostile] = &[
         exit: 2,
         not_written: &[],
         message: &["--out", "is the --wind file", "choose another --out"],
+        hidden: &[],
     },
     Hostile {
         name: "simulate --out naming its config is refused",
@@ -163,6 +213,7 @@ const CATALOGUE: &[Hostile] = &[
         exit: 2,
         not_written: &[],
         message: &["is the CONFIG file"],
+        hidden: &[],
     },
     Hostile {
         name: "a column named twice in a wind file is refused",
@@ -172,6 +223,7 @@ const CATALOGUE: &[Hostile] = &[
         exit: 2,
         not_written: &["out.parquet"],
         message: &["twice.csv", "column `wind_mps` twice (columns 2 and 3)"],
+        hidden: &[],
     },
     Hostile {
         name: "a column named twice in a vehicle table is refused",
@@ -181,6 +233,7 @@ const CATALOGUE: &[Hostile] = &[
         exit: 2,
         not_written: &["out.parquet"],
         message: &["coefficients.csv", "column `t_s` twice (columns 1 and 2)"],
+        hidden: &[],
     },
     Hostile {
         name: "--checkpoint-s NaN is refused",
@@ -190,6 +243,7 @@ const CATALOGUE: &[Hostile] = &[
         exit: 2,
         not_written: &["out"],
         message: &["--checkpoint-s NaN", "0 or more"],
+        hidden: &[],
     },
     Hostile {
         name: "--checkpoint-s -5 is refused",
@@ -199,6 +253,7 @@ const CATALOGUE: &[Hostile] = &[
         exit: 2,
         not_written: &["out"],
         message: &["--checkpoint-s -5", "0 or more"],
+        hidden: &[],
     },
     Hostile {
         name: "--checkpoint-s inf is refused",
@@ -208,6 +263,7 @@ const CATALOGUE: &[Hostile] = &[
         exit: 2,
         not_written: &["out"],
         message: &["--checkpoint-s inf", "0 or more"],
+        hidden: &[],
     },
     Hostile {
         name: "--threads 100000 is refused instead of stalling",
@@ -217,6 +273,7 @@ const CATALOGUE: &[Hostile] = &[
         exit: 2,
         not_written: &["out"],
         message: &["--threads 100000", "at most 1024"],
+        hidden: &[],
     },
     Hostile {
         name: "a run where every wind fails writes nothing and names the first failure",
@@ -226,6 +283,7 @@ const CATALOGUE: &[Hostile] = &[
         exit: 1,
         not_written: &["out"],
         message: &["every one of the 1 winds scanned", "nothing was run or written", "wind 0", "short.csv) covers 0-5000 m"],
+        hidden: &[],
     },
     Hostile {
         name: "a profile of 1e300 m/s is refused by simulate",
@@ -235,6 +293,7 @@ const CATALOGUE: &[Hostile] = &[
         exit: 2,
         not_written: &["out.parquet"],
         message: &["fast.csv", "1.0000e300 m/s at 0 m", "above the 150 m/s"],
+        hidden: &[],
     },
     Hostile {
         name: "a profile of 1e300 m/s is refused by validate",
@@ -244,6 +303,7 @@ const CATALOGUE: &[Hostile] = &[
         exit: 2,
         not_written: &[],
         message: &["fast.csv", "above the 150 m/s"],
+        hidden: &[],
     },
     Hostile {
         name: "a jet speed distribution drawing absurd speeds fails those winds, never ok",
@@ -253,6 +313,7 @@ const CATALOGUE: &[Hostile] = &[
         exit: 1,
         not_written: &[],
         message: &["winds failed", "above the 150 m/s"],
+        hidden: &[],
     },
     Hostile {
         name: "run --out naming a file is refused before anything is computed, even with --force",
@@ -262,6 +323,7 @@ const CATALOGUE: &[Hostile] = &[
         exit: 2,
         not_written: &[],
         message: &["--out", "is a file, not a directory"],
+        hidden: &[],
     },
     Hostile {
         name: "an empty --out made beforehand is accepted",
@@ -271,6 +333,7 @@ const CATALOGUE: &[Hostile] = &[
         exit: 0,
         not_written: &[],
         message: &[],
+        hidden: &[],
     },
     Hostile {
         name: "a run killed before its first checkpoint starts again with the same command",
@@ -280,6 +343,7 @@ const CATALOGUE: &[Hostile] = &[
         exit: 0,
         not_written: &["out/.windload-run.part.tmp-999999"],
         message: &[],
+        hidden: &[],
     },
     Hostile {
         name: "a trillion winds are refused up front with the memory they would need",
@@ -289,6 +353,7 @@ const CATALOGUE: &[Hostile] = &[
         exit: 2,
         not_written: &["out"],
         message: &["a run of 1000000000000 winds needs about", "per-wind peaks", "is free: nothing was run", "--winds"],
+        hidden: &[],
     },
     Hostile {
         name: "--max-memory below a run's estimate refuses it up front, naming the limit",
@@ -298,6 +363,7 @@ const CATALOGUE: &[Hostile] = &[
         exit: 2,
         not_written: &["out"],
         message: &["a run of 300 winds needs about", "--max-memory allows 0.06 GiB", "nothing was run", "or a larger --max-memory"],
+        hidden: &[],
     },
     Hostile {
         name: "--max-memory below a plan's estimate refuses it, nothing planned",
@@ -307,6 +373,7 @@ const CATALOGUE: &[Hostile] = &[
         exit: 2,
         not_written: &["plan"],
         message: &["a run of 3000 winds needs about", "--max-memory allows 0.10 GiB"],
+        hidden: &[],
     },
     Hostile {
         name: "--max-memory below simulate's propagator refuses it",
@@ -316,6 +383,7 @@ const CATALOGUE: &[Hostile] = &[
         exit: 2,
         not_written: &["out.parquet"],
         message: &["the propagator needs about", "--max-memory allows 0.00 GiB", "analysis.output_step_s"],
+        hidden: &[],
     },
     Hostile {
         name: "--max-memory with an unknown unit is refused, naming the flag and the value",
@@ -325,6 +393,7 @@ const CATALOGUE: &[Hostile] = &[
         exit: 2,
         not_written: &["out"],
         message: &["--max-memory 4XB", "unknown unit `XB`", "e.g. --max-memory 4GiB"],
+        hidden: &[],
     },
     Hostile {
         name: "merge --max-memory 0 is refused before the plan is read",
@@ -334,6 +403,7 @@ const CATALOGUE: &[Hostile] = &[
         exit: 2,
         not_written: &["no-plan"],
         message: &["--max-memory 0", "at least one byte"],
+        hidden: &[],
     },
     Hostile {
         name: "a run within --max-memory runs",
@@ -343,6 +413,7 @@ const CATALOGUE: &[Hostile] = &[
         exit: 0,
         not_written: &[],
         message: &[],
+        hidden: &[],
     },
     Hostile {
         name: "a microsecond output step is refused up front for its propagator's memory",
@@ -352,6 +423,7 @@ const CATALOGUE: &[Hostile] = &[
         exit: 2,
         not_written: &["out.parquet"],
         message: &["the propagator needs about", "analysis.output_step_s"],
+        hidden: &[],
     },
     Hostile {
         name: "a run onto a filesystem without room is refused up front with the estimate and the free space",
@@ -361,6 +433,7 @@ const CATALOGUE: &[Hostile] = &[
         exit: 2,
         not_written: &[],
         message: &["a run of 300 winds would write up to", "into /proc/windload-no-room", "outputs", "checkpoints", "has 0.0 MiB free: nothing was run"],
+        hidden: &[],
     },
     Hostile {
         name: "a plan onto a filesystem without room is refused before it writes",
@@ -370,6 +443,7 @@ const CATALOGUE: &[Hostile] = &[
         exit: 2,
         not_written: &[],
         message: &["a plan of 3000 winds in 2 shards would write up to", "has 0.0 MiB free"],
+        hidden: &[],
     },
     Hostile {
         name: "a plan removes a dead plan's temporary file from its directory",
@@ -379,6 +453,7 @@ const CATALOGUE: &[Hostile] = &[
         exit: 0,
         not_written: &["plan/.plan.json.tmp-4194305"],
         message: &[],
+        hidden: &[],
     },
     Hostile {
         name: "winds import removes a dead import's temporary file from the wind_db",
@@ -388,6 +463,67 @@ const CATALOGUE: &[Hostile] = &[
         exit: 0,
         not_written: &["db/.index.csv.tmp-4194305"],
         message: &[],
+        hidden: &[],
+    },
+    Hostile {
+        name: "a vehicle table set to /etc/passwd is refused without echoing its content",
+        edits: &[("v.toml", "\"saturn_v_rigid/coefficients.csv\"", "\"/etc/passwd\"")],
+        files: &[],
+        args: SIMULATE,
+        exit: 2,
+        not_written: &["out.parquet"],
+        message: &["/etc/passwd", "the first line is not a CSV header"],
+        hidden: &["root:", "/bin/", "nologin"],
+    },
+    Hostile {
+        name: "a vehicle table set to /dev/zero is refused before it is read",
+        edits: &[("v.toml", "\"saturn_v_rigid/stations.csv\"", "\"/dev/zero\"")],
+        files: &[],
+        args: SIMULATE,
+        exit: 2,
+        not_written: &["out.parquet"],
+        message: &["v.toml: vehicle.stations = \"/dev/zero\"", "it is a device, not a regular file"],
+        hidden: &[],
+    },
+    Hostile {
+        name: "a vehicle table set to a directory is refused naming the key",
+        edits: &[("v.toml", "\"saturn_v_rigid/coefficients.csv\"", "\"saturn_v_rigid\"")],
+        files: &[],
+        args: SIMULATE,
+        exit: 2,
+        not_written: &["out.parquet"],
+        message: &["vehicle.coefficients = \"saturn_v_rigid\"", "it is a directory, not a regular file"],
+        hidden: &[],
+    },
+    Hostile {
+        name: "a vehicle table set to a /proc file is refused",
+        edits: &[("v.toml", "\"saturn_v_rigid/stations.csv\"", "\"/proc/self/status\"")],
+        files: &[],
+        args: SIMULATE,
+        exit: 2,
+        not_written: &["out.parquet"],
+        message: &["vehicle.stations = \"/proc/self/status\"", "a file of the kernel's /proc or /sys"],
+        hidden: &["VmRSS"],
+    },
+    Hostile {
+        name: "a wind file source set to a directory is refused naming the key",
+        edits: &[("v.toml", "[[winds.sources]]", "[[winds.sources]]\nkind = \"file\"\npaths = [\"saturn_v_rigid\"]\n\n[[winds.sources]]")],
+        files: &[],
+        args: RUN,
+        exit: 2,
+        not_written: &["out"],
+        message: &["winds.sources[0].paths", "saturn_v_rigid", "it is a directory"],
+        hidden: &[],
+    },
+    Hostile {
+        name: "a config at /dev/zero is refused before it is read",
+        edits: &[],
+        files: &[],
+        args: &["run", "/dev/zero", "--winds", "100", "--out", "{dir}/out"],
+        exit: 2,
+        not_written: &["out"],
+        message: &["cannot read config /dev/zero", "it is a device"],
+        hidden: &[],
     },
     Hostile {
         name: "a bad analysis window names the config file",
@@ -397,6 +533,7 @@ const CATALOGUE: &[Hostile] = &[
         exit: 2,
         not_written: &["out.parquet"],
         message: &["v.toml: analysis.output_step_s = -1", "positive"],
+        hidden: &[],
     },
 ];
 
@@ -447,6 +584,9 @@ fn check(case: &Hostile) -> Vec<String> {
             failures.push(format!("`{fragment}` not in the message"));
         }
     }
+    for fragment in case.hidden.iter().filter(|f| stderr.contains(*f)) {
+        failures.push(format!("`{fragment}` echoed on stderr"));
+    }
     for path in case.not_written.iter().map(|p| PathBuf::from(at(&format!("{{dir}}/{p}")))) {
         if path.exists() {
             failures.push(format!("{} was written", path.display()));
@@ -477,11 +617,28 @@ fn the_catalogue_names_each_case_once() {
     assert_eq!(names.len(), CATALOGUE.len());
 }
 
+/// A vehicle table that is a FIFO is refused before it is opened (opening one blocks
+/// until a writer comes).
+#[test]
+fn a_vehicle_table_that_is_a_fifo_is_refused() {
+    let case = Hostile { name: "fifo", edits: &[("v.toml", "\"saturn_v_rigid/stations.csv\"", "\"stations.fifo\"")], files: &[], args: &[], exit: 0, not_written: &[], message: &[], hidden: &[] };
+    let dir = prepare(&case);
+    let fifo = std::ffi::CString::new(dir.path().join("stations.fifo").to_str().unwrap()).unwrap();
+    // SAFETY: a NUL-terminated path that outlives the call.
+    assert_eq!(unsafe { libc::mkfifo(fifo.as_ptr(), 0o600) }, 0, "mkfifo");
+    let at = |p: &str| dir.path().join(p).to_str().unwrap().to_string();
+    let (config, wind, out) = (at("v.toml"), at("wind.csv"), at("out.parquet"));
+    let refused = windload(&["simulate", &config, "--wind", &wind, "--out", &out]);
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert_eq!(refused.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("vehicle.stations = \"stations.fifo\"") && stderr.contains("it is a FIFO"), "{stderr}");
+}
+
 /// A temporary file of a live process (this test's) in a wind_db is not another import's
 /// to remove: it stays.
 #[test]
 fn winds_import_keeps_a_live_processs_temporary_file() {
-    let case = Hostile { name: "live", edits: &[], files: &[("sounding.txt", SOUNDING)], args: &[], exit: 0, not_written: &[], message: &[] };
+    let case = Hostile { name: "live", edits: &[], files: &[("sounding.txt", SOUNDING)], args: &[], exit: 0, not_written: &[], message: &[], hidden: &[] };
     let dir = prepare(&case);
     let live = dir.path().join(format!("db/.index.csv.tmp-{}", std::process::id()));
     std::fs::create_dir(dir.path().join("db")).unwrap();
@@ -496,7 +653,7 @@ fn winds_import_keeps_a_live_processs_temporary_file() {
 /// A second run into the directory a run is writing is refused while the first holds it.
 #[test]
 fn a_second_run_into_a_busy_output_directory_is_refused() {
-    let case = Hostile { name: "busy", edits: &[], files: &[], args: &[], exit: 0, not_written: &[], message: &[] };
+    let case = Hostile { name: "busy", edits: &[], files: &[], args: &[], exit: 0, not_written: &[], message: &[], hidden: &[] };
     let dir = prepare(&case);
     let (config, out) = (dir.path().join("v.toml"), dir.path().join("out"));
     let mut first = std::process::Command::new(env!("CARGO_BIN_EXE_windload"))

@@ -235,7 +235,7 @@ fn bad_profile_files_are_refused() {
     let cases: [(&str, &[&str]); 7] = [
         ("altitude_m,u_mps,v_mps\n0,1,2\n1000,3\n", &["line 3", "2 fields where the header has 3"]),
         ("altitude_m,u_mps,v_mps\n0,1,2\n1000,3x,4\n", &["line 3", "column `u_mps`: `3x` is not a number"]),
-        ("altitude_m,wind_kts\n0,1\n1000,2\n", &["`altitude_m,wind_kts` is not a wind profile layout"]),
+        ("altitude_m,wind_kts\n0,1\n1000,2\n", &["is not a wind profile layout (the header has: altitude_m, wind_kts)"]),
         ("altitude_m,u_mps,v_mps,temp_c\n0,1,2,3\n1000,3,4,5\n", &["unknown column `temp_c`"]),
         ("altitude_m,speed_mps,direction_deg\n0,1,90\n1000,NaN,90\n", &["line 3", "speed_mps", "NaN"]),
         ("altitude_m,u_mps,v_mps\n0,1,1\n5000,1,1\n4000,1,1\n", &["line 4", "`altitude_m` decreases"]),
