@@ -1,10 +1,12 @@
 //! Seeded mutation fuzzing of the readers: a valid input of each (config TOML, vehicle CSV
-//! table, wind profile, University of Wyoming sounding, plan.json, envelope layout) mutated
-//! many times (bytes flipped, deleted and inserted, lines dropped and doubled, numbers made
-//! extreme), each mutant read with a panic caught. Any outcome but a panic passes: an error
-//! or a reading. The budget is `WINDLOAD_FUZZ_CASES` mutants per reader (default 300, about a
-//! minute for all of them on two cores; `WINDLOAD_FUZZ_CASES=20000` for a long run), and the
-//! generator is ChaCha8 from a fixed seed, so a failure reproduces.
+//! table, wind profile, University of Wyoming sounding, plan.json, envelope layout, a
+//! shard's partial) mutated many times (bytes flipped, deleted and inserted, lines dropped
+//! and doubled, numbers made extreme; the binary files' mutants half of them sealed again
+//! with a valid checksum), each mutant read with a panic caught. Any outcome but a panic
+//! passes: an error or a reading. The budget is `WINDLOAD_FUZZ_CASES` mutants per reader
+//! (default 1000, about 15 s for all of them on two cores in release;
+//! `WINDLOAD_FUZZ_CASES=20000` for a long run), and the generator is ChaCha8 from a fixed
+//! seed, so a failure reproduces.
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::Path;
@@ -16,7 +18,7 @@ use crate::common::{default_config, jet_gust_csv};
 
 /// Mutants per reader.
 fn cases() -> usize {
-    std::env::var("WINDLOAD_FUZZ_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(300)
+    std::env::var("WINDLOAD_FUZZ_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(1000)
 }
 
 /// Numbers a mutation puts in place of a number.
@@ -136,30 +138,75 @@ fn no_reader_panics_on_mutated_input() {
         std::fs::write(plan.join("plan.json"), text).unwrap();
         let _ = windload::batch::shard::read_plan(&plan);
     }));
-    let layout = std::fs::read(plan.join("layout.bin")).unwrap();
-    let mut rng = ChaCha8Rng::seed_from_u64(6);
-    for case in 0..cases() {
-        let mut mutant = layout.clone();
-        for _ in 0..rng.random_range(1..4) {
-            let at = rng.random_range(0..mutant.len());
-            match rng.random_range(0..3) {
-                0 => mutant[at] ^= 1 << rng.random_range(0..8),
-                1 => mutant.truncate(at),
-                _ => mutant[at] = 0xff,
-            }
-        }
-        let path = dir.path().join("layout.bin");
-        std::fs::write(&path, &mutant).unwrap();
-        if catch_unwind(|| windload::batch::partial::read_layout(&path)).is_err() {
-            panics.push(format!("layout.bin case {case}"));
-        }
-    }
+    std::fs::write(plan.join("plan.json"), &plan_json).unwrap();
+    let path = dir.path().join("layout.bin");
+    panics.extend(fuzz_binary("layout.bin", &std::fs::read(plan.join("layout.bin")).unwrap(), 6, |bytes| {
+        std::fs::write(&path, bytes).unwrap();
+        let _ = windload::batch::partial::read_layout(&path);
+    }));
+
+    // A shard's partial, read back as a merge or a resumed run reads it.
+    let shard = crate::common::windload(&["run", "--plan", plan.to_str().unwrap(), "--shard", "0"]);
+    assert!(shard.status.success(), "{}", String::from_utf8_lossy(&shard.stderr));
+    let (read, setup) = windload::batch::shard::read_plan(&plan).unwrap();
+    let planned = windload::batch::shard::Planned::new(&plan, read, &setup).unwrap();
+    let identity = windload::batch::partial::identity(&planned.engine, planned.layout_hash.clone());
+    let partial = std::fs::read(windload::batch::shard::shard_partial(&plan, 0)).unwrap();
+    let path = dir.path().join("shard.part");
+    std::fs::write(&path, &partial).unwrap();
+    let unmutated = windload::batch::partial::read(&path, &identity, planned.layout.clone());
+    assert!(unmutated.is_ok(), "the partial mutated is a good one: {:?}", unmutated.err());
+    panics.extend(fuzz_binary("partial", &partial, 7, |bytes| {
+        std::fs::write(&path, bytes).unwrap();
+        let _ = windload::batch::partial::read(&path, &identity, planned.layout.clone());
+    }));
     assert!(panics.is_empty(), "{} mutants panicked:\n{}", panics.len(), panics.join("\n\n"));
 }
 
-/// The unmutated config, written for `windload plan` (which keeps its path in plan.json).
+/// Read `cases()` mutants of the binary file `seed` (magic, content, XXH3-64 of both)
+/// with `read`; the mutants that panicked, named. Bytes are flipped, set to 0xff, cut off,
+/// or eight of them made an extreme length; half the mutants are sealed again with the
+/// checksum of their mutated content, so that the reader's checks beyond the checksum see
+/// them too.
+fn fuzz_binary(name: &str, seed: &[u8], stream: u64, read: impl Fn(&[u8])) -> Vec<String> {
+    let mut rng = ChaCha8Rng::seed_from_u64(stream);
+    let mut panics = Vec::new();
+    for case in 0..cases() {
+        let mut mutant = seed.to_vec();
+        for _ in 0..rng.random_range(1..4) {
+            let at = rng.random_range(0..mutant.len().max(1));
+            match rng.random_range(0..4) {
+                0 => mutant[at] ^= 1 << rng.random_range(0..8),
+                1 => mutant.truncate(at),
+                2 => mutant[at] = 0xff,
+                _ => {
+                    let extreme = [u64::MAX, 1 << 62, seed.len() as u64, 0][rng.random_range(0..4)];
+                    let end = (at + 8).min(mutant.len());
+                    mutant[at..end].copy_from_slice(&extreme.to_le_bytes()[..end - at]);
+                }
+            }
+            if mutant.is_empty() {
+                mutant.push(0);
+            }
+        }
+        if rng.random_bool(0.5) && mutant.len() > 8 {
+            let content = mutant.len() - 8;
+            let digest = twox_hash::XxHash3_64::oneshot(&mutant[..content]);
+            mutant[content..].copy_from_slice(&digest.to_le_bytes());
+        }
+        if catch_unwind(AssertUnwindSafe(|| read(&mutant))).is_err() {
+            panics.push(format!("{name} case {case}"));
+        }
+    }
+    panics
+}
+
+/// The unmutated config, written for `windload plan` (which keeps its path in plan.json),
+/// with envelope windows of 10 s instead of 0.5 s: 20 times fewer cells make a layout and
+/// partials of a few MB, so that writing each mutant stays cheap.
 fn config_path_for_plan(dir: &Path, config: &str) -> std::path::PathBuf {
     let path = dir.join("planned.toml");
-    std::fs::write(&path, config).unwrap();
+    assert!(config.contains("envelope_window_s = 0.5"), "the default config's envelope window changed");
+    std::fs::write(&path, config.replace("envelope_window_s = 0.5", "envelope_window_s = 10.0")).unwrap();
     path
 }
