@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::common::{expect_refused, jet_gust_csv, windload};
+use crate::common::{copy_default_vehicle, expect_refused, windload};
 
 /// A copy of the default config and tables in a fresh folder, plus a covering wind.
 struct Case {
@@ -15,18 +15,12 @@ impl Case {
     fn new() -> Case {
         let dir = tempfile::tempdir().unwrap();
         let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-        let configs = dir.path().join("configs");
-        std::fs::create_dir_all(configs.join("saturn_v_rigid")).unwrap();
+        copy_default_vehicle(&dir.path().join("configs"), None);
         std::fs::create_dir(dir.path().join("wind_db")).unwrap();
-        for f in ["coefficients.csv", "stations.csv"] {
-            std::fs::copy(root.join("configs/saturn_v_rigid").join(f), configs.join("saturn_v_rigid").join(f)).unwrap();
-        }
         for entry in std::fs::read_dir(root.join("wind_db")).unwrap() {
             let entry = entry.unwrap();
             std::fs::copy(entry.path(), dir.path().join("wind_db").join(entry.file_name())).unwrap();
         }
-        std::fs::copy(root.join("configs/saturn_v_rigid.toml"), configs.join("v.toml")).unwrap();
-        std::fs::write(configs.join("wind.csv"), jet_gust_csv(75.0)).unwrap();
         Case { dir }
     }
 

@@ -94,6 +94,27 @@ pub fn default_config() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/saturn_v_rigid.toml")
 }
 
+/// A copy of the default vehicle in `dir`, for a test to edit: its config as `dir/v.toml`
+/// (returned), its tables in `dir/saturn_v_rigid/`, and the jet-plus-gust wind as
+/// `dir/wind.csv`. The config's `wind_db = "../wind_db"` is pointed at `wind_db`, or kept
+/// (for a copy the caller puts beside `dir`).
+pub fn copy_default_vehicle(dir: &Path, wind_db: Option<&Path>) -> PathBuf {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    std::fs::create_dir_all(dir.join("saturn_v_rigid")).unwrap();
+    for f in ["coefficients.csv", "stations.csv"] {
+        std::fs::copy(root.join("configs/saturn_v_rigid").join(f), dir.join("saturn_v_rigid").join(f)).unwrap();
+    }
+    let mut config = std::fs::read_to_string(default_config()).unwrap();
+    if let Some(db) = wind_db {
+        assert!(config.contains("\"../wind_db\""), "the default config's wind_db changed");
+        config = config.replace("\"../wind_db\"", &format!("\"{}\"", db.display()));
+    }
+    let path = dir.join("v.toml");
+    std::fs::write(&path, config).unwrap();
+    std::fs::write(dir.join("wind.csv"), jet_gust_csv(75.0)).unwrap();
+    path
+}
+
 /// A jet (peak `jet_mps` at 12 km) plus a 9 m/s 1-cosine gust of 300 m at the jet peak,
 /// as a CSV profile `altitude_m,wind_mps` every 25 m from 0 to 70 km.
 pub fn jet_gust_csv(jet_mps: f64) -> String {

@@ -14,7 +14,7 @@ use std::path::Path;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::common::{default_config, jet_gust_csv};
+use crate::common::{copy_default_vehicle, jet_gust_csv};
 
 /// Mutants per reader.
 fn cases() -> usize {
@@ -95,13 +95,7 @@ fn no_reader_panics_on_mutated_input() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let tables = root.join("configs/saturn_v_rigid");
     // The config beside copies of its tables, so the mutants read them as the real one does.
-    std::fs::create_dir(dir.path().join("saturn_v_rigid")).unwrap();
-    for f in ["coefficients.csv", "stations.csv"] {
-        std::fs::copy(tables.join(f), dir.path().join("saturn_v_rigid").join(f)).unwrap();
-    }
-    let config = std::fs::read_to_string(default_config())
-        .unwrap()
-        .replace("\"../wind_db\"", &format!("\"{}\"", root.join("wind_db").display()));
+    let config = std::fs::read_to_string(copy_default_vehicle(dir.path(), Some(&root.join("wind_db")))).unwrap();
     let config_path = dir.path().join("fuzzed.toml");
     let mut panics = fuzz("config", &config, 1, |text| {
         std::fs::write(&config_path, text).unwrap();

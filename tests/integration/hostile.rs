@@ -5,7 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::common::{jet_gust_csv, windload};
+use crate::common::{copy_default_vehicle, windload};
 
 /// One hostile input.
 struct Hostile {
@@ -540,16 +540,7 @@ const CATALOGUE: &[Hostile] = &[
 /// The default config, its tables and a covering wind in a fresh folder, `edits` applied.
 fn prepare(case: &Hostile) -> tempfile::TempDir {
     let dir = tempfile::tempdir().unwrap();
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    std::fs::create_dir(dir.path().join("saturn_v_rigid")).unwrap();
-    for f in ["coefficients.csv", "stations.csv"] {
-        std::fs::copy(root.join("configs/saturn_v_rigid").join(f), dir.path().join("saturn_v_rigid").join(f)).unwrap();
-    }
-    let config = std::fs::read_to_string(root.join("configs/saturn_v_rigid.toml"))
-        .unwrap()
-        .replace("\"../wind_db\"", &format!("\"{}\"", root.join("wind_db").display()));
-    std::fs::write(dir.path().join("v.toml"), config).unwrap();
-    std::fs::write(dir.path().join("wind.csv"), jet_gust_csv(75.0)).unwrap();
+    copy_default_vehicle(dir.path(), Some(&Path::new(env!("CARGO_MANIFEST_DIR")).join("wind_db")));
     for (file, text) in case.files {
         // `name/` is a directory; a file's folders are made for it.
         let path = dir.path().join(file);
