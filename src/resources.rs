@@ -130,9 +130,10 @@ fn parse_size(size: &str) -> Result<u64> {
         "t" | "tib" => 1 << 40,
         _ => return Err(bad(&format!("unknown unit `{}`", suffix.trim()))),
     };
+    // Digits and points alone: never NaN nor negative.
     let value: f64 = number.parse().map_err(|_| bad("not a number"))?;
     let bytes = value * scale as f64;
-    if !(bytes >= 1.0) {
+    if bytes < 1.0 {
         return Err(bad("the limit must be at least one byte"));
     }
     if bytes >= u64::MAX as f64 {
