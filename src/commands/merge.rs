@@ -10,7 +10,7 @@ use super::{MemoryArgs, Status, Threads};
 use crate::batch::job::{self, ProgressFn};
 use crate::batch::shard::{Planned, read_plan};
 use crate::error::{Error, Result};
-use crate::io::outdir::{CHECKPOINT, LOCK, Lock, Writers, holds_results, remove_temporaries};
+use crate::io::outdir::{CHECKPOINT, LOCK, Lock, Writers, holds_results, refuse_a_file, remove_temporaries};
 
 /// The arguments of `windload merge`.
 #[derive(Args)]
@@ -42,12 +42,7 @@ pub fn run(args: MergeArgs) -> Result<Status> {
     let planned = Planned::new(dir, plan, &setup)?;
     let out = args.out.unwrap_or_else(|| dir.join("out"));
     let pool = Threads::default().pool()?;
-    if out.exists() && !out.is_dir() {
-        return Err(Error::Input(format!(
-            "--out {} is a file, not a directory: choose a directory for the three output files",
-            out.display()
-        )));
-    }
+    refuse_a_file(&out)?;
     // A lock file left in `out` is a merge that did not finish (killed, or its writing
     // failed): the same command writes there again. A run's checkpoint is another run's.
     let replaces = |unfinished: bool| -> Result<bool> {

@@ -20,7 +20,7 @@ use crate::batch::run::{Engine, RunResult};
 use crate::batch::shard::{Planned, read_plan, shard_partial};
 use crate::config::{ConfigSource, Setup};
 use crate::error::{Error, Result};
-use crate::io::outdir::{CHECKPOINT, LOCK, Lock, Writers, holds_results, remove_temporaries};
+use crate::io::outdir::{CHECKPOINT, LOCK, Lock, Writers, holds_results, refuse_a_file, remove_temporaries};
 use crate::resources::MemoryLimit;
 
 /// The arguments of `windload run`.
@@ -122,12 +122,7 @@ pub fn run(args: RunArgs) -> Result<Status> {
 
 /// The whole ensemble into `out`, going on from the checkpoint there unless `--force`.
 fn run_whole(run: WholeRun) -> Result<Status> {
-    if run.out.exists() && !run.out.is_dir() {
-        return Err(Error::Input(format!(
-            "--out {} is a file, not a directory: choose a directory for the three output files",
-            run.out.display()
-        )));
-    }
+    refuse_a_file(&run.out)?;
     let setup = Setup::load(ConfigSource::File(run.config))?.with_memory_limit(run.ensemble.memory);
     let pool = run.ensemble.threads.pool()?;
     let checkpoint = run.out.join(CHECKPOINT);

@@ -67,6 +67,17 @@ impl Lock {
     }
 }
 
+/// Refuse an `--out` that is a file: the outputs are a directory's three files.
+pub fn refuse_a_file(out: &Path) -> Result<()> {
+    if out.exists() && !out.is_dir() {
+        return Err(Error::Input(format!(
+            "--out {} is a file, not a directory: choose a directory for the three output files",
+            out.display()
+        )));
+    }
+    Ok(())
+}
+
 /// Whether `dir` holds anything but a lock file and temporary files: results that only
 /// `--force` replaces (unless the lock says their writer did not finish).
 pub fn holds_results(dir: &Path) -> Result<bool> {
