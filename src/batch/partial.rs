@@ -109,7 +109,9 @@ pub fn write_layout(path: &Path, layout: Option<&CellLayout>) -> Result<()> {
 /// Read a layout written by [`write_layout`], with its [`layout_hash`] (taken from the
 /// file's bytes, which are the layout's: no need to lay it out again to hash it).
 pub fn read_layout(path: &Path) -> Result<(Option<CellLayout>, String)> {
-    let bytes = std::fs::read(path).map_err(|e| Error::reading(format_args!("cannot read {}", path.display()), e))?;
+    let bytes = crate::io::check_regular_file(path)
+        .and_then(|()| std::fs::read(path))
+        .map_err(|e| Error::reading(format_args!("cannot read {}", path.display()), e))?;
     if bytes.is_empty() {
         return Ok((None, hash_of_layout_bytes(None)));
     }
@@ -247,6 +249,37 @@ impl SparseCounts {
         }
         Ok(())
     }
+}
+
+/// Counters of one envelope cell that hold counts, at most (the layout is known only after
+/// the pilot): about the memory estimate's share of a cell
+/// ([`crate::resources::Estimate::run`]).
+const COUNTERS_PER_CELL: u64 = 4096;
+
+/// An upper bound of the bytes of a partial of the engine's `blocks`, as [`write`] writes it: per cell at most one sparse entry (3 bytes) per counter and per
+/// wind and its tail; per block its moment sums and ranges; per wind its source and peaks.
+/// An exact run (no more winds than the pilot) keeps every cell's values instead of counts.
+/// A failed wind's reason is not known before the run and counted empty. Measured: the
+/// default vehicle's 10,000 winds write 59 MB, bounded by 147 MB.
+pub fn bytes_bound(engine: &Engine, blocks: impl IntoIterator<Item = u64>) -> u64 {
+    let (blocks, winds) = blocks.into_iter().fold((0, 0), |(n, w), b| {
+        let range = engine.blocks.range(b);
+        (n + 1, w + range.end - range.start)
+    });
+    let cells = engine.cells() as u64;
+    let envelope = if engine.blocks.winds <= engine.pilot_winds {
+        winds.saturating_mul(8) + 8
+    } else {
+        (3 * winds.min(COUNTERS_PER_CELL) + 8 * winds.min(crate::reduce::envelope::TAIL_MAX)) + 8
+    };
+    let header = 4096 + 24 * blocks;
+    let per_block = 48 + 32 * cells;
+    let per_wind = 4 + 32 * engine.propagator.p as u64 + 8;
+    (SECTIONS as u64 * 16 + header)
+        .saturating_add(envelope.saturating_mul(cells))
+        .saturating_add(per_block.saturating_mul(blocks))
+        .saturating_add(per_wind.saturating_mul(winds))
+        .saturating_add(MAGIC.len() as u64 + 16)
 }
 
 /// Write `state` atomically (temporary name, then rename).
@@ -436,7 +469,7 @@ pub fn read_deferred(
     use std::io::Read;
     let cannot = |e: std::io::Error| Error::reading(format_args!("cannot read partial {}", path.display()), e);
     buffer.clear();
-    std::fs::File::open(path).and_then(|mut f| f.read_to_end(buffer)).map_err(cannot)?;
+    crate::io::open_input(path).and_then(|mut f| f.read_to_end(buffer)).map_err(cannot)?;
     let bytes = &buffer[..];
     let mut r = Reader { path, kind: "partial", bytes, at: 0 };
     r.bytes = r.checked(MAGIC)?;

@@ -32,6 +32,7 @@ use std::io::Write as _;
 use std::path::{Component, Path, PathBuf};
 
 use crate::error::{Error, Result};
+use crate::io::outdir::{Writers, remove_temporaries};
 use crate::table::read::Table;
 
 use super::profile::Profile;
@@ -100,7 +101,7 @@ impl WindDb {
     /// Open a database: read and check its index.
     pub fn open(dir: &Path) -> Result<WindDb> {
         let index = dir.join(INDEX_FILE);
-        let text = std::fs::read_to_string(&index).map_err(|e| {
+        let text = crate::io::read_input_text(&index).map_err(|e| {
             Error::reading(format_args!("{} is not a wind_db directory: cannot read {}", dir.display(), index.display()), e)
         })?;
         let table = Table::parse_csv(&index, &text)?;
@@ -215,6 +216,8 @@ impl WindDb {
         if let Some(parent) = path.parent() {
             std::fs::create_dir_all(parent).map_err(|e| Error::writing(parent, e))?;
         }
+        // An import killed while writing left its temporary files; a live one's stay.
+        remove_temporaries(&self.dir, Writers::Dead);
         profile.write_csv(&path)?;
         let mut row = csv::WriterBuilder::new().has_headers(false).from_writer(Vec::new());
         let fields = [&entry.id, &entry.file.display().to_string(), &entry.source, &entry.site, &entry.date, &entry.notes];
@@ -228,8 +231,8 @@ impl WindDb {
             let table = Table::parse_csv(&index, &old)?;
             if table.headers != [&REQUIRED[..], &OPTIONAL[..]].concat() {
                 return Err(bad(format!(
-                    "its index has columns {}; adding needs the full header {},{}",
-                    table.headers.join(","),
+                    "its index has other columns ({}); adding needs the full header {},{}",
+                    crate::table::read::header_text(&table.headers),
                     REQUIRED.join(","),
                     OPTIONAL.join(",")
                 )));
