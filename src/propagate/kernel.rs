@@ -8,15 +8,17 @@
 //! contract `a * b + c`), so every variant gives the same bits.
 //!
 //! Time is walked window by window (the envelope windows): first the states of the
-//! window's steps, then each output over the window with its running extremes in
-//! registers, so the per-step work stores nothing but states; the few dozen states and
-//! coefficient rows of a window stay in the first-level cache between the two passes.
-//! Both passes give the processor independent work side by side: the lane groups' state
-//! steps are interleaved (each step waits on the one before it), and neighbouring outputs
-//! are walked in pairs (each output's sum is a chain of dependent additions); the README's
-//! Speed section has what that measured. A derived output (a resultant) forms its two
-//! components at each step of its walk and tracks the extremes of the sum of their
-//! squares, whose square roots are the resultant's extremes.
+//! window's steps, then the outputs over the window with their running extremes in
+//! registers, so the per-step work stores nothing but states (and the components of
+//! resultants). Only the structure's nonzero entries are used ([`super::structure`]): the
+//! state update block by block, and the linear outputs in tasks of up to four that read
+//! the same states, so that a state loaded at a step serves them all, as in the
+//! register-blocked micro-kernel of a matrix product. Both passes give the processor
+//! independent work side by side: the lane groups' state steps are interleaved (each step
+//! waits on the one before it), and a task's outputs are independent chains of additions.
+//! A derived output (a resultant) is formed from its components' values at each step,
+//! kept by their tasks' walks, and its extremes are the square roots of the extremes of
+//! the sum of their squares. docs/performance.md has what each choice measured.
 
 use multiversion::multiversion;
 
@@ -186,13 +188,13 @@ fn propagate_lanes(
 ) {
     // The rigid-body pitch plane (every row reads 3 states and 1 wind) gets its own
     // unrolled copy.
-    // Lanes an output task walks at a time: as many as its sums and extremes keep in
-    // registers (16 with AVX-512's 32 registers of 512 bits, 8 with AVX2's 16 of 256).
+    // Lanes an output task walks at a time, so that its sums and running extremes stay
+    // in registers: all 16 with AVX-512's 32 registers of 512 bits, 8 with AVX2's 16 of
+    // 256; the rigid body's outputs, walked one at a time, measured best with all 16.
     let wide = multiversion::target::target_cfg_f!(target_feature = "avx512f");
     let args = (t, envelope_slot, envelopes, window_steps, groups, lens, wind, out);
     match (t.uniform_structure(), wide) {
-        (Some((3, 1)), true) => kernel::<_, _, LANES>(Fixed::<3>, Fixed::<1>, args),
-        (Some((3, 1)), false) => kernel::<_, _, { LANES / 2 }>(Fixed::<3>, Fixed::<1>, args),
+        (Some((3, 1)), _) => kernel::<_, _, LANES>(Fixed::<3>, Fixed::<1>, args),
         (_, true) => kernel::<_, _, LANES>(Runtime, Runtime, args),
         (_, false) => kernel::<_, _, { LANES / 2 }>(Runtime, Runtime, args),
     }
@@ -354,15 +356,15 @@ fn window_extremes<DC: Dim, DQ: Dim, const W: usize>(
     }
 }
 
-/// The extremes of a task's `R` outputs over a window, walked together: at each step the
-/// states and winds the task reads are loaded once for all R outputs, each formed as
+/// The extremes over a window of the `B` outputs of a task, walked together: at each step
+/// the states and winds the task reads are loaded once for all of them, each formed as
 /// `offset + Σ C z + Σ D w` in that order (as [`Propagator::output_one`] adds). The lanes
-/// are walked `W` at a time, so that the R sums and their running extremes stay in the
-/// vector registers (16 lanes of R = 4 outputs would not fit AVX2's sixteen). The values
-/// of outputs that are components of resultants are kept in `components`.
+/// are walked `W` at a time, so that the sums and their running extremes stay in the
+/// vector registers. The values of outputs that are components of resultants are kept in
+/// `components`.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn task_extremes<DC: Dim, DQ: Dim, const R: usize, const W: usize>(
+fn task_extremes<DC: Dim, DQ: Dim, const B: usize, const W: usize>(
     dc: DC,
     dq: DQ,
     t: &Propagator,
@@ -375,25 +377,26 @@ fn task_extremes<DC: Dim, DQ: Dim, const R: usize, const W: usize>(
     let (c, q) = (dc.len(task.cols.len()), dq.len(task.inputs.len()));
     let row_len = c + q + 1;
     let (cols, inputs) = (&task.cols[..c], &task.inputs[..q]);
-    let slots: [Option<usize>; R] = std::array::from_fn(|r| t.component_slot[task.outputs[r]]);
+    let outputs = &task.outputs[..B];
+    let slots: [Option<usize>; B] = std::array::from_fn(|r| t.component_slot[outputs[r]]);
     for l0 in (0..LANES).step_by(W) {
-        let mut ext = [([f64::NEG_INFINITY; W], [f64::INFINITY; W]); R];
+        let mut ext = [([f64::NEG_INFINITY; W], [f64::INFINITY; W]); B];
         let steps = walk.states.chunks_exact(walk.n).zip(walk.wind.chunks_exact(walk.m * LANES));
-        for (i, ((z, wk), rows)) in steps.zip(coefs.chunks_exact(R * row_len)).take(walk.len).enumerate() {
-            let mut u: [[f64; W]; R] = std::array::from_fn(|r| [rows[r * row_len + c + q]; W]);
+        for (i, ((z, wk), rows)) in steps.zip(coefs.chunks_exact(B * row_len)).take(walk.len).enumerate() {
+            let mut u: [[f64; W]; B] = std::array::from_fn(|r| [rows[r * row_len + c + q]; W]);
             for (ci, &col) in cols.iter().enumerate() {
                 let zc: [f64; W] = z[col][l0..l0 + W].try_into().expect("W lanes");
-                for r in 0..R {
+                for r in 0..B {
                     add_scaled(&mut u[r], rows[r * row_len + ci], &zc);
                 }
             }
             for (qi, &input) in inputs.iter().enumerate() {
                 let w: [f64; W] = wk[input * LANES + l0..input * LANES + l0 + W].try_into().expect("W lanes");
-                for r in 0..R {
+                for r in 0..B {
                     add_scaled(&mut u[r], rows[r * row_len + c + qi], &w);
                 }
             }
-            for r in 0..R {
+            for r in 0..B {
                 let (max, min) = &mut ext[r];
                 track(max, min, &u[r]);
                 if let Some(slot) = slots[r] {
@@ -401,7 +404,7 @@ fn task_extremes<DC: Dim, DQ: Dim, const R: usize, const W: usize>(
                 }
             }
         }
-        for (r, &j) in task.outputs.iter().enumerate() {
+        for (r, &j) in outputs.iter().enumerate() {
             extremes[j].0[l0..l0 + W].copy_from_slice(&ext[r].0);
             extremes[j].1[l0..l0 + W].copy_from_slice(&ext[r].1);
         }
@@ -489,7 +492,7 @@ fn next_state<DC: Dim, DQ: Dim>(
         for (&i, row) in block.rows.iter().zip(rows) {
             let mut acc = [0.0; LANES];
             for (&a, &col) in row[..c].iter().zip(cols) {
-                let zc = z[col];
+                let zc = &z[col];
                 for l in 0..LANES {
                     acc[l] += a * zc[l];
                 }

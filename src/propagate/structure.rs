@@ -15,6 +15,10 @@
 
 /// Most linear outputs walked together in one [`OutputTask`].
 pub const TASK_OUTPUTS: usize = 4;
+/// Entries (states and inputs) of an output row up to which all are kept and each output
+/// is walked alone (see [`OutputRows::pack`]): the rigid-body pitch plane's 3 states and
+/// 1 wind.
+pub const SMALL_ROWS: usize = 4;
 
 /// Rows of the state update with the same nonzero columns of Φ and inputs of Γ0, Γ1.
 #[derive(Debug, Clone, PartialEq)]
@@ -135,12 +139,18 @@ pub struct OutputRows {
 
 impl OutputRows {
     /// From dense output rows `[C (n), D (m), offset]`, output-major (`times` rows per
-    /// output), of the linear outputs for which `combined` holds.
+    /// output), of the linear outputs for which `combined` holds. A model with rows of at
+    /// most [`SMALL_ROWS`] entries keeps them all: every task then has the same shape, which
+    /// the kernel knows when it is compiled, and that is worth more than a zero skipped.
+    /// Its outputs are walked one by one: with so little arithmetic per step, the running
+    /// extremes of several outputs cost more registers than the shared loads save (W1's
+    /// kernel took 23 % of a run's samples so, 24 % in pairs and 25 % in fours).
     pub fn pack(dense: &[f64], times: usize, n: usize, m: usize, combined: &[bool]) -> OutputRows {
         let row = n + m + 1;
         let nonzero = |j: usize, range: std::ops::Range<usize>| -> Vec<usize> {
             let rows = &dense[j * times * row..(j + 1) * times * row];
-            range.filter(|&c| rows.chunks_exact(row).any(|r| r[c] != 0.0)).collect()
+            let small = n + m <= SMALL_ROWS;
+            range.filter(|&c| small || rows.chunks_exact(row).any(|r| r[c] != 0.0)).collect()
         };
         // Outputs grouped by their structure, in order of first appearance.
         let mut groups: Vec<(Vec<usize>, Vec<usize>, Vec<usize>)> = Vec::new();
@@ -155,7 +165,8 @@ impl OutputRows {
         let mut tasks = Vec::new();
         let mut at = 0;
         for (cols, inputs, outputs) in groups {
-            for chunk in outputs.chunks(TASK_OUTPUTS) {
+            let together = if n + m <= SMALL_ROWS { 1 } else { TASK_OUTPUTS };
+            for chunk in outputs.chunks(together) {
                 let task = OutputTask { outputs: chunk.to_vec(), cols: cols.clone(), inputs: inputs.clone(), at };
                 at += times * task.per_time();
                 tasks.push(task);
@@ -224,20 +235,20 @@ mod tests {
     }
 
     /// Outputs group by structure, at most TASK_OUTPUTS per task; outputs not combined
-    /// have no place.
+    /// have no place. A small model's rows keep every entry, one output per task.
     #[test]
     fn outputs_group_by_structure() {
-        let (n, m, times) = (2, 1, 2);
+        let (n, m, times) = (4, 1, 2);
         let row = n + m + 1;
         let mut dense = vec![0.0; 7 * times * row];
         for j in 0..7 {
             for k in 0..times {
                 let r = &mut dense[(j * times + k) * row..][..row];
                 if j < 5 {
-                    (r[0], r[2]) = (1.0 + j as f64, 0.5);
+                    (r[0], r[n]) = (1.0 + j as f64, 0.5);
                 } else {
                     r[1] = 2.0;
-                    r[3] = k as f64;
+                    r[n + m] = k as f64;
                 }
             }
         }
@@ -249,5 +260,10 @@ mod tests {
         assert_eq!(o.row(1, 2).1, &[3.0, 0.5, 0.0]);
         assert_eq!(o.row(1, 5).1, &[2.0, 1.0]);
         assert_eq!(o.multiply_adds(), 4 * 2 + 2 + 1);
+        // 3 states and 1 input, only C[·, 0] nonzero: all entries kept all the same.
+        let small_dense: Vec<f64> = (0..2 * times * 5).map(|i| if i % 5 == 0 { 1.0 } else { 0.0 }).collect();
+        let small = OutputRows::pack(&small_dense, times, 3, 1, &[true; 2]);
+        assert_eq!(small.tasks.len(), 2);
+        assert!(small.tasks.iter().all(|t| t.outputs.len() == 1 && t.cols == [0, 1, 2] && t.inputs == [0]));
     }
 }
