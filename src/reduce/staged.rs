@@ -8,8 +8,10 @@ use crate::propagate::LANES;
 const STAGED_GROUPS: usize = 64;
 /// Most bytes of window extremes a stage holds: with many cells (a flexible vehicle's
 /// stations in two planes and their resultants) fewer groups are staged, so the stage
-/// does not grow with the model beyond this.
-const STAGE_BYTES: usize = 96 << 20;
+/// does not grow with the model beyond this. Fewer winds per visit of a cell cost time
+/// (each visit of its bins costs about the same however few values it brings): on W2,
+/// 96 MiB (6 groups) took 1.8 ms of reduction per wind, 384 MiB (35 groups) 1.1 ms.
+const STAGE_BYTES: usize = 384 << 20;
 /// Cells whose staged values are gathered together into one cache-sized tile.
 const TILE_CELLS: usize = 32;
 
