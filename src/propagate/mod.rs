@@ -477,12 +477,11 @@ impl Propagator {
         let (outputs, forms) = output_rows(model, &at_times);
         let state = StateRows::pack(&phi, &gamma0, &gamma1, k_total, n, m);
         let p_linear = model.p_linear();
-        let mut component_slot = vec![None; p_linear];
-        for &[a, b] in &model.resultants {
-            for c in [a, b] {
-                if component_slot[c].is_none() {
-                    component_slot[c] = Some(component_slot.iter().flatten().count());
-                }
+        let (mut component_slot, mut slots) = (vec![None; p_linear], 0);
+        for c in model.resultants.iter().flatten() {
+            if component_slot[*c].is_none() {
+                component_slot[*c] = Some(slots);
+                slots += 1;
             }
         }
         // Combinations, and the components of resultants whatever their own form (the

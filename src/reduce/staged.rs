@@ -15,8 +15,8 @@ const STAGE_BYTES: usize = 384 << 20;
 /// Cells whose staged values are gathered together into one cache-sized tile.
 const TILE_CELLS: usize = 32;
 
-/// Window extremes of up to [`STAGED_GROUPS`] lane groups (fewer for many cells), written there by the kernel
-/// (`[group][cell][lane]`), and counted cell by cell:
+/// Window extremes of up to [`STAGED_GROUPS`] lane groups (fewer for many cells), written
+/// there by the kernel (`[group][cell][lane]`), and counted cell by cell:
 /// counting visits each cell's counters once per batch of winds instead of once per wind
 /// (the counters of all cells are far larger than a core's cache). The values are
 /// gathered into cell-major rows [`TILE_CELLS`] cells at a time, so the gather reads a
@@ -31,7 +31,6 @@ pub struct Staged {
 }
 
 impl Staged {
-    /// An empty stage for `cells` cells.
     /// An empty stage for `cells` cells, with room for at least `min_groups` groups.
     pub fn new(cells: usize, min_groups: usize) -> Staged {
         let group_bytes = (cells * LANES * std::mem::size_of::<f64>()).max(1);
