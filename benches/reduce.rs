@@ -16,7 +16,7 @@ fn reduce(c: &mut Criterion) {
     let mut sample = |n: usize| -> Vec<f64> { (0..n).map(|_| normal.sample(&mut rng)).collect() };
     // One maximum cell and one minimum cell, as in every window of every envelope output.
     let pilot = sample(PILOT_WINDS as usize);
-    let layout = CellLayout::from_pilot(&mut [pilot.clone(), pilot], &percentiles, winds);
+    let layout = CellLayout::from_pilot(vec![pilot.clone(), pilot], &percentiles, winds);
     // Fresh values each time (a pool larger than what a branch predictor could learn).
     let staged: Vec<Vec<f64>> = (0..64).map(|_| sample(1024)).collect();
     let mut counts = layout.empty();
@@ -34,8 +34,8 @@ fn reduce(c: &mut Criterion) {
     // All of W1's 8,400 cells (280 windows × 15 outputs × {max, min}), each counting a
     // block's 1,024 values: the layout and counters no longer fit in cache.
     let cells = 8400;
-    let mut pilots: Vec<Vec<f64>> = (0..cells).map(|_| sample(PILOT_WINDS as usize)).collect();
-    let all = CellLayout::from_pilot(&mut pilots, &percentiles, winds);
+    let pilots: Vec<Vec<f64>> = (0..cells).map(|_| sample(PILOT_WINDS as usize)).collect();
+    let all = CellLayout::from_pilot(pilots, &percentiles, winds);
     let block: Vec<Vec<f64>> = (0..cells).map(|_| sample(1024)).collect();
     let mut all_counts = all.empty();
     let mut all_pending = PendingBins::new(cells);

@@ -205,6 +205,18 @@ pub fn free_disk_bytes(path: &Path) -> Option<u64> {
     Some((stat.f_bavail as u64).saturating_mul(stat.f_frsize as u64))
 }
 
+/// Give the memory the allocator holds free back to the system. Freed blocks amid the
+/// heap stay resident until then: without it the pilot's gigabytes (on models with many
+/// envelope cells) would still count in the run's resident memory after the layout
+/// replaced them. A no-op where the C library has no `malloc_trim`.
+pub fn return_free_memory() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: `malloc_trim` only returns unused pages of the allocator's own heaps.
+    unsafe {
+        libc::malloc_trim(0);
+    }
+}
+
 /// Bytes for messages: MiB below a GiB, GiB above.
 fn size(bytes: u64) -> String {
     if bytes < 1 << 30 { format!("{:.1} MiB", bytes as f64 / (1u64 << 20) as f64) } else { gib(bytes) }

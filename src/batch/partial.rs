@@ -38,7 +38,7 @@ use super::spec::RunSpec;
 use crate::error::{Error, Result};
 use crate::io::write_atomic;
 use crate::propagate::Peak;
-use crate::reduce::envelope::CellLayout;
+use crate::reduce::envelope::{CellLayout, SUB_BINS};
 
 const MAGIC: &[u8] = b"WINDLOAD-PARTIAL\n";
 const LAYOUT_MAGIC: &[u8] = b"WINDLOAD-LAYOUT\n";
@@ -148,7 +148,13 @@ pub fn read_layout(path: &Path) -> Result<(Option<CellLayout>, String)> {
         && layout.edge_counter.windows(2).all(|w| w[1] >= w[0])
         && layout.shift.len() == cells
         && layout.edge_counter.len() == layout.edges.len()
-        && layout.first_edge.last().is_some_and(|&e| e as usize == layout.edges.len());
+        && layout.first_edge.last().is_some_and(|&e| e as usize == layout.edges.len())
+        // Each spacing of a cell has 1 to SUB_BINS bins, so that its bins number in 16 bits.
+        && layout.first_edge.windows(2).all(|w| {
+            layout.edge_counter[w[0] as usize..w[1] as usize]
+                .windows(2)
+                .all(|c| c[1] > c[0] && c[1] - c[0] <= SUB_BINS as u32)
+        });
     if !consistent || r.at != r.bytes.len() {
         return Err(r.bad("inconsistent arrays"));
     }
@@ -570,7 +576,7 @@ mod tests {
     #[test]
     fn layout_round_trip_keeps_layout_and_hash() {
         let pilot: Vec<f64> = (0..2048).map(|i| ((i * 37) % 2048) as f64 * 0.5).collect();
-        let layout = CellLayout::from_pilot(&mut [pilot.clone(), pilot], &[0.5, 0.99865], 100_000);
+        let layout = CellLayout::from_pilot(vec![pilot.clone(), pilot], &[0.5, 0.99865], 100_000);
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("layout.bin");
         write_layout(&path, Some(&layout)).unwrap();

@@ -8,7 +8,7 @@ use rayon::prelude::*;
 
 use super::job::{Job, NoCheckpoint, ProgressFn};
 use super::plan::Blocks;
-use crate::resources::Estimate;
+use crate::resources::{Estimate, return_free_memory};
 use crate::config::{RunSettings, Setup};
 use crate::accuracy::{AccuracyCheck, Verdict};
 use crate::error::{Error, Result};
@@ -410,10 +410,10 @@ impl<'a> Engine<'a> {
     /// the pilot and every value is kept (exact statistics).
     pub fn layout(&self, threads: &rayon::ThreadPool) -> Option<Arc<CellLayout>> {
         (self.blocks.winds > self.pilot_winds).then(|| {
-            let mut pilot = self.pilot(threads);
-            Arc::new(
-                threads.install(|| CellLayout::from_pilot(&mut pilot, &self.settings.percentiles, self.blocks.winds)),
-            )
+            let pilot = self.pilot(threads);
+            let layout = threads.install(|| CellLayout::from_pilot(pilot, &self.settings.percentiles, self.blocks.winds));
+            return_free_memory();
+            Arc::new(layout)
         })
     }
 

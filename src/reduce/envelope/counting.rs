@@ -4,7 +4,7 @@
 
 use multiversion::multiversion;
 
-use super::{CellLayout, EnvelopeCounts, PendingBins, SUB_BINS};
+use super::{CellLayout, EnvelopeCounts, PendingBins};
 
 /// How many cells ahead [`CellLayout::push_all`] brings a cell's bins into cache.
 const WARM_AHEAD: usize = 2;
@@ -76,8 +76,8 @@ fn count_bins(
     let counter = |v: f64, at: usize| {
         let g = at.saturating_sub(1);
         let (first, next) = (edge_counter[g], edge_counter[g + 1]);
-        let bin = (((v - edges[g]) / (edges[g + 1] - edges[g])) * SUB_BINS as f64) as u32;
         let last = next - first - 1;
+        let bin = (((v - edges[g]) / (edges[g + 1] - edges[g])) * (last + 1) as f64) as u32;
         (first + std::hint::select_unpredictable(bin < last, bin, last)) as usize
     };
     // Most values fall in the gaps around the brackets. Those are counted from how many

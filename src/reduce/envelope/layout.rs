@@ -3,7 +3,7 @@
 //! laid out in flat arrays shared read-only by every worker.
 
 use super::tails::Tail;
-use super::{BIG_ATOM, EnvelopeCounts, SUB_BINS, TAIL_MAX, cell_extreme, levels, tail_size};
+use super::{BIG_ATOM, EnvelopeCounts, bin_share, SUB_BINS, TAIL_MAX, cell_extreme, levels, tail_size};
 use crate::reduce::percentile::sort_total;
 use crate::schema::Extreme;
 
@@ -17,8 +17,9 @@ const MAX_BRACKETS: usize = 6;
 /// Cell c's edges are `edges[first_edge[c] .. first_edge[c + 1]]`, strictly increasing
 /// from −∞ to +∞. Each edge but the last starts a spacing `[edges[g], edges[g + 1])`
 /// whose values are counted from `edge_counter[g]` up to the next edge's counter: in one
-/// bin (the gaps below, between and above the brackets, and atoms) or in [`SUB_BINS`]
-/// equal bins (inside a bracket). The last edge's counter is the cell's end. With the
+/// bin (the gaps below, between and above the brackets, and atoms) or, inside a bracket,
+/// in 1 to [`SUB_BINS`] equal bins ([`bins_of_spacing`]). The last edge's counter is the
+/// cell's end. With the
 /// infinite edges every value has a spacing, so pushing needs no branch on its value.
 /// The cell's brackets, `brackets[first_bracket[c] .. first_bracket[c + 1]]`, are its
 /// first and last edge (numbered inside the cell): values from the last edge on are in
@@ -48,27 +49,68 @@ pub struct CellLayout {
 }
 
 /// One cell's layout before it is laid out with the others: shift, tail size, and its
-/// finite edges with whether the spacing each starts is cut into bins, and its brackets
+/// finite edges with the number of bins of the spacing each starts, and its brackets
 /// (first and last of those edges).
 struct CellPlan {
     shift: f64,
     tail: u32,
     tail_floor: u32,
-    edges: Vec<(f64, bool)>,
+    edges: Vec<(f64, u32)>,
     brackets: Vec<[u32; 2]>,
 }
 
+/// Pilot values on each side over which [`bins_of_spacing`] measures the typical spacing.
+const NEIGHBOURS: usize = 8;
+
+/// Bins for the spacing that the sorted pilot's value `i` starts, up to the next larger
+/// value: as many as its expected share of the sample needs for each bin to hold about
+/// `share` of it, from 1 to [`SUB_BINS`].
+///
+/// The share of the sample between two neighbouring pilot values is the density there
+/// times the spacing's width. The density is read from the typical spacing nearby: the
+/// mean spacing over [`NEIGHBOURS`] pilot values below, and over as many above, whichever
+/// is narrower (the denser side), so that a spacing beside a spike of nearly equal values
+/// is judged by the spike. A spacing k times the typical one holds about k/P of the sample
+/// (P pilot values). Uniform bins would need [`SUB_BINS`] per spacing everywhere, because
+/// the share of one spacing is random (exponential, mean 1/P) and wide ones would
+/// otherwise exceed the rank error; measured against its neighbours, a spacing gets many
+/// bins only where it is wide, and about two on average.
+fn bins_of_spacing(values: &[f64], i: usize, share: f64) -> u32 {
+    let n = values.len();
+    let v = values[i];
+    let next = values[i..].partition_point(|&x| x <= v) + i;
+    if next >= n {
+        return 1;
+    }
+    let width = values[next] - v;
+    let below = i.min(NEIGHBOURS);
+    let above = (n - 1 - next).min(NEIGHBOURS);
+    let mean = |from: usize, to: usize, steps: usize| (values[to] - values[from]) / steps as f64;
+    let typical = match (below, above) {
+        (0, 0) => return SUB_BINS as u32,
+        (0, _) => mean(next, next + above, above),
+        (_, 0) => mean(i - below, i, below),
+        _ => mean(i - below, i, below).min(mean(next, next + above, above)),
+    };
+    // A zero typical spacing (ties all around), or a zero share, makes it infinite or NaN:
+    // the most bins.
+    let bins = (width / typical / n as f64 / share).ceil();
+    if bins.is_finite() { (bins as u32).clamp(1, SUB_BINS as u32) } else { SUB_BINS as u32 }
+}
+
 impl CellLayout {
-    /// Layout from the pilot values of every cell (`pilot[cell]`, sorted in place); each
-    /// cell of the extreme [`cell_extreme`] says.
-    pub fn from_pilot(pilot: &mut [Vec<f64>], percentiles: &[f64], winds: u64) -> CellLayout {
+    /// Layout from the pilot values of every cell (`pilot[cell]`); each cell of the
+    /// extreme [`cell_extreme`] says.
+    pub fn from_pilot(pilot: Vec<Vec<f64>>, percentiles: &[f64], winds: u64) -> CellLayout {
         use rayon::prelude::*;
         // Each cell's brackets on its own (in parallel: sorting the pilot is most of it),
-        // then laid out one after the other.
+        // then laid out one after the other. A cell's pilot values are freed once its plan
+        // is made, and each plan once it is laid out: the pilot is the largest thing a run
+        // holds, and it is not held beside the layout.
         let plans: Vec<CellPlan> = pilot
-            .par_iter_mut()
+            .into_par_iter()
             .enumerate()
-            .map(|(cell, values)| Self::cell_plan(values, percentiles, winds, cell_extreme(cell)))
+            .map(|(cell, mut values)| Self::cell_plan(&mut values, percentiles, winds, cell_extreme(cell)))
             .collect();
         let cells = plans.len();
         let mut layout = CellLayout {
@@ -91,11 +133,11 @@ impl CellLayout {
             layout.first_bracket.push(layout.brackets.len() as u32);
             // Edges are numbered after the −∞ one.
             layout.brackets.extend(plan.brackets.iter().map(|&[a, b]| [a + 1, b + 1]));
-            let gap_below = std::iter::once((f64::NEG_INFINITY, false));
-            for (edge, binned) in gap_below.chain(plan.edges) {
+            let gap_below = std::iter::once((f64::NEG_INFINITY, 1));
+            for (edge, bins) in gap_below.chain(plan.edges) {
                 layout.edges.push(edge);
                 layout.edge_counter.push(counter);
-                counter += if binned { SUB_BINS as u32 } else { 1 };
+                counter += bins;
             }
             layout.edges.push(f64::INFINITY);
             layout.edge_counter.push(counter);
@@ -126,24 +168,26 @@ impl CellLayout {
                 _ => intervals.push((a, b)),
             }
         }
-        let mut edges: Vec<(f64, bool)> = Vec::new();
+        let mut edges: Vec<(f64, u32)> = Vec::new();
         let mut brackets = Vec::new();
         let last = (n - 1) as f64;
         let held = |v: f64| values.partition_point(|&x| x <= v) - values.partition_point(|&x| x < v);
         // Each big atom taken out of a bracket adds one.
         let mut splits = MAX_BRACKETS.saturating_sub(intervals.len());
+        let share = bin_share(winds);
         for (a, b) in intervals {
             let mut start = edges.len();
             let from = (a.max(0.0) * last).floor() as usize;
             let to = (b.min(1.0) * last).ceil() as usize;
-            for &v in &values[from..=to] {
+            for (i, &v) in values.iter().enumerate().take(to + 1).skip(from) {
+                let bins = bins_of_spacing(values, i, share);
                 match edges.last_mut() {
                     Some(e) if v < e.0 => {}
                     // A repeated pilot value: the spacing it starts holds it alone.
                     Some(e) if v == e.0 => {
-                        e.1 = false;
+                        e.1 = 1;
                         let atom = edges.len() - 1;
-                        edges.push((v.next_up(), true));
+                        edges.push((v.next_up(), bins));
                         // A big one ends its bracket, which goes on after it.
                         if atom >= start && splits > 0 && held(v) >= BIG_ATOM {
                             brackets.push([start as u32, atom as u32]);
@@ -151,12 +195,12 @@ impl CellLayout {
                             splits -= 1;
                         }
                     }
-                    _ => edges.push((v, true)),
+                    _ => edges.push((v, bins)),
                 }
             }
             // The spacing after a bracket is a gap.
             if edges.len() > start {
-                edges.last_mut().expect("a new edge").1 = false;
+                edges.last_mut().expect("a new edge").1 = 1;
                 brackets.push([start as u32, (edges.len() - 1) as u32]);
             }
         }
@@ -168,7 +212,7 @@ impl CellLayout {
     /// doc), from the sorted pilot `values` and the cell's finite `edges`: the edge
     /// nearest the chosen pilot value on the side that keeps more (numbered with the
     /// infinite edges, as in [`CellLayout`]).
-    fn tail_floor(values: &[f64], edges: &[(f64, bool)], k: u32, winds: u64, extreme: Extreme) -> u32 {
+    fn tail_floor(values: &[f64], edges: &[(f64, u32)], k: u32, winds: u64, extreme: Extreme) -> u32 {
         let n = values.len();
         let all = match extreme {
             Extreme::Min => edges.len() as u32 + 1,

@@ -19,9 +19,11 @@
 //!   pilot gives a bracket around the q-quantile, wide enough (±(4σ + 2/P) in probability,
 //!   σ = √(q(1−q)/P)) that the true quantile falls inside it. Overlapping brackets are
 //!   joined. The pilot values inside a bracket are its edges, and each spacing between two
-//!   of them is cut into [`SUB_BINS`] equal bins. Bins therefore follow the distribution:
-//!   each holds about 1/(P·[`SUB_BINS`]) of the sample wherever the density is, also in a
-//!   narrow spike of nearly equal values. A value the pilot holds more than once (an atom,
+//!   of them is cut into equal bins, as many (1 to [`SUB_BINS`]) as its width against the
+//!   neighbouring spacings says it needs for each bin to hold about [`bin_share`] of the
+//!   sample. Bins therefore follow the distribution wherever the density is, also in a
+//!   narrow spike of nearly equal values, and a cell needs about two counters per pilot
+//!   value in its brackets. A value the pilot holds more than once (an atom,
 //!   such as an exactly zero response) gets a bin of its own. The main pass counts values
 //!   per bin and per gap below, between and above the brackets. An atom holding at least
 //!   [`BIG_ATOM`] pilot values (in windows that most winds leave unloaded, the zero
@@ -57,8 +59,26 @@ use crate::schema::Extreme;
 
 /// Winds in the pilot.
 pub const PILOT_WINDS: u64 = 2048;
-/// Bins per spacing between two consecutive pilot values inside a bracket.
+/// Most bins per spacing between two consecutive pilot values inside a bracket.
 pub const SUB_BINS: usize = 8;
+/// The rank error each quantile read from the bins is held to, as a share of the sample.
+const RANK_ERROR_SHARE: f64 = 0.001;
+
+/// The share of an ensemble of `winds` that a bin inside a bracket is cut to hold. At
+/// most 0.4 of [`RANK_ERROR_SHARE`], a margin for the error of the density read from the
+/// pilot's spacings (see `layout::bins_of_spacing`). In small ensembles a bin's count
+/// varies by whole values: there the share is cut further, so that a bin's expected count
+/// λ, three standard deviations √λ and the one value the quantile itself is stay within
+/// the rank error (λ + 3√λ + 1 ≤ 0.001·N).
+pub(super) fn bin_share(winds: u64) -> f64 {
+    let allowed = RANK_ERROR_SHARE * winds as f64 - 1.0;
+    if allowed <= 0.0 {
+        return 0.0;
+    }
+    // λ + 3√λ = allowed, solved for √λ.
+    let root = (-3.0 + (9.0 + 4.0 * allowed).sqrt()) / 2.0;
+    (root * root / winds as f64).min(0.4 * RANK_ERROR_SHARE)
+}
 /// Largest tail (values from the sample's end) kept exactly per cell.
 pub const TAIL_MAX: u64 = 512;
 /// Pilot values an atom must hold to be taken out of its bracket: it saves a search for
@@ -204,7 +224,13 @@ mod tests {
         let percentiles = [0.5, 0.9, 0.95, 0.99, 0.99865];
         // One "max" cell and one "min" cell over the same values.
         let pilot = values[..PILOT_WINDS as usize].to_vec();
-        let layout = CellLayout::from_pilot(&mut [pilot.clone(), pilot], &percentiles, n);
+        let layout = CellLayout::from_pilot(vec![pilot.clone(), pilot], &percentiles, n);
+        // Bins are cut where the pilot's spacings say they are needed: about two counters
+        // per edge where the density is smooth (eight everywhere would be uniform bins).
+        if continuous {
+            let per_edge = layout.counters() as f64 / layout.edges.len() as f64;
+            assert!(per_edge < 3.0, "{name}: {per_edge:.2} counters per edge");
+        }
         // Pushed in blocks of 1000 into two accumulators (as two workers would, each
         // holding bins back across blocks), then merged.
         let mut groups = [layout.empty(), layout.empty()];
@@ -284,7 +310,7 @@ mod tests {
             (0..n).map(|i| if i < PILOT_WINDS { high.sample(&mut rng) } else { low.sample(&mut rng) }).collect();
         let percentiles = [0.5, 0.9, 0.95, 0.99, 0.99865];
         let pilot = values[..PILOT_WINDS as usize].to_vec();
-        let layout = CellLayout::from_pilot(&mut [pilot.clone(), pilot], &percentiles, n);
+        let layout = CellLayout::from_pilot(vec![pilot.clone(), pilot], &percentiles, n);
         let (mut acc, mut pending) = (layout.empty(), PendingBins::new(2));
         layout.push_all(0, &values, &mut acc, &mut pending);
         layout.push_all(1, &values, &mut acc, &mut pending);
@@ -323,7 +349,7 @@ mod tests {
         };
         let n = 10_000;
         let values = sample(60, n, &mut rng);
-        let layout = CellLayout::from_pilot(&mut [values[..PILOT_WINDS as usize].to_vec()], &[0.5, 0.9], n as u64);
+        let layout = CellLayout::from_pilot(vec![values[..PILOT_WINDS as usize].to_vec()], &[0.5, 0.9], n as u64);
         let (mut acc, mut pending) = (layout.empty(), PendingBins::new(1));
         layout.push_all(0, &[0.0; 1000], &mut acc, &mut pending);
         assert!(pending.found.is_empty(), "{} zeros searched", pending.found.len());
@@ -335,15 +361,30 @@ mod tests {
         let small = sample(2, n, &mut rng);
         let pilot = &small[..PILOT_WINDS as usize];
         assert!(pilot.iter().filter(|&&v| v == 0.0).count() < BIG_ATOM);
-        let layout = CellLayout::from_pilot(&mut [pilot.to_vec()], &[0.5, 0.9], n as u64);
+        let layout = CellLayout::from_pilot(vec![pilot.to_vec()], &[0.5, 0.9], n as u64);
         layout.push_all(0, &[0.0; 1000], &mut layout.empty(), &mut pending);
         assert_eq!(pending.found.len(), 1000, "a small atom's values are searched");
+    }
+
+    /// The bins' share: the margin below the rank error in large ensembles, and in small
+    /// ones the share whose count with three standard deviations and the quantile's own
+    /// value just meets it; none (the most bins) where even one value exceeds it.
+    #[test]
+    fn bins_are_cut_finer_in_small_ensembles() {
+        assert_eq!(bin_share(100_000), 0.0004);
+        assert_eq!(bin_share(20_000), 0.0004);
+        for n in [2_000u64, 3_000, 10_000] {
+            let lambda = bin_share(n) * n as f64;
+            assert!((lambda + 3.0 * lambda.sqrt() + 1.0 - 0.001 * n as f64).abs() < 1e-9, "N = {n}: λ = {lambda}");
+        }
+        assert!(bin_share(10_000) < 0.0004 && bin_share(3_000) < bin_share(10_000));
+        assert_eq!(bin_share(1_000), 0.0);
     }
 
     #[test]
     fn constant_cells_are_exact() {
         let mut pilot = vec![vec![0.0; PILOT_WINDS as usize]; 2];
-        let layout = CellLayout::from_pilot(&mut pilot, &[0.5, 0.9], 5000);
+        let layout = CellLayout::from_pilot(pilot, &[0.5, 0.9], 5000);
         let mut acc = layout.empty();
         let mut pending = PendingBins::new(2);
         layout.push_all(0, &[0.0; 5000], &mut acc, &mut pending);
