@@ -1,15 +1,18 @@
 //! Comparing two runs: every percentile of every design load and envelope cell judged,
-//! with intervals Bonferroni-corrected within each file.
+//! with intervals Bonferroni-corrected within each file; the design loads wind by wind
+//! (paired) when the runs share their draws.
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
+use super::bootstrap::{BOOTSTRAP_SEED, Paired, RESAMPLES, bootstrap};
 use super::compat::incompatibility;
 use super::intervals::{Estimate, Intervals, corrected, interpolate};
 use super::load::{EnvelopeCell, Run};
-use super::verdict::{Counts, Difference, Verdict, count, judge};
+use super::pairing::{Mode, pairing};
+use super::verdict::{Counts, DESIGN_LOADS, Difference, ENVELOPES, Verdict, count, judge};
 use crate::error::{Error, Result};
 use crate::schema::percentile_name;
 
@@ -22,6 +25,18 @@ pub struct Confidences {
     pub envelopes: [f64; 2],
 }
 
+/// The paired bootstrap's settings, reported so that a comparison can be repeated.
+#[derive(Debug, Clone, Serialize)]
+pub struct BootstrapSettings {
+    /// Resamples of the wind indices.
+    pub resamples: usize,
+    /// Seed of the resamples (ChaCha8, stream = resample number).
+    pub seed: u64,
+    /// Confidence of each difference's interval: the baseline's, Bonferroni-corrected over
+    /// the design-load statistics.
+    pub confidence: f64,
+}
+
 /// The result of comparing two runs.
 #[derive(Debug, Clone, Serialize)]
 pub struct Comparison {
@@ -29,6 +44,12 @@ pub struct Comparison {
     pub baseline: PathBuf,
     /// Candidate directory.
     pub candidate: PathBuf,
+    /// How the design loads were compared: `paired` or `unpaired`.
+    pub mode: Mode,
+    /// Why that mode.
+    pub mode_reason: String,
+    /// Of the paired mode; `null` unpaired.
+    pub bootstrap: Option<BootstrapSettings>,
     /// Relative tolerance.
     pub rtol: f64,
     /// Winds of each run (`windload.winds`).
@@ -47,15 +68,22 @@ pub struct Comparison {
     pub counts: Counts,
     /// Verdict counts of the design loads alone.
     pub design_load_counts: Counts,
+    /// The largest minimum detectable change over the design loads whose intervals are
+    /// closed (`null` if none).
+    pub largest_minimum_detectable_change: Option<f64>,
+    /// Design-load statistics with no minimum detectable change: an interval is open (a
+    /// tail the run cannot bound), so no change there can be detected.
+    pub open_design_loads: usize,
     /// The most significant differences, by separation, most first.
     pub rows: Vec<Difference>,
 }
 
-/// Compare the design loads and envelopes of two run directories; `top` rows are kept.
+/// Compare the design loads and envelopes of two run directories, paired when they share
+/// their draws unless `unpaired`; `top` rows are kept.
 ///
 /// # Errors
 /// [`Error::Input`] when a file is missing or unreadable, or the runs are not comparable.
-pub fn compare(baseline: &Path, candidate: &Path, rtol: f64, top: usize) -> Result<Comparison> {
+pub fn compare(baseline: &Path, candidate: &Path, rtol: f64, top: usize, unpaired: bool) -> Result<Comparison> {
     if !(rtol >= 0.0 && rtol.is_finite()) {
         return Err(Error::Input(format!("--rtol {rtol}: a relative tolerance must be zero or positive")));
     }
@@ -75,18 +103,41 @@ pub fn compare(baseline: &Path, candidate: &Path, rtol: f64, top: usize) -> Resu
     let envelope_family = base.envelopes.len() * names.len();
     let (bd, cd) = (corrected(base.confidence, design_family), corrected(cand.confidence, design_family));
     let (be, ce) = (corrected(base.confidence, envelope_family), corrected(cand.confidence, envelope_family));
+    let (mut mode, mut mode_reason) = pairing(&base, &cand, unpaired);
+    let levels: Vec<Vec<f64>> =
+        base.design.iter().map(|(key, _)| base.percentiles.iter().map(|&q| key.extreme.level(q)).collect()).collect();
+    let differences = if mode == Mode::Paired {
+        let series = base
+            .design
+            .iter()
+            .zip(&levels)
+            .map(|((key, _), l)| {
+                let (b, c) = base.paired_peaks(&cand, key)?;
+                Ok((!b.is_empty()).then(|| Paired::new(&b, &c, l)))
+            })
+            .collect::<Result<Option<Vec<_>>>>()?;
+        if series.is_none() {
+            (mode, mode_reason) = (Mode::Unpaired, "no wind is good in both runs".to_string());
+        }
+        series.map(|s| bootstrap(&s, RESAMPLES))
+    } else {
+        None
+    };
     let cand_design: HashMap<_, _> = cand.design.iter().map(|(k, _)| (k.id(), k)).collect();
-    for (key, _) in &base.design {
+    for (row, (key, _)) in base.design.iter().enumerate() {
         let ckey = cand_design[&key.id()];
         let (bs, cs) = (base.sorted_peaks(key, |_| true)?, cand.sorted_peaks(ckey, |_| true)?);
-        for (&q, name) in base.percentiles.iter().zip(&names) {
-            let l = key.extreme.level(q);
+        for (k, (&l, name)) in levels[row].iter().zip(&names).enumerate() {
             let b = Estimate::order_statistics(&bs, l, bd, &mut cache);
             let c = Estimate::order_statistics(&cs, l, cd, &mut cache);
-            rows.push(judge("design_loads", key, name.clone(), b, c, rtol));
+            let d = differences.as_ref().map(|d| Estimate::paired(d[row][k], bd));
+            rows.push(judge(DESIGN_LOADS, key, name.clone(), [b, c], d, rtol));
         }
     }
     let design_load_counts = count(&rows);
+    let largest_minimum_detectable_change =
+        rows.iter().filter_map(|r| r.minimum_detectable_change).max_by(f64::total_cmp);
+    let open_design_loads = rows.iter().filter(|r| r.minimum_detectable_change.is_none()).count();
     let cand_cells: HashMap<_, _> = cand.envelopes.iter().map(|c| (c.key.id(), c)).collect();
     for bc in &base.envelopes {
         let cc = cand_cells[&bc.key.id()];
@@ -95,7 +146,7 @@ pub fn compare(baseline: &Path, candidate: &Path, rtol: f64, top: usize) -> Resu
             let value = |cell: &EnvelopeCell| interpolate(&cell.points, l);
             let b = Estimate::envelope(bc, l, value(bc), be, &mut cache);
             let c = Estimate::envelope(cc, l, value(cc), ce, &mut cache);
-            rows.push(judge("envelopes", &bc.key, name.clone(), b, c, rtol));
+            rows.push(judge(ENVELOPES, &bc.key, name.clone(), [b, c], None, rtol));
         }
     }
     let counts = count(&rows);
@@ -110,6 +161,9 @@ pub fn compare(baseline: &Path, candidate: &Path, rtol: f64, top: usize) -> Resu
     Ok(Comparison {
         baseline: baseline.to_path_buf(),
         candidate: candidate.to_path_buf(),
+        mode,
+        mode_reason,
+        bootstrap: differences.is_some().then_some(BootstrapSettings { resamples: RESAMPLES, seed: BOOTSTRAP_SEED, confidence: bd }),
         rtol,
         baseline_winds: base.winds,
         candidate_winds: cand.winds,
@@ -119,6 +173,8 @@ pub fn compare(baseline: &Path, candidate: &Path, rtol: f64, top: usize) -> Resu
         verdict: if counts.changed > 0 { "changed" } else { "stable" },
         counts,
         design_load_counts,
+        largest_minimum_detectable_change,
+        open_design_loads,
         rows,
     })
 }

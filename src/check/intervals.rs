@@ -7,8 +7,10 @@ use std::collections::HashMap;
 
 use serde::Serialize;
 
+use super::bootstrap::Bootstrapped;
 use super::load::EnvelopeCell;
 use crate::reduce::{interval_indices, percentile_sorted};
+use crate::wind::standard_normal_cdf;
 
 /// [`interval_indices`] remembered by (N, level, confidence): a comparison asks for a few
 /// distinct ones tens of thousands of times, and each costs a sum of about `N·level`
@@ -64,6 +66,13 @@ impl Estimate {
         }
     }
 
+    /// A paired difference with its two-sided normal interval at `confidence`:
+    /// `d ± z·se`, zero-wide when every resample gave the same difference.
+    pub(super) fn paired(b: Bootstrapped, confidence: f64) -> Estimate {
+        let half_width = normal_quantile(0.5 + 0.5 * confidence) * b.standard_error;
+        Estimate { value: b.difference, lower: b.difference - half_width, upper: b.difference + half_width }
+    }
+
     /// Half-width of the interval, the mean of the two sides.
     pub(super) fn half_width(&self) -> f64 {
         0.5 * (self.upper - self.lower)
@@ -100,6 +109,18 @@ pub(super) fn separation(a: &Estimate, b: &Estimate) -> f64 {
     }
 }
 
+/// The standard normal quantile of `p` in (0, 1), by bisection of
+/// [`standard_normal_cdf`] (whose error, 1.5e-7, is 6e-4 of the smallest tail a
+/// Bonferroni-corrected comparison of a few hundred statistics asks for).
+pub(super) fn normal_quantile(p: f64) -> f64 {
+    let (mut lo, mut hi) = (-40.0, 40.0);
+    for _ in 0..100 {
+        let mid = 0.5 * (lo + hi);
+        if standard_normal_cdf(mid) < p { lo = mid } else { hi = mid }
+    }
+    0.5 * (lo + hi)
+}
+
 /// Confidence `gamma` Bonferroni-corrected for a family of `m` statistics.
 pub(super) fn corrected(gamma: f64, m: usize) -> f64 {
     1.0 - (1.0 - gamma) / m.max(1) as f64
@@ -119,6 +140,15 @@ mod tests {
         // An interval open toward the other never separates.
         assert_eq!(separation(&e(1.0, 0.0, f64::INFINITY), &e(9.0, 8.5, 9.5)), 0.0);
         assert_eq!(separation(&e(1.0, 0.0, 2.0), &e(1.0, 0.5, 1.5)), 0.0);
+    }
+
+    #[test]
+    fn normal_quantiles() {
+        assert!(normal_quantile(0.5).abs() < 1e-6);
+        assert!((normal_quantile(0.95) - 1.644_854).abs() < 1e-5);
+        assert!((normal_quantile(0.975) - 1.959_964).abs() < 1e-5);
+        // The two-sided z of γ = 0.9 corrected over 190 statistics.
+        assert!((normal_quantile(1.0 - 0.05 / 190.0) - 3.466).abs() < 2e-3);
     }
 
     #[test]

@@ -70,6 +70,11 @@ pub(super) struct EnvelopeCell {
 pub(super) struct Run {
     dir: PathBuf,
     pub(super) version: String,
+    /// `windload.seed`, as written; `None` in files that do not record it.
+    pub(super) seed: Option<String>,
+    /// The source label of each wind (`peaks.parquet`'s `source`), ascending in wind index:
+    /// the identities of the ensemble's members, which pairing requires to be the same.
+    pub(super) members: Vec<(u64, String)>,
     pub(super) percentiles: Vec<f64>,
     pub(super) confidence: f64,
     pub(super) winds: u64,
@@ -148,8 +153,14 @@ impl Run {
         let index = peaks.required(column::WIND_INDEX, peaks.u64(column::WIND_INDEX)?)?;
         let status = peaks.required(column::STATUS, peaks.str(column::STATUS)?)?;
         let quantity = peaks.required(column::QUANTITY, peaks.str(column::QUANTITY)?)?;
+        let source = peaks.required(column::SOURCE, peaks.str(column::SOURCE)?)?;
         let (station, max, min) = (peaks.f64(column::STATION_M)?, peaks.f64(column::MAX)?, peaks.f64(column::MIN)?);
+        let mut members = std::collections::BTreeMap::new();
         for i in 0..index.len() {
+            // A wind's rows are contiguous: its label is taken once.
+            if i == 0 || index[i] != index[i - 1] {
+                members.entry(index[i]).or_insert_with(|| source[i].to_string());
+            }
             let (Some(hi), Some(lo)) = (max[i], min[i]) else { continue };
             if status[i] != STATUS_OK {
                 continue;
@@ -180,6 +191,8 @@ impl Run {
         let run = Run {
             dir: dir.to_path_buf(),
             version: design.meta("engine_version")?.to_string(),
+            seed: design.meta("seed").ok().map(str::to_string),
+            members: members.into_iter().collect(),
             confidence: parse_meta(&design, "confidence")?,
             winds: parse_meta(&design, "winds")?,
             percentiles,
@@ -195,8 +208,8 @@ impl Run {
         Ok(run)
     }
 
-    /// The sorted peaks of `key`'s output and extreme, restricted to the winds `keep` admits.
-    pub(super) fn sorted_peaks(&self, key: &RowKey, keep: impl Fn(u64) -> bool) -> Result<Vec<f64>> {
+    /// `(wind_index, peak)` of `key`'s output and extreme, of the winds that did not fail.
+    fn peaks_of(&self, key: &RowKey) -> Result<impl Iterator<Item = (u64, f64)> + '_> {
         let peaks = self.peaks.get(&key.output).ok_or_else(|| {
             Error::Input(format!("{}: no peaks for {}", self.dir.join(PEAKS_FILE).display(), key.output.describe()))
         })?;
@@ -204,9 +217,21 @@ impl Run {
             Extreme::Max => &peaks.max,
             Extreme::Min => &peaks.min,
         };
-        let mut v: Vec<f64> = values.iter().zip(&peaks.wind_index).filter(|(_, i)| keep(**i)).map(|(v, _)| *v).collect();
+        Ok(peaks.wind_index.iter().copied().zip(values.iter().copied()))
+    }
+
+    /// The sorted peaks of `key`'s output and extreme, restricted to the winds `keep` admits.
+    pub(super) fn sorted_peaks(&self, key: &RowKey, keep: impl Fn(u64) -> bool) -> Result<Vec<f64>> {
+        let mut v: Vec<f64> = self.peaks_of(key)?.filter(|(i, _)| keep(*i)).map(|(_, v)| v).collect();
         v.sort_by(f64::total_cmp);
         Ok(v)
+    }
+
+    /// `key`'s peaks in this run and in `other`, of the winds good in both, paired by wind
+    /// index (in this run's order).
+    pub(super) fn paired_peaks(&self, other: &Run, key: &RowKey) -> Result<(Vec<f64>, Vec<f64>)> {
+        let theirs: HashMap<u64, f64> = other.peaks_of(key)?.collect();
+        Ok(self.peaks_of(key)?.filter_map(|(i, v)| theirs.get(&i).map(|&c| (v, c))).unzip())
     }
 
     /// The design loads must be the percentiles of the peaks beside them; otherwise the

@@ -15,6 +15,16 @@ fn interval_text(e: &Estimate) -> String {
     format!("[{}, {}]", end(e.lower), end(e.upper))
 }
 
+/// A relative change as a signed percentage.
+fn percent(x: f64) -> String {
+    if x.is_finite() { format!("{:+.2}%", 100.0 * x) } else { "-".to_string() }
+}
+
+/// A minimum detectable change as a percentage, `-` where there is none.
+fn mdc_text(m: Option<f64>) -> String {
+    m.map_or("-".to_string(), |m| format!("{:.2}%", 100.0 * m))
+}
+
 impl Comparison {
     /// The report as a text table.
     pub fn table(&self) -> String {
@@ -31,11 +41,23 @@ impl Comparison {
             self.candidate_confidence,
             self.rtol
         );
-        let _ = writeln!(
-            s,
-            "intervals at confidence {:.6} (design loads) and {:.8} (envelopes), corrected for the number of statistics",
-            self.interval_confidence.design_loads[0], self.interval_confidence.envelopes[0]
-        );
+        let _ = writeln!(s, "mode: {} ({})", self.mode.name(), self.mode_reason);
+        match &self.bootstrap {
+            Some(b) => {
+                let _ = writeln!(
+                    s,
+                    "design loads: paired bootstrap of each difference over the wind indices ({} resamples, seed {:#x}), intervals at confidence {:.6}; envelopes: each run's intervals at {:.8} (unpaired: the outputs keep no per-wind values of a window)",
+                    b.resamples, b.seed, b.confidence, self.interval_confidence.envelopes[0]
+                );
+            }
+            None => {
+                let _ = writeln!(
+                    s,
+                    "each run's intervals at confidence {:.6} (design loads) and {:.8} (envelopes), corrected for the number of statistics",
+                    self.interval_confidence.design_loads[0], self.interval_confidence.envelopes[0]
+                );
+            }
+        }
         let _ = writeln!(
             s,
             "{} statistics: {} changed, {} beyond the noise within the tolerance, {} within the noise (design loads: {} changed of {})",
@@ -43,17 +65,28 @@ impl Comparison {
         );
         let _ = writeln!(
             s,
-            "{:<16} {:>9} {:>13} {:>4} {:>9} {:>11} {:>11} {:>7} {:>6}  {:<16} {}",
-            "quantity", "station_m", "window_s", "ext", "stat", "baseline", "candidate", "ratio", "sep", "verdict", "intervals"
+            "minimum detectable change (mdc) of the design loads: at most {}; {} of {} with an open interval, where no change can be detected",
+            mdc_text(self.largest_minimum_detectable_change),
+            self.open_design_loads,
+            self.design_load_counts.compared
+        );
+        let _ = writeln!(
+            s,
+            "{:<16} {:>9} {:>13} {:>4} {:>9} {:>11} {:>11} {:>8} {:>6}  {:<16} {:>7}  {}",
+            "quantity", "station_m", "window_s", "ext", "stat", "baseline", "candidate", "change", "sep", "verdict", "mdc", "intervals"
         );
         for r in &self.rows {
             let window = match (r.window_start_s, r.window_end_s) {
                 (Some(a), Some(b)) => format!("{a}-{b}"),
                 _ => "peak".to_string(),
             };
+            let intervals = match &r.difference {
+                Some(d) => format!("difference {}", interval_text(d)),
+                None => format!("{} {}", interval_text(&r.baseline), interval_text(&r.candidate)),
+            };
             let _ = writeln!(
                 s,
-                "{:<16} {:>9} {:>13} {:>4} {:>9} {:>11.4e} {:>11.4e} {:>7.4} {:>6.2}  {:<16} {} {}",
+                "{:<16} {:>9} {:>13} {:>4} {:>9} {:>11.4e} {:>11.4e} {:>8} {:>6.2}  {:<16} {:>7}  {intervals}",
                 r.quantity,
                 station_text(r.station_m),
                 window,
@@ -61,11 +94,10 @@ impl Comparison {
                 r.statistic,
                 r.baseline.value,
                 r.candidate.value,
-                r.ratio,
+                percent(r.relative_change),
                 r.separation,
                 r.verdict.name(),
-                interval_text(&r.baseline),
-                interval_text(&r.candidate)
+                mdc_text(r.minimum_detectable_change),
             );
         }
         let _ = writeln!(s, "verdict: {}", self.verdict);

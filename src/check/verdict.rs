@@ -1,5 +1,6 @@
 //! The judgement of one statistic compared between two runs: changed only when beyond
-//! both the noise (disjoint intervals) and the tolerance.
+//! both the noise and the tolerance. The noise is the two runs' intervals overlapping
+//! (unpaired) or the paired difference's interval holding zero (paired).
 
 use serde::Serialize;
 
@@ -11,11 +12,12 @@ use crate::schema::Extreme;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Verdict {
-    /// Beyond the noise and beyond the tolerance.
+    /// Beyond the noise and beyond the tolerance (paired: the whole interval of the
+    /// difference beyond it).
     Changed,
     /// Beyond the noise, within the tolerance.
     WithinTolerance,
-    /// The intervals overlap.
+    /// The intervals overlap (unpaired), or the difference's interval holds zero (paired).
     WithinNoise,
 }
 
@@ -52,11 +54,22 @@ pub struct Difference {
     pub baseline: Estimate,
     /// Candidate value and interval.
     pub candidate: Estimate,
+    /// `candidate − baseline` from the paired sample with its interval (paired design
+    /// loads; `null` otherwise).
+    pub difference: Option<Estimate>,
     /// candidate / baseline.
     pub ratio: f64,
-    /// |candidate − baseline| / |baseline|.
+    /// The estimated change relative to the baseline, signed: `difference / |baseline|`
+    /// when paired, `(candidate − baseline) / |baseline|` otherwise.
+    pub relative_change: f64,
+    /// |relative_change|.
     pub relative_difference: f64,
-    /// See [`separation`](super::intervals::separation): above 1 when the intervals are disjoint.
+    /// Of design loads: the smallest relative change this comparison could tell from noise
+    /// at its confidence (see the module documentation of [`crate::check`]); `null` for
+    /// envelopes and where an interval is open.
+    pub minimum_detectable_change: Option<f64>,
+    /// See [`separation`](super::intervals::separation): above 1 when the intervals are
+    /// disjoint, or when the paired difference's interval excludes zero.
     pub separation: f64,
     /// The judgement.
     pub verdict: Verdict,
@@ -75,17 +88,43 @@ pub struct Counts {
     pub within_noise: usize,
 }
 
-/// A [`Difference`] from the two estimates.
-pub(super) fn judge(file: &'static str, key: &RowKey, statistic: String, b: Estimate, c: Estimate, rtol: f64) -> Difference {
-    let separation = separation(&b, &c);
-    let relative_difference = if b.value == c.value { 0.0 } else { (c.value - b.value).abs() / b.value.abs() };
+/// The `file` of design-load rows, which carry a minimum detectable change.
+pub(super) const DESIGN_LOADS: &str = "design_loads";
+/// The `file` of envelope rows.
+pub(super) const ENVELOPES: &str = "envelopes";
+
+/// A [`Difference`] from the two runs' estimates and, when paired, the estimate of the
+/// difference itself, which then decides.
+pub(super) fn judge(
+    file: &'static str,
+    key: &RowKey,
+    statistic: String,
+    [b, c]: [Estimate; 2],
+    difference: Option<Estimate>,
+    rtol: f64,
+) -> Difference {
+    let scale = b.value.abs();
+    let (separation, change, noise) = match difference {
+        // A paired difference is separated from zero, a zero-wide estimate at zero.
+        Some(d) => (separation(&Estimate { value: 0.0, lower: 0.0, upper: 0.0 }, &d), d.value, d.half_width()),
+        None => (separation(&b, &c), c.value - b.value, b.half_width() + c.half_width()),
+    };
+    let relative_change = if change == 0.0 { 0.0 } else { change / scale };
+    let relative_difference = relative_change.abs();
+    // Unpaired, the estimate beyond the tolerance; paired, the whole interval, so that a
+    // change within the tolerance is called changed with no more than the interval's error.
+    let beyond_tolerance = match difference {
+        Some(d) => d.lower > rtol * scale || d.upper < -rtol * scale,
+        None => relative_difference > rtol,
+    };
     let verdict = if separation <= 1.0 {
         Verdict::WithinNoise
-    } else if relative_difference > rtol {
+    } else if beyond_tolerance {
         Verdict::Changed
     } else {
         Verdict::WithinTolerance
     };
+    let detectable = noise / scale;
     Difference {
         file,
         quantity: key.output.quantity.clone(),
@@ -97,8 +136,11 @@ pub(super) fn judge(file: &'static str, key: &RowKey, statistic: String, b: Esti
         statistic,
         baseline: b,
         candidate: c,
+        difference,
         ratio: c.value / b.value,
+        relative_change,
         relative_difference,
+        minimum_detectable_change: (file == DESIGN_LOADS && detectable.is_finite()).then_some(detectable),
         separation,
         verdict,
     }
@@ -114,4 +156,37 @@ pub(super) fn count(rows: &[Difference]) -> Counts {
         }
     }
     c
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::check::load::Output;
+
+    fn paired(difference: Estimate, rtol: f64) -> Difference {
+        let key = RowKey {
+            output: Output { quantity: "bending_moment".into(), station_bits: Some(60f64.to_bits()) },
+            unit: "N*m".into(),
+            extreme: Extreme::Max,
+            window: None,
+        };
+        let b = Estimate { value: 100.0, lower: 90.0, upper: 110.0 };
+        let c = Estimate { value: 100.0 + difference.value, ..b };
+        judge(DESIGN_LOADS, &key, "p90".into(), [b, c], Some(difference), rtol)
+    }
+
+    #[test]
+    fn a_paired_change_is_changed_only_with_its_whole_interval_beyond_the_tolerance() {
+        let e = |value, lower, upper| Estimate { value, lower, upper };
+        // +3 % with an interval of ±1.5 %: detected but not surely beyond 2 %.
+        let d = paired(e(3.0, 1.5, 4.5), 0.02);
+        assert_eq!((d.verdict, d.relative_change, d.minimum_detectable_change), (Verdict::WithinTolerance, 0.03, Some(0.015)));
+        assert_eq!(paired(e(3.0, 1.5, 4.5), 0.01).verdict, Verdict::Changed);
+        assert_eq!(paired(e(-3.0, -4.5, -1.5), 0.01).verdict, Verdict::Changed);
+        // An interval holding zero is noise whatever the estimate.
+        assert_eq!(paired(e(3.0, -0.1, 6.1), 0.0).verdict, Verdict::WithinNoise);
+        // Identical runs: an exact zero with a zero-wide interval.
+        let zero = paired(e(0.0, 0.0, 0.0), 0.0);
+        assert_eq!((zero.verdict, zero.separation, zero.minimum_detectable_change), (Verdict::WithinNoise, 0.0, Some(0.0)));
+    }
 }

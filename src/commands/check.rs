@@ -1,5 +1,6 @@
-//! `windload check --baseline DIR --candidate DIR`: two runs' design loads and envelopes
-//! compared beyond Monte Carlo noise (exit code 1 when changed, 2 when not comparable); or
+//! `windload check --baseline DIR --candidate DIR [--unpaired]`: two runs' design loads and
+//! envelopes compared beyond Monte Carlo noise, wind by wind when the runs share their draws
+//! (exit code 1 when changed, 2 when not comparable); or
 //! `windload check --convergence DIR`: one run's halves compared (exit code 1 when they
 //! disagree). See [`crate::check`].
 
@@ -26,6 +27,10 @@ pub struct CheckArgs {
     /// Smallest relative difference that counts as a change.
     #[arg(long, default_value_t = 0.02)]
     rtol: f64,
+    /// Compare each run's own intervals even when the runs share their seed, size and
+    /// sources (by default such runs are compared wind by wind).
+    #[arg(long, conflicts_with = "convergence")]
+    unpaired: bool,
     /// Relative precision for the needed-winds estimate (--convergence).
     #[arg(long, default_value_t = 0.01, requires = "convergence")]
     precision: f64,
@@ -40,7 +45,7 @@ pub struct CheckArgs {
 /// What `windload check` compares.
 enum CheckChoice {
     /// A candidate run against a baseline run.
-    Runs { baseline: PathBuf, candidate: PathBuf, rtol: f64, top: usize },
+    Runs { baseline: PathBuf, candidate: PathBuf, rtol: f64, top: usize, unpaired: bool },
     /// The two halves of one run.
     Convergence { dir: PathBuf, precision: f64 },
 }
@@ -51,7 +56,7 @@ impl CheckArgs {
         match (self.convergence, self.baseline, self.candidate) {
             (Some(dir), _, _) => CheckChoice::Convergence { dir, precision: self.precision },
             (None, Some(baseline), Some(candidate)) => {
-                CheckChoice::Runs { baseline, candidate, rtol: self.rtol, top: self.top }
+                CheckChoice::Runs { baseline, candidate, rtol: self.rtol, top: self.top, unpaired: self.unpaired }
             }
             _ => unreachable!("clap requires --baseline with --candidate, or --convergence"),
         }
@@ -62,8 +67,8 @@ impl CheckArgs {
 pub fn run(args: CheckArgs) -> Result<Status> {
     let json = args.json;
     match args.resolve() {
-        CheckChoice::Runs { baseline, candidate, rtol, top } => {
-            let comparison = crate::check::compare(&baseline, &candidate, rtol, top)?;
+        CheckChoice::Runs { baseline, candidate, rtol, top, unpaired } => {
+            let comparison = crate::check::compare(&baseline, &candidate, rtol, top, unpaired)?;
             if json {
                 outln!("{}", serde_json::to_string_pretty(&comparison).expect("comparison serialises"));
             } else {
@@ -71,8 +76,10 @@ pub fn run(args: CheckArgs) -> Result<Status> {
             }
             if comparison.counts.changed > 0 {
                 return Ok(Status::Failed(format!(
-                    "{} of {} statistics changed beyond the noise and --rtol {rtol}",
-                    comparison.counts.changed, comparison.counts.compared
+                    "{} of {} statistics changed beyond the noise and --rtol {rtol} ({} comparison)",
+                    comparison.counts.changed,
+                    comparison.counts.compared,
+                    comparison.mode.name()
                 )));
             }
         }

@@ -1,5 +1,7 @@
 //! `windload check`: runs of small ensembles judged stable, changed, not comparable, and
-//! one run's convergence. The runs are shared by the tests (each takes a few seconds).
+//! one run's convergence; and seeded runs of the default config paired with a baseline of
+//! the same seed, for the power the paired comparison has. The runs are shared by the
+//! tests (each takes a few seconds).
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
@@ -107,6 +109,10 @@ fn another_seed_is_stable() {
     let (code, doc) = check_json(baseline(), other_seed(), &["--top", "50"]);
     assert_eq!(code, Some(0), "{doc:#}");
     assert_eq!(doc["verdict"], "stable");
+    // Another seed cannot be paired: wind K is another draw.
+    assert_eq!(doc["mode"], "unpaired");
+    assert!(doc["mode_reason"].as_str().unwrap().contains("the seeds differ (1 and 2)"), "{}", doc["mode_reason"]);
+    assert!(doc["bootstrap"].is_null());
     assert_eq!(doc["counts"]["changed"], 0);
     // Every design load and envelope percentile was compared: 19 outputs × 2 extremes × 5.
     assert_eq!(doc["design_load_counts"]["compared"], 190);
@@ -120,6 +126,7 @@ fn another_seed_is_stable() {
     // The same run against itself is stable with every difference zero.
     let (code, same) = check_json(baseline(), baseline(), &[]);
     assert_eq!(code, Some(0));
+    assert_eq!(same["mode"], "paired");
     assert!(same["rows"].as_array().unwrap().iter().all(|r| r["relative_difference"] == 0.0 && r["verdict"] == "within_noise"));
 }
 
@@ -220,15 +227,182 @@ fn convergence_of_a_run() {
     assert!(String::from_utf8_lossy(&text.stdout).contains("N_needed (est)"));
 }
 
-/// The recipe of the README's CI section: the committed baseline (default config, 3000
-/// winds, seed 1) against a fresh run with another seed.
+/// The default config with the jet's mean peak speed `mean_mps` instead of 45 m/s.
+fn jet_speed(dir: &Path, name: &str, mean_mps: &str) -> PathBuf {
+    let to = format!("mean = {mean_mps}, std_dev = 15.0, min = 5.0, max = 110.0");
+    edited_default_config(dir, name, &[("mean = 45.0, std_dev = 15.0, min = 5.0, max = 110.0", &to)])
+}
+
+/// A run of the default config, 3000 winds, seed 1 (the committed baseline's settings),
+/// made once per test binary.
+fn default_run(cell: &'static OnceLock<PathBuf>, name: &str, config: impl FnOnce(&Path) -> PathBuf) -> &'static Path {
+    cell.get_or_init(|| {
+        let r = runs();
+        let config = config(&r.root);
+        run(&r.root, &config, name, WINDS, "1")
+    })
+}
+
+fn default_baseline() -> &'static Path {
+    static CELL: OnceLock<PathBuf> = OnceLock::new();
+    default_run(&CELL, "default_seed_1", |_| common::default_config())
+}
+
+/// The jet's mean peak speed +5 % (45 → 47.25 m/s), seed 1.
+fn jet_plus_5() -> &'static Path {
+    static CELL: OnceLock<PathBuf> = OnceLock::new();
+    default_run(&CELL, "jet_plus_5", |root| jet_speed(root, "jet_plus_5.toml", "47.25"))
+}
+
+/// The design-load rows of a report.
+fn design_rows(doc: &Value) -> Vec<&Value> {
+    doc["rows"].as_array().unwrap().iter().filter(|r| r["file"] == "design_loads").collect()
+}
+
+/// Whether a paired row's interval of the difference excludes zero.
+fn excludes_zero(r: &Value) -> bool {
+    let d = &r["difference"];
+    d["lower"].as_f64().unwrap() > 0.0 || d["upper"].as_f64().unwrap() < 0.0
+}
+
 #[test]
-fn the_committed_baseline_is_stable_against_another_seed() {
+fn paired_runs_detect_a_faster_jet() {
+    let (base, faster) = (default_baseline(), jet_plus_5());
+    let (code, doc) = check_json(base, faster, &["--top", "1000000"]);
+    assert_eq!(code, Some(1), "{:#}", doc["counts"]);
+    assert_eq!(doc["mode"], "paired");
+    assert!(doc["mode_reason"].as_str().unwrap().contains("the same seed (1), 3000 winds"), "{}", doc["mode_reason"]);
+    assert_eq!(doc["bootstrap"]["resamples"], 2000);
+    let rows = design_rows(&doc);
+    assert_eq!(rows.len(), 190);
+    // Every design load has a difference with a closed interval and a minimum detectable
+    // change, which is the interval's half-width relative to the baseline.
+    assert_eq!(doc["open_design_loads"], 0);
+    for r in &rows {
+        let (d, b) = (&r["difference"], r["baseline"]["value"].as_f64().unwrap());
+        let half_width = 0.5 * (d["upper"].as_f64().unwrap() - d["lower"].as_f64().unwrap());
+        let mdc = r["minimum_detectable_change"].as_f64().unwrap();
+        assert!((mdc - half_width / b.abs()).abs() <= 1e-9 * mdc.max(1e-300), "{r:#}");
+    }
+    // A faster jet raises the loads: each changed design load moves outward, by more than
+    // the tolerance with its whole interval, in the bending moment at several stations.
+    let changed: Vec<&&Value> = rows.iter().filter(|r| r["verdict"] == "changed").collect();
+    assert!(changed.len() >= 10, "{} design loads changed", changed.len());
+    for r in &changed {
+        let (d, b) = (&r["difference"], r["baseline"]["value"].as_f64().unwrap().abs());
+        let outward = if r["extreme"] == "max" { d["lower"].as_f64().unwrap() > 0.02 * b } else { d["upper"].as_f64().unwrap() < -0.02 * b };
+        assert!(outward, "{r:#}");
+        assert!(r["relative_difference"].as_f64().unwrap() > r["minimum_detectable_change"].as_f64().unwrap());
+    }
+    let stations: std::collections::BTreeSet<u64> =
+        changed.iter().filter(|r| r["quantity"] == "bending_moment").map(|r| r["station_m"].as_f64().unwrap() as u64).collect();
+    assert!(stations.len() >= 5, "bending-moment stations changed: {stations:?}");
+    // The same two runs compared --unpaired: every interval overlaps, as the report's power
+    // says (the minimum detectable changes are several times the change).
+    let (code, unpaired) = check_json(base, faster, &["--unpaired", "--top", "0"]);
+    assert_eq!(code, Some(0), "{:#}", unpaired["counts"]);
+    assert_eq!(unpaired["mode"], "unpaired");
+    assert!(unpaired["mode_reason"].as_str().unwrap().contains("--unpaired"));
+    assert!(unpaired["largest_minimum_detectable_change"].as_f64().unwrap() > 0.1);
+    assert!(unpaired["open_design_loads"].as_u64().unwrap() > 0);
+}
+
+#[test]
+fn paired_runs_detect_small_changes_where_they_are() {
+    let r = runs();
+    let base = default_baseline();
+    // The jet's mean peak speed +2 %: detected, within the default tolerance, changed at 0.005.
+    let faster = run(&r.root, &jet_speed(&r.root, "jet_plus_2.toml", "45.9"), "jet_plus_2", WINDS, "1");
+    let (code, doc) = check_json(base, &faster, &["--top", "1000000"]);
+    assert_eq!(code, Some(0), "{:#}", doc["counts"]);
+    let rows = design_rows(&doc);
+    let detected = rows.iter().filter(|r| excludes_zero(r)).count();
+    assert!(detected >= 10, "{detected} design loads detected");
+    assert_eq!(doc["design_load_counts"]["within_tolerance"].as_u64().unwrap(), detected as u64);
+    assert_eq!(doc["counts"]["changed"], 0);
+    let (code, strict) = check_json(base, &faster, &["--rtol", "0.005", "--top", "0"]);
+    assert_eq!(code, Some(1));
+    assert!(strict["design_load_counts"]["changed"].as_u64().unwrap() > 0, "{:#}", strict["design_load_counts"]);
+
+    // One station's M_gamma column +3 %: detected at that station and nowhere else, where
+    // the peaks are the baseline's and the difference exactly zero.
+    let vehicle = r.root.join("m_gamma");
+    let config = common::copy_default_vehicle(&vehicle, Some(&Path::new(env!("CARGO_MANIFEST_DIR")).join("wind_db")));
+    let stations = vehicle.join("saturn_v_rigid/stations.csv");
+    let table = std::fs::read_to_string(&stations).unwrap();
+    let mut edited = 0;
+    let lines: Vec<String> = table
+        .lines()
+        .map(|l| {
+            let mut f: Vec<String> = l.split(',').map(str::to_string).collect();
+            if f.get(1).map(String::as_str) == Some("60") {
+                f[2] = format!("{}", f[2].parse::<f64>().unwrap() * 1.03);
+                edited += 1;
+            }
+            f.join(",")
+        })
+        .collect();
+    assert!(edited > 0, "the station table has station 60");
+    std::fs::write(&stations, lines.join("\n") + "\n").unwrap();
+    let stiffer = run(&r.root, &config, "m_gamma_60", WINDS, "1");
+    let (code, doc) = check_json(base, &stiffer, &["--top", "1000000"]);
+    assert_eq!(code, Some(0), "{:#}", doc["counts"]);
+    assert_eq!(doc["mode"], "paired");
+    for r in design_rows(&doc) {
+        let at_60 = r["quantity"] == "bending_moment" && r["station_m"] == 60.0;
+        if at_60 {
+            assert!(excludes_zero(r), "{r:#}");
+        } else {
+            let d = &r["difference"];
+            assert!(d["value"] == 0.0 && d["lower"] == 0.0 && d["upper"] == 0.0 && r["verdict"] == "within_noise", "{r:#}");
+        }
+    }
+}
+
+/// The recipe of the README's CI section: the committed baseline (default config, 3000
+/// winds, seed 1) against a fresh run with the same seed, paired: an identical rerun is
+/// stable with every difference zero, and a +5 % jet speed is caught with the loads listed.
+#[test]
+fn the_committed_baseline_catches_a_faster_jet() {
+    let committed = Path::new(env!("CARGO_MANIFEST_DIR")).join("ci/baseline");
+    let (code, doc) = check_json(&committed, default_baseline(), &["--top", "1000000"]);
+    assert_eq!(code, Some(0), "{:#}", doc["rows"][0]);
+    assert_eq!((doc["mode"].as_str(), doc["baseline_winds"].as_u64()), (Some("paired"), Some(3000)));
+    for r in design_rows(&doc) {
+        let d = &r["difference"];
+        assert!(d["value"] == 0.0 && d["lower"] == 0.0 && d["upper"] == 0.0, "{r:#}");
+    }
+    assert_eq!(doc["largest_minimum_detectable_change"], 0.0);
+    let dir = committed.to_str().unwrap();
+    let result = windload(&["check", "--baseline", dir, "--candidate", jet_plus_5().to_str().unwrap(), "--top", "40"]);
+    assert_eq!(result.status.code(), Some(1));
+    let report = String::from_utf8_lossy(&result.stdout);
+    assert!(report.contains("mode: paired (the same seed (1)"), "{report}");
+    // The changed loads are listed first with their estimated change and its interval.
+    let first = report.lines().skip_while(|l| !l.starts_with("quantity")).nth(1).unwrap();
+    assert!(first.contains(" changed ") && first.contains("difference [") && first.contains("+"), "{report}");
+    assert!(String::from_utf8_lossy(&result.stderr).contains("(paired comparison)"));
+}
+
+/// A reseed compared --unpaired (the test of each run's own intervals) stays stable.
+#[test]
+fn the_committed_baseline_is_stable_against_another_seed_unpaired() {
     let r = runs();
     let candidate = run(&r.root, &common::default_config(), "ci_candidate", "3000", "2");
     let committed = Path::new(env!("CARGO_MANIFEST_DIR")).join("ci/baseline");
-    let (code, doc) = check_json(&committed, &candidate, &[]);
+    let (code, doc) = check_json(&committed, &candidate, &["--unpaired"]);
     assert_eq!(code, Some(0), "{:#}", doc["rows"]);
     assert_eq!(doc["verdict"], "stable");
+    assert_eq!(doc["mode"], "unpaired");
     assert_eq!(doc["baseline_winds"], 3000);
+}
+
+/// Runs of one seed and size whose sources differ wind by wind are not paired.
+#[test]
+fn other_sources_are_not_paired() {
+    let (code, doc) = check_json(baseline(), default_baseline(), &["--top", "0"]);
+    assert!(code.is_some());
+    assert_eq!(doc["mode"], "unpaired");
+    let why = doc["mode_reason"].as_str().unwrap();
+    assert!(why.contains("wind 0 is from winds.sources[0] stochastic in the baseline but from winds.sources[0] design_sweep"), "{why}");
 }
