@@ -401,7 +401,7 @@ fn the_committed_baseline_is_stable_against_another_seed_unpaired() {
 #[test]
 fn other_sources_are_not_paired() {
     let (code, doc) = check_json(baseline(), default_baseline(), &["--top", "0"]);
-    assert!(code.is_some());
+    assert_ne!(code, Some(2), "the runs are comparable");
     assert_eq!(doc["mode"], "unpaired");
     let why = doc["mode_reason"].as_str().unwrap();
     assert!(why.contains("wind 0 is from winds.sources[0] stochastic in the baseline but from winds.sources[0] design_sweep"), "{why}");
