@@ -58,8 +58,9 @@
 //! interval, not the estimate, beyond the tolerance means that a change truly within the
 //! tolerance is called changed with no more than the interval's error probability: at
 //! 3,000 winds a jet 2 % faster moved three design loads' estimates past 2 % with
-//! intervals reaching to within 0.2 % of zero. A row's **separation** is `|D|` over the interval's
-//! half-width on the side facing zero, above 1 exactly when the interval excludes zero.
+//! intervals reaching to within 0.2 % of zero. A row's **separation** is `|D|` over the
+//! interval's half-width on the side facing zero, above 1 exactly when the interval
+//! excludes zero.
 //!
 //! ## Unpaired (`--unpaired`, or runs of other seeds, sizes or sources)
 //!
@@ -131,13 +132,14 @@
 //! half-width of the difference's interval over the baseline, `z·se / |b|`; unpaired, the
 //! sum of the two runs' interval half-widths over the baseline (the gap the two intervals
 //! need to be disjoint), `null` where an interval is open. A change is `changed` when it
-//! exceeds about `rtol` plus this. Paired, the spread comes from how differently the winds
+//! exceeds about `rtol` plus this (paired: the whole interval beyond `rtol`), or the larger
+//! of the two (unpaired: disjoint intervals and an estimate beyond `rtol`). Paired, the spread comes from how differently the winds
 //! respond to the change, so it belongs to *this* comparison: it grows with the change (the
 //! median over the design loads at P90 to P99.865, 3,000 winds: 1.1-1.7 % for a jet 2 %
-//! faster, 1.7-4.0 % for 5 % faster) and is exactly zero for
-//! identical runs, whose comparison proves that nothing changed at all. Unpaired it is the
-//! power against any change: a median of 12-21 % at P90-P99 for two seeds of the default config at
-//! 3,000 winds, with P99.865 open. The report gives the largest over the design loads and
+//! faster, 1.7-4.0 % for 5 % faster) and is exactly zero for identical runs, whose
+//! comparison proves that nothing changed at all. Unpaired it is the power against any
+//! change: a median of 12-21 % at P90-P99 for two seeds of the default config at 3,000
+//! winds, with P99.865 open. The report gives the largest over the design loads and
 //! how many have none.
 //!
 //! **Comparability.** Two runs are compared only when they share the engine's major
