@@ -1,5 +1,6 @@
-//! Wind profiles in and out of windload: `windload winds import` brings a radiosonde
-//! sounding into a wind_db, and `windload winds export` writes an ensemble's profiles and
+//! Wind profiles in and out of windload: `windload winds import` brings radiosonde
+//! soundings (a University of Wyoming sounding, an IGRA 2 station file, a directory of
+//! them) into a wind_db, and `windload winds export` writes an ensemble's profiles and
 //! drawn parameters to Parquet, so that the winds behind a set of loads can be plotted and
 //! checked without re-implementing the generators.
 //!
@@ -30,6 +31,7 @@
 //! on the thread count or the clock is written: the same config and count give the same
 //! bytes.
 
+use std::io::Read as _;
 use std::path::{Path, PathBuf};
 
 use rayon::prelude::*;
@@ -38,27 +40,311 @@ use crate::config::Setup;
 use crate::error::{Error, Result};
 use crate::io::{write_parquet, Column, Provenance};
 use crate::vehicle::Plane;
-use crate::wind::{read_text_list, Components, DbEntry, Ensemble, Member, UwyoReport, WindDb};
+use crate::wind::{
+    is_igra, is_uwyo_csv, parse_igra, parse_text_list, parse_uwyo_csv, Components, Date, DbEntry, Ensemble, IgraSkipped,
+    Member, Profile, Selection, UwyoReport, WindDb,
+};
 
 /// Members generated per parallel batch: enough to keep every thread busy, few enough that
 /// only one batch of profiles is held at a time (the columns hold the rest).
 const BATCH: u64 = 256;
 
-/// Import the sounding `file` into the wind_db at `db_dir` (created when it has no index)
-/// as `id`, stored as `<id>.csv`. Refuses an id already in the index.
-pub fn import_sounding(file: &Path, db_dir: &Path, id: &str, site: &str, date: &str) -> Result<(DbEntry, UwyoReport)> {
-    let (profile, report) = read_text_list(file)?;
-    let mut db = WindDb::open_or_create(db_dir)?;
-    let entry = DbEntry {
-        id: id.to_string(),
+/// The sounding formats `winds import` reads, told apart by their content.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SoundingFormat {
+    /// A NOAA IGRA 2 station file: many soundings, `#` header lines.
+    Igra2,
+    /// The University of Wyoming's current service: CSV, units in the column names.
+    UwyoCsv,
+    /// The University of Wyoming's legacy `TEXT:LIST` table (knots).
+    UwyoTextList,
+}
+
+impl SoundingFormat {
+    /// The format of `text`: IGRA 2 by its first header line, the current Wyoming CSV by a
+    /// `wind speed` column in its header, `TEXT:LIST` otherwise (whose reader says what a
+    /// file that is none of them lacks).
+    pub fn detect(text: &str) -> SoundingFormat {
+        if is_igra(text) {
+            SoundingFormat::Igra2
+        } else if is_uwyo_csv(text) {
+            SoundingFormat::UwyoCsv
+        } else {
+            SoundingFormat::UwyoTextList
+        }
+    }
+
+    /// The format in words.
+    pub fn name(self) -> &'static str {
+        match self {
+            SoundingFormat::Igra2 => "IGRA 2 station file",
+            SoundingFormat::UwyoCsv => "University of Wyoming CSV sounding",
+            SoundingFormat::UwyoTextList => "University of Wyoming TEXT:LIST sounding",
+        }
+    }
+}
+
+/// How `winds import` names and selects what it adds.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ImportOptions {
+    /// Id of a one-sounding file (default: its file name without the extension).
+    pub id: Option<String>,
+    /// Site of a Wyoming sounding; of an IGRA 2 sounding, instead of its station id.
+    pub site: String,
+    /// Date of a Wyoming sounding (default: a CSV's own `time`).
+    pub date: String,
+    /// The IGRA 2 soundings to import.
+    pub selection: Selection,
+}
+
+/// What one input gave: a file, or a file inside a zip archive.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FileImport {
+    /// The file (a zip archive's member as `MEMBER in ARCHIVE`).
+    pub name: PathBuf,
+    /// Its format.
+    pub format: SoundingFormat,
+    /// What was added.
+    pub outcome: Imported,
+}
+
+/// What an input added.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Imported {
+    /// A Wyoming sounding: one profile.
+    One {
+        /// Its index row.
+        entry: DbEntry,
+        /// Its rows: read, used, skipped.
+        report: UwyoReport,
+    },
+    /// An IGRA 2 station file: a profile per selected sounding that has one.
+    Station {
+        /// Soundings in the file.
+        soundings: usize,
+        /// Soundings selected.
+        selected: usize,
+        /// Profiles added.
+        added: usize,
+        /// Levels skipped without wind, and without height, over the profiles added.
+        levels_skipped: (usize, usize),
+        /// Selected soundings not added, with the reason.
+        skipped: Vec<IgraSkipped>,
+    },
+}
+
+impl std::fmt::Display for FileImport {
+    /// The one summary line of the input.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}: {}: ", self.name.display(), self.format.name())?;
+        match &self.outcome {
+            Imported::One { entry, report } => write!(f, "{report}; added as id {}", entry.id),
+            Imported::Station { soundings, selected, added, levels_skipped, skipped } => write!(
+                f,
+                "{soundings} soundings, {selected} selected, {added} added as profiles ({} levels skipped without \
+                 wind, {} without height), {} skipped",
+                levels_skipped.0,
+                levels_skipped.1,
+                skipped.len()
+            ),
+        }
+    }
+}
+
+/// Largest file read out of a zip archive: the largest IGRA 2 station files hold a few
+/// hundred MB of text; a member announcing more is not read into memory.
+const MAX_MEMBER_BYTES: u64 = 2 << 30;
+
+/// One text to import.
+struct Input {
+    /// Its name in messages and sources: the file, or `MEMBER in ARCHIVE`.
+    name: PathBuf,
+    /// Its own file name without the extension: a one-sounding file's default id.
+    stem: String,
+    text: String,
+}
+
+/// The stem of a file name, `72210_2016-05-20_00z` of `72210_2016-05-20_00z.txt`.
+fn stem_of(name: &Path) -> String {
+    name.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default()
+}
+
+/// The texts of the input file `path`: itself, or the files of a zip archive.
+fn input_texts(path: &Path) -> Result<Vec<Input>> {
+    let cannot = |e: std::io::Error| Error::reading(format_args!("{}: cannot read the sounding", path.display()), e);
+    crate::io::check_regular_file(path).map_err(cannot)?;
+    let bytes = std::fs::read(path).map_err(cannot)?;
+    if !bytes.starts_with(b"PK\x03\x04") {
+        let text = String::from_utf8(bytes)
+            .map_err(|_| Error::in_file(path, None, "not text (nor a zip archive): a sounding is ASCII text"))?;
+        return Ok(vec![Input { name: path.to_path_buf(), stem: stem_of(path), text }]);
+    }
+    let bad_zip = |e: zip::result::ZipError| Error::in_file(path, None, format!("not a readable zip archive: {e}"));
+    let mut archive = zip::ZipArchive::new(std::io::Cursor::new(bytes)).map_err(bad_zip)?;
+    let mut texts = Vec::new();
+    for i in 0..archive.len() {
+        let mut member = archive.by_index(i).map_err(bad_zip)?;
+        if member.is_dir() {
+            continue;
+        }
+        let name = PathBuf::from(format!("{} in {}", member.name(), path.display()));
+        if member.size() > MAX_MEMBER_BYTES {
+            return Err(Error::in_file(
+                &name,
+                None,
+                format!("{} bytes unpacked, more than the {MAX_MEMBER_BYTES} read from an archive; unzip it first", member.size()),
+            ));
+        }
+        let mut text = String::new();
+        std::io::Read::take(&mut member, MAX_MEMBER_BYTES)
+            .read_to_string(&mut text)
+            .map_err(|e| Error::reading(format_args!("{}: cannot unpack it as text", name.display()), e))?;
+        texts.push(Input { name, stem: stem_of(Path::new(member.name())), text });
+    }
+    if texts.is_empty() {
+        return Err(Error::in_file(path, None, "the zip archive holds no files"));
+    }
+    Ok(texts)
+}
+
+/// The files of the directory `dir`, by name (hidden files and subdirectories left out).
+fn directory_files(dir: &Path) -> Result<Vec<PathBuf>> {
+    let entries = std::fs::read_dir(dir).map_err(|e| Error::reading(format_args!("{}: cannot list it", dir.display()), e))?;
+    let mut files = Vec::new();
+    for entry in entries {
+        let entry = entry.map_err(|e| Error::reading(format_args!("{}: cannot list it", dir.display()), e))?;
+        let hidden = entry.file_name().to_string_lossy().starts_with('.');
+        if !hidden && entry.file_type().is_ok_and(|t| t.is_file()) {
+            files.push(entry.path());
+        }
+    }
+    files.sort();
+    if files.is_empty() {
+        return Err(Error::Input(format!("{}: the directory has no files to import", dir.display())));
+    }
+    Ok(files)
+}
+
+/// The index row of a Wyoming sounding.
+fn one_entry(input: &Input, format: SoundingFormat, opts: &ImportOptions, date: String, hour: Option<u8>) -> DbEntry {
+    let id = opts.id.clone().unwrap_or_else(|| input.stem.clone());
+    DbEntry {
         file: PathBuf::from(format!("{id}.csv")),
-        source: format!("{} (University of Wyoming TEXT:LIST sounding)", file.display()),
-        site: site.to_string(),
-        date: date.to_string(),
+        source: format!("{} ({})", input.name.display(), format.name()),
+        site: opts.site.clone(),
+        month: Date::parse_prefix(&date).map(|d| d.month),
+        date,
+        hour,
         notes: String::new(),
+        id,
+    }
+}
+
+/// One input's profiles and what they were.
+fn import_text(input: &Input, opts: &ImportOptions) -> Result<(FileImport, Vec<(DbEntry, Profile)>)> {
+    let (name, text) = (input.name.as_path(), input.text.as_str());
+    let format = SoundingFormat::detect(text);
+    let (outcome, items) = match format {
+        SoundingFormat::Igra2 => {
+            if opts.id.is_some() {
+                return Err(Error::Input(format!(
+                    "--id: {} is an IGRA 2 station file, whose profiles are named STATION_DATE_HHz; leave out --id",
+                    name.display()
+                )));
+            }
+            let file = parse_igra(name, text, &opts.selection)?;
+            let mut levels_skipped = (0, 0);
+            let items: Vec<(DbEntry, Profile)> = file
+                .profiles
+                .into_iter()
+                .map(|p| {
+                    let hour = p.id.hour.map_or("99".into(), |h| format!("{h:02}"));
+                    let id = format!("{}_{}_{hour}z", p.id.station, p.id.date);
+                    let r = &p.report;
+                    levels_skipped.0 += r.skipped_no_wind_lines.len();
+                    levels_skipped.1 += r.skipped_no_height_lines.len();
+                    let entry = DbEntry {
+                        file: PathBuf::from(format!("{}/{id}.csv", p.id.station)),
+                        source: format!("{} (IGRA 2 station file, sounding on line {})", name.display(), p.id.line),
+                        site: if opts.site.is_empty() { p.id.station.clone() } else { opts.site.clone() },
+                        date: p.id.date.to_string(),
+                        hour: p.id.hour,
+                        month: Some(p.id.date.month),
+                        notes: format!(
+                            "{} of {} levels used, {} skipped without wind, {} without height",
+                            r.rows_used,
+                            r.rows_read,
+                            r.skipped_no_wind_lines.len(),
+                            r.skipped_no_height_lines.len()
+                        ),
+                        id,
+                    };
+                    (entry, p.profile)
+                })
+                .collect();
+            let outcome = Imported::Station {
+                soundings: file.soundings,
+                selected: file.selected,
+                added: items.len(),
+                levels_skipped,
+                skipped: file.skipped,
+            };
+            (outcome, items)
+        }
+        SoundingFormat::UwyoCsv => {
+            let s = parse_uwyo_csv(name, text)?;
+            let date = if opts.date.is_empty() { s.date.map(|d| d.to_string()).unwrap_or_default() } else { opts.date.clone() };
+            let hour = if opts.date.is_empty() { s.hour } else { None };
+            let entry = one_entry(input, format, opts, date, hour);
+            (Imported::One { entry: entry.clone(), report: s.report }, vec![(entry, s.profile)])
+        }
+        SoundingFormat::UwyoTextList => {
+            let (profile, report) = parse_text_list(name, text)?;
+            let entry = one_entry(input, format, opts, opts.date.clone(), None);
+            (Imported::One { entry: entry.clone(), report }, vec![(entry, profile)])
+        }
     };
-    db.add(entry.clone(), &profile)?;
-    Ok((entry, report))
+    Ok((FileImport { name: name.to_path_buf(), format, outcome }, items))
+}
+
+/// Import `input` into the wind_db at `db_dir` (created when it has no index): a
+/// Wyoming sounding (`TEXT:LIST` or CSV) as one profile, `<id>.csv`; an IGRA 2 station
+/// file, plain or zipped, as a profile per selected sounding, `<station>/<id>.csv`; or
+/// every file of a directory so. Everything is read and checked before anything is
+/// written, so a refusal (exit 2) leaves the database as it was.
+pub fn import_soundings(input: &Path, db_dir: &Path, opts: &ImportOptions) -> Result<Vec<FileImport>> {
+    let files = if input.is_dir() {
+        if opts.id.is_some() || !opts.date.is_empty() {
+            return Err(Error::Input(format!(
+                "{} is a directory: each of its files is named by its file name and dated by its content; \
+                 leave out --id and --date",
+                input.display()
+            )));
+        }
+        directory_files(input)?
+    } else {
+        vec![input.to_path_buf()]
+    };
+    let mut texts = Vec::new();
+    for file in &files {
+        texts.extend(input_texts(file)?);
+    }
+    if texts.len() > 1 && opts.id.is_some() {
+        return Err(Error::Input(format!(
+            "--id: {} holds {} files, each named by its file name; leave out --id",
+            input.display(),
+            texts.len()
+        )));
+    }
+    let mut reports = Vec::new();
+    let mut items = Vec::new();
+    for input in &texts {
+        let (report, profiles) = import_text(input, opts)?;
+        reports.push(report);
+        items.extend(profiles);
+    }
+    WindDb::open_or_create(db_dir)?.add_all(items)?;
+    Ok(reports)
 }
 
 /// Where `winds export --out FILE` writes the parameters: `<stem>_parameters.parquet`

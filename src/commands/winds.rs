@@ -1,5 +1,5 @@
-//! `windload winds import | export`: University of Wyoming soundings into a wind_db, and
-//! an ensemble's profiles out to Parquet.
+//! `windload winds import | export`: radiosonde soundings (University of Wyoming, IGRA 2)
+//! into a wind_db, and an ensemble's profiles out to Parquet.
 
 use std::path::PathBuf;
 
@@ -7,8 +7,9 @@ use clap::{Args, Subcommand};
 
 use super::{Status, Threads, outln};
 use crate::config::{ConfigSource, Setup};
-use crate::error::Result;
-use crate::profiles::{export_ensemble, import_sounding};
+use crate::error::{Error, Result};
+use crate::profiles::{export_ensemble, import_soundings, ImportOptions, Imported};
+use crate::wind::{Date, Selection};
 
 /// The arguments of `windload winds`.
 #[derive(Args)]
@@ -19,7 +20,8 @@ pub struct WindsArgs {
 
 #[derive(Subcommand)]
 enum WindsCommand {
-    /// Add a University of Wyoming TEXT:LIST sounding to a wind_db.
+    /// Add soundings to a wind_db: a University of Wyoming sounding (TEXT:LIST or the
+    /// current CSV), an IGRA 2 station file (plain or zipped), or a directory of them.
     Import(ImportArgs),
     /// Write the ensemble's profiles (and parameters, to <stem>_parameters.parquet) to Parquet.
     Export(ExportArgs),
@@ -28,21 +30,35 @@ enum WindsCommand {
 /// The arguments of `windload winds import`.
 #[derive(Args)]
 struct ImportArgs {
-    /// The sounding (text).
+    /// The sounding, IGRA 2 station file (.txt or .zip) or directory of them.
     file: PathBuf,
     /// The wind_db directory (created if it has no index.csv).
     #[arg(long)]
     db: PathBuf,
-    /// Id of the new profile (letters, digits, `.`, `_`, `-`).
+    /// Id of a one-sounding file's profile (letters, digits, `.`, `_`, `-`; default: the
+    /// file name without its extension). IGRA 2 profiles are named STATION_DATE_HHz.
     #[arg(long)]
-    id: String,
-    /// Launch site or station.
+    id: Option<String>,
+    /// Launch site or station (default for IGRA 2: the station id).
     #[arg(long, default_value = "")]
     site: String,
-    /// Date and time of the sounding, e.g. 2016-05-20T00Z.
+    /// Date of a Wyoming sounding, YYYY-MM-DD first, e.g. 2016-05-20T00Z (default for the
+    /// CSV: its time column).
     #[arg(long, default_value = "")]
     date: String,
+    /// IGRA 2: only soundings from this day on (YYYY-MM-DD).
+    #[arg(long, value_parser = |t: &str| Date::parse("--from", t))]
+    from: Option<Date>,
+    /// IGRA 2: only soundings up to this day (YYYY-MM-DD).
+    #[arg(long, value_parser = |t: &str| Date::parse("--to", t))]
+    to: Option<Date>,
+    /// IGRA 2: only soundings of these nominal hours (UTC), e.g. 00,12.
+    #[arg(long, value_delimiter = ',', value_parser = clap::value_parser!(u8).range(0..=23))]
+    hours: Option<Vec<u8>>,
 }
+
+/// Skipped soundings listed after a station file's summary line; the summary counts them all.
+const SKIPPED_SHOWN: usize = 20;
 
 /// The arguments of `windload winds export`.
 #[derive(Args)]
@@ -68,19 +84,49 @@ pub fn run(args: WindsArgs) -> Result<Status> {
     }
 }
 
-/// The sounding into the wind_db, with the importer's report.
+/// The soundings into the wind_db: one summary line per file; for one Wyoming sounding
+/// also the lines skipped, for a station file the soundings skipped and why.
 fn run_import(args: ImportArgs) -> Result<Status> {
-    let ImportArgs { file, db, id, site, date } = args;
-    let (entry, report) = import_sounding(&file, &db, &id, &site, &date)?;
-    outln!("{}: {report}", file.display());
+    let ImportArgs { file, db, id, site, date, from, to, hours } = args;
+    if let (Some(f), Some(t)) = (from, to)
+        && f > t
+    {
+        return Err(Error::Input(format!("--from {f} is after --to {t}; give --from ≤ --to")));
+    }
+    let opts = ImportOptions { id, site, date, selection: Selection { from, to, hours } };
+    let imports = import_soundings(&file, &db, &opts)?;
     let lines = |l: &[u64]| l.iter().map(u64::to_string).collect::<Vec<_>>().join(", ");
-    if !report.skipped_no_wind_lines.is_empty() {
-        outln!("skipped without wind: lines {}", lines(&report.skipped_no_wind_lines));
+    let mut added = 0;
+    for import in &imports {
+        outln!("{import}");
+        match &import.outcome {
+            Imported::One { report, .. } => {
+                added += 1;
+                if imports.len() == 1 && !report.skipped_no_wind_lines.is_empty() {
+                    outln!("skipped without wind: lines {}", lines(&report.skipped_no_wind_lines));
+                }
+                if imports.len() == 1 && !report.skipped_no_height_lines.is_empty() {
+                    outln!("skipped without height: lines {}", lines(&report.skipped_no_height_lines));
+                }
+            }
+            Imported::Station { added: n, skipped, .. } => {
+                added += n;
+                for s in skipped.iter().take(SKIPPED_SHOWN) {
+                    outln!("  skipped {} (line {}): {}", s.id.label(), s.id.line, s.reason);
+                }
+                if skipped.len() > SKIPPED_SHOWN {
+                    outln!("  ... and {} more skipped soundings", skipped.len() - SKIPPED_SHOWN);
+                }
+            }
+        }
     }
-    if !report.skipped_no_height_lines.is_empty() {
-        outln!("skipped without height: lines {}", lines(&report.skipped_no_height_lines));
+    if let [import] = &imports[..]
+        && let Imported::One { entry, .. } = &import.outcome
+    {
+        outln!("added id {} to wind_db {} as {}", entry.id, db.display(), db.join(&entry.file).display());
+        return Ok(Status::Passed);
     }
-    outln!("added id {} to wind_db {} as {}", entry.id, db.display(), db.join(&entry.file).display());
+    outln!("added {added} profiles from {} files to wind_db {}", imports.len(), db.display());
     Ok(Status::Passed)
 }
 

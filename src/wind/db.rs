@@ -17,15 +17,20 @@
 //! | `file` | yes | the profile file, relative to the directory (no absolute paths, no `..`) |
 //! | `source` | yes | where the data came from (archive, instrument, URL) — kept with every result |
 //! | `site` | no | launch site or station |
-//! | `date` | no | date and time of the measurement, e.g. `2016-05-20T00Z` |
+//! | `date` | no | date of the measurement, `YYYY-MM-DD` first (e.g. `2016-05-20` or `2016-05-20T00Z`) |
+//! | `hour` | no | nominal hour of the measurement, UTC, 0-23 |
+//! | `month` | no | month of the measurement, 1-12 (when empty, the month of `date`) |
 //! | `notes` | no | free text |
 //!
 //! Each profile file is in one of the CSV layouts of [`Profile::read_csv`]
 //! (`altitude_m,u_mps,v_mps`, `altitude_m,speed_mps,direction_deg` or
 //! `altitude_m,wind_mps`), detected by its header. Opening a database checks the index
 //! (columns, unique ids, files present); profiles are read by [`WindDb::get`].
-//! [`WindDb::add`] writes a profile as `altitude_m,u_mps,v_mps` and appends its index row,
-//! which is how imported soundings enter a database.
+//! [`WindDb::add_all`] writes profiles as `altitude_m,u_mps,v_mps` and appends their index
+//! rows in one write, which is how imported soundings enter a database: an archive of tens
+//! of thousands of soundings goes in at the cost of writing its files, not of rereading the
+//! index once per profile. [`WindDb::select`] picks profiles by site, month and date range
+//! ([`DbFilter`]), as a `measured` source does.
 
 use std::collections::HashMap;
 use std::io::Write as _;
@@ -35,13 +40,14 @@ use crate::error::{Error, Result};
 use crate::io::outdir::{Writers, remove_temporaries};
 use crate::table::read::Table;
 
+use super::date::Date;
 use super::profile::Profile;
 
 /// Name of the index file inside a wind_db directory.
 pub const INDEX_FILE: &str = "index.csv";
 
 const REQUIRED: [&str; 3] = ["id", "file", "source"];
-const OPTIONAL: [&str; 3] = ["site", "date", "notes"];
+const OPTIONAL: [&str; 5] = ["site", "date", "hour", "month", "notes"];
 
 /// One row of `index.csv`.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -54,10 +60,61 @@ pub struct DbEntry {
     pub source: String,
     /// Launch site or station (may be empty).
     pub site: String,
-    /// Date and time of the measurement (may be empty).
+    /// Date of the measurement, `YYYY-MM-DD` first (may be empty).
     pub date: String,
+    /// Nominal hour of the measurement, UTC.
+    pub hour: Option<u8>,
+    /// Month of the measurement, 1-12, as the index gives it.
+    pub month: Option<u8>,
     /// Free text (may be empty).
     pub notes: String,
+}
+
+impl DbEntry {
+    /// The month of the measurement: the `month` column, else that of the date.
+    pub fn month_of(&self) -> Option<u8> {
+        self.month.or_else(|| Date::parse_prefix(&self.date).map(|d| d.month))
+    }
+
+    /// The value of index column `name` as written.
+    fn field(&self, name: &str) -> String {
+        let number = |n: Option<u8>| n.map(|n| n.to_string()).unwrap_or_default();
+        match name {
+            "id" => self.id.clone(),
+            "file" => self.file.display().to_string(),
+            "source" => self.source.clone(),
+            "site" => self.site.clone(),
+            "date" => self.date.clone(),
+            "hour" => number(self.hour),
+            "month" => number(self.month),
+            "notes" => self.notes.clone(),
+            _ => String::new(),
+        }
+    }
+}
+
+/// Which profiles of a database to use: every condition given must hold.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct DbFilter {
+    /// The `site`, exactly.
+    pub site: Option<String>,
+    /// Months, 1-12 (of [`DbEntry::month_of`]).
+    pub months: Option<Vec<u8>>,
+    /// First day, inclusive (of the `date` column).
+    pub from: Option<Date>,
+    /// Last day, inclusive.
+    pub to: Option<Date>,
+}
+
+impl DbFilter {
+    /// Whether `entry` passes; a profile without a month or date fails a condition on it.
+    pub fn keeps(&self, entry: &DbEntry) -> bool {
+        let date = Date::parse_prefix(&entry.date);
+        self.site.as_ref().is_none_or(|s| *s == entry.site)
+            && self.months.as_ref().is_none_or(|ms| entry.month_of().is_some_and(|m| ms.contains(&m)))
+            && self.from.is_none_or(|f| date.is_some_and(|d| d >= f))
+            && self.to.is_none_or(|t| date.is_some_and(|d| d <= t))
+    }
 }
 
 /// An opened wind_db directory.
@@ -111,18 +168,27 @@ impl WindDb {
             |name: &str| if table.has_column(name) { table.text_column(name) } else { Ok(vec![""; table.len()]) };
         let (id, file, source) = (column("id")?, column("file")?, column("source")?);
         let (site, date, notes) = (column("site")?, column("date")?, column("notes")?);
+        let (hour, month) = (column("hour")?, column("month")?);
         let mut db = WindDb { dir: dir.to_path_buf(), entries: Vec::new(), by_id: HashMap::new() };
         let mut lines = HashMap::new();
         for row in 0..table.len() {
+            let bad = |msg: String| table.error(row, msg);
+            let number = |name: &str, text: &str, range: std::ops::RangeInclusive<u8>| match text {
+                "" => Ok(None),
+                t => t.parse().ok().filter(|n| range.contains(n)).map(Some).ok_or_else(|| {
+                    bad(format!("{name} `{t}`: write a whole number from {} to {}, or leave it empty", range.start(), range.end()))
+                }),
+            };
             let entry = DbEntry {
                 id: id[row].to_string(),
                 file: PathBuf::from(file[row]),
                 source: source[row].to_string(),
                 site: site[row].to_string(),
                 date: date[row].to_string(),
+                hour: number("hour", hour[row], 0..=23)?,
+                month: number("month", month[row], 1..=12)?,
                 notes: notes[row].to_string(),
             };
-            let bad = |msg: String| table.error(row, msg);
             check_id(&entry.id).map_err(bad)?;
             check_relative(&entry.file).map_err(bad)?;
             if entry.source.is_empty() {
@@ -188,6 +254,11 @@ impl WindDb {
         })
     }
 
+    /// The ids of the profiles `filter` keeps, in index order.
+    pub fn select(&self, filter: &DbFilter) -> Vec<&str> {
+        self.entries.iter().filter(|e| filter.keeps(e)).map(|e| e.id.as_str()).collect()
+    }
+
     /// Read the profile `id`; its source names the database, the id and the data's origin.
     pub fn get(&self, id: &str) -> Result<Profile> {
         let entry = self.entry(id)?;
@@ -199,58 +270,78 @@ impl WindDb {
     /// Add a profile: write it to `entry.file` (east/north or in-plane CSV) and append
     /// its row to the index. Refuses an id already present or a file that exists.
     pub fn add(&mut self, entry: DbEntry, profile: &Profile) -> Result<()> {
+        self.add_all(vec![(entry, profile.clone())])
+    }
+
+    /// Add profiles: check every entry first (ids new and unique, files new and relative,
+    /// a source each), so that a refusal adds nothing; then write the profile files and
+    /// append all their rows to the index in one write. Rows are written in the index's
+    /// own column order; an index without a column that an entry fills (an older one
+    /// without `hour` or `month`) is refused, naming the column, rather than the value
+    /// dropped.
+    pub fn add_all(&mut self, items: Vec<(DbEntry, Profile)>) -> Result<()> {
         let index = self.dir.join(INDEX_FILE);
         let bad = |msg: String| Error::Input(format!("cannot add to wind_db {}: {msg}", self.dir.display()));
-        check_id(&entry.id).map_err(bad)?;
-        check_relative(&entry.file).map_err(bad)?;
-        if entry.source.is_empty() {
-            return Err(bad(format!("id `{}` needs a non-empty source", entry.id)));
+        let mut new_ids = HashMap::new();
+        let mut new_files = HashMap::new();
+        for (entry, _) in &items {
+            check_id(&entry.id).map_err(bad)?;
+            check_relative(&entry.file).map_err(bad)?;
+            if entry.source.is_empty() {
+                return Err(bad(format!("id `{}` needs a non-empty source", entry.id)));
+            }
+            if self.by_id.contains_key(&entry.id) || new_ids.insert(entry.id.as_str(), ()).is_some() {
+                return Err(bad(format!("id `{}` is already in the index; choose another id", entry.id)));
+            }
+            let path = self.dir.join(&entry.file);
+            if new_files.insert(path.clone(), ()).is_some() || path.exists() {
+                return Err(bad(format!("{} already exists; choose another file name", path.display())));
+            }
         }
-        if self.by_id.contains_key(&entry.id) {
-            return Err(bad(format!("id `{}` is already in the index; choose another id", entry.id)));
-        }
-        let path = self.dir.join(&entry.file);
-        if path.exists() {
-            return Err(bad(format!("{} already exists; choose another file name", path.display())));
-        }
-        if let Some(parent) = path.parent() {
-            std::fs::create_dir_all(parent).map_err(|e| Error::writing(parent, e))?;
-        }
-        // An import killed while writing left its temporary files; a live one's stay.
-        remove_temporaries(&self.dir, Writers::Dead);
-        profile.write_csv(&path)?;
-        let mut row = csv::WriterBuilder::new().has_headers(false).from_writer(Vec::new());
-        let fields = [&entry.id, &entry.file.display().to_string(), &entry.source, &entry.site, &entry.date, &entry.notes];
-        row.write_record(fields).map_err(|e| Error::writing(&index, e))?;
-        let row = row.into_inner().map_err(|e| Error::writing(&index, e.into_error()))?;
-        let mut text = Vec::new();
-        if index.exists() {
-            // The row is written with every column; an index with other columns (a
-            // hand-written one) is left as it is rather than rewritten.
+        let (headers, mut text) = if index.exists() {
             let old = std::fs::read_to_string(&index).map_err(|e| Error::writing(&index, e))?;
             let table = Table::parse_csv(&index, &old)?;
-            if table.headers != [&REQUIRED[..], &OPTIONAL[..]].concat() {
+            let newline = if !old.is_empty() && !old.ends_with('\n') { b"\n".to_vec() } else { Vec::new() };
+            (table.headers, newline)
+        } else {
+            let headers: Vec<String> = REQUIRED.iter().chain(&OPTIONAL).map(|h| h.to_string()).collect();
+            let line = format!("{}\n", headers.join(","));
+            (headers, line.into_bytes())
+        };
+        for (entry, _) in &items {
+            if let Some(name) = OPTIONAL.iter().find(|&&name| !headers.iter().any(|h| h == name) && !entry.field(name).is_empty()) {
                 return Err(bad(format!(
-                    "its index has other columns ({}); adding needs the full header {},{}",
-                    crate::table::read::header_text(&table.headers),
+                    "its index has no column `{name}`, which id `{}` fills; add `{name}` to the header line of {} \
+                     (the columns are {},{})",
+                    entry.id,
+                    index.display(),
                     REQUIRED.join(","),
                     OPTIONAL.join(",")
                 )));
             }
-            if !old.is_empty() && !old.ends_with('\n') {
-                text.push(b'\n');
-            }
-        } else {
-            text.extend_from_slice(format!("{},{}\n", REQUIRED.join(","), OPTIONAL.join(",")).as_bytes());
         }
-        text.extend_from_slice(&row);
+        // An import killed while writing left its temporary files; a live one's stay.
+        remove_temporaries(&self.dir, Writers::Dead);
+        let mut made = std::collections::HashSet::new();
+        let mut rows = csv::WriterBuilder::new().has_headers(false).from_writer(Vec::new());
+        for (entry, profile) in &items {
+            let path = self.dir.join(&entry.file);
+            if let Some(parent) = path.parent().filter(|p| made.insert(p.to_path_buf())) {
+                std::fs::create_dir_all(parent).map_err(|e| Error::writing(parent, e))?;
+            }
+            profile.write_csv(&path)?;
+            rows.write_record(headers.iter().map(|h| entry.field(h))).map_err(|e| Error::writing(&index, e))?;
+        }
+        text.extend(rows.into_inner().map_err(|e| Error::writing(&index, e.into_error()))?);
         std::fs::OpenOptions::new()
             .create(true)
             .append(true)
             .open(&index)
             .and_then(|mut f| f.write_all(&text))
             .map_err(|e| Error::writing(&index, e))?;
-        self.push(entry);
+        for (entry, _) in items {
+            self.push(entry);
+        }
         Ok(())
     }
 }
@@ -295,6 +386,49 @@ mod tests {
         assert!(err("id,file\na,a.csv\n").contains("missing column `source`"));
         assert!(err("id,file,source,station\na,a.csv,x,y\n").contains("unknown column `station`"));
         assert!(WindDb::open(&d.path().join("nowhere")).unwrap_err().to_string().contains("not a wind_db"));
+    }
+
+    #[test]
+    fn selects_by_site_month_and_date() {
+        let d = tempfile::tempdir().unwrap();
+        write(d.path(), "a.csv", "altitude_m,wind_mps\n0,1\n100,3\n");
+        let index = "id,file,source,site,date,hour,month\n\
+            dec,a.csv,x,KSC,1995-12-15,0,12\n\
+            jan,a.csv,x,KSC,1996-01-10T12Z,12,\n\
+            jul,a.csv,x,KSC,1996-07-04,0,7\n\
+            far,a.csv,x,VAN,1996-01-20,,1\n\
+            undated,a.csv,x,KSC,,,\n";
+        write(d.path(), INDEX_FILE, index);
+        let db = WindDb::open(d.path()).unwrap();
+        let months = |m: &[u8]| DbFilter { months: Some(m.to_vec()), ..DbFilter::default() };
+        assert_eq!(db.select(&months(&[12, 1, 2])), ["dec", "jan", "far"]);
+        let ksc = DbFilter { site: Some("KSC".into()), from: Date::new(1996, 1, 1), ..months(&[12, 1, 2]) };
+        assert_eq!(db.select(&ksc), ["jan"]);
+        assert_eq!(db.select(&DbFilter { to: Date::new(1996, 1, 10), ..DbFilter::default() }), ["dec", "jan"]);
+        assert_eq!(db.select(&DbFilter::default()).len(), 5);
+        write(d.path(), INDEX_FILE, &index.replace(",0,7", ",0,13"));
+        let e = WindDb::open(d.path()).unwrap_err().to_string();
+        assert!(e.contains("line 4: month `13`: write a whole number from 1 to 12"), "{e}");
+    }
+
+    #[test]
+    fn add_all_refuses_before_writing_anything() {
+        let d = tempfile::tempdir().unwrap();
+        let mut db = WindDb::open_or_create(d.path()).unwrap();
+        let p = Profile::from_speed_direction(vec![0.0, 500.0], &[3.0, 7.5], &[90.0, 135.0], "sonde".into());
+        let entry = |id: &str| DbEntry { id: id.into(), file: format!("s/{id}.csv").into(), source: "x".into(), ..DbEntry::default() };
+        let e = db.add_all(vec![(entry("a"), p.clone()), (entry("a"), p.clone())]).unwrap_err().to_string();
+        assert!(e.contains("id `a` is already in the index"), "{e}");
+        assert!(!d.path().join("s").exists() && !d.path().join(INDEX_FILE).exists());
+        // An index without `month`: an entry that fills it is refused, naming the column.
+        write(d.path(), "z.csv", "altitude_m,wind_mps\n0,1\n100,3\n");
+        write(d.path(), INDEX_FILE, "id,file,source,date\nz,z.csv,x,\n");
+        let mut db = WindDb::open(d.path()).unwrap();
+        let dated = DbEntry { date: "1996-01-10".into(), month: Some(1), ..entry("b") };
+        let e = db.add(dated, &p).unwrap_err().to_string();
+        assert!(e.contains("no column `month`, which id `b` fills"), "{e}");
+        db.add(DbEntry { date: "1996-01-10".into(), ..entry("c") }, &p).unwrap();
+        assert_eq!(std::fs::read_to_string(d.path().join(INDEX_FILE)).unwrap(), "id,file,source,date\nz,z.csv,x,\nc,s/c.csv,x,1996-01-10\n");
     }
 
     #[test]

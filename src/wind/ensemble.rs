@@ -23,6 +23,10 @@
 //! [[winds.sources]]
 //! kind = "measured"         # profiles of a wind_db, optionally scaled and perturbed
 //! wind_db = "wind_db"
+//! site = "USM00072210"      # optional selection: the index's site, months and a date
+//! months = [12, 1, 2]       #   range (inclusive); the winter ensemble at one site
+//! from = "1995-01-01"
+//! to = "2024-12-31"
 //!
 //! [[winds.sources]]
 //! kind = "file"             # profile files, one wind each
@@ -47,7 +51,8 @@ use rand_chacha::ChaCha12Rng;
 use crate::error::{Error, Result};
 
 use super::coverage::Coverage;
-use super::db::WindDb;
+use super::date::Date;
+use super::db::{DbFilter, WindDb};
 use super::design::{DesignModel, DesignProfile, Direction};
 use super::grid::AltitudeGrid;
 use super::profile::Profile;
@@ -151,12 +156,65 @@ pub struct MeasuredConfig {
     /// Profiles to use, in order (default: all, in index order).
     #[serde(default)]
     pub ids: Option<Vec<String>>,
+    /// Only the profiles of this `site` of the index.
+    #[serde(default)]
+    pub site: Option<String>,
+    /// Only the profiles of these months, 1-12 (`[12, 1, 2]`: the winter ensemble).
+    #[serde(default)]
+    pub months: Option<Vec<u8>>,
+    /// Only the profiles from this day on, `YYYY-MM-DD`, inclusive.
+    #[serde(default)]
+    pub from: Option<String>,
+    /// Only the profiles up to this day, `YYYY-MM-DD`, inclusive.
+    #[serde(default)]
+    pub to: Option<String>,
     /// Factor on the measured wind; default fixed 1.
     #[serde(default = "default_scale")]
     pub scale: Dist,
     /// Turbulence added to the measured wind.
     #[serde(default)]
     pub turbulence: Option<Dryden>,
+}
+
+impl MeasuredConfig {
+    /// The selection by site, months and dates, checked (`key` names the source).
+    fn filter(&self, key: &str) -> Result<DbFilter> {
+        if let Some(months) = &self.months
+            && (months.is_empty() || months.iter().any(|m| !(1..=12).contains(m)))
+        {
+            return Err(Error::Input(format!(
+                "{key}.months = {months:?}: list months from 1 (January) to 12 (December), e.g. [12, 1, 2]"
+            )));
+        }
+        let date = |name: &str, text: &Option<String>| {
+            text.as_deref().map(|t| Date::parse(&format!("{key}.{name}"), t).map_err(Error::Input)).transpose()
+        };
+        let (from, to) = (date("from", &self.from)?, date("to", &self.to)?);
+        if let (Some(f), Some(t)) = (from, to)
+            && f > t
+        {
+            return Err(Error::Input(format!("{key}: from = {f} is after to = {t}; give from ≤ to")));
+        }
+        Ok(DbFilter { site: self.site.clone(), months: self.months.clone(), from, to })
+    }
+
+    /// The selection in words, for a message.
+    fn selection_text(&self) -> String {
+        let mut parts = Vec::new();
+        if let Some(s) = &self.site {
+            parts.push(format!("site = {s:?}"));
+        }
+        if let Some(m) = &self.months {
+            parts.push(format!("months = {m:?}"));
+        }
+        if let Some(f) = &self.from {
+            parts.push(format!("a date from {f}"));
+        }
+        if let Some(t) = &self.to {
+            parts.push(format!("a date up to {t}"));
+        }
+        parts.join(", ")
+    }
 }
 
 /// `kind = "file"`.
@@ -302,6 +360,7 @@ impl Ensemble {
                     }
                     let db = WindDb::open(&base_dir.join(&c.wind_db))
                         .map_err(|e| Error::Input(format!("{key}.wind_db = {:?}: {e}", c.wind_db)))?;
+                    let filter = c.filter(&key)?;
                     let ids: Vec<String> = match &c.ids {
                         Some(ids) => ids.clone(),
                         None => db.ids().into_iter().map(str::to_string).collect(),
@@ -309,6 +368,20 @@ impl Ensemble {
                     if ids.is_empty() {
                         return Err(Error::Input(format!("{key}: wind_db {} has no profiles to use", db.dir().display())));
                     }
+                    let ids: Vec<String> = if filter == DbFilter::default() {
+                        ids
+                    } else {
+                        let kept: std::collections::HashSet<&str> = db.select(&filter).into_iter().collect();
+                        let ids: Vec<String> = ids.into_iter().filter(|id| kept.contains(id.as_str())).collect();
+                        if ids.is_empty() {
+                            return Err(Error::Input(format!(
+                                "{key}: no profile of wind_db {} has {}; widen the selection or import more soundings",
+                                db.dir().display(),
+                                c.selection_text()
+                            )));
+                        }
+                        ids
+                    };
                     let profiles = ids
                         .iter()
                         .map(|id| db.get(id).map_err(|e| Error::Input(format!("{key}: {e}"))))

@@ -6,7 +6,8 @@
 //! per model wind input (paper eq. 24's `w`).
 //!
 //! Where profiles come from: files ([`Profile::read_csv`], layouts in `format`), a
-//! `wind_db/` directory ([`WindDb`]), radiosonde archives ([`read_text_list`]), synthetic
+//! `wind_db/` directory ([`WindDb`]), radiosonde archives (University of Wyoming soundings,
+//! [`read_text_list`] and [`read_uwyo_csv`]; IGRA 2 station files, [`read_igra`]), synthetic
 //! design profiles ([`DesignProfile`]) and stochastic generators ([`StochasticWind`],
 //! [`Dryden`], [`perturb`]). An [`Ensemble`] validated from the `[winds]` config gives
 //! every wind by index, the same whatever the order or thread. [`Coverage`] says what is
@@ -14,27 +15,33 @@
 
 mod checks;
 mod coverage;
+mod date;
 mod db;
 mod design;
 mod ensemble;
 mod format;
 mod grid;
 mod gust;
+mod igra;
 mod plane;
 mod profile;
 mod stochastic;
 mod turbulence;
 mod uwyo;
+mod uwyo_csv;
 
 pub use coverage::Coverage;
-pub use db::{DbEntry, WindDb, INDEX_FILE};
+pub use date::Date;
+pub use db::{DbEntry, DbFilter, WindDb, INDEX_FILE};
 pub use design::{DesignGust, DesignModel, DesignProfile, Direction};
 pub use ensemble::{DesignSweepConfig, Ensemble, FileConfig, MeasuredConfig, Member, SourceConfig, WindsConfig};
 pub use format::{east_north_from, Layout};
 pub use grid::AltitudeGrid;
 pub use gust::{Gust, GustShape};
+pub use igra::{is_igra, parse_igra, read_igra, IgraFile, IgraProfile, IgraSkipped, Selection, SoundingId};
 pub use plane::{plane_wind, project};
 pub use profile::{Components, Profile};
 pub use stochastic::{perturb, standard_normal_cdf, Dist, GustDist, JetDist, Parameters, StochasticWind};
 pub use turbulence::{Dryden, DRYDEN_SCALE_LENGTH_M};
 pub use uwyo::{parse_text_list, read_text_list, UwyoReport, MPS_PER_KNOT};
+pub use uwyo_csv::{is_uwyo_csv, parse_uwyo_csv, read_uwyo_csv, CsvSounding};

@@ -1,8 +1,9 @@
 //! Seeded mutation fuzzing of the readers: a valid input of each (config TOML, vehicle CSV
-//! table, wind profile, University of Wyoming sounding, plan.json, envelope layout, a
-//! shard's partial) mutated many times (bytes flipped, deleted and inserted, lines dropped
-//! and doubled, numbers made extreme; the binary files' mutants half of them sealed again
-//! with a valid checksum), each mutant read with a panic caught. Any outcome but a panic
+//! table, wind profile, University of Wyoming sounding in `TEXT:LIST` and in CSV, IGRA 2
+//! station file, plan.json, envelope layout, a shard's partial) mutated many times (bytes
+//! flipped, deleted and inserted, lines dropped and doubled, numbers made extreme; the
+//! binary files' mutants half of them sealed again with a valid checksum), each mutant
+//! read with a panic caught. Any outcome but a panic
 //! passes: an error or a reading. The budget is `WINDLOAD_FUZZ_CASES` mutants per reader
 //! (default 1000, about 15 s for all of them on two cores in release;
 //! `WINDLOAD_FUZZ_CASES=20000` for a long run), and the generator is ChaCha8 from a fixed
@@ -112,6 +113,13 @@ fn no_reader_panics_on_mutated_input() {
     }));
     panics.extend(fuzz("sounding", crate::hostile::SOUNDING, 4, |text| {
         let _ = windload::wind::parse_text_list(Path::new("sounding.txt"), text);
+    }));
+    panics.extend(fuzz("IGRA 2 station file", crate::archives::IGRA, 8, |text| {
+        let selection = windload::wind::Selection::default();
+        let _ = windload::wind::parse_igra(Path::new("station.txt"), text, &selection);
+    }));
+    panics.extend(fuzz("Wyoming CSV", &crate::archives::csv_sounding("wind speed_m/s"), 9, |text| {
+        let _ = windload::wind::parse_uwyo_csv(Path::new("sounding.csv"), text);
     }));
 
     // A plan and its layout, as `windload plan` writes them.

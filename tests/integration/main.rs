@@ -8,6 +8,7 @@
 mod common;
 
 mod analytic;
+mod archives;
 mod bad_input;
 mod check;
 mod convergence;
