@@ -195,10 +195,14 @@ fn input_texts(path: &Path) -> Result<Vec<Input>> {
                 format!("{} bytes unpacked, more than the {MAX_MEMBER_BYTES} read from an archive; unzip it first", member.size()),
             ));
         }
+        // One byte past the limit tells a member whose header understates its size.
         let mut text = String::new();
-        std::io::Read::take(&mut member, MAX_MEMBER_BYTES)
+        std::io::Read::take(&mut member, MAX_MEMBER_BYTES + 1)
             .read_to_string(&mut text)
             .map_err(|e| Error::reading(format_args!("{}: cannot unpack it as text", name.display()), e))?;
+        if text.len() as u64 > MAX_MEMBER_BYTES {
+            return Err(Error::in_file(&name, None, format!("more than {MAX_MEMBER_BYTES} bytes unpacked; unzip it first")));
+        }
         texts.push(Input { name, stem: stem_of(Path::new(member.name())), text });
     }
     if texts.is_empty() {
@@ -342,6 +346,12 @@ pub fn import_soundings(input: &Path, db_dir: &Path, opts: &ImportOptions) -> Re
         let (report, profiles) = import_text(input, opts)?;
         reports.push(report);
         items.extend(profiles);
+    }
+    if opts.selection != Selection::default() && !reports.iter().any(|r| r.format == SoundingFormat::Igra2) {
+        return Err(Error::Input(format!(
+            "--from, --to and --hours select the soundings of IGRA 2 station files, and {} holds none; leave them out",
+            input.display()
+        )));
     }
     WindDb::open_or_create(db_dir)?.add_all(items)?;
     Ok(reports)

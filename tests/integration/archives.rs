@@ -2,8 +2,9 @@
 //! an IGRA 2 station file (plain and zipped, selected by date and hour), the University of
 //! Wyoming's current CSV (speeds in m/s or knots, told by the header) beside `TEXT:LIST`,
 //! a directory of them with one summary line per file, and a `measured` source that
-//! selects by site, months and dates. The extracts are written here from the published
-//! formats; winds are checked against values worked by hand.
+//! selects by site, months and dates; and what cannot be read refused with nothing
+//! written. The extracts are written here from the published formats; winds are checked
+//! against values worked by hand.
 
 use std::io::Write as _;
 use std::path::Path;
@@ -175,7 +176,7 @@ fn a_directory_of_wyoming_soundings_gives_one_line_per_file_with_units_from_the_
 }
 
 #[test]
-fn a_speed_unit_that_cannot_be_told_is_refused_naming_the_column() {
+fn unknown_units_broken_archives_and_misplaced_arguments_are_refused() {
     let dir = tempfile::tempdir().unwrap();
     let file = dir.path().join("s.csv");
     std::fs::write(&file, csv_sounding("wind speed_km/h")).unwrap();
@@ -185,8 +186,24 @@ fn a_speed_unit_that_cannot_be_told_is_refused_naming_the_column() {
         &[&db],
         &["s.csv", "column `wind speed_km/h`", "the unit `km/h` cannot be told"],
     );
+    std::fs::write(&file, csv_sounding("wind speed_m/s")).unwrap();
+    expect_refused(&["winds", "import", s(&file), "--db", s(&db), "--hours", "00"], &[&db], &["--hours", "holds none"]);
     let station = dir.path().join("station.txt");
     std::fs::write(&station, IGRA).unwrap();
     expect_refused(&["winds", "import", s(&station), "--db", s(&db), "--id", "x"], &[&db], &["leave out --id"]);
     expect_refused(&["winds", "import", s(&station), "--db", s(&db), "--from", "1996-1-1"], &[&db], &["--from", "YYYY-MM-DD"]);
+    // A directory with one good file and a station file cut off: nothing is written.
+    let soundings = dir.path().join("soundings");
+    std::fs::create_dir(&soundings).unwrap();
+    std::fs::write(soundings.join("a.csv"), csv_sounding("wind speed_m/s")).unwrap();
+    let cut = &IGRA[..IGRA.len() - 60];
+    std::fs::write(soundings.join("b-data.txt"), cut).unwrap();
+    expect_refused(
+        &["winds", "import", s(&soundings), "--db", s(&db)],
+        &[&db],
+        &["b-data.txt, line 16: the header announces 2 levels, but only 1 level lines follow"],
+    );
+    let broken = dir.path().join("broken.zip");
+    std::fs::write(&broken, b"PK\x03\x04 not really an archive").unwrap();
+    expect_refused(&["winds", "import", s(&broken), "--db", s(&db)], &[&db], &["broken.zip", "not a readable zip archive"]);
 }
