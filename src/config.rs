@@ -13,7 +13,7 @@ use crate::propagate::{Construction, Grid, Method, Propagator, Schedule, Segment
 use crate::resources::MemoryLimit;
 use crate::table::read::Table;
 use crate::vehicle::{Dynamics, LtvModel, OutputSpec, Plane, RigidBody, Signal, TabulatedStateSpace};
-use crate::wind::{Ensemble, WindsConfig};
+use crate::wind::{Ensemble, SpeedLimit, WindsConfig};
 
 /// The whole config file.
 #[derive(Debug, Clone, Deserialize)]
@@ -487,6 +487,14 @@ impl Setup {
                     .map_err(|e| Error::Input(format!("{}: {e}", self.source.display())))
             }
         }
+    }
+
+    /// The strongest horizontal wind accepted in a profile: the config's
+    /// `[winds].max_speed_mps`, or the default for a config without `[winds]`.
+    pub fn speed_limit(&self) -> Result<SpeedLimit> {
+        self.raw.winds.as_ref().map_or(Ok(SpeedLimit::default()), |w| {
+            w.speed_limit().map_err(|e| Error::Input(format!("{}: {e}", self.source.display())))
+        })
     }
 
     /// How `method` is built for this setup: `auto` to the local tolerance, the others on

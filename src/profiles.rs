@@ -38,16 +38,24 @@ use crate::config::Setup;
 use crate::error::{Error, Result};
 use crate::io::{write_parquet, Column, Provenance};
 use crate::vehicle::Plane;
-use crate::wind::{read_text_list, Components, DbEntry, Ensemble, Member, UwyoReport, WindDb};
+use crate::wind::{read_text_list, Components, DbEntry, Ensemble, Member, SpeedLimit, UwyoReport, WindDb};
 
 /// Members generated per parallel batch: enough to keep every thread busy, few enough that
 /// only one batch of profiles is held at a time (the columns hold the rest).
 const BATCH: u64 = 256;
 
 /// Import the sounding `file` into the wind_db at `db_dir` (created when it has no index)
-/// as `id`, stored as `<id>.csv`. Refuses an id already in the index.
-pub fn import_sounding(file: &Path, db_dir: &Path, id: &str, site: &str, date: &str) -> Result<(DbEntry, UwyoReport)> {
-    let (profile, report) = read_text_list(file)?;
+/// as `id`, stored as `<id>.csv`. Refuses an id already in the index, and a sounding with a
+/// wind above `limit`.
+pub fn import_sounding(
+    file: &Path,
+    db_dir: &Path,
+    id: &str,
+    site: &str,
+    date: &str,
+    limit: SpeedLimit,
+) -> Result<(DbEntry, UwyoReport)> {
+    let (profile, report) = read_text_list(file, limit)?;
     let mut db = WindDb::open_or_create(db_dir)?;
     let entry = DbEntry {
         id: id.to_string(),

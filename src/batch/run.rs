@@ -16,7 +16,7 @@ use crate::propagate::{GROUPS, GridSampling, LANES, LaneBuffers, Peak, PlaneWind
 use crate::reduce::envelope::{CellLayout, EnvelopeCounts, EnvelopeData, PILOT_WINDS, PendingBins};
 use crate::reduce::moments::add_moments;
 use crate::reduce::staged::Staged;
-use crate::wind::{plane_wind, Ensemble};
+use crate::wind::{ensemble_extensions, plane_wind, Ensemble, Extension};
 
 /// Where the time of a run goes, summed over worker threads.
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -215,6 +215,17 @@ impl<'a> Engine<'a> {
         })
     }
 
+    /// The profiles whose winds the coverage policy extends over the analysis window, with
+    /// the number of winds built on each (see [`ensemble_extensions`]).
+    pub fn extensions(&self) -> Vec<(Extension, u64)> {
+        ensemble_extensions(&self.ensemble, &self.setup.model, &self.setup.grid)
+    }
+
+    /// Number of winds the coverage policy extends.
+    pub fn extended_winds(&self) -> u64 {
+        self.extensions().iter().map(|(_, winds)| winds).sum()
+    }
+
     /// Number of envelope cells (output × window × {max, min}).
     pub fn cells(&self) -> usize {
         self.settings.envelope_outputs.len() * self.windows * 2
@@ -250,7 +261,8 @@ impl<'a> Engine<'a> {
             range: Vec::new(),
         };
         let nan = Peak { max: f64::NAN, max_step: 0, min: f64::NAN, min_step: 0 };
-        let (model, grid, coverage) = (&self.setup.model, &self.setup.grid, self.ensemble.coverage());
+        let (model, grid) = (&self.setup.model, &self.setup.grid);
+        let (coverage, limit) = (self.ensemble.coverage(), self.ensemble.speed_limit());
         for batch in indices.chunks(GROUPS * LANES) {
             let t0 = Instant::now();
             let mut ok = [[false; LANES]; GROUPS];
@@ -258,7 +270,7 @@ impl<'a> Engine<'a> {
                 let mut winds: [Option<PlaneWind>; LANES] = Default::default();
                 for (lane, &index) in members.iter().enumerate() {
                     out.sources.push(self.ensemble.source_of(index).expect("index inside the ensemble") as u32);
-                    match self.ensemble.member(index).and_then(|m| plane_wind(model, grid, &m.profile, coverage)) {
+                    match self.ensemble.member(index).and_then(|m| plane_wind(model, grid, &m.profile, coverage, limit)) {
                         Ok(wind) => {
                             winds[lane] = Some(wind);
                             ok[g][lane] = true;
@@ -360,7 +372,8 @@ impl<'a> Engine<'a> {
             ))
         })?;
         let member = self.ensemble.member(index)?;
-        let wind = plane_wind(&self.setup.model, &self.setup.grid, &member.profile, self.ensemble.coverage())?;
+        let (coverage, limit) = (self.ensemble.coverage(), self.ensemble.speed_limit());
+        let wind = plane_wind(&self.setup.model, &self.setup.grid, &member.profile, coverage, limit)?;
         let source = self.ensemble.source_label(self.ensemble.source_of(index)?);
         let label = format!("wind {index} ({source})");
         let mut check = AccuracyCheck::measure(self.setup, &self.propagator, &wind, label);

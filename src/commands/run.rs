@@ -136,6 +136,9 @@ fn run_whole(run: WholeRun) -> Result<Status> {
         )));
     }
     let engine = Engine::new(&setup, run.ensemble.winds, run.ensemble.seed)?;
+    for (extension, winds) in engine.extensions() {
+        eprintln!("warning: {extension} ({winds} winds of the ensemble)");
+    }
     let blocks: Vec<u64> = (0..engine.blocks.count()).collect();
     job::disk_estimate(&engine, &blocks, Some(&checkpoint), true)
         .check(&run.out, &format!("{}: a run of {} winds", setup.source.display(), engine.blocks.winds))?;
@@ -205,11 +208,13 @@ pub fn report(
 
     let failures: Vec<&(u64, String)> = result.outcomes.iter().flat_map(|b| &b.failures).collect();
     let n = engine.blocks.winds;
+    let extended = engine.extended_winds();
     let wall_s = result.run_s + write_s;
     if json {
         let doc = serde_json::json!({
             "winds": n,
             "failed": failures.len(),
+            "extended": extended,
             "seed": engine.ensemble.seed(),
             "block_size": engine.blocks.block_size,
             "threads": threads,
@@ -229,7 +234,7 @@ pub fn report(
         });
         outln!("{}", serde_json::to_string_pretty(&doc).expect("summary serialises"));
     } else {
-        print_summary(engine, &loads, failures.len(), wall_s, result, write_s);
+        print_summary(engine, &loads, (failures.len(), extended), wall_s, result, write_s);
         let report = &engine.propagator.report;
         outln!(
             "setup: config and tables read in {:.2} s; propagator ({}{}) built in {:.2} s",
@@ -253,14 +258,22 @@ pub fn report(
     Ok(Status::Passed)
 }
 
-/// The per-station table at the end of a run.
-fn print_summary(engine: &Engine, loads: &[DesignLoad], failed: usize, wall_s: f64, result: &RunResult, write_s: f64) {
+/// The per-station table at the end of a run; `failed` and `extended`: the winds that
+/// failed, and those the coverage policy extended.
+fn print_summary(
+    engine: &Engine,
+    loads: &[DesignLoad],
+    (failed, extended): (usize, u64),
+    wall_s: f64,
+    result: &RunResult,
+    write_s: f64,
+) {
     let qs = &engine.settings.percentiles;
     let top = qs.len() - 1;
     let name = percentile_name(qs[top]);
     let conf = (engine.settings.confidence * 100.0).round();
     outln!(
-        "windload run: {} winds ({failed} failed), seed {}, {:.2} s, {:.0} winds/s",
+        "windload run: {} winds ({failed} failed, {extended} extended by the coverage policy), seed {}, {:.2} s, {:.0} winds/s",
         engine.blocks.winds,
         engine.ensemble.seed(),
         wall_s,

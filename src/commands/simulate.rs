@@ -11,7 +11,7 @@ use crate::config::{ConfigSource, Setup};
 use crate::error::{Error, Result};
 use crate::io::Provenance;
 use crate::simulate::write_history;
-use crate::wind::{Coverage, Profile, plane_wind};
+use crate::wind::{Coverage, Extension, Profile, SpeedLimit, plane_wind};
 
 /// The arguments of `windload simulate`.
 #[derive(Args)]
@@ -29,6 +29,10 @@ pub struct SimulateArgs {
     /// (default: the config's winds.coverage, else error).
     #[arg(long)]
     coverage: Option<Coverage>,
+    /// Strongest horizontal wind accepted, m/s (default: the config's winds.max_speed_mps,
+    /// else 150): a faster one is refused as a unit or data error.
+    #[arg(long)]
+    max_speed_mps: Option<f64>,
     /// Output Parquet file.
     #[arg(long)]
     out: PathBuf,
@@ -98,9 +102,13 @@ pub fn run(args: SimulateArgs) -> Result<Status> {
         Some(c) => c,
         None => configured_coverage(&setup)?,
     };
+    let limit = match args.max_speed_mps {
+        Some(v) => SpeedLimit::new(v, "--max-speed-mps")?,
+        None => setup.speed_limit()?,
+    };
     let mut prov = Provenance::new("simulate", &setup.sha256, &setup.text);
     let profile = match wind {
-        WindChoice::File(path) => Profile::read_csv(&path)?,
+        WindChoice::File(path) => Profile::read_csv(&path, limit)?,
         WindChoice::Index(k) => {
             let ensemble = setup.ensemble(None, None)?;
             let member = ensemble.member(k).map_err(|e| Error::Input(format!("--wind-index: {e}")))?;
@@ -109,7 +117,11 @@ pub fn run(args: SimulateArgs) -> Result<Status> {
             member.profile
         }
     };
-    let plane = plane_wind(&setup.model, &setup.grid, &profile, coverage)?;
+    let plane = plane_wind(&setup.model, &setup.grid, &profile, coverage, limit)?;
+    let extension = Extension::of(&setup.model, &setup.grid, &profile.source, profile.altitude_range(), coverage);
+    if let Some(extension) = &extension {
+        eprintln!("warning: {extension}");
+    }
     let propagator = setup.propagator(setup.method)?;
     let check = AccuracyCheck::measure(&setup, &propagator, &plane, profile.source.clone());
     let accuracy = match accepted(&setup, check.verdict(&setup, args.allow_inaccurate)) {
@@ -128,6 +140,9 @@ pub fn run(args: SimulateArgs) -> Result<Status> {
     }
     prov.push("wind_source", &profile.source);
     prov.push("coverage", coverage.cli_name());
+    if let Some(extension) = &extension {
+        prov.push("coverage_invented", extension.to_string());
+    }
     prov.push("method", setup.method.name());
     prov.push("propagator", propagator.report.to_json());
     prov.push("accuracy_check", accuracy.to_json());

@@ -35,8 +35,9 @@ pub fn run(args: ValidateArgs) -> Result<Status> {
     }
     let setup = Setup::load(ConfigSource::File(args.config))?;
     let tolerance = args.tolerance.unwrap_or(setup.tolerance);
-    let profile = Profile::read_csv(&args.wind)?;
-    let plane = plane_wind(&setup.model, &setup.grid, &profile, Coverage::Error)?;
+    let limit = setup.speed_limit()?;
+    let profile = Profile::read_csv(&args.wind, limit)?;
+    let plane = plane_wind(&setup.model, &setup.grid, &profile, Coverage::Error, limit)?;
     let (_, reports) = validate(&setup, &plane)?;
     if args.json {
         let doc = serde_json::json!({ "tolerance": tolerance, "configured": setup.method.name(), "methods": reports });

@@ -9,6 +9,7 @@ use super::{Status, Threads, outln};
 use crate::config::{ConfigSource, Setup};
 use crate::error::Result;
 use crate::profiles::{export_ensemble, import_sounding};
+use crate::wind::{SpeedLimit, DEFAULT_MAX_SPEED_MPS};
 
 /// The arguments of `windload winds`.
 #[derive(Args)]
@@ -42,6 +43,10 @@ struct ImportArgs {
     /// Date and time of the sounding, e.g. 2016-05-20T00Z.
     #[arg(long, default_value = "")]
     date: String,
+    /// Strongest horizontal wind accepted, m/s: a faster one is refused as a unit or data
+    /// error, naming its line.
+    #[arg(long, default_value_t = DEFAULT_MAX_SPEED_MPS)]
+    max_speed_mps: f64,
 }
 
 /// The arguments of `windload winds export`.
@@ -70,8 +75,9 @@ pub fn run(args: WindsArgs) -> Result<Status> {
 
 /// The sounding into the wind_db, with the importer's report.
 fn run_import(args: ImportArgs) -> Result<Status> {
-    let ImportArgs { file, db, id, site, date } = args;
-    let (entry, report) = import_sounding(&file, &db, &id, &site, &date)?;
+    let ImportArgs { file, db, id, site, date, max_speed_mps } = args;
+    let limit = SpeedLimit::new(max_speed_mps, "--max-speed-mps")?;
+    let (entry, report) = import_sounding(&file, &db, &id, &site, &date, limit)?;
     outln!("{}: {report}", file.display());
     let lines = |l: &[u64]| l.iter().map(u64::to_string).collect::<Vec<_>>().join(", ");
     if !report.skipped_no_wind_lines.is_empty() {

@@ -35,6 +35,7 @@ use crate::error::{Error, Result};
 use crate::io::outdir::{Writers, remove_temporaries};
 use crate::table::read::Table;
 
+use super::plausible::SpeedLimit;
 use super::profile::Profile;
 
 /// Name of the index file inside a wind_db directory.
@@ -188,10 +189,11 @@ impl WindDb {
         })
     }
 
-    /// Read the profile `id`; its source names the database, the id and the data's origin.
-    pub fn get(&self, id: &str) -> Result<Profile> {
+    /// Read the profile `id`, refusing a wind above `limit`; its source names the
+    /// database, the id and the data's origin.
+    pub fn get(&self, id: &str, limit: SpeedLimit) -> Result<Profile> {
         let entry = self.entry(id)?;
-        let mut profile = Profile::read_csv(&self.dir.join(&entry.file))?;
+        let mut profile = Profile::read_csv(&self.dir.join(&entry.file), limit)?;
         profile.source = format!("wind_db {} id {id} ({})", self.dir.display(), entry.source);
         Ok(profile)
     }
@@ -273,10 +275,10 @@ mod tests {
         let db = WindDb::open(d.path()).unwrap();
         assert_eq!(db.ids(), vec!["a", "b"]);
         assert_eq!(db.entry("a").unwrap().source, "hand made, 2024");
-        let a = db.get("a").unwrap();
+        let a = db.get("a", SpeedLimit::default()).unwrap();
         assert_eq!(a.components, Components::Horizontal { east_mps: vec![1.0, 3.0], north_mps: vec![2.0, 4.0] });
         assert!(a.source.contains("id a") && a.source.contains("hand made, 2024"));
-        let e = db.get("c").unwrap_err().to_string();
+        let e = db.get("c", SpeedLimit::default()).unwrap_err().to_string();
         assert!(e.contains("no profile with id `c`") && e.contains("2 ids") && e.contains(&d.path().display().to_string()), "{e}");
     }
 
@@ -315,6 +317,6 @@ mod tests {
         let back = WindDb::open(&dir).unwrap();
         assert_eq!(back.ids(), vec!["one", "two"]);
         assert_eq!(back.entry("two").unwrap(), &entry("two"));
-        assert_eq!(back.get("one").unwrap().components, p.components);
+        assert_eq!(back.get("one", SpeedLimit::default()).unwrap().components, p.components);
     }
 }

@@ -6,6 +6,7 @@
 //! grid_top_m = 20000.0      # altitude grid of generated profiles (defaults 0-20,000 m
 //! grid_step_m = 25.0        #   every 25 m; grid_bottom_m defaults to 0)
 //! coverage = "hold"         # what the engine does above a short profile (default "error")
+//! max_speed_mps = 150.0     # a faster horizontal wind in any profile is bad input (default 150)
 //!
 //! [[winds.sources]]
 //! kind = "design_sweep"     # peak altitudes × directions (relative to the vehicle's
@@ -50,6 +51,7 @@ use super::coverage::Coverage;
 use super::db::WindDb;
 use super::design::{DesignModel, DesignProfile, Direction};
 use super::grid::AltitudeGrid;
+use super::plausible::{SpeedLimit, DEFAULT_MAX_SPEED_MPS};
 use super::profile::Profile;
 use super::stochastic::{perturb, Dist, Parameters, StochasticWind};
 use super::turbulence::Dryden;
@@ -72,6 +74,9 @@ pub struct WindsConfig {
     /// Policy for altitudes flown outside a profile.
     #[serde(default)]
     pub coverage: Coverage,
+    /// Strongest horizontal wind accepted in any profile, m/s; default 150.
+    #[serde(default = "default_max_speed")]
+    pub max_speed_mps: f64,
     /// The sources, in member order.
     pub sources: Vec<SourceConfig>,
 }
@@ -81,6 +86,9 @@ fn default_top() -> f64 {
 }
 fn default_step() -> f64 {
     25.0
+}
+fn default_max_speed() -> f64 {
+    DEFAULT_MAX_SPEED_MPS
 }
 
 /// One `[[winds.sources]]` entry, by `kind`.
@@ -180,6 +188,11 @@ impl WindsConfig {
             .map(|d| d.winds)
             .map_err(|e| Error::reading(format_args!("{}: invalid wind config", path.display()), e))
     }
+
+    /// The checked `max_speed_mps`.
+    pub fn speed_limit(&self) -> Result<SpeedLimit> {
+        SpeedLimit::new(self.max_speed_mps, "winds.max_speed_mps")
+    }
 }
 
 /// A validated source.
@@ -204,12 +217,24 @@ pub struct Member {
     pub parameters: Parameters,
 }
 
+/// A profile the members of a source are built on (see [`Ensemble::base_profiles`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct BaseProfile {
+    /// The source's label and the profile's own source.
+    pub name: String,
+    /// Lowest and highest altitude, m.
+    pub covered_m: (f64, f64),
+    /// Members built on it.
+    pub winds: u64,
+}
+
 /// A validated, immutable wind ensemble (`Send + Sync`: share it by reference).
 #[derive(Debug, Clone)]
 pub struct Ensemble {
     seed: u64,
     grid: AltitudeGrid,
     coverage: Coverage,
+    speed_limit: SpeedLimit,
     sources: Vec<(String, Source)>,
     /// `starts[s]` is the first member of source `s`; `starts[n]` is the length.
     starts: Vec<u64>,
@@ -259,6 +284,7 @@ impl Ensemble {
     pub fn validate(raw: &WindsConfig, base_dir: &Path, total: Option<u64>, flight_azimuth_deg: f64) -> Result<Ensemble> {
         let grid = AltitudeGrid::new(raw.grid_bottom_m, raw.grid_top_m, raw.grid_step_m, "winds")?;
         raw.coverage.validate("winds.coverage")?;
+        let speed_limit = raw.speed_limit()?;
         if raw.sources.is_empty() {
             return Err(Error::Input("winds.sources is empty: add at least one [[winds.sources]]".into()));
         }
@@ -311,7 +337,7 @@ impl Ensemble {
                     }
                     let profiles = ids
                         .iter()
-                        .map(|id| db.get(id).map_err(|e| Error::Input(format!("{key}: {e}"))))
+                        .map(|id| db.get(id, speed_limit).map_err(|e| Error::Input(format!("{key}: {e}"))))
                         .collect::<Result<Vec<_>>>()?;
                     let size = size_of(&key, c.count, c.weight, Some(profiles.len() as u64))?;
                     (Source::Measured { profiles, scale: c.scale, turbulence: c.turbulence.clone() }, size)
@@ -320,7 +346,7 @@ impl Ensemble {
                     if c.paths.is_empty() {
                         return Err(Error::Input(format!("{key}.paths is empty: list at least one profile file")));
                     }
-                    let read = |p| Profile::read_csv(&base_dir.join(p)).map_err(|e| Error::Input(format!("{key}.paths: {e}")));
+                    let read = |p| Profile::read_csv(&base_dir.join(p), speed_limit).map_err(|e| Error::Input(format!("{key}.paths: {e}")));
                     let profiles = c.paths.iter().map(read).collect::<Result<Vec<_>>>()?;
                     let n = profiles.len() as u64;
                     (Source::File(profiles), Size::Count(n))
@@ -364,7 +390,7 @@ impl Ensemble {
             let last = starts[starts.len() - 1];
             starts.push(last.checked_add(n).ok_or_else(|| Error::Input("winds.sources: the sizes overflow".into()))?);
         }
-        Ok(Ensemble { seed: raw.seed, grid, coverage: raw.coverage, sources, starts })
+        Ok(Ensemble { seed: raw.seed, grid, coverage: raw.coverage, speed_limit, sources, starts })
     }
 
     /// Number of winds.
@@ -385,6 +411,47 @@ impl Ensemble {
     /// The coverage policy the engine applies to every wind.
     pub fn coverage(&self) -> Coverage {
         self.coverage
+    }
+
+    /// The strongest horizontal wind accepted.
+    pub fn speed_limit(&self) -> SpeedLimit {
+        self.speed_limit
+    }
+
+    /// The profiles the members are built on, before any coverage policy, with the
+    /// altitudes they cover and how many members each makes: one per profile of a measured
+    /// or file source, one per generated source (its winds all span the grid). A member
+    /// covers what its profile covers: scaling and turbulence keep a measured profile's
+    /// altitudes, and generated profiles span the grid.
+    pub fn base_profiles(&self) -> Vec<BaseProfile> {
+        let mut rows = Vec::new();
+        for (s, (label, source)) in self.sources.iter().enumerate() {
+            let size = self.starts[s + 1] - self.starts[s];
+            let grid = self.grid.points_m();
+            let generated = || BaseProfile {
+                name: format!("{label} (generated on the grid)"),
+                covered_m: (grid[0], grid[grid.len() - 1]),
+                winds: size,
+            };
+            let measured = |profiles: &[Profile], winds: &dyn Fn(usize) -> u64| {
+                profiles
+                    .iter()
+                    .enumerate()
+                    .map(|(k, p)| BaseProfile { name: format!("{label}: {}", p.source), covered_m: p.altitude_range(), winds: winds(k) })
+                    .collect::<Vec<_>>()
+            };
+            match source {
+                Source::DesignSweep { .. } | Source::Stochastic(_) => rows.push(generated()),
+                // Member j of the source uses profile j % n.
+                Source::Measured { profiles, .. } => {
+                    let n = profiles.len() as u64;
+                    rows.extend(measured(profiles, &|k| size / n + u64::from((k as u64) < size % n)));
+                }
+                Source::File(profiles) => rows.extend(measured(profiles, &|_| 1)),
+            }
+        }
+        rows.retain(|p| p.winds > 0);
+        rows
     }
 
     /// The altitude grid of generated profiles.

@@ -12,7 +12,9 @@
 //!
 //! Altitudes must be strictly increasing and there must be at least two rows: between rows
 //! the wind is linear in altitude, and a single row defines no such function. Every value
-//! must be a finite number; an error names the file, the line, the column and the value.
+//! must be a finite number; an error names the file, the line, the column and the value. A
+//! horizontal speed above the limit ([`SpeedLimit`], default 150 m/s) is refused, naming
+//! the line too.
 //!
 //! Speed/direction files are converted on read to east/north components,
 //! `u = −S sin(dir)`, `v = −S cos(dir)`, the same convention as radiosonde archives.
@@ -25,6 +27,7 @@ use std::path::Path;
 use crate::error::{Error, Result};
 use crate::table::read::{check_increasing, Table};
 
+use super::plausible::SpeedLimit;
 use super::profile::{Components, Profile};
 
 /// The CSV layouts of a profile file.
@@ -75,24 +78,25 @@ pub fn east_north_from(speed_mps: f64, from_deg: f64) -> (f64, f64) {
 }
 
 impl Profile {
-    /// Read a profile file in any of the three layouts (see the module documentation).
-    pub fn read_csv(path: &Path) -> Result<Profile> {
-        Profile::parse_csv(path, &read_text(path)?)
+    /// Read a profile file in any of the three layouts (see the module documentation),
+    /// refusing a horizontal wind above `limit`.
+    pub fn read_csv(path: &Path, limit: SpeedLimit) -> Result<Profile> {
+        Profile::parse_csv(path, &read_text(path)?, limit)
     }
 
     /// Parse profile CSV text in any layout (`path` is for messages and the source).
-    pub fn parse_csv(path: &Path, text: &str) -> Result<Profile> {
-        parse(path, text, None)
+    pub fn parse_csv(path: &Path, text: &str, limit: SpeedLimit) -> Result<Profile> {
+        parse(path, text, None, limit)
     }
 
     /// Read a scalar in-plane profile: CSV with columns `altitude_m,wind_mps`.
-    pub fn read_in_plane_csv(path: &Path) -> Result<Profile> {
-        Profile::parse_in_plane_csv(path, &read_text(path)?)
+    pub fn read_in_plane_csv(path: &Path, limit: SpeedLimit) -> Result<Profile> {
+        Profile::parse_in_plane_csv(path, &read_text(path)?, limit)
     }
 
     /// Parse a scalar in-plane profile from CSV text (`path` is for messages).
-    pub fn parse_in_plane_csv(path: &Path, text: &str) -> Result<Profile> {
-        parse(path, text, Some(Layout::InPlane))
+    pub fn parse_in_plane_csv(path: &Path, text: &str, limit: SpeedLimit) -> Result<Profile> {
+        parse(path, text, Some(Layout::InPlane), limit)
     }
 
     /// A horizontal profile from speeds (m/s) and directions the wind blows from
@@ -139,7 +143,7 @@ fn read_text(path: &Path) -> Result<String> {
 }
 
 /// Parse a profile; `expected` forces a layout (the header must then be exactly it).
-fn parse(path: &Path, text: &str, expected: Option<Layout>) -> Result<Profile> {
+fn parse(path: &Path, text: &str, expected: Option<Layout>, limit: SpeedLimit) -> Result<Profile> {
     let table = Table::parse_csv(path, text)?;
     let layout = match expected {
         Some(l) => l,
@@ -155,7 +159,7 @@ fn parse(path: &Path, text: &str, expected: Option<Layout>) -> Result<Profile> {
     let altitude_m = table.numeric_column("altitude_m")?;
     check_increasing(path, "altitude_m", &altitude_m, |i| table.at(i))?;
     let source = path.display().to_string();
-    Ok(match layout {
+    let profile = match layout {
         Layout::InPlane => {
             Profile { altitude_m, components: Components::InPlane { w_mps: table.numeric_column("wind_mps")? }, source }
         }
@@ -186,7 +190,15 @@ fn parse(path: &Path, text: &str, expected: Option<Layout>) -> Result<Profile> {
             }
             Profile::from_speed_direction(altitude_m, &speed, &dir, source)
         }
-    })
+    };
+    for (row, &h) in profile.altitude_m.iter().enumerate() {
+        let speed_mps = match &profile.components {
+            Components::InPlane { w_mps } => w_mps[row].abs(),
+            Components::Horizontal { east_mps, north_mps } => east_mps[row].hypot(north_mps[row]),
+        };
+        limit.check_level(path, table.at(row), h, speed_mps)?;
+    }
+    Ok(profile)
 }
 
 #[cfg(test)]
@@ -200,23 +212,23 @@ mod tests {
 
     #[test]
     fn picks_the_layout_by_header() {
-        let uv = Profile::parse_csv(p(), "v_mps,altitude_m,u_mps\n1,0,2\n3,100,4\n").unwrap();
+        let uv = Profile::parse_csv(p(), "v_mps,altitude_m,u_mps\n1,0,2\n3,100,4\n", SpeedLimit::default()).unwrap();
         assert_eq!(uv.components, Components::Horizontal { east_mps: vec![2.0, 4.0], north_mps: vec![1.0, 3.0] });
-        let scalar = Profile::parse_csv(p(), "altitude_m,wind_mps\n0,1\n10,2\n").unwrap();
+        let scalar = Profile::parse_csv(p(), "altitude_m,wind_mps\n0,1\n10,2\n", SpeedLimit::default()).unwrap();
         assert_eq!(scalar.components, Components::InPlane { w_mps: vec![1.0, 2.0] });
         // From the west at 10 m/s: toward the east. From the north: toward the south.
-        let sd = Profile::parse_csv(p(), "altitude_m,speed_mps,direction_deg\n0,10,270\n10,10,0\n").unwrap();
+        let sd = Profile::parse_csv(p(), "altitude_m,speed_mps,direction_deg\n0,10,270\n10,10,0\n", SpeedLimit::default()).unwrap();
         let Components::Horizontal { east_mps, north_mps } = &sd.components else { panic!("horizontal expected") };
         assert!((east_mps[0] - 10.0).abs() < 1e-12 && north_mps[0].abs() < 1e-12);
         assert!(east_mps[1].abs() < 1e-12 && (north_mps[1] + 10.0).abs() < 1e-12);
         // Flying east into a wind from the east (090°) is a 10 m/s headwind.
-        let head = Profile::parse_csv(p(), "altitude_m,speed_mps,direction_deg\n0,10,90\n10,10,90\n").unwrap();
+        let head = Profile::parse_csv(p(), "altitude_m,speed_mps,direction_deg\n0,10,90\n10,10,90\n", SpeedLimit::default()).unwrap();
         assert!((head.plane_component(Plane::Pitch, 90.0).unwrap()[0] - 10.0).abs() < 1e-12);
     }
 
     #[test]
     fn refuses_bad_files_with_lines() {
-        let err = |text: &str| Profile::parse_csv(p(), text).unwrap_err().to_string();
+        let err = |text: &str| Profile::parse_csv(p(), text, SpeedLimit::default()).unwrap_err().to_string();
         let e = err("altitude_m,u_mps,v_mps,temp_c\n0,1,1,5\n1,1,1,5\n");
         assert!(e.contains("unknown column `temp_c`"), "{e}");
         let e = err("altitude_m,u_mps,v_mps\n0,1,1\n10,NaN,1\n");
@@ -230,8 +242,23 @@ mod tests {
         assert!(e.contains("line 3") && e.contains("400"), "{e}");
         let e = err("altitude_m,speed\n0,1\n1,2\n");
         assert!(e.contains("not a wind profile layout"), "{e}");
-        let e = Profile::parse_in_plane_csv(p(), "altitude_m,u_mps,v_mps\n0,1,1\n1,1,1\n").unwrap_err().to_string();
+        let e = Profile::parse_in_plane_csv(p(), "altitude_m,u_mps,v_mps\n0,1,1\n1,1,1\n", SpeedLimit::default()).unwrap_err().to_string();
         assert!(e.contains("missing column `wind_mps`"), "{e}");
+    }
+
+    /// Every layout refuses a wind above the limit, naming the file and the line: the
+    /// speed itself, the east/north resultant, and the in-plane wind's size.
+    #[test]
+    fn winds_above_the_limit_are_refused_with_their_line() {
+        let limit = SpeedLimit::new(100.0, "test").unwrap();
+        let err = |text: &str| Profile::parse_csv(p(), text, limit).unwrap_err().to_string();
+        let e = err("altitude_m,speed_mps,direction_deg\n0,10,90\n# c\n10,101,90\n");
+        assert!(e.starts_with("w.csv, line 4: a horizontal wind of 1.0100e2 m/s at 10 m"), "{e}");
+        let e = err("altitude_m,u_mps,v_mps\n0,60,80.5\n10,1,1\n");
+        assert!(e.starts_with("w.csv, line 2:") && e.contains("above the 100 m/s limit"), "{e}");
+        let e = err("altitude_m,wind_mps\n0,1\n10,-1e300\n");
+        assert!(e.starts_with("w.csv, line 3: a horizontal wind of 1.0000e300 m/s"), "{e}");
+        assert!(Profile::parse_csv(p(), "altitude_m,u_mps,v_mps\n0,60,80\n10,1,1\n", limit).is_ok());
     }
 
     #[test]
@@ -245,7 +272,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("p.csv");
         profile.write_csv(&path).unwrap();
-        let back = Profile::read_csv(&path).unwrap();
+        let back = Profile::read_csv(&path, SpeedLimit::default()).unwrap();
         assert_eq!(back.altitude_m, profile.altitude_m);
         assert_eq!(back.components, profile.components);
         assert!(std::fs::read_to_string(&path).unwrap().starts_with("# source: line one line two\n"));

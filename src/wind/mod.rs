@@ -10,7 +10,8 @@
 //! design profiles ([`DesignProfile`]) and stochastic generators ([`StochasticWind`],
 //! [`Dryden`], [`perturb`]). An [`Ensemble`] validated from the `[winds]` config gives
 //! every wind by index, the same whatever the order or thread. [`Coverage`] says what is
-//! done where a profile does not reach the altitudes flown.
+//! done where a profile does not reach the altitudes flown ([`Extension`] what it invents),
+//! and [`SpeedLimit`] refuses a wind no atmosphere blows.
 
 mod checks;
 mod coverage;
@@ -21,6 +22,7 @@ mod format;
 mod grid;
 mod gust;
 mod plane;
+mod plausible;
 mod profile;
 mod stochastic;
 mod turbulence;
@@ -29,11 +31,12 @@ mod uwyo;
 pub use coverage::Coverage;
 pub use db::{DbEntry, WindDb, INDEX_FILE};
 pub use design::{DesignGust, DesignModel, DesignProfile, Direction};
-pub use ensemble::{DesignSweepConfig, Ensemble, FileConfig, MeasuredConfig, Member, SourceConfig, WindsConfig};
+pub use ensemble::{BaseProfile, DesignSweepConfig, Ensemble, FileConfig, MeasuredConfig, Member, SourceConfig, WindsConfig};
 pub use format::{east_north_from, Layout};
 pub use grid::AltitudeGrid;
 pub use gust::{Gust, GustShape};
-pub use plane::{plane_wind, project};
+pub use plane::{ensemble_extensions, plane_wind, project, Extension, InventedBand};
+pub use plausible::{SpeedLimit, DEFAULT_MAX_SPEED_MPS};
 pub use profile::{Components, Profile};
 pub use stochastic::{perturb, standard_normal_cdf, Dist, GustDist, JetDist, Parameters, StochasticWind};
 pub use turbulence::{Dryden, DRYDEN_SCALE_LENGTH_M};

@@ -10,13 +10,20 @@ use crate::propagate::{Grid, PlaneWind};
 use crate::table::linear::LinearTable;
 use crate::vehicle::{LtvModel, Plane};
 
-use super::{Coverage, Profile};
+use super::{Coverage, Ensemble, Profile, SpeedLimit};
 
 /// Project a profile onto the model's wind inputs and make it cover the altitudes flown
-/// over `grid`: a profile that falls short is an error under [`Coverage::Error`] (naming
-/// the missing altitudes and when they are flown), or is extended by the policy.
-pub fn plane_wind(model: &LtvModel, grid: &Grid, profile: &Profile, coverage: Coverage) -> Result<PlaneWind> {
-    check_plausible(profile)?;
+/// over `grid`: a profile with a wind above `limit` is refused, and one that falls short is
+/// an error under [`Coverage::Error`] (naming the missing altitudes and when they are
+/// flown), or is extended by the policy.
+pub fn plane_wind(
+    model: &LtvModel,
+    grid: &Grid,
+    profile: &Profile,
+    coverage: Coverage,
+    limit: SpeedLimit,
+) -> Result<PlaneWind> {
+    limit.check_profile(profile)?;
     let wind = project(profile, &model.inputs, model.flight_azimuth_deg)?;
     let (lo, hi) = model.altitude.extremes(0, grid.start_s, grid.end_s());
     match (check_covers(&wind, lo, hi), coverage) {
@@ -26,28 +33,120 @@ pub fn plane_wind(model: &LtvModel, grid: &Grid, profile: &Profile, coverage: Co
     }
 }
 
-/// Strongest horizontal wind accepted, m/s: above the strongest jet-stream winds measured
-/// (about 110 m/s) with room to spare. A faster wind is a unit or data error (knots read as
-/// m/s, a missing-value code), and a profile of 1e300 m/s would give loads of 1e306 N·m.
-pub const MAX_WIND_SPEED_MPS: f64 = 150.0;
+/// Altitudes flown beyond one end of a profile, which a coverage policy invents.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InventedBand {
+    /// The profile's end (its highest or lowest altitude), m.
+    pub end_m: f64,
+    /// The farthest altitude flown beyond it, m.
+    pub farthest_m: f64,
+    /// First and last time the flight is beyond the end inside the analysis window, s.
+    pub flown_s: (f64, f64),
+}
 
-/// Refuse a profile with a horizontal speed above [`MAX_WIND_SPEED_MPS`] (or not finite),
-/// naming the profile, the altitude and the speed.
-pub fn check_plausible(profile: &Profile) -> Result<()> {
-    let speed = |i: usize| match &profile.components {
-        super::Components::InPlane { w_mps } => w_mps[i].abs(),
-        super::Components::Horizontal { east_mps, north_mps } => east_mps[i].hypot(north_mps[i]),
-    };
-    match (0..profile.altitude_m.len()).find(|&i| !(speed(i) <= MAX_WIND_SPEED_MPS)) {
-        None => Ok(()),
-        Some(i) => Err(Error::Input(format!(
-            "wind profile {}: a horizontal wind of {:.4e} m/s at {} m, above the {MAX_WIND_SPEED_MPS} m/s of the \
-             strongest winds measured: check the units (knots or m/s) and missing-value codes",
-            profile.source,
-            speed(i),
-            profile.altitude_m[i]
-        ))),
+/// What a coverage policy invents for a profile that does not cover the altitudes flown
+/// over the analysis window: its range, and the bands beyond its ends (above first).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Extension {
+    /// The profile: its source, or the wind source it comes from.
+    pub profile: String,
+    /// Lowest and highest altitude of the profile, m.
+    pub covered_m: (f64, f64),
+    /// The policy that invents the wind (never [`Coverage::Error`]).
+    pub coverage: Coverage,
+    /// Above the profile's top, where flown.
+    pub above: Option<InventedBand>,
+    /// Below the profile's bottom, where flown.
+    pub below: Option<InventedBand>,
+}
+
+impl Extension {
+    /// The extension of a profile named `profile` covering `covered_m` under `coverage`,
+    /// or `None` when the profile covers the altitudes flown over `grid` or the policy is
+    /// [`Coverage::Error`] (which refuses the profile instead).
+    pub fn of(model: &LtvModel, grid: &Grid, profile: &str, covered_m: (f64, f64), coverage: Coverage) -> Option<Extension> {
+        let (t0, t1) = (grid.start_s, grid.end_s());
+        let ((lo_m, _), (hi_m, _)) = model.altitude.extremes(0, t0, t1);
+        let (a, b) = covered_m;
+        let band = |end_m: f64, farthest_m: f64, beyond: &dyn Fn(f64) -> bool| InventedBand {
+            end_m,
+            farthest_m,
+            flown_s: times_where(&model.altitude, t0, t1, beyond),
+        };
+        let above = (hi_m > b).then(|| band(b, hi_m, &|h| h > b));
+        let below = (lo_m < a).then(|| band(a, lo_m, &|h| h < a));
+        (coverage != Coverage::Error && (above.is_some() || below.is_some())).then(|| Extension {
+            profile: profile.to_string(),
+            covered_m,
+            coverage,
+            above,
+            below,
+        })
     }
+}
+
+impl std::fmt::Display for Extension {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let (a, b) = self.covered_m;
+        write!(f, "wind profile {} covers {a}-{b} m; coverage {} invents its wind", self.profile, self.coverage.cli_name())?;
+        let bands = [("above", "up", self.above), ("below", "down", self.below)];
+        for (k, (side, way, band)) in bands.iter().filter_map(|&(s, w, b)| b.map(|b| (s, w, b))).enumerate() {
+            let (from, to) = band.flown_s;
+            let and = if k > 0 { " and" } else { "" };
+            write!(
+                f,
+                "{and} {side} {} m ({way} to {:.1} m), flown from t = {from:.2} s to t = {to:.2} s",
+                band.end_m, band.farthest_m
+            )?;
+        }
+        Ok(())
+    }
+}
+
+/// What the ensemble's coverage policy invents over the analysis window: each profile its
+/// members are built on that falls short of the altitudes flown, with the number of
+/// members built on it (all of which are extended alike).
+pub fn ensemble_extensions(ensemble: &Ensemble, model: &LtvModel, grid: &Grid) -> Vec<(Extension, u64)> {
+    ensemble
+        .base_profiles()
+        .into_iter()
+        .filter_map(|p| Extension::of(model, grid, &p.name, p.covered_m, ensemble.coverage()).map(|e| (e, p.winds)))
+        .collect()
+}
+
+/// First and last time in `[t0, t1]` at which the altitude (column 0 of `altitude`, linear
+/// between rows) satisfies `beyond`, a test against one level: found on each linear piece
+/// at its ends and, where it crosses the level, at the crossing found by bisection.
+fn times_where(altitude: &LinearTable, t0: f64, t1: f64, beyond: &dyn Fn(f64) -> bool) -> (f64, f64) {
+    let mut knots = vec![t0];
+    knots.extend(altitude.x.iter().copied().filter(|&t| t > t0 && t < t1));
+    knots.push(t1);
+    let at = |t: f64| beyond(altitude.eval(0, t));
+    // The time in [a, b] where `at` changes, `at(a) != at(b)`, to a microsecond.
+    let crossing = |mut a: f64, mut b: f64| {
+        let inside_at_a = at(a);
+        while b - a > 1e-6 {
+            let m = 0.5 * (a + b);
+            if at(m) == inside_at_a { a = m } else { b = m }
+        }
+        if inside_at_a { a } else { b }
+    };
+    let (mut first, mut last) = (f64::NAN, f64::NAN);
+    for piece in knots.windows(2) {
+        let (a, b) = (piece[0], piece[1]);
+        let (in_a, in_b) = (at(a), at(b));
+        let (from, to) = match (in_a, in_b) {
+            (true, true) => (a, b),
+            (true, false) => (a, crossing(a, b)),
+            (false, true) => (crossing(a, b), b),
+            (false, false) => continue,
+        };
+        if first.is_nan() {
+            first = from;
+        }
+        last = to;
+    }
+    (first, last)
 }
 
 /// Project a profile onto the given planes (one per model input), for a flight azimuth in
@@ -86,9 +185,20 @@ mod tests {
     use super::*;
     use std::path::Path;
 
+    /// The times beyond a level on a climb then a descent: found at the crossings, to a
+    /// microsecond, and at the window's ends.
+    #[test]
+    fn times_beyond_a_level_are_found_at_the_crossings() {
+        let altitude = LinearTable::new(vec![0.0, 10.0, 20.0], vec![vec![0.0, 1000.0, 500.0]]);
+        let (first, last) = times_where(&altitude, 0.0, 20.0, &|h| h > 600.0);
+        assert!((first - 6.0).abs() < 1e-6 && (last - 18.0).abs() < 1e-6, "{first} {last}");
+        assert_eq!(times_where(&altitude, 0.0, 20.0, &|h| h < 600.0), (0.0, 20.0));
+        assert!(times_where(&altitude, 0.0, 5.0, &|h| h > 600.0).0.is_nan());
+    }
+
     #[test]
     fn coverage_error_names_altitudes() {
-        let p = Profile::parse_in_plane_csv(Path::new("w.csv"), "altitude_m,wind_mps\n0,1\n1000,2\n").unwrap();
+        let p = Profile::parse_in_plane_csv(Path::new("w.csv"), "altitude_m,wind_mps\n0,1\n1000,2\n", SpeedLimit::default()).unwrap();
         let w = project(&p, &[Plane::Pitch], 0.0).unwrap();
         let e = check_covers(&w, (10.0, 1.0), (2000.0, 30.0)).unwrap_err().to_string();
         assert!(e.contains("above 1000 m") && e.contains("2000.0 m"), "{e}");

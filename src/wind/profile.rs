@@ -80,7 +80,7 @@ mod tests {
     /// A scalar headwind profile drives the pitch plane as it stands and the yaw plane not at all.
     #[test]
     fn an_in_plane_profile_has_no_crosswind() {
-        let p = Profile::parse_in_plane_csv(Path::new("w.csv"), "altitude_m,wind_mps\n0,1\n1000,2\n").unwrap();
+        let p = Profile::parse_in_plane_csv(Path::new("w.csv"), "altitude_m,wind_mps\n0,1\n1000,2\n", crate::wind::SpeedLimit::default()).unwrap();
         assert_eq!(p.plane_component(Plane::Pitch, 72.0).unwrap(), vec![1.0, 2.0]);
         assert_eq!(p.plane_component(Plane::Yaw, 72.0).unwrap(), vec![0.0, 0.0]);
     }

@@ -18,8 +18,9 @@
 //! direction the wind blows from) and `SKNT` (knots) are used; their units are checked on
 //! the units line. One knot is exactly 1852/3600 m/s. A row with a blank height, direction
 //! or speed is skipped and counted in the [`UwyoReport`]; any other non-number is an error
-//! naming the line. The table ends at a blank line, a dashed line or a text line (such as
-//! `</PRE>` or `Station information`), and a file with a second sounding is refused, so one
+//! naming the line, and so is a speed above the limit ([`SpeedLimit`]). The table ends at
+//! a blank line, a dashed line or a text line (such as `</PRE>` or `Station information`),
+//! and a file with a second sounding is refused, so one
 //! file is one profile. The profile is converted to east/north components,
 //! `u = −S sin(dir)`, `v = −S cos(dir)`, and can be written with [`Profile::write_csv`].
 //! A sounding rarely reaches the altitudes of maximum dynamic pressure: the report gives
@@ -31,6 +32,7 @@ use std::path::Path;
 use crate::error::{Error, Result};
 use crate::table::read::{check_increasing, At};
 
+use super::plausible::SpeedLimit;
 use super::profile::Profile;
 
 /// Metres per second in one knot (exact: one nautical mile is 1852 m).
@@ -66,11 +68,11 @@ impl fmt::Display for UwyoReport {
     }
 }
 
-/// Read a `TEXT:LIST` sounding file.
-pub fn read_text_list(path: &Path) -> Result<(Profile, UwyoReport)> {
+/// Read a `TEXT:LIST` sounding file, refusing a wind above `limit`.
+pub fn read_text_list(path: &Path, limit: SpeedLimit) -> Result<(Profile, UwyoReport)> {
     let text = crate::io::read_input_text(path)
         .map_err(|e| Error::reading(format_args!("{}: cannot read the sounding", path.display()), e))?;
-    parse_text_list(path, &text)
+    parse_text_list(path, &text, limit)
 }
 
 /// A dashed separator line, possibly after HTML tags (`<PRE>-----`).
@@ -134,7 +136,7 @@ fn check_last_row_complete(path: &Path, text: &str, rows: &[&str], first: usize,
 }
 
 /// Parse a `TEXT:LIST` sounding (`path` is for messages and the profile's source).
-pub fn parse_text_list(path: &Path, text: &str) -> Result<(Profile, UwyoReport)> {
+pub fn parse_text_list(path: &Path, text: &str, limit: SpeedLimit) -> Result<(Profile, UwyoReport)> {
     let lines: Vec<&str> = text.lines().collect();
     if let Some(n) = lines.iter().position(|l| !l.is_ascii()) {
         return Err(Error::in_file(path, Some(n as u64 + 1), "non-ASCII text: a TEXT:LIST table is plain ASCII"));
@@ -218,6 +220,7 @@ pub fn parse_text_list(path: &Path, text: &str) -> Result<(Profile, UwyoReport)>
                         format!("wind DRCT {d} deg, SKNT {s} knot: the direction must be in [0, 360] and the speed ≥ 0"),
                     ));
                 }
+                limit.check_level(path, At::Line(line_no), h, s * MPS_PER_KNOT)?;
                 altitude_m.push(h);
                 from_deg.push(d);
                 speed_mps.push(s * MPS_PER_KNOT);
@@ -253,7 +256,7 @@ mod tests {
             println!("skipped: the UWyo sample {} is absent", path.display());
             return;
         }
-        let (profile, report) = read_text_list(&path).unwrap();
+        let (profile, report) = read_text_list(&path, SpeedLimit::default()).unwrap();
         assert_eq!(report.rows_read, 31);
         assert_eq!(report.rows_used, 30);
         assert_eq!(report.skipped_no_wind_lines, vec![5]); // 1000.0 hPa, -7 m: no wind
@@ -296,7 +299,7 @@ mod tests {
             "</PRE><H3>Station information and sounding indices</H3>\n".into(),
         ]
         .concat();
-        let (p, r) = parse_text_list(Path::new("s.txt"), &text).unwrap();
+        let (p, r) = parse_text_list(Path::new("s.txt"), &text, SpeedLimit::default()).unwrap();
         assert_eq!(p.altitude_m, vec![345.0, 671.0]);
         assert_eq!((r.rows_read, r.rows_used), (4, 2));
         assert_eq!(r.skipped_no_wind_lines, vec![6]);
@@ -307,7 +310,7 @@ mod tests {
 
     #[test]
     fn refuses_bad_soundings() {
-        let err = |t: &str| parse_text_list(Path::new("s.txt"), t).unwrap_err().to_string();
+        let err = |t: &str| parse_text_list(Path::new("s.txt"), t, SpeedLimit::default()).unwrap_err().to_string();
         let wind_row = |h: &str, d: &str| row(&["959.0", h, "", "", "", "", d, "18"]);
         let e = err(&[HEAD.into(), wind_row("345", "1x0"), wind_row("610", "160")].concat());
         assert!(e.contains("line 5") && e.contains("DRCT") && e.contains("1x0"), "{e}");
@@ -318,6 +321,9 @@ mod tests {
         let e = err(&[HEAD.into(), wind_row("345", "400"), wind_row("610", "160")].concat());
         assert!(e.contains("line 5") && e.contains("400"), "{e}");
         assert!(err("hello\n").contains("not a University of Wyoming"));
+        // 300 knots is 154 m/s, above the limit: refused on its line.
+        let e = err(&[HEAD.into(), wind_row("345", "160"), row(&["959.0", "610", "", "", "", "", "160", "300"])].concat());
+        assert!(e.contains("s.txt, line 6: a horizontal wind of 1.5433e2 m/s at 610 m"), "{e}");
         let e = err(&HEAD.replace("   knot", "    m/s"));
         assert!(e.contains("unit `m/s`"), "{e}");
     }

@@ -8,7 +8,7 @@
 
 use crate::common::{self, constant_model, relative_error};
 use windload::propagate::Method;
-use windload::wind::{plane_wind, Coverage};
+use windload::wind::{plane_wind, Coverage, SpeedLimit};
 
 /// One test system: matrices and the closed-form step and ramp responses of state 0.
 struct System {
@@ -148,9 +148,10 @@ fn ramp_through_the_profile_path() {
     let profile = windload::wind::Profile::parse_in_plane_csv(
         std::path::Path::new("ramp.csv"),
         "altitude_m,wind_mps\n0,0\n2000,20\n",
+        SpeedLimit::default(),
     )
     .unwrap();
-    let wind = plane_wind(&setup.model, &setup.grid, &profile, Coverage::Error).unwrap();
+    let wind = plane_wind(&setup.model, &setup.grid, &profile, Coverage::Error, SpeedLimit::default()).unwrap();
     let values = setup.propagator(Method::Mean).unwrap().response(&wind);
     let exact: Vec<f64> = times().iter().map(|&t| (sys.ramp)(t)).collect();
     let e = relative_error(&values, &exact);
@@ -200,8 +201,8 @@ fn oscillator_error(propagator: &str) -> windload::Result<f64> {
     use windload::config::{ConfigSource, Setup};
     let dir = tempfile::tempdir().unwrap();
     let setup = Setup::load(ConfigSource::File(stiff_oscillator(dir.path(), propagator))).unwrap();
-    let profile = windload::wind::Profile::read_csv(&dir.path().join("gust.csv")).unwrap();
-    let wind = plane_wind(&setup.model, &setup.grid, &profile, Coverage::Error).unwrap();
+    let profile = windload::wind::Profile::read_csv(&dir.path().join("gust.csv"), SpeedLimit::default()).unwrap();
+    let wind = plane_wind(&setup.model, &setup.grid, &profile, Coverage::Error, SpeedLimit::default()).unwrap();
     let reference =
         windload::reference::solve(&setup.model, &setup.grid, &setup.z0, &wind, windload::reference::Tolerance::default());
     let values = setup.propagator(setup.method)?.response(&wind);

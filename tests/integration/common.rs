@@ -187,8 +187,8 @@ pub fn reference_vehicle(dir: &Path, propagator: &str) -> Setup {
 /// The jet-plus-gust profile as the model sees it.
 pub fn jet_gust_wind(setup: &Setup, jet_mps: f64) -> windload::propagate::PlaneWind {
     let profile =
-        windload::wind::Profile::parse_in_plane_csv(Path::new("jet_gust.csv"), &jet_gust_csv(jet_mps)).unwrap();
-    windload::wind::plane_wind(&setup.model, &setup.grid, &profile, windload::wind::Coverage::Error).unwrap()
+        windload::wind::Profile::parse_in_plane_csv(Path::new("jet_gust.csv"), &jet_gust_csv(jet_mps), windload::wind::SpeedLimit::default()).unwrap();
+    windload::wind::plane_wind(&setup.model, &setup.grid, &profile, windload::wind::Coverage::Error, windload::wind::SpeedLimit::default()).unwrap()
 }
 
 /// Read a Parquet file back: its Arrow schema and all rows as one batch.

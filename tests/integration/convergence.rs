@@ -9,7 +9,7 @@
 //! a decade of τ.
 
 use crate::common::reference_vehicle;
-use windload::wind::{plane_wind, Coverage, Profile};
+use windload::wind::{plane_wind, Coverage, Profile, SpeedLimit};
 use windload::reference::{solve, Tolerance};
 use windload::validate::compare;
 
@@ -32,9 +32,10 @@ fn errors(method_body: &str, taus: &[f64]) -> Vec<(f64, f64)> {
             let profile = Profile::parse_in_plane_csv(
                 std::path::Path::new("linear.csv"),
                 "altitude_m,wind_mps\n0,0\n70000,140\n",
+                SpeedLimit::default(),
             )
             .unwrap();
-            let wind = plane_wind(&setup.model, &setup.grid, &profile, Coverage::Error).unwrap();
+            let wind = plane_wind(&setup.model, &setup.grid, &profile, Coverage::Error, SpeedLimit::default()).unwrap();
             let r = reference
                 .get_or_insert_with(|| solve(&setup.model, &setup.grid, &setup.z0, &wind, Tolerance::default()));
             let values = setup.propagator(setup.method).unwrap().response(&wind);

@@ -10,7 +10,7 @@
 use windload::config::{ConfigSource, Setup};
 use windload::propagate::Method;
 use windload::validate::validate;
-use windload::wind::{Coverage, Profile};
+use windload::wind::{Coverage, Profile, SpeedLimit};
 
 use std::path::{Path, PathBuf};
 
@@ -29,8 +29,8 @@ fn the_two_plane_flexible_vehicle_is_accurate_at_its_defaults() {
     assert_eq!(resultants, 50, "a resultant bending moment at every station");
 
     for wind in ["configs/winds/jet_gust_75mps.csv", "configs/winds/jet_gust_crosswind.csv"] {
-        let profile = Profile::read_csv(&repo_path(wind)).unwrap();
-        let plane = windload::wind::plane_wind(&setup.model, &setup.grid, &profile, Coverage::Error).unwrap();
+        let profile = Profile::read_csv(&repo_path(wind), SpeedLimit::default()).unwrap();
+        let plane = windload::wind::plane_wind(&setup.model, &setup.grid, &profile, Coverage::Error, SpeedLimit::default()).unwrap();
         let (_, reports) = validate(&setup, &plane).unwrap();
         let worst = |method: Method| {
             let report = reports.iter().find(|r| r.method == method.name()).expect("every method is reported");

@@ -108,10 +108,10 @@ fn no_reader_panics_on_mutated_input() {
     }));
     let profile = jet_gust_csv(75.0);
     panics.extend(fuzz("profile", &profile, 3, |text| {
-        let _ = windload::wind::Profile::parse_csv(Path::new("wind.csv"), text);
+        let _ = windload::wind::Profile::parse_csv(Path::new("wind.csv"), text, windload::wind::SpeedLimit::default());
     }));
     panics.extend(fuzz("sounding", crate::hostile::SOUNDING, 4, |text| {
-        let _ = windload::wind::parse_text_list(Path::new("sounding.txt"), text);
+        let _ = windload::wind::parse_text_list(Path::new("sounding.txt"), text, windload::wind::SpeedLimit::default());
     }));
 
     // A plan and its layout, as `windload plan` writes them.

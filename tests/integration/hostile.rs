@@ -98,6 +98,24 @@ paths = [\"short.csv\"]
 /// A 2-row in-plane profile of 1e300 m/s.
 const FAR_TOO_FAST: &str = "altitude_m,wind_mps\n0,1e300\n100000,1e300\n";
 
+/// A speed/direction profile of 200 m/s at 5 km (line 3), above the 150 m/s limit.
+const TOO_FAST: &str = "altitude_m,speed_mps,direction_deg\n0,10,270\n5000,200,270\n70000,10,270\n";
+
+/// [`SOUNDING`] with 300 knots (154 m/s) at 12 km, on line 7.
+const TOO_FAST_SOUNDING: &str = "\
+-----------------------------------------------------------------------------
+   PRES   HGHT   TEMP   DWPT   RELH   MIXR   DRCT   SKNT   THTA   THTE   THTV
+    hPa     m      C      C      %    g/kg    deg   knot     K      K      K
+-----------------------------------------------------------------------------
+ 1000.0    100   20.0   10.0     50   8.00    270     10  293.0  315.0  294.0
+  500.0   5500  -20.0  -30.0     40   0.50    270     40  310.0  312.0  310.1
+  200.0  12000  -55.0  -65.0     20   0.02    270    300  340.0  340.1  340.0
+   10.0  31000  -40.0  -70.0      5   0.00    270     20  800.0  800.0  800.0
+";
+
+/// A wind_db of one profile with 200 m/s at 5 km (line 3 of `a.csv`).
+const TOO_FAST_DB: &[(&str, &str)] = &[("db/index.csv", "id,file,source\na,a.csv,test\n"), ("db/a.csv", TOO_FAST)];
+
 const CATALOGUE: &[Hostile] = &[
     Hostile {
         name: "a coefficient far too large is refused at once, naming the time",
@@ -292,7 +310,87 @@ const CATALOGUE: &[Hostile] = &[
         args: &["simulate", "{dir}/v.toml", "--wind", "{dir}/fast.csv", "--out", "{dir}/out.parquet"],
         exit: 2,
         not_written: &["out.parquet"],
-        message: &["fast.csv", "1.0000e300 m/s at 0 m", "above the 150 m/s"],
+        message: &["fast.csv, line 2: a horizontal wind of 1.0000e300 m/s at 0 m", "above the 150 m/s limit"],
+        hidden: &[],
+    },
+    Hostile {
+        name: "a profile of 200 m/s is refused by simulate, naming its line",
+        edits: &[],
+        files: &[("fast.csv", TOO_FAST)],
+        args: &["simulate", "{dir}/v.toml", "--wind", "{dir}/fast.csv", "--out", "{dir}/out.parquet"],
+        exit: 2,
+        not_written: &["out.parquet"],
+        message: &["fast.csv, line 3: a horizontal wind of 2.0000e2 m/s at 5000 m", "above the 150 m/s limit", "max_speed_mps"],
+        hidden: &[],
+    },
+    Hostile {
+        name: "winds.max_speed_mps raises the limit (the control of the 200 m/s rows)",
+        edits: &[("v.toml", "grid_step_m = 25.0", "grid_step_m = 25.0\nmax_speed_mps = 250.0")],
+        files: &[("fast.csv", TOO_FAST)],
+        args: &["simulate", "{dir}/v.toml", "--wind", "{dir}/fast.csv", "--out", "{dir}/out.parquet"],
+        exit: 0,
+        not_written: &[],
+        message: &[],
+        hidden: &[],
+    },
+    Hostile {
+        name: "simulate --max-speed-mps lowers the limit below a profile's speed",
+        edits: &[],
+        files: &[],
+        args: &["simulate", "{dir}/v.toml", "--wind", "{dir}/wind.csv", "--max-speed-mps", "50", "--out", "{dir}/out.parquet"],
+        exit: 2,
+        not_written: &["out.parquet"],
+        message: &["wind.csv, line", "above the 50 m/s limit"],
+        hidden: &[],
+    },
+    Hostile {
+        name: "a winds.max_speed_mps that is not a positive speed is refused",
+        edits: &[("v.toml", "grid_step_m = 25.0", "grid_step_m = 25.0\nmax_speed_mps = 0.0")],
+        files: &[],
+        args: SIMULATE,
+        exit: 2,
+        not_written: &["out.parquet"],
+        message: &["v.toml", "winds.max_speed_mps = 0", "positive number of m/s"],
+        hidden: &[],
+    },
+    Hostile {
+        name: "a file source of 1e300 m/s is refused by run, naming the key, file and line",
+        edits: &[("v.toml", "[run]", "[[winds.sources]]\nkind = \"file\"\npaths = [\"fast.csv\"]\n\n[run]")],
+        files: &[("fast.csv", FAR_TOO_FAST)],
+        args: RUN,
+        exit: 2,
+        not_written: &["out"],
+        message: &["winds.sources[3].paths", "fast.csv, line 2: a horizontal wind of 1.0000e300 m/s"],
+        hidden: &[],
+    },
+    Hostile {
+        name: "a wind_db profile of 200 m/s is refused by run, naming the file and line",
+        edits: &[("v.toml", "wind_db = \"", "wind_db = \"db\" # ")],
+        files: TOO_FAST_DB,
+        args: RUN,
+        exit: 2,
+        not_written: &["out"],
+        message: &["winds.sources[1]", "a.csv, line 3: a horizontal wind of 2.0000e2 m/s at 5000 m"],
+        hidden: &[],
+    },
+    Hostile {
+        name: "winds import of a 300-knot sounding is refused, naming its line",
+        edits: &[],
+        files: &[("sounding.txt", TOO_FAST_SOUNDING)],
+        args: import_as!("fast"),
+        exit: 2,
+        not_written: &["db"],
+        message: &["sounding.txt, line 7: a horizontal wind of 1.5433e2 m/s at 12000 m", "--max-speed-mps"],
+        hidden: &[],
+    },
+    Hostile {
+        name: "winds import --max-speed-mps 200 takes the 300-knot sounding",
+        edits: &[],
+        files: &[("sounding.txt", TOO_FAST_SOUNDING)],
+        args: &["winds", "import", "{dir}/sounding.txt", "--db", "{dir}/db", "--id", "fast", "--max-speed-mps", "200"],
+        exit: 0,
+        not_written: &[],
+        message: &[],
         hidden: &[],
     },
     Hostile {

@@ -202,7 +202,7 @@ fn the_lane_kernel_gives_the_single_wind_peaks_bit_for_bit() {
     let mut resultant_max = f64::NEG_INFINITY;
     for k in 0..41u64 {
         let member = ensemble.member(k).unwrap();
-        let wind = windload::wind::plane_wind(&setup.model, &setup.grid, &member.profile, ensemble.coverage()).unwrap();
+        let wind = windload::wind::plane_wind(&setup.model, &setup.grid, &member.profile, ensemble.coverage(), ensemble.speed_limit()).unwrap();
         let values = prop.response(&wind);
         for (j, o) in setup.model.outputs.iter().enumerate() {
             let series: Vec<f64> = values.iter().skip(j).step_by(p).copied().collect();

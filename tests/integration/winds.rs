@@ -6,11 +6,11 @@
 use std::path::{Path, PathBuf};
 
 use crate::common::{
-    default_config, edited_default_config, expect_refused, f64_column, read_parquet, str_column, u64_column, windload,
+    copy_default_vehicle, default_config, edited_default_config, expect_refused, f64_column, read_parquet, str_column, u64_column, windload,
 };
 use windload::config::{ConfigSource, Setup};
 use windload::vehicle::Plane;
-use windload::wind::{Components, WindDb};
+use windload::wind::{Components, SpeedLimit, WindDb};
 
 /// The University of Wyoming sample sounding, when the shared samples are present.
 fn uwyo_sample() -> Option<PathBuf> {
@@ -61,7 +61,7 @@ fn sounding_imported_and_simulated_under_a_stated_coverage_policy() {
     assert_eq!(opened.ids(), ["sample"]);
     assert!(opened.entry("sample").unwrap().source.contains("uwyo_text_list_sample.txt"));
     assert_eq!(opened.entry("sample").unwrap().site, "72210");
-    let profile = opened.get("sample").unwrap();
+    let profile = opened.get("sample", SpeedLimit::default()).unwrap();
     assert_eq!((profile.altitude_m.len(), profile.altitude_range()), (30, (345.0, 10058.0)));
     // The same id again: refused, the database unchanged.
     let index = std::fs::read_to_string(db.join("index.csv")).unwrap();
@@ -94,7 +94,10 @@ fn sounding_imported_and_simulated_under_a_stated_coverage_policy() {
     assert!((w[w.len() - 1] - top).abs() < 1e-12 && top.abs() > 1.0, "{} vs {top}", w[w.len() - 1]);
     // No --coverage: the config's winds.coverage (a 2 km taper), so no wind at 60.7 km.
     let tapered = dir.path().join("tapered.parquet");
-    run_ok(&["simulate", s(&long), "--wind", s(&wind), "--out", s(&tapered)]);
+    let simulated = windload(&["simulate", s(&long), "--wind", s(&wind), "--out", s(&tapered)]);
+    let stderr = String::from_utf8_lossy(&simulated.stderr);
+    assert!(simulated.status.success(), "{stderr}");
+    assert!(stderr.contains("covers 345-10058 m; coverage taper:2000 invents its wind above 10058 m (up to 60682.9 m)"), "{stderr}");
     assert_eq!(metadata(&tapered, "coverage"), "taper:2000");
     assert_eq!(*history(&tapered, "wind").last().unwrap(), 0.0);
 }
@@ -319,5 +322,52 @@ fn every_profile_layout_is_simulated() {
         run_ok(&["simulate", s(&config), "--wind", s(&wind), "--out", s(&out)]);
         let w = history(&out, "wind");
         assert!(w.iter().all(|v| (v + 20.0).abs() < 1e-9), "{name}: {:?}", &w[..3]);
+    }
+}
+
+/// The default config tapers a profile that stops short (here at 20 km; the window climbs
+/// to 60.7 km): `simulate` says so on stderr, naming the profile, the altitudes invented
+/// and when they are flown, and records it in the output; a run of the default ensemble
+/// warns of each wind_db profile (0-30 km) and counts the winds so extended in its summary
+/// and its outputs' provenance.
+#[test]
+fn the_default_configs_taper_of_a_short_profile_is_warned_and_counted() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = copy_default_vehicle(dir.path(), Some(&Path::new(env!("CARGO_MANIFEST_DIR")).join("wind_db")));
+    let short = dir.path().join("short.csv");
+    std::fs::write(&short, "altitude_m,wind_mps\n0,5\n20000,5\n").unwrap();
+    let out = dir.path().join("short.parquet");
+    let simulated = windload(&["simulate", s(&config), "--wind", s(&short), "--out", s(&out)]);
+    let stderr = String::from_utf8_lossy(&simulated.stderr);
+    assert!(simulated.status.success(), "{stderr}");
+    let warning = format!(
+        "warning: wind profile {} covers 0-20000 m; coverage taper:2000 invents its wind above 20000 m (up to 60682.9 m), \
+         flown from t = ",
+        short.display()
+    );
+    assert!(stderr.contains(&warning) && stderr.contains(" s to t = 150.00 s"), "{stderr}");
+    // The time given (to 0.01 s) is when the trajectory climbs through 20 km.
+    let setup = Setup::load(ConfigSource::File(config.clone())).unwrap();
+    let from_s: f64 = stderr.split(&warning).nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
+    let (before, after) = (setup.model.altitude_at(from_s - 0.005), setup.model.altitude_at(from_s + 0.005));
+    assert!(before <= 20_000.0 && after >= 20_000.0, "{from_s} s: {before}-{after} m");
+    assert!(metadata(&out, "coverage_invented").contains("above 20000 m"));
+    // A profile that covers the window: no warning.
+    let covered = windload(&["simulate", s(&config), "--wind", s(&dir.path().join("wind.csv")), "--out", s(&out)]);
+    assert!(covered.status.success() && !String::from_utf8_lossy(&covered.stderr).contains("warning: wind profile"));
+
+    // 100 winds: 68 design, 6 measured (one per wind_db profile), 26 stochastic.
+    let run_dir = dir.path().join("run");
+    let run = windload(&["run", s(&config), "--winds", "100", "--out", s(&run_dir), "--json"]);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{stderr}");
+    let warnings: Vec<&str> = stderr.lines().filter(|l| l.starts_with("warning: wind profile")).collect();
+    assert_eq!(warnings.len(), 6, "{stderr}");
+    assert!(warnings.iter().all(|w| w.contains("winds.sources[1] measured") && w.contains("covers 0-30000 m")
+        && w.contains("above 30000 m (up to 60682.9 m)") && w.ends_with("(1 winds of the ensemble)")), "{stderr}");
+    let summary: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+    assert_eq!(summary["extended"], 6);
+    for file in ["peaks.parquet", "design_loads.parquet", "envelopes.parquet"] {
+        assert_eq!(metadata(&run_dir.join(file), "winds_extended"), "6");
     }
 }
