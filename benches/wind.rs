@@ -21,7 +21,7 @@ fn wind(c: &mut Criterion) {
     // Member `index` projected on the pitch plane, as a worker does.
     let plane_wind_of = |index: u64| {
         let member = ensemble.member(index).expect("a member");
-        Some(plane_wind(&setup.model, &setup.grid, &member.profile, ensemble.coverage()).expect("covers the flight"))
+        Some(plane_wind(&setup.model, &setup.grid, &member.profile, ensemble.coverage(), ensemble.speed_limit()).expect("covers the flight"))
     };
     let mut index = 0u64;
     let mut group = c.benchmark_group("wind");

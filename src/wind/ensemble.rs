@@ -24,6 +24,7 @@
 //! [[winds.sources]]
 //! kind = "measured"         # profiles of a wind_db, optionally scaled and perturbed
 //! wind_db = "wind_db"
+//! turbulence = { form = "von_karman", sigma_mps = 0.5 }   # form: "dryden" (default)
 //!
 //! [[winds.sources]]
 //! kind = "file"             # profile files, one wind each
@@ -54,7 +55,7 @@ use super::grid::AltitudeGrid;
 use super::plausible::{SpeedLimit, DEFAULT_MAX_SPEED_MPS};
 use super::profile::Profile;
 use super::stochastic::{perturb, Dist, Parameters, StochasticWind};
-use super::turbulence::Dryden;
+use super::turbulence::Turbulence;
 
 /// The `[winds]` table as written.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -164,7 +165,7 @@ pub struct MeasuredConfig {
     pub scale: Dist,
     /// Turbulence added to the measured wind.
     #[serde(default)]
-    pub turbulence: Option<Dryden>,
+    pub turbulence: Option<Turbulence>,
 }
 
 /// `kind = "file"`.
@@ -200,7 +201,7 @@ impl WindsConfig {
 enum Source {
     DesignSweep { model: DesignModel, peaks_m: Vec<f64>, directions: Vec<Direction>, azimuth_deg: f64 },
     Stochastic(StochasticWind),
-    Measured { profiles: Vec<Profile>, scale: Dist, turbulence: Option<Dryden> },
+    Measured { profiles: Vec<Profile>, scale: Dist, turbulence: Option<Turbulence> },
     File(Vec<Profile>),
 }
 
@@ -587,6 +588,8 @@ turbulence = { sigma_mps = 1.5 }
         let raw = parse(&example);
         assert_eq!(raw.sources.len(), 4);
         assert!(matches!(&raw.sources[1], SourceConfig::Stochastic(s) if s.count == Some(1000) && s.jet.is_some()));
+        let von_karman = crate::wind::TurbulenceForm::VonKarman;
+        assert!(matches!(&raw.sources[2], SourceConfig::Measured(m) if m.turbulence.as_ref().is_some_and(|t| t.form == von_karman)));
     }
 
     #[test]

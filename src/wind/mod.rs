@@ -8,7 +8,7 @@
 //! Where profiles come from: files ([`Profile::read_csv`], layouts in `format`), a
 //! `wind_db/` directory ([`WindDb`]), radiosonde archives ([`read_text_list`]), synthetic
 //! design profiles ([`DesignProfile`]) and stochastic generators ([`StochasticWind`],
-//! [`Dryden`], [`perturb`]). An [`Ensemble`] validated from the `[winds]` config gives
+//! [`Turbulence`], [`perturb`]). An [`Ensemble`] validated from the `[winds]` config gives
 //! every wind by index, the same whatever the order or thread. [`Coverage`] says what is
 //! done where a profile does not reach the altitudes flown ([`Extension`] what it invents),
 //! and [`SpeedLimit`] refuses a wind no atmosphere blows.
@@ -39,5 +39,5 @@ pub use plane::{ensemble_extensions, plane_wind, project, Extension, InventedBan
 pub use plausible::{SpeedLimit, DEFAULT_MAX_SPEED_MPS};
 pub use profile::{Components, Profile};
 pub use stochastic::{perturb, standard_normal_cdf, Dist, GustDist, JetDist, Parameters, StochasticWind};
-pub use turbulence::{Dryden, DRYDEN_SCALE_LENGTH_M};
+pub use turbulence::{Turbulence, TurbulenceForm, DRYDEN_SCALE_LENGTH_M, VON_KARMAN_SCALE_LENGTH_M};
 pub use uwyo::{parse_text_list, read_text_list, UwyoReport, MPS_PER_KNOT};

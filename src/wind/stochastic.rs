@@ -1,5 +1,5 @@
-//! Stochastic wind generators: random jets, random discrete gusts, Dryden turbulence, and
-//! perturbations of measured profiles.
+//! Stochastic wind generators: random jets, random discrete gusts, Dryden or von Kármán
+//! turbulence, and perturbations of measured profiles.
 //!
 //! Every random number is a draw from a [`Dist`] (or a standard normal for turbulence) on a
 //! random stream the caller gives; the ensemble gives each wind its own stream, so a wind
@@ -8,7 +8,7 @@
 //!
 //! A jet is a bell of speed along one direction: with peak speed `V`, peak altitude `H` and
 //! thickness `T` (full width at half maximum), `s(h) = V · exp(−4 ln 2 · ((h − H)/T)²)`.
-//! Gusts ([`Gust`]) add to the speed along the same direction; turbulence ([`Dryden`]) is
+//! Gusts ([`Gust`]) add to the speed along the same direction; turbulence ([`Turbulence`]) is
 //! added to the east and north components independently.
 
 use rand::{Rng, RngExt};
@@ -20,7 +20,7 @@ use crate::table::linear::LinearTable;
 use super::grid::AltitudeGrid;
 use super::gust::{Gust, GustShape};
 use super::profile::{Components, Profile};
-use super::turbulence::Dryden;
+use super::turbulence::Turbulence;
 
 /// ln(1e-15): where the jet's Gaussian falls below this exponent it is taken as zero.
 const JET_NEGLIGIBLE_EXPONENT: f64 = -34.538776394910684;
@@ -260,7 +260,7 @@ pub struct StochasticWind {
     pub gust: Option<GustDist>,
     /// Turbulence on both horizontal components.
     #[serde(default)]
-    pub turbulence: Option<Dryden>,
+    pub turbulence: Option<Turbulence>,
 }
 
 /// Named drawn parameters of one wind, for export next to its loads.
@@ -366,7 +366,7 @@ impl StochasticWind {
 }
 
 /// Add independent turbulence realisations to each component (east then north).
-fn add_turbulence<R: Rng + ?Sized>(profile: &mut Profile, turbulence: &Dryden, rng: &mut R) {
+fn add_turbulence<R: Rng + ?Sized>(profile: &mut Profile, turbulence: &Turbulence, rng: &mut R) {
     let h = &profile.altitude_m;
     match &mut profile.components {
         Components::InPlane { w_mps } => turbulence.add_to(h, [w_mps.as_mut_slice()], rng),
@@ -384,7 +384,7 @@ pub fn perturb<R: Rng + ?Sized>(
     measured: &Profile,
     grid: &AltitudeGrid,
     scale: &Dist,
-    turbulence: Option<&Dryden>,
+    turbulence: Option<&Turbulence>,
     rng: &mut R,
     source: String,
 ) -> Result<(Profile, Parameters)> {
