@@ -42,7 +42,7 @@ use crate::io::{write_parquet, Column, Provenance};
 use crate::vehicle::Plane;
 use crate::wind::{
     is_igra, is_uwyo_csv, parse_igra, parse_text_list, parse_uwyo_csv, Components, Date, DbEntry, Ensemble, IgraSkipped,
-    Member, Profile, Selection, UwyoReport, WindDb,
+    Member, Profile, Selection, SpeedLimit, UwyoReport, WindDb,
 };
 
 /// Members generated per parallel batch: enough to keep every thread busy, few enough that
@@ -95,6 +95,8 @@ pub struct ImportOptions {
     pub date: String,
     /// The IGRA 2 soundings to import.
     pub selection: Selection,
+    /// The fastest horizontal wind a sounding may hold.
+    pub limit: SpeedLimit,
 }
 
 /// What one input gave: a file, or a file inside a zip archive.
@@ -256,7 +258,7 @@ fn import_text(input: &Input, opts: &ImportOptions) -> Result<(FileImport, Vec<(
                     name.display()
                 )));
             }
-            let file = parse_igra(name, text, &opts.selection)?;
+            let file = parse_igra(name, text, &opts.selection, opts.limit)?;
             let mut levels_skipped = (0, 0);
             let items: Vec<(DbEntry, Profile)> = file
                 .profiles
@@ -296,14 +298,14 @@ fn import_text(input: &Input, opts: &ImportOptions) -> Result<(FileImport, Vec<(
             (outcome, items)
         }
         SoundingFormat::UwyoCsv => {
-            let s = parse_uwyo_csv(name, text)?;
+            let s = parse_uwyo_csv(name, text, opts.limit)?;
             let date = if opts.date.is_empty() { s.date.map(|d| d.to_string()).unwrap_or_default() } else { opts.date.clone() };
             let hour = if opts.date.is_empty() { s.hour } else { None };
             let entry = one_entry(input, format, opts, date, hour);
             (Imported::One { entry: entry.clone(), report: s.report }, vec![(entry, s.profile)])
         }
         SoundingFormat::UwyoTextList => {
-            let (profile, report) = parse_text_list(name, text)?;
+            let (profile, report) = parse_text_list(name, text, opts.limit)?;
             let entry = one_entry(input, format, opts, opts.date.clone(), None);
             (Imported::One { entry: entry.clone(), report }, vec![(entry, profile)])
         }

@@ -9,7 +9,7 @@ use super::{Status, Threads, outln};
 use crate::config::{ConfigSource, Setup};
 use crate::error::{Error, Result};
 use crate::profiles::{export_ensemble, import_soundings, ImportOptions, Imported};
-use crate::wind::{Date, Selection};
+use crate::wind::{Date, Selection, SpeedLimit, DEFAULT_MAX_SPEED_MPS};
 
 /// The arguments of `windload winds`.
 #[derive(Args)]
@@ -55,6 +55,10 @@ struct ImportArgs {
     /// IGRA 2: only soundings of these nominal hours (UTC), e.g. 00,12.
     #[arg(long, value_delimiter = ',', value_parser = clap::value_parser!(u8).range(0..=23))]
     hours: Option<Vec<u8>>,
+    /// Strongest horizontal wind accepted, m/s: a faster one is refused as a unit or data
+    /// error, naming its line.
+    #[arg(long, default_value_t = DEFAULT_MAX_SPEED_MPS)]
+    max_speed_mps: f64,
 }
 
 /// Skipped soundings listed after a station file's summary line; the summary counts them all.
@@ -87,13 +91,14 @@ pub fn run(args: WindsArgs) -> Result<Status> {
 /// The soundings into the wind_db: one summary line per file; for one Wyoming sounding
 /// also the lines skipped, for a station file the soundings skipped and why.
 fn run_import(args: ImportArgs) -> Result<Status> {
-    let ImportArgs { file, db, id, site, date, from, to, hours } = args;
+    let ImportArgs { file, db, id, site, date, from, to, hours, max_speed_mps } = args;
     if let (Some(f), Some(t)) = (from, to)
         && f > t
     {
         return Err(Error::Input(format!("--from {f} is after --to {t}; give --from ≤ --to")));
     }
-    let opts = ImportOptions { id, site, date, selection: Selection { from, to, hours } };
+    let limit = SpeedLimit::new(max_speed_mps, "--max-speed-mps")?;
+    let opts = ImportOptions { id, site, date, selection: Selection { from, to, hours }, limit };
     let imports = import_soundings(&file, &db, &opts)?;
     let lines = |l: &[u64]| l.iter().map(u64::to_string).collect::<Vec<_>>().join(", ");
     let mut added = 0;

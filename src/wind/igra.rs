@@ -40,8 +40,10 @@ use std::collections::HashMap;
 use std::path::Path;
 
 use crate::error::{Error, Result};
+use crate::table::read::At;
 
 use super::date::Date;
+use super::plausible::SpeedLimit;
 use super::profile::Profile;
 use super::uwyo::UwyoReport;
 
@@ -175,7 +177,13 @@ fn header(path: &Path, line_no: u64, line: &str) -> Result<(SoundingId, usize)> 
 }
 
 /// The levels of one sounding, checked: its profile, or why it is skipped.
-fn sounding(path: &Path, id: &SoundingId, first_line: u64, lines: &[&str]) -> Result<std::result::Result<IgraProfile, String>> {
+fn sounding(
+    path: &Path,
+    id: &SoundingId,
+    first_line: u64,
+    lines: &[&str],
+    limit: SpeedLimit,
+) -> Result<std::result::Result<IgraProfile, String>> {
     let mut altitude_m = Vec::new();
     let mut speed_mps = Vec::new();
     let mut from_deg = Vec::new();
@@ -210,6 +218,7 @@ fn sounding(path: &Path, id: &SoundingId, first_line: u64, lines: &[&str]) -> Re
                         format!("WDIR {d} deg, WSPD {s} (tenths of m/s): the direction must be in [0, 360] and the speed ≥ 0"),
                     ));
                 }
+                limit.check_level(path, At::Line(line_no), f64::from(h), f64::from(s) / 10.0)?;
                 altitude_m.push(f64::from(h));
                 from_deg.push(f64::from(d));
                 speed_mps.push(f64::from(s) / 10.0);
@@ -240,16 +249,16 @@ fn sounding(path: &Path, id: &SoundingId, first_line: u64, lines: &[&str]) -> Re
     Ok(Ok(IgraProfile { id: id.clone(), profile, report }))
 }
 
-/// Read an IGRA 2 station file.
-pub fn read_igra(path: &Path, select: &Selection) -> Result<IgraFile> {
+/// Read an IGRA 2 station file, refusing a wind above `limit`.
+pub fn read_igra(path: &Path, select: &Selection, limit: SpeedLimit) -> Result<IgraFile> {
     let text = crate::io::read_input_text(path)
         .map_err(|e| Error::reading(format_args!("{}: cannot read the IGRA 2 station file", path.display()), e))?;
-    parse_igra(path, &text, select)
+    parse_igra(path, &text, select, limit)
 }
 
 /// Parse an IGRA 2 station file (`path` is for messages and the profiles' sources),
-/// keeping the soundings `select` keeps.
-pub fn parse_igra(path: &Path, text: &str, select: &Selection) -> Result<IgraFile> {
+/// keeping the soundings `select` keeps and refusing a wind above `limit`.
+pub fn parse_igra(path: &Path, text: &str, select: &Selection, limit: SpeedLimit) -> Result<IgraFile> {
     let lines: Vec<&str> = text.lines().collect();
     if let Some(n) = lines.iter().position(|l| !l.is_ascii()) {
         return Err(Error::in_file(path, Some(n as u64 + 1), "non-ASCII text: an IGRA 2 station file is plain ASCII"));
@@ -288,7 +297,7 @@ pub fn parse_igra(path: &Path, text: &str, select: &Selection) -> Result<IgraFil
             continue;
         }
         first_of.insert(key, line_no);
-        match sounding(path, &id, line_no + 1, body)? {
+        match sounding(path, &id, line_no + 1, body, limit)? {
             Ok(profile) => file.profiles.push(profile),
             Err(reason) => file.skipped.push(IgraSkipped { id, reason }),
         }
@@ -341,7 +350,7 @@ mod tests {
 
     #[test]
     fn soundings_become_profiles_with_hand_computed_winds() {
-        let f = parse_igra(Path::new("x-data.txt"), &file(), &Selection::default()).unwrap();
+        let f = parse_igra(Path::new("x-data.txt"), &file(), &Selection::default(), SpeedLimit::default()).unwrap();
         assert_eq!((f.soundings, f.selected, f.profiles.len()), (3, 3, 2));
         let p = &f.profiles[0];
         assert_eq!(p.id.label(), "USM00072210 2016-05-20 00Z");
@@ -368,7 +377,7 @@ mod tests {
     fn selects_by_date_and_hour() {
         let d = |m, day| Date::new(2016, m, day);
         let by = |s: Selection| {
-            let f = parse_igra(Path::new("x"), &file(), &s).unwrap();
+            let f = parse_igra(Path::new("x"), &file(), &s, SpeedLimit::default()).unwrap();
             (f.selected, f.profiles.iter().map(|p| p.id.label()).collect::<Vec<_>>())
         };
         assert_eq!(by(Selection { hours: Some(vec![12]), ..Selection::default() }).0, 2);
@@ -381,11 +390,11 @@ mod tests {
     fn skips_repeats_and_falling_heights_and_refuses_what_is_not_the_format() {
         let repeat = [header_line("A1", (2000, 1, 1), 0, 2), level_line(100000, 100, 90, 10), level_line(90000, 50, 90, 10)];
         let twice = [&repeat[..], &repeat[..]].concat().join("\n");
-        let f = parse_igra(Path::new("x"), &twice, &Selection::default()).unwrap();
+        let f = parse_igra(Path::new("x"), &twice, &Selection::default(), SpeedLimit::default()).unwrap();
         assert_eq!(f.skipped.len(), 2);
         assert!(f.skipped[0].reason.contains("do not increase: 50 m on line 3 after 100 m on line 2"), "{:?}", f.skipped);
         assert!(f.skipped[1].reason.contains("the sounding on line 1 has the same station"), "{:?}", f.skipped);
-        let err = |text: &str| parse_igra(Path::new("x"), text, &Selection::default()).unwrap_err().to_string();
+        let err = |text: &str| parse_igra(Path::new("x"), text, &Selection::default(), SpeedLimit::default()).unwrap_err().to_string();
         let short = [header_line("A1", (2000, 1, 1), 0, 3), level_line(100000, 100, 90, 10)].join("\n");
         assert!(err(&short).contains("line 1: the header announces 3 levels, but only 1 level lines follow"));
         let bad = [header_line("A1", (2000, 1, 1), 0, 1), level_line(100000, 100, 400, 10)].join("\n");
@@ -395,5 +404,18 @@ mod tests {
         let bad = [header_line("A1", (2000, 1, 1), 0, 1), level_line(100000, 100, 40, 10).replace("   40", "  4x0")].join("\n");
         assert!(err(&bad).contains("line 2: WDIR (columns 41-45): `4x0` is not a whole number"), "{}", err(&bad));
         assert!(err("").contains("no soundings"));
+    }
+
+    /// A level faster than the limit refuses the whole file, naming its line: 200 m/s
+    /// (2000 tenths) at the default 150 m/s, and a raised limit lets it through.
+    #[test]
+    fn a_wind_above_the_limit_is_refused_on_its_line() {
+        let text = [header_line("A1", (2000, 1, 1), 0, 2), level_line(100000, 100, 90, 10), level_line(90000, 900, 90, 2000)]
+            .join("\n");
+        let e = parse_igra(Path::new("x"), &text, &Selection::default(), SpeedLimit::default()).unwrap_err();
+        assert!(matches!(e, Error::Input(_)));
+        assert!(e.to_string().starts_with("x, line 3: a horizontal wind of 2.0000e2 m/s at 900 m"), "{e}");
+        let raised = SpeedLimit::new(250.0, "--max-speed-mps").unwrap();
+        assert_eq!(parse_igra(Path::new("x"), &text, &Selection::default(), raised).unwrap().profiles.len(), 1);
     }
 }

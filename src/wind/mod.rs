@@ -9,9 +9,10 @@
 //! `wind_db/` directory ([`WindDb`]), radiosonde archives (University of Wyoming soundings,
 //! [`read_text_list`] and [`read_uwyo_csv`]; IGRA 2 station files, [`read_igra`]), synthetic
 //! design profiles ([`DesignProfile`]) and stochastic generators ([`StochasticWind`],
-//! [`Dryden`], [`perturb`]). An [`Ensemble`] validated from the `[winds]` config gives
+//! [`Turbulence`], [`perturb`]). An [`Ensemble`] validated from the `[winds]` config gives
 //! every wind by index, the same whatever the order or thread. [`Coverage`] says what is
-//! done where a profile does not reach the altitudes flown.
+//! done where a profile does not reach the altitudes flown ([`Extension`] what it invents),
+//! and [`SpeedLimit`] refuses a wind no atmosphere blows.
 
 mod checks;
 mod coverage;
@@ -24,6 +25,7 @@ mod grid;
 mod gust;
 mod igra;
 mod plane;
+mod plausible;
 mod profile;
 mod stochastic;
 mod turbulence;
@@ -34,14 +36,15 @@ pub use coverage::Coverage;
 pub use date::Date;
 pub use db::{DbEntry, DbFilter, WindDb, INDEX_FILE};
 pub use design::{DesignGust, DesignModel, DesignProfile, Direction};
-pub use ensemble::{DesignSweepConfig, Ensemble, FileConfig, MeasuredConfig, Member, SourceConfig, WindsConfig};
+pub use ensemble::{BaseProfile, DesignSweepConfig, Ensemble, FileConfig, MeasuredConfig, Member, SourceConfig, WindsConfig};
 pub use format::{east_north_from, Layout};
 pub use grid::AltitudeGrid;
 pub use gust::{Gust, GustShape};
 pub use igra::{is_igra, parse_igra, read_igra, IgraFile, IgraProfile, IgraSkipped, Selection, SoundingId};
-pub use plane::{plane_wind, project};
+pub use plane::{ensemble_extensions, plane_wind, project, Extension, InventedBand};
+pub use plausible::{SpeedLimit, DEFAULT_MAX_SPEED_MPS};
 pub use profile::{Components, Profile};
 pub use stochastic::{perturb, standard_normal_cdf, Dist, GustDist, JetDist, Parameters, StochasticWind};
-pub use turbulence::{Dryden, DRYDEN_SCALE_LENGTH_M};
+pub use turbulence::{Turbulence, TurbulenceForm, DRYDEN_SCALE_LENGTH_M, VON_KARMAN_SCALE_LENGTH_M};
 pub use uwyo::{parse_text_list, read_text_list, UwyoReport, MPS_PER_KNOT};
 pub use uwyo_csv::{is_uwyo_csv, parse_uwyo_csv, read_uwyo_csv, CsvSounding};

@@ -24,6 +24,7 @@ use crate::error::{Error, Result};
 use crate::table::read::{check_increasing, header_text, Table};
 
 use super::date::Date;
+use super::plausible::SpeedLimit;
 use super::profile::Profile;
 use super::uwyo::{UwyoReport, MPS_PER_KNOT};
 
@@ -47,11 +48,11 @@ pub fn is_uwyo_csv(text: &str) -> bool {
     })
 }
 
-/// Read a current-service CSV sounding.
-pub fn read_uwyo_csv(path: &Path) -> Result<CsvSounding> {
+/// Read a current-service CSV sounding, refusing a wind above `limit`.
+pub fn read_uwyo_csv(path: &Path, limit: SpeedLimit) -> Result<CsvSounding> {
     let text = crate::io::read_input_text(path)
         .map_err(|e| Error::reading(format_args!("{}: cannot read the sounding", path.display()), e))?;
-    parse_uwyo_csv(path, &text)
+    parse_uwyo_csv(path, &text, limit)
 }
 
 /// The column named `name_unit` for `name`, with its factor to SI from `units` (the units
@@ -89,8 +90,9 @@ fn date_hour(time: &str) -> (Option<Date>, Option<u8>) {
     (Date::parse_prefix(time), hour)
 }
 
-/// Parse a current-service CSV sounding (`path` is for messages and the profile's source).
-pub fn parse_uwyo_csv(path: &Path, text: &str) -> Result<CsvSounding> {
+/// Parse a current-service CSV sounding (`path` is for messages and the profile's source),
+/// refusing a wind above `limit`.
+pub fn parse_uwyo_csv(path: &Path, text: &str, limit: SpeedLimit) -> Result<CsvSounding> {
     let table = Table::parse_csv(path, text)?;
     let (height_col, _) = column(&table, "geopotential height", &[("m", 1.0)])?;
     let (dir_col, _) = column(&table, "wind direction", &[("degree", 1.0), ("deg", 1.0)])?;
@@ -127,6 +129,7 @@ pub fn parse_uwyo_csv(path: &Path, text: &str) -> Result<CsvSounding> {
                         format!("`{dir_col}` {d}, `{speed_col}` {s}: the direction must be in [0, 360] and the speed ≥ 0"),
                     ));
                 }
+                limit.check_level(path, table.at(row), h, s * to_mps)?;
                 altitude_m.push(h);
                 from_deg.push(d);
                 speed_mps.push(s * to_mps);
@@ -172,7 +175,7 @@ mod tests {
 
     #[test]
     fn winds_in_m_per_s_equal_the_hand_computed_values() {
-        let s = parse_uwyo_csv(Path::new("s.csv"), &sounding("wind speed_m/s")).unwrap();
+        let s = parse_uwyo_csv(Path::new("s.csv"), &sounding("wind speed_m/s"), SpeedLimit::default()).unwrap();
         assert_eq!((s.date, s.hour), (Date::new(2024, 1, 15), Some(12)));
         assert_eq!((s.report.rows_read, s.report.rows_used), (4, 2));
         assert_eq!((s.report.skipped_no_wind_lines.clone(), s.report.skipped_no_height_lines.clone()), (vec![2], vec![4]));
@@ -188,16 +191,28 @@ mod tests {
 
     #[test]
     fn the_speed_unit_comes_from_the_header() {
-        let knots = parse_uwyo_csv(Path::new("s.csv"), &sounding("wind speed_knot")).unwrap();
+        let knots = parse_uwyo_csv(Path::new("s.csv"), &sounding("wind speed_knot"), SpeedLimit::default()).unwrap();
         let Components::Horizontal { east_mps, .. } = &knots.profile.components else { panic!() };
         // 15.5 knots from the west: 15.5 × 1852/3600 = 7.973888... m/s toward the east.
         assert!((east_mps[1] - 15.5 * 1852.0 / 3600.0).abs() < 1e-12);
         for header in ["wind speed_km/h", "wind speed"] {
-            let e = parse_uwyo_csv(Path::new("s.csv"), &sounding(header)).unwrap_err().to_string();
+            let e = parse_uwyo_csv(Path::new("s.csv"), &sounding(header), SpeedLimit::default()).unwrap_err().to_string();
             assert!(e.contains(&format!("column `{header}`")) && e.contains("`wind speed_m/s` or"), "{e}");
         }
-        let e = parse_uwyo_csv(Path::new("s.csv"), &sounding("wind_speed_m/s")).unwrap_err().to_string();
+        let e = parse_uwyo_csv(Path::new("s.csv"), &sounding("wind_speed_m/s"), SpeedLimit::default()).unwrap_err().to_string();
         assert!(e.contains("no `wind speed_<unit>` column"), "{e}");
         assert!(is_uwyo_csv(&sounding("wind speed_m/s")) && !is_uwyo_csv("altitude_m,u_mps,v_mps\n"));
+    }
+
+    /// A speed above the limit is refused naming its line, whatever the unit it is in:
+    /// 200 m/s, and 400 knots (206 m/s).
+    #[test]
+    fn a_wind_above_the_limit_is_refused_on_its_line() {
+        for (header, speed) in [("wind speed_m/s", "200"), ("wind speed_knot", "400"), ("wind speed_m/s", "1e300")] {
+            let text = sounding(header).replace(",270,15.5", &format!(",270,{speed}"));
+            let e = parse_uwyo_csv(Path::new("s.csv"), &text, SpeedLimit::default()).unwrap_err();
+            assert!(matches!(e, Error::Input(_)));
+            assert!(e.to_string().starts_with("s.csv, line 5: a horizontal wind of"), "{header} {speed}: {e}");
+        }
     }
 }

@@ -59,7 +59,7 @@ fn run_ok(args: &[&str]) -> String {
 
 /// The east and north components of profile `id` at its altitudes.
 fn east_north(db: &WindDb, id: &str) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
-    let p = db.get(id).unwrap();
+    let p = db.get(id, windload::wind::SpeedLimit::default()).unwrap();
     let Components::Horizontal { east_mps, north_mps } = p.components else { panic!("{id}: horizontal expected") };
     (p.altitude_m, east_mps, north_mps)
 }

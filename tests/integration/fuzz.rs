@@ -109,17 +109,17 @@ fn no_reader_panics_on_mutated_input() {
     }));
     let profile = jet_gust_csv(75.0);
     panics.extend(fuzz("profile", &profile, 3, |text| {
-        let _ = windload::wind::Profile::parse_csv(Path::new("wind.csv"), text);
+        let _ = windload::wind::Profile::parse_csv(Path::new("wind.csv"), text, windload::wind::SpeedLimit::default());
     }));
     panics.extend(fuzz("sounding", crate::hostile::SOUNDING, 4, |text| {
-        let _ = windload::wind::parse_text_list(Path::new("sounding.txt"), text);
+        let _ = windload::wind::parse_text_list(Path::new("sounding.txt"), text, windload::wind::SpeedLimit::default());
     }));
     panics.extend(fuzz("IGRA 2 station file", crate::archives::IGRA, 8, |text| {
         let selection = windload::wind::Selection::default();
-        let _ = windload::wind::parse_igra(Path::new("station.txt"), text, &selection);
+        let _ = windload::wind::parse_igra(Path::new("station.txt"), text, &selection, windload::wind::SpeedLimit::default());
     }));
     panics.extend(fuzz("Wyoming CSV", &crate::archives::csv_sounding("wind speed_m/s"), 9, |text| {
-        let _ = windload::wind::parse_uwyo_csv(Path::new("sounding.csv"), text);
+        let _ = windload::wind::parse_uwyo_csv(Path::new("sounding.csv"), text, windload::wind::SpeedLimit::default());
     }));
 
     // A plan and its layout, as `windload plan` writes them.

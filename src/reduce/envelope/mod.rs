@@ -383,7 +383,7 @@ mod tests {
 
     #[test]
     fn constant_cells_are_exact() {
-        let mut pilot = vec![vec![0.0; PILOT_WINDS as usize]; 2];
+        let pilot = vec![vec![0.0; PILOT_WINDS as usize]; 2];
         let layout = CellLayout::from_pilot(pilot, &[0.5, 0.9], 5000);
         let mut acc = layout.empty();
         let mut pending = PendingBins::new(2);
