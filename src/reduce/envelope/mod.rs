@@ -66,17 +66,19 @@ const RANK_ERROR_SHARE: f64 = 0.001;
 
 /// The share of an ensemble of `winds` that a bin inside a bracket is cut to hold. At
 /// most 0.4 of [`RANK_ERROR_SHARE`], a margin for the error of the density read from the
-/// pilot's spacings (see `layout::bins_of_spacing`). In small ensembles a bin's count
-/// varies by whole values: there the share is cut further, so that a bin's expected count
-/// λ, three standard deviations √λ and the one value the quantile itself is stay within
-/// the rank error (λ + 3√λ + 1 ≤ 0.001·N).
+/// pilot's spacings (see `layout::bins_of_spacing`). A bin's count varies by about √λ
+/// around its expected count λ, which matters in small ensembles and over the hundreds of
+/// thousands of quantiles a large model reads: the share is cut further where needed, so
+/// that λ, five standard deviations and the one value the quantile itself is stay within
+/// the rank error (λ + 5√λ + 1 ≤ 0.001·N; three were exceeded once in 33,600 reads of the
+/// default config at N = 20,000).
 pub(super) fn bin_share(winds: u64) -> f64 {
     let allowed = RANK_ERROR_SHARE * winds as f64 - 1.0;
     if allowed <= 0.0 {
         return 0.0;
     }
-    // λ + 3√λ = allowed, solved for √λ.
-    let root = (-3.0 + (9.0 + 4.0 * allowed).sqrt()) / 2.0;
+    // λ + 5√λ = allowed, solved for √λ.
+    let root = (-5.0 + (25.0 + 4.0 * allowed).sqrt()) / 2.0;
     (root * root / winds as f64).min(0.4 * RANK_ERROR_SHARE)
 }
 /// Largest tail (values from the sample's end) kept exactly per cell.
@@ -366,18 +368,18 @@ mod tests {
         assert_eq!(pending.found.len(), 1000, "a small atom's values are searched");
     }
 
-    /// The bins' share: the margin below the rank error in large ensembles, and in small
-    /// ones the share whose count with three standard deviations and the quantile's own
+    /// The bins' share: the margin below the rank error in large ensembles, and in smaller
+    /// ones the share whose count with five standard deviations and the quantile's own
     /// value just meets it; none (the most bins) where even one value exceeds it.
     #[test]
     fn bins_are_cut_finer_in_small_ensembles() {
         assert_eq!(bin_share(100_000), 0.0004);
-        assert_eq!(bin_share(20_000), 0.0004);
-        for n in [2_000u64, 3_000, 10_000] {
+        assert_eq!(bin_share(1_000_000), 0.0004);
+        for n in [2_000u64, 3_000, 10_000, 20_000] {
             let lambda = bin_share(n) * n as f64;
-            assert!((lambda + 3.0 * lambda.sqrt() + 1.0 - 0.001 * n as f64).abs() < 1e-9, "N = {n}: λ = {lambda}");
+            assert!((lambda + 5.0 * lambda.sqrt() + 1.0 - 0.001 * n as f64).abs() < 1e-9, "N = {n}: λ = {lambda}");
         }
-        assert!(bin_share(10_000) < 0.0004 && bin_share(3_000) < bin_share(10_000));
+        assert!(bin_share(20_000) < 0.0004 && bin_share(3_000) < bin_share(20_000));
         assert_eq!(bin_share(1_000), 0.0);
     }
 

@@ -45,8 +45,13 @@ impl Tail {
     }
 
     /// Keep a candidate `v`, cutting back to `k` values when twice as many are kept.
+    /// Room for the 2k is made at once: grown by doubling, the buffer would end up to
+    /// twice that (512 for k = 136, P99.865 of 100,000 winds), in every cell and worker.
     #[inline]
     fn keep(&mut self, v: f64, k: usize) {
+        if self.values.capacity() == 0 {
+            self.values.reserve_exact(2 * k);
+        }
         self.values.push(v);
         if self.values.len() >= 2 * k {
             self.cut(k);
