@@ -9,7 +9,7 @@
 use std::io::Write as _;
 use std::path::Path;
 
-use crate::common::{expect_refused, windload};
+use crate::common::{expect_refused, run_ok, s};
 use windload::wind::{Components, Ensemble, WindDb, WindsConfig};
 
 /// An IGRA 2 extract of station USM00072210 in the archive's fixed columns: five
@@ -46,16 +46,7 @@ pub(crate) fn csv_sounding(speed_header: &str) -> String {
     )
 }
 
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
 
-/// Run the binary and expect success; its stdout.
-fn run_ok(args: &[&str]) -> String {
-    let out = windload(args);
-    assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
-    String::from_utf8(out.stdout).unwrap()
-}
 
 /// The east and north components of profile `id` at its altitudes.
 fn east_north(db: &WindDb, id: &str) -> (Vec<f64>, Vec<f64>, Vec<f64>) {

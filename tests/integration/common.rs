@@ -137,6 +137,18 @@ pub fn windload(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_windload")).args(args).output().expect("the binary runs")
 }
 
+/// A path as the `&str` an argument list takes.
+pub fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// Run the binary and expect success; its stdout.
+pub fn run_ok(args: &[&str]) -> String {
+    let out = windload(args);
+    assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+    String::from_utf8(out.stdout).unwrap()
+}
+
 /// The default config written to `dir/name` with its tables and wind_db pointing back at
 /// the repository's, after replacing each `(from, to)` (each `from` must occur).
 pub fn edited_default_config(dir: &Path, name: &str, edits: &[(&str, &str)]) -> PathBuf {

@@ -10,7 +10,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::common::{self, expect_refused, f64_column, read_parquet, str_column, u64_column, windload};
+use crate::common::{self, expect_refused, f64_column, read_parquet, s, str_column, u64_column, windload};
 use windload::config::{ConfigSource, Setup};
 
 /// One linear output: `(quantity, unit, station_m, C row, D row)`.
@@ -114,9 +114,6 @@ fn vehicle(dir: &Path, outputs: &str, resultants: &str) -> PathBuf {
     path
 }
 
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
 
 /// The rows of a long-form output (quantity, station) from a history or peaks table.
 fn rows_of(q: &[String], st: &[Option<f64>], quantity: &str, station: Option<f64>) -> Vec<usize> {

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use crate::common::{edited_default_config, windload};
+use crate::common::{edited_default_config, s, windload};
 
 const FILES: [&str; 3] = ["peaks.parquet", "design_loads.parquet", "envelopes.parquet"];
 const WINDS: &str = "3000";
@@ -20,9 +20,6 @@ fn ok(args: &[&str]) {
     assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
 }
 
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
 
 fn assert_same_outputs(a: &Path, b: &Path) {
     for f in FILES {

@@ -6,7 +6,8 @@
 use std::path::{Path, PathBuf};
 
 use crate::common::{
-    copy_default_vehicle, default_config, edited_default_config, expect_refused, f64_column, read_parquet, str_column, u64_column, windload,
+    copy_default_vehicle, default_config, edited_default_config, expect_refused, f64_column, read_parquet, run_ok, s, str_column,
+    u64_column, windload,
 };
 use windload::config::{ConfigSource, Setup};
 use windload::vehicle::Plane;
@@ -23,16 +24,7 @@ fn uwyo_sample() -> Option<PathBuf> {
     }
 }
 
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
 
-/// Run the binary and expect success; its stdout.
-fn run_ok(args: &[&str]) -> String {
-    let out = windload(args);
-    assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
-    String::from_utf8(out.stdout).unwrap()
-}
 
 /// The values of output `quantity` (a vehicle-level one) over time.
 fn history(path: &Path, quantity: &str) -> Vec<f64> {
