@@ -45,7 +45,7 @@ use crate::table::read::At;
 use super::date::Date;
 use super::plausible::SpeedLimit;
 use super::profile::Profile;
-use super::uwyo::UwyoReport;
+use super::uwyo::{Levels, UwyoReport};
 
 /// Characters of a header line up to the end of its level count (columns 1-36).
 const HEADER_LEN: usize = 36;
@@ -184,17 +184,7 @@ fn sounding(
     lines: &[&str],
     limit: SpeedLimit,
 ) -> Result<std::result::Result<IgraProfile, String>> {
-    let mut altitude_m = Vec::new();
-    let mut speed_mps = Vec::new();
-    let mut from_deg = Vec::new();
-    let mut used_lines = Vec::new();
-    let mut report = UwyoReport {
-        rows_read: lines.len(),
-        rows_used: 0,
-        skipped_no_wind_lines: Vec::new(),
-        skipped_no_height_lines: Vec::new(),
-        altitude_range_m: (f64::NAN, f64::NAN),
-    };
+    let mut levels = Levels::new(lines.len());
     for (k, line) in lines.iter().enumerate() {
         let line_no = first_line + k as u64;
         if line.len() < LEVEL_LEN {
@@ -207,25 +197,18 @@ fn sounding(
         let height = value(path, line_no, line, (17, 21), "GPH")?;
         let dir = value(path, line_no, line, (41, 45), "WDIR")?;
         let speed = value(path, line_no, line, (47, 51), "WSPD")?;
-        match (height, dir, speed) {
-            (_, None, _) | (_, _, None) => report.skipped_no_wind_lines.push(line_no),
-            (None, _, _) => report.skipped_no_height_lines.push(line_no),
-            (Some(h), Some(d), Some(s)) => {
-                if !(0..=360).contains(&d) || s < 0 {
-                    return Err(Error::in_file(
-                        path,
-                        Some(line_no),
-                        format!("WDIR {d} deg, WSPD {s} (tenths of m/s): the direction must be in [0, 360] and the speed ≥ 0"),
-                    ));
-                }
-                limit.check_level(path, At::Line(line_no), f64::from(h), f64::from(s) / 10.0)?;
-                altitude_m.push(f64::from(h));
-                from_deg.push(f64::from(d));
-                speed_mps.push(f64::from(s) / 10.0);
-                used_lines.push(line_no);
-            }
-        }
+        let bad = || {
+            let (d, s) = (dir.unwrap_or_default(), speed.unwrap_or_default());
+            let message = format!("WDIR {d} deg, WSPD {s} (tenths of m/s): the direction must be in [0, 360] and the speed ≥ 0");
+            Error::in_file(path, Some(line_no), message)
+        };
+        let level = [height.map(f64::from), dir.map(f64::from), speed.map(|s| f64::from(s) / 10.0)];
+        levels.push(path, (At::Line(line_no), line_no), level, limit, bad)?;
     }
+    let altitude_m = levels.altitude_m();
+    let line_of = |i: usize| match levels.at[i] {
+        At::Line(l) | At::Row(l) => l,
+    };
     if altitude_m.len() < 2 {
         return Ok(Err(format!(
             "{} of its {} levels have height and wind; a profile needs at least two",
@@ -237,15 +220,13 @@ fn sounding(
         return Ok(Err(format!(
             "its heights do not increase: {} m on line {} after {} m on line {}",
             altitude_m[i],
-            used_lines[i],
+            line_of(i),
             altitude_m[i - 1],
-            used_lines[i - 1]
+            line_of(i - 1)
         )));
     }
-    report.rows_used = altitude_m.len();
-    report.altitude_range_m = (altitude_m[0], altitude_m[altitude_m.len() - 1]);
     let source = format!("{} (IGRA 2 sounding {}, line {})", path.display(), id.label(), id.line);
-    let profile = Profile::from_speed_direction(altitude_m, &speed_mps, &from_deg, source);
+    let (profile, report) = levels.into_profile(source);
     Ok(Ok(IgraProfile { id: id.clone(), profile, report }))
 }
 

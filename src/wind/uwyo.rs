@@ -53,6 +53,76 @@ pub struct UwyoReport {
     pub altitude_range_m: (f64, f64),
 }
 
+/// The levels of a sounding that become its profile, with its report: the one place a
+/// sounding reader's level is judged, so that every archive format skips, counts and
+/// refuses the same levels. A level without a direction or speed, or without a height, is
+/// skipped and counted; one with a direction outside [0, 360], a negative speed or a speed
+/// above the limit is refused.
+pub(crate) struct Levels {
+    altitude_m: Vec<f64>,
+    speed_mps: Vec<f64>,
+    from_deg: Vec<f64>,
+    /// Where each kept level came from.
+    pub(crate) at: Vec<At>,
+    report: UwyoReport,
+}
+
+impl Levels {
+    /// No levels yet, of a sounding with `rows_read` level rows.
+    pub(crate) fn new(rows_read: usize) -> Levels {
+        let report = UwyoReport {
+            rows_read,
+            rows_used: 0,
+            skipped_no_wind_lines: Vec::new(),
+            skipped_no_height_lines: Vec::new(),
+            altitude_range_m: (f64::NAN, f64::NAN),
+        };
+        Levels { altitude_m: Vec::new(), speed_mps: Vec::new(), from_deg: Vec::new(), at: Vec::new(), report }
+    }
+
+    /// The level on `line` of `path` (at `at` in messages): its height (m), the direction
+    /// the wind blows from (deg) and its speed (m/s), each `None` where the row has none.
+    /// `bad` is the reader's message for a direction or speed out of range, in the file's
+    /// own columns and units.
+    pub(crate) fn push(
+        &mut self,
+        path: &Path,
+        (at, line): (At, u64),
+        [height_m, from_deg, speed_mps]: [Option<f64>; 3],
+        limit: SpeedLimit,
+        bad: impl FnOnce() -> Error,
+    ) -> Result<()> {
+        match (height_m, from_deg, speed_mps) {
+            (_, None, _) | (_, _, None) => self.report.skipped_no_wind_lines.push(line),
+            (None, _, _) => self.report.skipped_no_height_lines.push(line),
+            (Some(h), Some(d), Some(s)) => {
+                if !(0.0..=360.0).contains(&d) || s < 0.0 {
+                    return Err(bad());
+                }
+                limit.check_level(path, at, h, s)?;
+                self.altitude_m.push(h);
+                self.from_deg.push(d);
+                self.speed_mps.push(s);
+                self.at.push(at);
+            }
+        }
+        Ok(())
+    }
+
+    /// The heights kept, m.
+    pub(crate) fn altitude_m(&self) -> &[f64] {
+        &self.altitude_m
+    }
+
+    /// The profile of the kept levels (at least one), named `source`, and the report.
+    pub(crate) fn into_profile(self, source: String) -> (Profile, UwyoReport) {
+        let Levels { altitude_m, speed_mps, from_deg, mut report, .. } = self;
+        report.rows_used = altitude_m.len();
+        report.altitude_range_m = (altitude_m[0], altitude_m[altitude_m.len() - 1]);
+        (Profile::from_speed_direction(altitude_m, &speed_mps, &from_deg, source), report)
+    }
+}
+
 impl fmt::Display for UwyoReport {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(
@@ -186,17 +256,7 @@ pub fn parse_text_list(path: &Path, text: &str, limit: SpeedLimit) -> Result<(Pr
         ));
     }
     check_last_row_complete(path, text, &lines[body..end], body, &spans)?;
-    let mut altitude_m = Vec::new();
-    let mut speed_mps = Vec::new();
-    let mut from_deg = Vec::new();
-    let mut used_lines = Vec::new();
-    let mut report = UwyoReport {
-        rows_read: end - body,
-        rows_used: 0,
-        skipped_no_wind_lines: Vec::new(),
-        skipped_no_height_lines: Vec::new(),
-        altitude_range_m: (f64::NAN, f64::NAN),
-    };
+    let mut levels = Levels::new(end - body);
     for (k, line) in lines[body..end].iter().enumerate() {
         let line_no = (body + k) as u64 + 1;
         let mut values = [None; 3];
@@ -209,25 +269,15 @@ pub fn parse_text_list(path: &Path, text: &str, limit: SpeedLimit) -> Result<(Pr
                 *v = Some(x);
             }
         }
-        match values {
-            [_, None, _] | [_, _, None] => report.skipped_no_wind_lines.push(line_no),
-            [None, _, _] => report.skipped_no_height_lines.push(line_no),
-            [Some(h), Some(d), Some(s)] => {
-                if !(0.0..=360.0).contains(&d) || s < 0.0 {
-                    return Err(Error::in_file(
-                        path,
-                        Some(line_no),
-                        format!("wind DRCT {d} deg, SKNT {s} knot: the direction must be in [0, 360] and the speed ≥ 0"),
-                    ));
-                }
-                limit.check_level(path, At::Line(line_no), h, s * MPS_PER_KNOT)?;
-                altitude_m.push(h);
-                from_deg.push(d);
-                speed_mps.push(s * MPS_PER_KNOT);
-                used_lines.push(line_no);
-            }
-        }
+        let [h, d, s] = values;
+        let bad = || {
+            let (d, s) = (d.unwrap_or_default(), s.unwrap_or_default());
+            let message = format!("wind DRCT {d} deg, SKNT {s} knot: the direction must be in [0, 360] and the speed ≥ 0");
+            Error::in_file(path, Some(line_no), message)
+        };
+        levels.push(path, (At::Line(line_no), line_no), [h, d, s.map(|s| s * MPS_PER_KNOT)], limit, bad)?;
     }
+    let altitude_m = levels.altitude_m();
     if altitude_m.len() < 2 {
         return Err(Error::in_file(
             path,
@@ -235,11 +285,8 @@ pub fn parse_text_list(path: &Path, text: &str, limit: SpeedLimit) -> Result<(Pr
             format!("the sounding has {} rows with height and wind; a profile needs at least two", altitude_m.len()),
         ));
     }
-    check_increasing(path, "HGHT", &altitude_m, |i| At::Line(used_lines[i]))?;
-    report.rows_used = altitude_m.len();
-    report.altitude_range_m = (altitude_m[0], altitude_m[altitude_m.len() - 1]);
-    let source = format!("{} (UWyo TEXT:LIST)", path.display());
-    Ok((Profile::from_speed_direction(altitude_m, &speed_mps, &from_deg, source), report))
+    check_increasing(path, "HGHT", altitude_m, |i| levels.at[i])?;
+    Ok(levels.into_profile(format!("{} (UWyo TEXT:LIST)", path.display())))
 }
 
 #[cfg(test)]

@@ -26,7 +26,7 @@ use crate::table::read::{check_increasing, header_text, Table};
 use super::date::Date;
 use super::plausible::SpeedLimit;
 use super::profile::Profile;
-use super::uwyo::{UwyoReport, MPS_PER_KNOT};
+use super::uwyo::{Levels, UwyoReport, MPS_PER_KNOT};
 
 /// A current-service sounding.
 #[derive(Debug, Clone, PartialEq)]
@@ -99,14 +99,7 @@ pub fn parse_uwyo_csv(path: &Path, text: &str, limit: SpeedLimit) -> Result<CsvS
     let (speed_col, to_mps) =
         column(&table, "wind speed", &[("m/s", 1.0), ("knot", MPS_PER_KNOT), ("kt", MPS_PER_KNOT)])?;
     let fields = [table.text_column(height_col)?, table.text_column(dir_col)?, table.text_column(speed_col)?];
-    let mut report = UwyoReport {
-        rows_read: table.len(),
-        rows_used: 0,
-        skipped_no_wind_lines: Vec::new(),
-        skipped_no_height_lines: Vec::new(),
-        altitude_range_m: (f64::NAN, f64::NAN),
-    };
-    let (mut altitude_m, mut speed_mps, mut from_deg, mut used_rows) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut levels = Levels::new(table.len());
     for row in 0..table.len() {
         let mut values = [None; 3];
         for (v, (column, name)) in values.iter_mut().zip(fields.iter().zip([height_col, dir_col, speed_col])) {
@@ -119,24 +112,14 @@ pub fn parse_uwyo_csv(path: &Path, text: &str, limit: SpeedLimit) -> Result<CsvS
         let line = match table.at(row) {
             crate::table::read::At::Line(l) | crate::table::read::At::Row(l) => l,
         };
-        match values {
-            [_, None, _] | [_, _, None] => report.skipped_no_wind_lines.push(line),
-            [None, _, _] => report.skipped_no_height_lines.push(line),
-            [Some(h), Some(d), Some(s)] => {
-                if !(0.0..=360.0).contains(&d) || s < 0.0 {
-                    return Err(table.error(
-                        row,
-                        format!("`{dir_col}` {d}, `{speed_col}` {s}: the direction must be in [0, 360] and the speed ≥ 0"),
-                    ));
-                }
-                limit.check_level(path, table.at(row), h, s * to_mps)?;
-                altitude_m.push(h);
-                from_deg.push(d);
-                speed_mps.push(s * to_mps);
-                used_rows.push(row);
-            }
-        }
+        let [h, d, s] = values;
+        let bad = || {
+            let (d, s) = (d.unwrap_or_default(), s.unwrap_or_default());
+            table.error(row, format!("`{dir_col}` {d}, `{speed_col}` {s}: the direction must be in [0, 360] and the speed ≥ 0"))
+        };
+        levels.push(path, (table.at(row), line), [h, d, s.map(|s| s * to_mps)], limit, bad)?;
     }
+    let altitude_m = levels.altitude_m();
     if altitude_m.len() < 2 {
         return Err(Error::in_file(
             path,
@@ -144,12 +127,10 @@ pub fn parse_uwyo_csv(path: &Path, text: &str, limit: SpeedLimit) -> Result<CsvS
             format!("the sounding has {} rows with height and wind; a profile needs at least two", altitude_m.len()),
         ));
     }
-    check_increasing(path, height_col, &altitude_m, |i| table.at(used_rows[i]))?;
-    report.rows_used = altitude_m.len();
-    report.altitude_range_m = (altitude_m[0], altitude_m[altitude_m.len() - 1]);
+    check_increasing(path, height_col, altitude_m, |i| levels.at[i])?;
     let (date, hour) = if table.has_column("time") { date_hour(table.text_column("time")?[0]) } else { (None, None) };
     let source = format!("{} (University of Wyoming CSV)", path.display());
-    let profile = Profile::from_speed_direction(altitude_m, &speed_mps, &from_deg, source);
+    let (profile, report) = levels.into_profile(source);
     Ok(CsvSounding { profile, report, date, hour })
 }
 
