@@ -387,22 +387,28 @@ mod tests {
     /// On an uneven grid the discretisation is still exact: the correlation between two
     /// points Δh apart is e^{−Δh/L} whatever the points between (checked over many
     /// realisations of a three-point grid; tolerance 0.02, about 4 standard errors).
-    #[test]
-    fn uneven_steps_keep_the_exact_correlation() {
-        let d = Turbulence::default();
+    /// Over 40,000 seeded realisations on the uneven grid 0, 37 and 800 m: the correlation
+    /// between the first and last points, and the last point's variance.
+    fn uneven_grid_correlation(t: &Turbulence, seed: u64) -> (f64, f64) {
         let h = [0.0, 37.0, 800.0];
-        let mut rng = ChaCha12Rng::seed_from_u64(11);
+        let mut rng = ChaCha12Rng::seed_from_u64(seed);
         let m = 40_000;
         let (mut s00, mut s22, mut s02) = (0.0, 0.0, 0.0);
         for _ in 0..m {
-            let x = d.sample(&h, &mut rng);
+            let x = t.sample(&h, &mut rng);
             s00 += x[0] * x[0];
             s22 += x[2] * x[2];
             s02 += x[0] * x[2];
         }
-        let r = s02 / (s00 * s22).sqrt();
+        (s02 / (s00 * s22).sqrt(), s22 / m as f64)
+    }
+
+    #[test]
+    fn uneven_steps_keep_the_exact_correlation() {
+        let d = Turbulence::default();
+        let (r, variance) = uneven_grid_correlation(&d, 11);
         assert!((r - (-800.0 / d.scale_length_m()).exp()).abs() < 0.02, "r = {r}");
-        assert!((s22 / m as f64 - 1.0).abs() < 0.03);
+        assert!((variance - 1.0).abs() < 0.03);
     }
 
     /// `form` chooses the spectrum in the config, and a misspelt form or key is refused.
@@ -521,19 +527,9 @@ mod tests {
     #[test]
     fn von_karman_uneven_steps_keep_the_exact_correlation() {
         let t = von_karman(1.0);
-        let h = [0.0, 37.0, 800.0];
-        let mut rng = ChaCha12Rng::seed_from_u64(12);
-        let m = 40_000;
-        let (mut s00, mut s22, mut s02) = (0.0, 0.0, 0.0);
-        for _ in 0..m {
-            let x = t.sample(&h, &mut rng);
-            s00 += x[0] * x[0];
-            s22 += x[2] * x[2];
-            s02 += x[0] * x[2];
-        }
-        let r = s02 / (s00 * s22).sqrt();
+        let (r, variance) = uneven_grid_correlation(&t, 12);
         let expected = VonKarmanFilter::new().correlation(800.0 / t.scale_length_m());
         assert!((r - expected).abs() < 0.02, "r = {r}, filter {expected}");
-        assert!((s22 / m as f64 - 1.0).abs() < 0.03);
+        assert!((variance - 1.0).abs() < 0.03);
     }
 }
