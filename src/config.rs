@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 use sha2::{Digest, Sha256};
 
+use crate::allowables::{Allowables, RawAllowables, mach_column};
 use crate::error::{Error, Result};
 use crate::propagate::{Construction, Grid, Method, Propagator, Schedule, Segment};
 use crate::resources::MemoryLimit;
@@ -162,6 +163,16 @@ pub enum RawVehicle {
     StateSpace(RawStateSpace),
 }
 
+impl RawVehicle {
+    /// `[vehicle.allowables]`, whichever the model.
+    pub fn allowables(&self) -> Option<&RawAllowables> {
+        match self {
+            RawVehicle::RigidBody(r) => r.allowables.as_ref(),
+            RawVehicle::StateSpace(s) => s.allowables.as_ref(),
+        }
+    }
+}
+
 /// `[vehicle]` with `model = "rigid_body"`.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -174,6 +185,8 @@ pub struct RawRigidBody {
     pub reference_loads: Option<PathBuf>,
     /// Flight azimuth, degrees clockwise from north.
     pub flight_azimuth_deg: f64,
+    /// Optional structural allowables, against which each wind's margins are given.
+    pub allowables: Option<RawAllowables>,
 }
 
 /// `[vehicle]` with `model = "state_space"`.
@@ -195,6 +208,8 @@ pub struct RawStateSpace {
     pub resultants: Vec<RawResultant>,
     /// Flight azimuth, degrees clockwise from north.
     pub flight_azimuth_deg: f64,
+    /// Optional structural allowables, against which each wind's margins are given.
+    pub allowables: Option<RawAllowables>,
 }
 
 /// One entry of `vehicle.resultants`: `quantity` is `√(a² + b²)` of the outputs of the two
@@ -343,6 +358,8 @@ pub struct Setup {
     pub ensemble: Option<Ensemble>,
     /// Settings of `windload run`.
     pub run: RunSettings,
+    /// The structural allowables, if the config has `[vehicle.allowables]`.
+    pub allowables: Option<Allowables>,
     /// Wall seconds reading and validating the config and its tables took (for reports).
     pub load_s: f64,
     /// The most memory a job of this setup may take besides what the machine has free
@@ -439,6 +456,17 @@ impl Setup {
             }
         };
         let run = raw.run.validate(&model, &grid).map_err(|e| Error::Input(format!("{}: {e}", source.display())))?;
+        let allowables = match raw.vehicle.allowables() {
+            Some(a) => Some(crate::allowables::validate(a, &source, &model, &grid, || match &raw.vehicle {
+                RawVehicle::RigidBody(r) => {
+                    mach_column(&source.read_table("vehicle.coefficients", &r.coefficients)?, "vehicle.coefficients")
+                }
+                RawVehicle::StateSpace(s) => {
+                    mach_column(&source.read_table("vehicle.trajectory", &s.trajectory)?, "vehicle.trajectory")
+                }
+            })?),
+            None => None,
+        };
         let base = source.base_dir();
         let ensemble = match &raw.winds {
             Some(w) if run.winds.is_some() || !winds_need_total(w) => Some(
@@ -461,6 +489,7 @@ impl Setup {
             tolerance,
             ensemble,
             run,
+            allowables,
             load_s: start.elapsed().as_secs_f64(),
             memory: MemoryLimit::NONE,
         })

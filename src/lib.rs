@@ -20,6 +20,7 @@ pub mod resources;
 pub mod simulate;
 pub mod validate;
 pub mod accuracy;
+pub mod allowables;
 pub mod vehicle;
 pub mod commands;
 pub mod reduce;

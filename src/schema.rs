@@ -11,6 +11,9 @@ pub const PEAKS_FILE: &str = "peaks.parquet";
 pub const DESIGN_LOADS_FILE: &str = "design_loads.parquet";
 /// Envelopes: one row per envelope output, window and extreme.
 pub const ENVELOPES_FILE: &str = "envelopes.parquet";
+/// Exceedance of the allowables: one row per output with an allowable, then one overall
+/// (written only when the config has allowables).
+pub const EXCEEDANCE_FILE: &str = "exceedance.parquet";
 
 /// Column names of the run's files.
 pub mod column {
@@ -50,6 +53,21 @@ pub mod column {
     pub const STD: &str = "std";
     /// The bound on an envelope row's percentile rank errors, as a fraction of `n_winds`.
     pub const RANK_ERROR: &str = "rank_error";
+    /// A wind's margin on its output's allowable, `allowable / |peak| − 1` (`peaks.parquet`,
+    /// with allowables only; null without an allowable or for a failed wind).
+    pub const MARGIN: &str = "margin";
+    /// Winds with a negative margin (`exceedance.parquet`).
+    pub const EXCEEDING: &str = "exceeding";
+    /// `exceeding / n_winds` (`exceedance.parquet`).
+    pub const FRACTION: &str = "fraction";
+    /// Lower end of the fraction's two-sided Clopper–Pearson interval (`exceedance.parquet`).
+    pub const FRACTION_LOWER: &str = "fraction_lower";
+    /// Upper end of the fraction's two-sided Clopper–Pearson interval (`exceedance.parquet`).
+    pub const FRACTION_UPPER: &str = "fraction_upper";
+    /// The fraction's one-sided Clopper–Pearson upper bound (`exceedance.parquet`).
+    pub const FRACTION_UPPER_BOUND: &str = "fraction_upper_bound";
+    /// Smallest margin over the winds (`exceedance.parquet`).
+    pub const MIN_MARGIN: &str = "min_margin";
 }
 
 /// [`column::STATUS`] of a wind that was simulated.
@@ -59,8 +77,15 @@ pub const STATUS_FAILED: &str = "failed";
 
 /// Unit of the value columns of a long-form table, whose rows mix quantities.
 pub const UNIT_OF_ROW: &str = "see column `unit`";
+/// Unit of a share of a row's winds.
+pub const FRACTION_OF_WINDS: &str = "fraction of n_winds";
 /// Unit of [`column::RANK_ERROR`].
-pub const RANK_ERROR_UNIT: &str = "fraction of n_winds";
+pub const RANK_ERROR_UNIT: &str = FRACTION_OF_WINDS;
+/// Unit of a margin: a ratio, dimensionless.
+pub const MARGIN_UNIT: &str = "1";
+/// [`column::QUANTITY`] of the overall row of `exceedance.parquet`: the winds that exceed
+/// at least one allowable.
+pub const ANY_ALLOWABLE: &str = "any_allowable";
 
 /// The two extremes every statistic is given for: the upper tail of the maxima and the
 /// lower tail of the minima. Serialised, and written in [`column::EXTREME`], as its

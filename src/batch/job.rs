@@ -25,9 +25,9 @@ use super::run::{Engine, RunResult, RunState};
 use crate::accuracy::AccuracyCheck;
 use crate::error::Result;
 use crate::reduce::envelope::CellLayout;
-use crate::reduce::{DesignLoad, design_loads};
+use crate::reduce::{DesignLoad, Exceedance, design_loads};
 use crate::resources::DiskEstimate;
-use crate::schema::{DESIGN_LOADS_FILE, ENVELOPES_FILE, PEAKS_FILE};
+use crate::schema::{DESIGN_LOADS_FILE, ENVELOPES_FILE, EXCEEDANCE_FILE, PEAKS_FILE};
 
 /// Who is told how far a job is. Asked from the worker threads, hence `Sync`.
 pub trait Progress: Sync {
@@ -204,7 +204,7 @@ impl Ran<'_> {
 
 /// The disk space of a job of the engine's `blocks`: its checkpoint or partial, saved to
 /// `checkpoint` (`None`: never saved; a checkpoint already there is replaced), and, with
-/// `outputs`, the three output files written at its end.
+/// `outputs`, the output files written at its end.
 pub fn disk_estimate(engine: &Engine, blocks: &[u64], checkpoint: Option<&Path>, outputs: bool) -> DiskEstimate {
     DiskEstimate {
         outputs: if outputs { outputs::bytes_bound(engine) } else { 0 },
@@ -217,13 +217,17 @@ pub fn disk_estimate(engine: &Engine, blocks: &[u64], checkpoint: Option<&Path>,
 pub struct Written {
     /// The design loads, as written to `design_loads.parquet`.
     pub loads: Vec<DesignLoad>,
+    /// The exceedance of the allowables, as written to `exceedance.parquet` (none, and no
+    /// file, without allowables).
+    pub exceedance: Vec<Exceedance>,
     /// Wall time of the writing, s.
     pub write_s: f64,
 }
 
-/// Write a finished job's outputs into `out`: `peaks.parquet`, `design_loads.parquet` and
-/// `envelopes.parquet`, with the provenance of `windload run` (a merge writes the same
-/// files as a run). The three are independent: written side by side on `threads`.
+/// Write a finished job's outputs into `out`: `peaks.parquet`, `design_loads.parquet`,
+/// `envelopes.parquet` and, with allowables, `exceedance.parquet`, with the provenance of
+/// `windload run` (a merge writes the same files as a run). They are independent: written
+/// side by side on `threads`.
 pub fn write_outputs(
     engine: &Engine,
     accuracy: &AccuracyCheck,
@@ -233,7 +237,7 @@ pub fn write_outputs(
 ) -> Result<Written> {
     let start = Instant::now();
     let prov = outputs::provenance(engine, "run", accuracy);
-    let (peaks, (loads, envelopes)) = threads.install(|| {
+    let (peaks, (loads, (envelopes, exceedance))) = threads.install(|| {
         rayon::join(
             || outputs::write_peaks(&out.join(PEAKS_FILE), engine, result, &prov),
             || {
@@ -248,7 +252,25 @@ pub fn write_outputs(
                         outputs::write_design_loads(&out.join(DESIGN_LOADS_FILE), engine, &loads, &prov)
                             .map(|()| loads)
                     },
-                    || outputs::write_envelopes(&out.join(ENVELOPES_FILE), engine, result, &prov),
+                    || {
+                        rayon::join(
+                            || outputs::write_envelopes(&out.join(ENVELOPES_FILE), engine, result, &prov),
+                            || {
+                                let rows = outputs::exceedance(engine, result);
+                                if rows.is_empty() {
+                                    // A file of an earlier run with allowables (`--force`)
+                                    // would be read as this run's.
+                                    return match std::fs::remove_file(out.join(EXCEEDANCE_FILE)) {
+                                        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                                            Err(crate::error::Error::writing(&out.join(EXCEEDANCE_FILE), e))
+                                        }
+                                        _ => Ok(rows),
+                                    };
+                                }
+                                outputs::write_exceedance(&out.join(EXCEEDANCE_FILE), &rows, &prov).map(|()| rows)
+                            },
+                        )
+                    },
                 )
             },
         )
@@ -256,5 +278,6 @@ pub fn write_outputs(
     peaks?;
     let loads = loads?;
     envelopes?;
-    Ok(Written { loads, write_s: start.elapsed().as_secs_f64() })
+    let exceedance = exceedance?;
+    Ok(Written { loads, exceedance, write_s: start.elapsed().as_secs_f64() })
 }

@@ -1,5 +1,6 @@
-//! The run's outputs: per-wind peaks, design loads and envelopes, written as long-form
-//! Parquet (the statistics themselves are [`crate::reduce`]'s).
+//! The run's outputs: per-wind peaks (with their margins, given allowables), design loads,
+//! envelopes and the exceedance of the allowables, written as long-form Parquet (the
+//! statistics themselves are [`crate::reduce`]'s).
 
 use std::path::Path;
 
@@ -8,12 +9,12 @@ use super::spec::RunSpec;
 use crate::accuracy::AccuracyCheck;
 use crate::error::Result;
 use crate::io::{Column, Provenance, write_parquet, write_parquet_batches};
-use crate::reduce::DesignLoad;
 use crate::reduce::envelope::cell_index;
 use crate::reduce::moments::summary;
+use crate::reduce::{DesignLoad, Exceedance, ExceedanceCounts};
 use crate::schema::{
-    Extreme, RANK_ERROR_UNIT, STATUS_FAILED, STATUS_OK, UNIT_OF_ROW, bound_min_n_name, bound_name, column,
-    percentile_name,
+    Extreme, FRACTION_OF_WINDS, MARGIN_UNIT, RANK_ERROR_UNIT, STATUS_FAILED, STATUS_OK, UNIT_OF_ROW, bound_min_n_name,
+    bound_name, column, percentile_name,
 };
 
 /// Provenance shared by the run's files.
@@ -36,7 +37,7 @@ fn file_overhead_bytes(engine: &Engine) -> u64 {
     (64 << 10) + engine.setup.text.len() as u64
 }
 
-/// An upper bound of the bytes of the three output files, from their row counts and the
+/// An upper bound of the bytes of the output files, from their row counts and the
 /// widths of their columns written plain (8 bytes a number, a 4-byte length and the bytes
 /// of a text, a byte of nulls a nullable column); Parquet's dictionaries and Snappy only
 /// shrink them. A failed wind's reason is not known before the run and counted empty.
@@ -48,8 +49,10 @@ pub fn bytes_bound(engine: &Engine) -> u64 {
     let keys = widest(&|o| text(&o.quantity)) + 9 + widest(&|o| text(&o.unit)) + text("max");
     let ensemble = &engine.ensemble;
     let source = (0..ensemble.source_count()).map(|s| text(ensemble.source_label(s))).max().unwrap_or(4);
-    // wind_index, source, status, failure, quantity, station_m, unit, max, max_time_s, min, min_time_s.
-    let peak_row = 8 + source + text(STATUS_FAILED) + 5 + keys - text("max") + 4 * 9;
+    // wind_index, source, status, failure, quantity, station_m, unit, max, max_time_s, min,
+    // min_time_s, and with allowables margin.
+    let allowables = engine.setup.allowables.is_some();
+    let peak_row = 8 + source + text(STATUS_FAILED) + 5 + keys - text("max") + 4 * 9 + if allowables { 9 } else { 0 };
     let qs = engine.settings.percentiles.len() as u64;
     // The keys, n_winds, and per percentile its value, bound and bound_min_n.
     let design_row = keys + 8 + qs * 25;
@@ -57,12 +60,16 @@ pub fn bytes_bound(engine: &Engine) -> u64 {
     // percentiles, rank_error.
     let envelope_row = keys + 8 * (8 + qs);
     let p = outputs.len() as u64;
+    // With allowables, `exceedance.parquet`: per output and overall, the keys, n_winds,
+    // exceeding, four fractions and min_margin.
+    let exceedance = if allowables { (p + 1) * (keys + 8 * 7) + file_overhead_bytes(engine) } else { 0 };
     peak_row
         .saturating_mul(engine.blocks.winds)
         .saturating_mul(p)
         .saturating_add(design_row * 2 * p)
         .saturating_add(envelope_row.saturating_mul(engine.cells() as u64))
         .saturating_add(3 * file_overhead_bytes(engine))
+        .saturating_add(exceedance)
 }
 
 /// `peaks.parquet`: one row per wind and output.
@@ -87,7 +94,7 @@ fn peak_columns(engine: &Engine, outcome: &BlockOutcome) -> Vec<Column> {
     let peak = |w: usize, j: usize| &outcome.peaks[w * p + j];
     let value =
         |f: &dyn Fn(usize, usize) -> f64| -> Vec<Option<f64>> { rows().map(|(w, j)| ok(w).then(|| f(w, j))).collect() };
-    vec![
+    let mut columns = vec![
         Column::u64(column::WIND_INDEX, "", rows().map(|(w, _)| first + w as u64).collect()),
         Column::utf8_from(
             column::SOURCE,
@@ -102,7 +109,43 @@ fn peak_columns(engine: &Engine, outcome: &BlockOutcome) -> Vec<Column> {
         Column::f64_opt(column::MAX_TIME_S, "s", value(&|w, j| grid.time(peak(w, j).max_step))),
         Column::f64_opt(column::MIN, UNIT_OF_ROW, value(&|w, j| peak(w, j).min)),
         Column::f64_opt(column::MIN_TIME_S, "s", value(&|w, j| grid.time(peak(w, j).min_step))),
-    ]
+    ];
+    if let Some(allowables) = &engine.setup.allowables {
+        let margins = rows().map(|(w, j)| if ok(w) { allowables.margin(j, peak(w, j), grid) } else { None }).collect();
+        columns.push(Column::f64_opt(column::MARGIN, MARGIN_UNIT, margins));
+    }
+    columns
+}
+
+/// The exceedance of the allowables over a finished run's good winds, per output with an
+/// allowable and overall, at the run's confidence; none without allowables.
+pub fn exceedance(engine: &Engine, result: &RunResult) -> Vec<Exceedance> {
+    let Some(allowables) = &engine.setup.allowables else { return Vec::new() };
+    let (p, grid) = (engine.setup.model.p(), &engine.setup.grid);
+    let mut counts = ExceedanceCounts::new(p);
+    // A failed wind's peaks are NaN.
+    for wind in result.outcomes.iter().flat_map(|o| o.peaks.chunks_exact(p)).filter(|w| !w[0].max.is_nan()) {
+        counts.add_wind((0..p).map(|j| allowables.margin(j, &wind[j], grid)));
+    }
+    counts.finish(&engine.setup.model.outputs, &allowables.has(), engine.settings.confidence)
+}
+
+/// `exceedance.parquet`: one row per output with an allowable, then the overall row.
+pub fn write_exceedance(path: &Path, rows: &[Exceedance], prov: &Provenance) -> Result<()> {
+    let f = |g: &dyn Fn(&Exceedance) -> f64| rows.iter().map(g).collect::<Vec<f64>>();
+    let columns = vec![
+        Column::utf8_from(column::QUANTITY, rows.iter().map(|r| r.quantity.as_str())),
+        Column::f64_opt(column::STATION_M, "m", rows.iter().map(|r| r.station_m).collect()),
+        Column::utf8_from(column::UNIT, rows.iter().map(|r| r.unit.as_str())),
+        Column::u64(column::N_WINDS, "", rows.iter().map(|r| r.winds).collect()),
+        Column::u64(column::EXCEEDING, "", rows.iter().map(|r| r.exceeding).collect()),
+        Column::f64(column::FRACTION, FRACTION_OF_WINDS, f(&|r| r.fraction)),
+        Column::f64(column::FRACTION_LOWER, FRACTION_OF_WINDS, f(&|r| r.interval.0)),
+        Column::f64(column::FRACTION_UPPER, FRACTION_OF_WINDS, f(&|r| r.interval.1)),
+        Column::f64(column::FRACTION_UPPER_BOUND, FRACTION_OF_WINDS, f(&|r| r.upper_bound)),
+        Column::f64(column::MIN_MARGIN, MARGIN_UNIT, f(&|r| r.min_margin)),
+    ];
+    write_parquet(path, columns, prov)
 }
 
 /// Columns shared by the statistics files: which output and extreme a row is about.

@@ -14,7 +14,7 @@ use super::progress::Progress;
 use super::{EnsembleArgs, EnsembleChoice, Status, Threads, accepted, outln};
 use crate::accuracy::AccuracyCheck;
 use crate::batch::job::{self, Checkpoint, Job, PartialFile, Written};
-use crate::reduce::DesignLoad;
+use crate::reduce::{DesignLoad, Exceedance};
 use crate::schema::percentile_name;
 use crate::batch::run::{Engine, RunResult};
 use crate::batch::shard::{Planned, read_plan, shard_partial};
@@ -203,7 +203,7 @@ pub fn report(
     json: bool,
     pool: &rayon::ThreadPool,
 ) -> Result<Status> {
-    let Written { loads, write_s } = job::write_outputs(engine, accuracy, result, out, pool)?;
+    let Written { loads, exceedance, write_s } = job::write_outputs(engine, accuracy, result, out, pool)?;
     let threads = pool.current_num_threads();
 
     let failures: Vec<&(u64, String)> = result.outcomes.iter().flat_map(|b| &b.failures).collect();
@@ -211,7 +211,7 @@ pub fn report(
     let extended = engine.extended_winds();
     let wall_s = result.run_s + write_s;
     if json {
-        let doc = serde_json::json!({
+        let mut doc = serde_json::json!({
             "winds": n,
             "failed": failures.len(),
             "extended": extended,
@@ -232,9 +232,13 @@ pub fn report(
             "failures": failures.iter().take(20).map(|(i, r)| serde_json::json!({"wind_index": i, "reason": r})).collect::<Vec<_>>(),
             "design_loads": loads,
         });
+        if !exceedance.is_empty() {
+            doc["exceedance"] = serde_json::json!({ "confidence": engine.settings.confidence, "rows": exceedance });
+        }
         outln!("{}", serde_json::to_string_pretty(&doc).expect("summary serialises"));
     } else {
         print_summary(engine, &loads, (failures.len(), extended), wall_s, result, write_s);
+        print_exceedance(engine, &exceedance);
         let report = &engine.propagator.report;
         outln!(
             "setup: config and tables read in {:.2} s; propagator ({}{}) built in {:.2} s",
@@ -312,6 +316,50 @@ fn print_summary(
             fmt(hi.percentiles[top].1),
             fmt(Some(lo.percentiles[top].0)),
             fmt(lo.percentiles[top].1)
+        );
+    }
+}
+
+/// The exceedance table after the design loads (nothing without allowables): per output
+/// with an allowable and overall, the winds with a negative margin, their fraction with its
+/// Clopper–Pearson interval and one-sided upper bound, and the smallest margin.
+fn print_exceedance(engine: &Engine, rows: &[Exceedance]) {
+    let Some(overall) = rows.last() else { return };
+    // Percent, without the binary fraction's tail (90, not 90.00000000000001).
+    let conf = (engine.settings.confidence * 1e6).round() / 1e4;
+    outln!(
+        "allowables: {} of {} winds exceed one (fraction {:.4e}, {conf}% interval [{:.4e}, {:.4e}], \
+         one-sided {conf}% upper bound {:.4e}); smallest margin {:.4}",
+        overall.exceeding,
+        overall.winds,
+        overall.fraction,
+        overall.interval.0,
+        overall.interval.1,
+        overall.upper_bound,
+        overall.min_margin
+    );
+    outln!(
+        "{:<16} {:>9} {:>8} {:>10} {:>11} {:>25} {:>11} {:>10}",
+        "quantity",
+        "station_m",
+        "unit",
+        "exceeding",
+        "fraction",
+        format!("{conf}% interval"),
+        format!("upper {conf}%"),
+        "min margin"
+    );
+    for r in &rows[..rows.len() - 1] {
+        outln!(
+            "{:<16} {:>9} {:>8} {:>10} {:>11.4e} {:>25} {:>11.4e} {:>10.4}",
+            r.quantity,
+            r.station_m.map_or("-".to_string(), |s| format!("{s}")),
+            r.unit,
+            r.exceeding,
+            r.fraction,
+            format!("[{:.4e}, {:.4e}]", r.interval.0, r.interval.1),
+            r.upper_bound,
+            r.min_margin
         );
     }
 }

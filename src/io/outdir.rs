@@ -67,11 +67,11 @@ impl Lock {
     }
 }
 
-/// Refuse an `--out` that is a file: the outputs are a directory's three files.
+/// Refuse an `--out` that is a file: the outputs are a directory's files.
 pub fn refuse_a_file(out: &Path) -> Result<()> {
     if out.exists() && !out.is_dir() {
         return Err(Error::Input(format!(
-            "--out {} is a file, not a directory: choose a directory for the three output files",
+            "--out {} is a file, not a directory: choose a directory for the output files",
             out.display()
         )));
     }

@@ -18,10 +18,12 @@
 pub mod confidence;
 pub mod design_loads;
 pub mod envelope;
+pub mod exceedance;
 pub mod moments;
 pub mod percentile;
 pub mod staged;
 
 pub use confidence::{interval_indices, lower_bound_index, min_n_for_bound, min_n_for_rank, upper_bound_index};
 pub use design_loads::{DesignLoad, design_loads};
+pub use exceedance::{Exceedance, ExceedanceCounts, clopper_pearson, clopper_pearson_upper};
 pub use percentile::{percentile_sorted, sort_total};

@@ -7,6 +7,7 @@
 
 mod common;
 
+mod allowables;
 mod analytic;
 mod archives;
 mod bad_input;
