@@ -19,6 +19,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use serde::Deserialize;
+use sha2::Digest;
 
 use crate::config::ConfigSource;
 use crate::error::{Error, Result};
@@ -130,6 +131,9 @@ pub struct Allowables {
     pub per_output: Vec<Option<Allowable>>,
     /// What the moment allowables vary with: `station`, `time_s` or `mach` (none without).
     pub moment_by: Option<&'static str>,
+    /// What the outputs' provenance records of them, as JSON: the config's text holds the
+    /// inline rows and limits but not a table's content, so a table's SHA-256 is kept.
+    pub provenance: String,
 }
 
 impl Allowables {
@@ -273,7 +277,23 @@ pub fn validate(
             per_output[j] = Some(Allowable::constant(max_abs));
         }
     }
-    Ok(Allowables { per_output, moment_by })
+    let table_sha256 = match &raw.moment_table {
+        Some(path) => {
+            let full = source.base_dir().join(path);
+            let bytes = std::fs::read(&full).map_err(|e| Error::reading(format_args!("cannot read {}", full.display()), e))?;
+            Some(crate::config::hex(&sha2::Sha256::digest(&bytes)))
+        }
+        None => None,
+    };
+    let provenance = serde_json::json!({
+        "moment_quantity": moment_by.map(|_| quantity),
+        "moment_by": moment_by,
+        "moment_table": raw.moment_table,
+        "moment_table_sha256": table_sha256,
+        "outputs": per_output.iter().filter(|a| a.is_some()).count(),
+    })
+    .to_string();
+    Ok(Allowables { per_output, moment_by, provenance })
 }
 
 /// The rows of `moment_table`, every value finite (the table reader checks), with its
@@ -428,6 +448,7 @@ mod tests {
         let a = Allowables {
             per_output: vec![Some(Allowable { by: By::Time, below: curve.clone(), above: curve, weight: 0.0 }), None],
             moment_by: Some("time_s"),
+            provenance: String::new(),
         };
         let grid = Grid::new(0.0, 10.0, 1.0).unwrap();
         // Max 40 at t = 2 (allowable 90: margin 1.25); min −40 at t = 8 (60: margin 0.5).

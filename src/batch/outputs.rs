@@ -28,6 +28,9 @@ pub fn provenance(engine: &Engine, command: &str, accuracy: &AccuracyCheck) -> P
     prov.push("confidence", engine.settings.confidence);
     prov.push("envelope_window_s", engine.settings.envelope_steps as f64 * setup.grid.step_s);
     prov.push("winds_extended", engine.extended_winds());
+    if let Some(allowables) = &setup.allowables {
+        prov.push("allowables", &allowables.provenance);
+    }
     prov
 }
 

@@ -115,6 +115,8 @@ fn margins_and_exceedance_count_the_winds_above_the_allowables() {
     assert_eq!(meta.get("windload.seed").map(String::as_str), Some("20261213"));
     assert!(meta.contains_key("windload.config_sha256") && meta.contains_key("windload.engine_version"));
     assert!(meta.get("windload.config_toml").unwrap().contains("[vehicle.allowables]"));
+    let prov: serde_json::Value = serde_json::from_str(meta.get("windload.allowables").unwrap()).unwrap();
+    assert_eq!((prov["moment_by"].as_str(), prov["outputs"].as_u64()), (Some("station"), Some(13)));
     let (eq, es, n, x) =
         (str_column(&ex, "quantity"), f64_column(&ex, "station_m"), u64_column(&ex, "n_winds"), u64_column(&ex, "exceeding"));
     assert_eq!(eq.len(), 14);
@@ -190,6 +192,12 @@ fn allowables_by_time_and_by_mach_are_linear_between_rows() {
     let setup = load(&path);
     let a = setup.allowables.as_ref().unwrap();
     assert_eq!(a.moment_by, Some("time_s"));
+    // The table's content is in the provenance, by its SHA-256.
+    use sha2::Digest;
+    let sha = windload::config::hex(&sha2::Sha256::digest(std::fs::read(dir.path().join("allow.csv")).unwrap()));
+    let prov: serde_json::Value = serde_json::from_str(&a.provenance).unwrap();
+    assert_eq!(prov["moment_table_sha256"], sha.as_str());
+    assert_eq!(prov["moment_by"], "time_s");
     let j = moment_at(&setup, "bending_moment", 60.0);
     let w = (60.0 - 5.0) / 101.0;
     for t in [10.0, 77.7, 150.0] {
