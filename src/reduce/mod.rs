@@ -11,6 +11,8 @@
 //!   [`lower_bound_index`], [`min_n_for_bound`]) is that of Hanson and Beard, "Applying
 //!   Monte Carlo Simulation to Launch Vehicle Design and Requirements Analysis",
 //!   NASA/TP-2010-216447 (2010).
+//! * **Exceedance** of the allowables: the fraction of winds with a negative margin, with
+//!   its Clopper–Pearson interval ([`exceedance`]).
 //! * **Envelopes** over time, which cannot keep every value, are counted by a sketch:
 //!   [`envelope`]; their mean and standard deviation come from per-block [`moments`]. The
 //!   window extremes reach both through the [`staged`] buffer, cell by cell.
