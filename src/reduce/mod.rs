@@ -11,6 +11,8 @@
 //!   [`lower_bound_index`], [`min_n_for_bound`]) is that of Hanson and Beard, "Applying
 //!   Monte Carlo Simulation to Launch Vehicle Design and Requirements Analysis",
 //!   NASA/TP-2010-216447 (2010).
+//! * **Exceedance** of the allowables: the fraction of winds with a negative margin, with
+//!   its Clopper–Pearson interval ([`exceedance`]).
 //! * **Envelopes** over time, which cannot keep every value, are counted by a sketch:
 //!   [`envelope`]; their mean and standard deviation come from per-block [`moments`]. The
 //!   window extremes reach both through the [`staged`] buffer, cell by cell.
@@ -18,10 +20,12 @@
 pub mod confidence;
 pub mod design_loads;
 pub mod envelope;
+pub mod exceedance;
 pub mod moments;
 pub mod percentile;
 pub mod staged;
 
 pub use confidence::{interval_indices, lower_bound_index, min_n_for_bound, min_n_for_rank, upper_bound_index};
 pub use design_loads::{DesignLoad, design_loads};
+pub use exceedance::{Exceedance, ExceedanceCounts, clopper_pearson, clopper_pearson_upper};
 pub use percentile::{percentile_sorted, sort_total};
