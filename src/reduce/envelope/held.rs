@@ -4,7 +4,7 @@
 use super::{CellLayout, EnvelopeCounts, PILOT_WINDS, SUB_BINS};
 
 /// Bins a cell holds before they are added to its counters (see [`PendingBins`]).
-const PENDING_PER_CELL: usize = 2048;
+const PENDING_PER_CELL: usize = 1024;
 
 // A cell's bins are numbered in 16 bits: it has at most two edges per pilot value (one
 // more for a repeated value) and the infinite ones, each starting at most SUB_BINS bins.
