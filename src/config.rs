@@ -55,6 +55,9 @@ pub struct RawRun {
     pub envelope_quantities: Option<Vec<String>>,
     /// Largest fraction of failed winds before the run ends non-zero (default 0).
     pub max_failure_fraction: Option<f64>,
+    /// Also write every wind's envelope-window extremes, `window_peaks.parquet` (default
+    /// false: about cells × winds × 4 bytes), which `windload check` pairs wind by wind.
+    pub window_peaks: Option<bool>,
 }
 
 /// `[run]` validated.
@@ -74,6 +77,8 @@ pub struct RunSettings {
     pub envelope_outputs: Vec<usize>,
     /// Largest accepted fraction of failed winds.
     pub max_failure_fraction: f64,
+    /// Whether `window_peaks.parquet` is written.
+    pub window_peaks: bool,
 }
 
 /// Default percentiles: P50, P90, P95, P99 and P99.865 (3σ).
@@ -149,6 +154,7 @@ impl RawRun {
             envelope_steps,
             envelope_outputs,
             max_failure_fraction,
+            window_peaks: self.window_peaks.unwrap_or(false),
         })
     }
 }

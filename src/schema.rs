@@ -14,6 +14,9 @@ pub const ENVELOPES_FILE: &str = "envelopes.parquet";
 /// Exceedance of the allowables: one row per output with an allowable, then one overall
 /// (written only when the config has allowables).
 pub const EXCEEDANCE_FILE: &str = "exceedance.parquet";
+/// Every wind's window extremes of every envelope output: one row per wind and window
+/// (written only with `[run] window_peaks = true`).
+pub const WINDOW_PEAKS_FILE: &str = "window_peaks.parquet";
 
 /// Column names of the run's files.
 pub mod column {
@@ -141,6 +144,16 @@ pub fn bound_name(q: f64) -> String {
 /// Column name of the winds a design load's bound at percentile `q` needs.
 pub fn bound_min_n_name(q: f64) -> String {
     format!("{}_bound_min_n", percentile_name(q))
+}
+
+/// Column name of an envelope output's window `extreme` in `window_peaks.parquet`:
+/// `bending_moment@60m_max`, or `angle_of_attack_max` for a vehicle-level quantity. The
+/// name alone keys the column, so a reader finds an envelope cell's column without parsing.
+pub fn window_peak_name(quantity: &str, station_m: Option<f64>, extreme: Extreme) -> String {
+    match station_m {
+        Some(s) => format!("{quantity}@{s}m_{}", extreme.name()),
+        None => format!("{quantity}_{}", extreme.name()),
+    }
 }
 
 #[cfg(test)]

@@ -27,7 +27,7 @@ use crate::error::Result;
 use crate::reduce::envelope::CellLayout;
 use crate::reduce::{DesignLoad, Exceedance, design_loads};
 use crate::resources::DiskEstimate;
-use crate::schema::{DESIGN_LOADS_FILE, ENVELOPES_FILE, EXCEEDANCE_FILE, PEAKS_FILE};
+use crate::schema::{DESIGN_LOADS_FILE, ENVELOPES_FILE, EXCEEDANCE_FILE, PEAKS_FILE, WINDOW_PEAKS_FILE};
 
 /// Who is told how far a job is. Asked from the worker threads, hence `Sync`.
 pub trait Progress: Sync {
@@ -224,8 +224,18 @@ pub struct Written {
     pub write_s: f64,
 }
 
+/// Remove an optional output that this run does not write: a file of an earlier run
+/// (`--force`) would be read as this run's.
+fn remove_stale(path: &Path) -> Result<()> {
+    match std::fs::remove_file(path) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(crate::error::Error::writing(path, e)),
+        _ => Ok(()),
+    }
+}
+
 /// Write a finished job's outputs into `out`: `peaks.parquet`, `design_loads.parquet`,
-/// `envelopes.parquet` and, with allowables, `exceedance.parquet`, with the provenance of
+/// `envelopes.parquet`, with allowables `exceedance.parquet` and with `[run] window_peaks`
+/// `window_peaks.parquet`, with the provenance of
 /// `windload run` (a merge writes the same files as a run). They are independent: written
 /// side by side on `threads`.
 pub fn write_outputs(
@@ -237,9 +247,22 @@ pub fn write_outputs(
 ) -> Result<Written> {
     let start = Instant::now();
     let prov = outputs::provenance(engine, "run", accuracy);
+    let window_peaks = |path: &Path| {
+        if engine.settings.window_peaks {
+            outputs::write_window_peaks(path, engine, result, &prov)
+        } else {
+            remove_stale(path)
+        }
+    };
     let (peaks, (loads, (envelopes, exceedance))) = threads.install(|| {
         rayon::join(
-            || outputs::write_peaks(&out.join(PEAKS_FILE), engine, result, &prov),
+            || {
+                let (peaks, window_peaks) = rayon::join(
+                    || outputs::write_peaks(&out.join(PEAKS_FILE), engine, result, &prov),
+                    || window_peaks(&out.join(WINDOW_PEAKS_FILE)),
+                );
+                peaks.and(window_peaks)
+            },
             || {
                 rayon::join(
                     || {
@@ -258,14 +281,7 @@ pub fn write_outputs(
                             || {
                                 let rows = outputs::exceedance(engine, result);
                                 if rows.is_empty() {
-                                    // A file of an earlier run with allowables (`--force`)
-                                    // would be read as this run's.
-                                    return match std::fs::remove_file(out.join(EXCEEDANCE_FILE)) {
-                                        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
-                                            Err(crate::error::Error::writing(&out.join(EXCEEDANCE_FILE), e))
-                                        }
-                                        _ => Ok(rows),
-                                    };
+                                    return remove_stale(&out.join(EXCEEDANCE_FILE)).map(|()| rows);
                                 }
                                 outputs::write_exceedance(&out.join(EXCEEDANCE_FILE), &rows, &prov).map(|()| rows)
                             },

@@ -14,7 +14,7 @@ use crate::reduce::moments::summary;
 use crate::reduce::{DesignLoad, Exceedance, ExceedanceCounts};
 use crate::schema::{
     Extreme, FRACTION_OF_WINDS, MARGIN_UNIT, RANK_ERROR_UNIT, STATUS_FAILED, STATUS_OK, UNIT_OF_ROW, bound_min_n_name,
-    bound_name, column, percentile_name,
+    bound_name, column, percentile_name, window_peak_name,
 };
 
 /// Provenance shared by the run's files.
@@ -66,6 +66,14 @@ pub fn bytes_bound(engine: &Engine) -> u64 {
     // With allowables, `exceedance.parquet`: per output and overall, the keys, n_winds,
     // exceeding, four fractions and min_margin.
     let exceedance = if allowables { (p + 1) * (keys + 8 * 7) + file_overhead_bytes(engine) } else { 0 };
+    // With window peaks, per wind and window: wind_index, window_start_s, window_end_s, and
+    // per envelope output and extreme an f32 and a byte of nulls.
+    let window_peaks = if engine.settings.window_peaks {
+        let row = 24 + 10 * engine.settings.envelope_outputs.len() as u64;
+        row.saturating_mul(engine.windows as u64).saturating_mul(engine.blocks.winds) + file_overhead_bytes(engine)
+    } else {
+        0
+    };
     peak_row
         .saturating_mul(engine.blocks.winds)
         .saturating_mul(p)
@@ -73,6 +81,7 @@ pub fn bytes_bound(engine: &Engine) -> u64 {
         .saturating_add(envelope_row.saturating_mul(engine.cells() as u64))
         .saturating_add(3 * file_overhead_bytes(engine))
         .saturating_add(exceedance)
+        .saturating_add(window_peaks)
 }
 
 /// `peaks.parquet`: one row per wind and output.
@@ -116,6 +125,47 @@ fn peak_columns(engine: &Engine, outcome: &BlockOutcome) -> Vec<Column> {
     if let Some(allowables) = &engine.setup.allowables {
         let margins = rows().map(|(w, j)| if ok(w) { allowables.margin(j, peak(w, j), grid) } else { None }).collect();
         columns.push(Column::f64_opt(column::MARGIN, MARGIN_UNIT, margins));
+    }
+    columns
+}
+
+/// `window_peaks.parquet`: one row per wind and envelope window, in wind then window order,
+/// with each envelope output's window maximum and minimum (f32, null for a failed wind) in
+/// a column of its own ([`window_peak_name`]), whose field metadata carries its unit. Wide
+/// rather than long: the keys of a long table (a row per wind and cell) would repeat for
+/// every value and be larger than the values themselves. Written block by block, from
+/// what the kernel gave, so its bytes do not depend on threads or scheduling.
+pub fn write_window_peaks(path: &Path, engine: &Engine, result: &RunResult, prov: &Provenance) -> Result<()> {
+    write_parquet_batches(path, result.outcomes.iter().map(|outcome| window_peak_columns(engine, outcome)), prov)
+}
+
+/// The rows of `window_peaks.parquet` for one block.
+fn window_peak_columns(engine: &Engine, outcome: &BlockOutcome) -> Vec<Column> {
+    let (grid, steps, windows) = (&engine.setup.grid, engine.settings.envelope_steps, engine.windows);
+    let envelope_outputs = &engine.settings.envelope_outputs;
+    let (cells, first, winds) = (engine.cells(), engine.blocks.range(outcome.block).start, outcome.sources.len());
+    let rows = || (0..winds).flat_map(move |w| (0..windows).map(move |window| (w, window)));
+    let mut columns = vec![
+        Column::u64(column::WIND_INDEX, "", rows().map(|(w, _)| first + w as u64).collect()),
+        Column::f64(column::WINDOW_START_S, "s", rows().map(|(_, window)| grid.time(window * steps)).collect()),
+        Column::f64(
+            column::WINDOW_END_S,
+            "s",
+            rows().map(|(_, window)| grid.time(((window + 1) * steps).min(grid.steps))).collect(),
+        ),
+    ];
+    for (e, &j) in envelope_outputs.iter().enumerate() {
+        let output = &engine.setup.model.outputs[j];
+        for extreme in Extreme::BOTH {
+            let values = rows()
+                .map(|(w, window)| {
+                    let v = outcome.window_peaks[w * cells + cell_index(window, e, envelope_outputs.len(), extreme)];
+                    (!v.is_nan()).then_some(v)
+                })
+                .collect();
+            let name = window_peak_name(&output.quantity, output.station_m, extreme);
+            columns.push(Column::f32_opt(&name, &output.unit, values));
+        }
     }
     columns
 }

@@ -15,8 +15,10 @@
 //!                                    count), exact tails per cell
 //!                                    (cut to the tail size, most extreme
 //!                                    first), then per done block its sources,
-//!                                    peaks, failures, moment sums, ranges (and,
-//!                                    for an exact run, its cell values)
+//!                                    peaks, failures, moment sums, ranges, its
+//!                                    window peaks as f32 (empty unless
+//!                                    `[run] window_peaks`) and, for an exact run,
+//!                                    its cell values
 //! XXH3-64 of all the above           8 bytes: a truncated or corrupted file is refused
 //! ```
 //!
@@ -43,7 +45,7 @@ use crate::reduce::envelope::{CellLayout, SUB_BINS};
 const MAGIC: &[u8] = b"WINDLOAD-PARTIAL\n";
 const LAYOUT_MAGIC: &[u8] = b"WINDLOAD-LAYOUT\n";
 /// Version of the partial and layout formats.
-pub const FORMAT_VERSION: u32 = 3;
+pub const FORMAT_VERSION: u32 = 4;
 
 /// What a partial must agree on with the run that reads it.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -280,7 +282,8 @@ pub fn bytes_bound(engine: &Engine, blocks: impl IntoIterator<Item = u64>) -> u6
     };
     let header = 4096 + 24 * blocks;
     let per_block = 48 + 32 * cells;
-    let per_wind = 4 + 32 * engine.propagator.p as u64 + 8;
+    let window_peaks = if engine.settings.window_peaks { 4 * cells } else { 0 };
+    let per_wind = 4 + 32 * engine.propagator.p as u64 + 8 + window_peaks;
     (SECTIONS as u64 * 16 + header)
         .saturating_add(envelope.saturating_mul(cells))
         .saturating_add(per_block.saturating_mul(blocks))
@@ -327,6 +330,10 @@ pub fn write(path: &Path, identity: &Identity, state: &RunState) -> Result<()> {
         let flat = |pairs: &[[f64; 2]]| pairs.iter().flatten().copied().collect::<Vec<f64>>();
         w.f64s(&flat(&outcome.sums));
         w.f64s(&flat(&outcome.range));
+        w.u64(outcome.window_peaks.len() as u64);
+        for x in &outcome.window_peaks {
+            w.0.extend_from_slice(&x.to_le_bytes());
+        }
         w.u64(kept.len() as u64);
         for values in kept {
             w.f64s(values);
@@ -554,11 +561,18 @@ pub fn read_deferred(
             failures.push((index, reason));
         }
         let (sums, range) = (r.pairs()?, r.pairs()?);
+        let n = r.len()?;
+        let window_peaks: Vec<f32> =
+            r.take_items(n, 4)?.chunks_exact(4).map(|b| f32::from_le_bytes(b.try_into().expect("4 bytes"))).collect();
         let kept = (0..r.len()?).map(|_| r.f64s()).collect::<Result<Vec<_>>>()?;
         if sums.len() != id.cells || range.len() != id.cells {
             return Err(r.bad("block sums"));
         }
-        state.blocks.insert(block, (BlockOutcome { block, sources, peaks, failures, sums, range }, kept));
+        if !(n == 0 || Some(n) == len.checked_mul(id.cells)) {
+            return Err(r.bad("a block's window peaks"));
+        }
+        let outcome = BlockOutcome { block, sources, peaks, failures, sums, range, window_peaks };
+        state.blocks.insert(block, (outcome, kept));
     }
     if r.at != r.bytes.len() {
         return Err(r.bad("trailing bytes"));

@@ -76,6 +76,11 @@ pub struct BlockOutcome {
     pub sums: Vec<[f64; 2]>,
     /// Per cell: smallest and largest value.
     pub range: Vec<[f64; 2]>,
+    /// With `[run] window_peaks`: every wind's value of every cell, wind-major
+    /// (`wind · cells + cell`), rounded to f32 (NaN for failed winds); empty otherwise.
+    /// Taken here, where the kernel's window extremes of a wind are still together, because
+    /// the reducer keeps only each cell's statistics.
+    pub window_peaks: Vec<f32>,
 }
 
 /// Scratch of one worker thread.
@@ -259,7 +264,9 @@ impl<'a> Engine<'a> {
             failures: Vec::new(),
             sums: Vec::new(),
             range: Vec::new(),
+            window_peaks: Vec::new(),
         };
+        let cells = if self.settings.window_peaks { self.cells() } else { 0 };
         let nan = Peak { max: f64::NAN, max_step: 0, min: f64::NAN, min_step: 0 };
         let (model, grid) = (&self.setup.model, &self.setup.grid);
         let (coverage, limit) = (self.ensemble.coverage(), self.ensemble.speed_limit());
@@ -303,6 +310,10 @@ impl<'a> Engine<'a> {
                     } else {
                         out.peaks.extend(std::iter::repeat_n(nan, p));
                     }
+                    // The group's extremes are `cells[cell · LANES + lane]`.
+                    let group = &windows[g * cells * LANES..(g + 1) * cells * LANES];
+                    let value = |cell: usize| if ok[lane] { group[cell * LANES + lane] as f32 } else { f32::NAN };
+                    out.window_peaks.extend((0..cells).map(value));
                 }
             }
             sink.filled(&ok[..groups]);

@@ -12,7 +12,7 @@ use std::fs::File;
 use std::path::Path;
 use std::sync::Arc;
 
-use arrow_array::{ArrayRef, Float64Array, RecordBatch, StringArray, UInt64Array};
+use arrow_array::{ArrayRef, Float32Array, Float64Array, RecordBatch, StringArray, UInt64Array};
 use arrow_schema::{Field, Schema};
 use parquet::arrow::ArrowWriter;
 use parquet::basic::Compression;
@@ -75,6 +75,11 @@ impl Column {
     /// A nullable f64 column.
     pub fn f64_opt(name: &str, unit: &str, values: Vec<Option<f64>>) -> Column {
         Column { name: name.into(), unit: unit.into(), nullable: true, array: Arc::new(Float64Array::from(values)) }
+    }
+    /// A nullable f32 column, for values kept by the million where f64 would double the
+    /// file for digits the statistics do not need.
+    pub fn f32_opt(name: &str, unit: &str, values: Vec<Option<f32>>) -> Column {
+        Column { name: name.into(), unit: unit.into(), nullable: true, array: Arc::new(Float32Array::from(values)) }
     }
     /// A u64 column.
     pub fn u64(name: &str, unit: &str, values: Vec<u64>) -> Column {
