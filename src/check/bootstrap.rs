@@ -103,12 +103,13 @@ impl Paired {
     }
 }
 
-/// A difference of percentiles and its bootstrap standard error.
+/// A difference of percentiles and its standard error: the bootstrap's for design loads,
+/// the asymptotic one of [`super::quantile_pairs`] for envelope cells.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub(super) struct Bootstrapped {
+pub(super) struct PairedDifference {
     /// `percentile(cand) − percentile(base)` of the paired sample.
     pub(super) difference: f64,
-    /// The standard deviation of the resamples' differences.
+    /// Its standard error (bootstrap: the standard deviation of the resamples' differences).
     pub(super) standard_error: f64,
 }
 
@@ -117,7 +118,7 @@ pub(super) struct Bootstrapped {
 /// indices with replacement from stream `b`, and every series of that size uses that draw:
 /// a wind fails as a whole, so the series of a comparison hold the same winds, and one
 /// draw resamples them all alike.
-pub(super) fn bootstrap(series: &[Paired], resamples: usize) -> Vec<Vec<Bootstrapped>> {
+pub(super) fn bootstrap(series: &[Paired], resamples: usize) -> Vec<Vec<PairedDifference>> {
     let mut sizes: Vec<usize> = series.iter().map(Paired::len).collect();
     sizes.sort_unstable();
     sizes.dedup();
@@ -157,7 +158,7 @@ pub(super) fn bootstrap(series: &[Paired], resamples: usize) -> Vec<Vec<Bootstra
                     let d = |r: &Vec<f64>| r[offset + k];
                     let mean = per_resample.iter().map(d).sum::<f64>() / resamples as f64;
                     let var = per_resample.iter().map(|r| (d(r) - mean).powi(2)).sum::<f64>() / (resamples - 1).max(1) as f64;
-                    Bootstrapped { difference, standard_error: var.sqrt() }
+                    PairedDifference { difference, standard_error: var.sqrt() }
                 })
                 .collect();
             offset += whole.len();

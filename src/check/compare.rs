@@ -1,17 +1,20 @@
 //! Comparing two runs: every percentile of every design load and envelope cell judged,
 //! with intervals Bonferroni-corrected within each file; the design loads wind by wind
-//! (paired) when the runs share their draws.
+//! (paired) when the runs share their draws, and the envelope cells too when both runs
+//! have `window_peaks.parquet`.
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
+use rayon::prelude::*;
 use serde::Serialize;
 
 use super::bootstrap::{BOOTSTRAP_SEED, Paired, RESAMPLES, bootstrap};
 use super::compat::incompatibility;
 use super::intervals::{Estimate, Intervals, corrected, interpolate};
 use super::load::{EnvelopeCell, Run};
-use super::pairing::{Mode, pairing};
+use super::pairing::{Mode, envelope_pairing, pairing};
+use super::quantile_pairs::paired_quantile_differences;
 use super::verdict::{Counts, DESIGN_LOADS, Difference, ENVELOPES, Verdict, count, judge};
 use crate::error::{Error, Result};
 use crate::schema::percentile_name;
@@ -50,6 +53,11 @@ pub struct Comparison {
     pub mode_reason: String,
     /// Of the paired mode; `null` unpaired.
     pub bootstrap: Option<BootstrapSettings>,
+    /// How the envelope cells were compared: `paired` (the runs are, and both have
+    /// `window_peaks.parquet`) or `unpaired`.
+    pub envelope_mode: Mode,
+    /// Why that mode.
+    pub envelope_mode_reason: String,
     /// Relative tolerance.
     pub rtol: f64,
     /// Winds of each run (`windload.winds`).
@@ -138,15 +146,51 @@ pub fn compare(baseline: &Path, candidate: &Path, rtol: f64, top: usize, unpaire
     let largest_minimum_detectable_change =
         rows.iter().filter_map(|r| r.minimum_detectable_change).max_by(f64::total_cmp);
     let open_design_loads = rows.iter().filter(|r| r.minimum_detectable_change.is_none()).count();
-    let cand_cells: HashMap<_, _> = cand.envelopes.iter().map(|c| (c.key.id(), c)).collect();
-    for bc in &base.envelopes {
-        let cc = cand_cells[&bc.key.id()];
-        for (&q, name) in base.percentiles.iter().zip(&names) {
-            let l = bc.key.extreme.level(q);
-            let value = |cell: &EnvelopeCell| interpolate(&cell.points, l);
-            let b = Estimate::envelope(bc, l, value(bc), be, &mut cache);
-            let c = Estimate::envelope(cc, l, value(cc), ce, &mut cache);
-            rows.push(judge(ENVELOPES, &bc.key, name.clone(), [b, c], None, rtol));
+    let cand_cells: HashMap<_, _> = cand.envelopes.iter().enumerate().map(|(i, c)| (c.key.id(), i)).collect();
+    let (envelope_mode, envelope_mode_reason) = envelope_pairing(mode, &base, &cand);
+    match (envelope_mode, &base.window_peaks, &cand.window_peaks) {
+        (Mode::Paired, Some(bw), Some(cw)) => {
+            let judged: Vec<Vec<_>> = base
+                .envelopes
+                .par_iter()
+                .zip(bw)
+                .map_init(Intervals::default, |cache, (bc, bv)| {
+                    let cv = &cw[cand_cells[&bc.key.id()]];
+                    let levels: Vec<f64> = base.percentiles.iter().map(|&q| bc.key.extreme.level(q)).collect();
+                    let (pb, pc): (Vec<f64>, Vec<f64>) =
+                        bv.iter().zip(cv).filter(|(b, c)| !b.is_nan() && !c.is_nan()).map(|(&b, &c)| (b as f64, c as f64)).unzip();
+                    let differences = paired_quantile_differences(&pb, &pc, &levels, be, cache);
+                    let sorted = |v: &[f32]| {
+                        let mut s: Vec<f64> = v.iter().filter(|x| !x.is_nan()).map(|&x| x as f64).collect();
+                        s.sort_by(f64::total_cmp);
+                        s
+                    };
+                    let (sb, sc) = (sorted(bv), sorted(cv));
+                    levels
+                        .iter()
+                        .zip(&names)
+                        .zip(differences)
+                        .map(|((&l, name), d)| {
+                            let b = Estimate::order_statistics(&sb, l, be, cache);
+                            let c = Estimate::order_statistics(&sc, l, ce, cache);
+                            judge(ENVELOPES, &bc.key, name.clone(), [b, c], Some(Estimate::paired(d, be)), rtol)
+                        })
+                        .collect()
+                })
+                .collect();
+            rows.extend(judged.into_iter().flatten());
+        }
+        _ => {
+            for bc in &base.envelopes {
+                let cc = &cand.envelopes[cand_cells[&bc.key.id()]];
+                for (&q, name) in base.percentiles.iter().zip(&names) {
+                    let l = bc.key.extreme.level(q);
+                    let value = |cell: &EnvelopeCell| interpolate(&cell.points, l);
+                    let b = Estimate::envelope(bc, l, value(bc), be, &mut cache);
+                    let c = Estimate::envelope(cc, l, value(cc), ce, &mut cache);
+                    rows.push(judge(ENVELOPES, &bc.key, name.clone(), [b, c], None, rtol));
+                }
+            }
         }
     }
     let counts = count(&rows);
@@ -164,6 +208,8 @@ pub fn compare(baseline: &Path, candidate: &Path, rtol: f64, top: usize, unpaire
         mode,
         mode_reason,
         bootstrap: differences.is_some().then_some(BootstrapSettings { resamples: RESAMPLES, seed: BOOTSTRAP_SEED, confidence: bd }),
+        envelope_mode,
+        envelope_mode_reason,
         rtol,
         baseline_winds: base.winds,
         candidate_winds: cand.winds,

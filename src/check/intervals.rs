@@ -7,7 +7,7 @@ use std::collections::HashMap;
 
 use serde::Serialize;
 
-use super::bootstrap::Bootstrapped;
+use super::bootstrap::PairedDifference;
 use super::load::EnvelopeCell;
 use crate::reduce::{interval_indices, percentile_sorted};
 use crate::wind::standard_normal_cdf;
@@ -19,7 +19,7 @@ use crate::wind::standard_normal_cdf;
 pub(super) struct Intervals(HashMap<(usize, u64, u64), (Option<usize>, Option<usize>)>);
 
 impl Intervals {
-    fn get(&mut self, n: usize, level: f64, confidence: f64) -> (Option<usize>, Option<usize>) {
+    pub(super) fn get(&mut self, n: usize, level: f64, confidence: f64) -> (Option<usize>, Option<usize>) {
         *self.0.entry((n, level.to_bits(), confidence.to_bits())).or_insert_with(|| interval_indices(n, level, confidence))
     }
 }
@@ -68,7 +68,7 @@ impl Estimate {
 
     /// A paired difference with its two-sided normal interval at `confidence`:
     /// `d ± z·se`, zero-wide when every resample gave the same difference.
-    pub(super) fn paired(b: Bootstrapped, confidence: f64) -> Estimate {
+    pub(super) fn paired(b: PairedDifference, confidence: f64) -> Estimate {
         let half_width = normal_quantile(0.5 + 0.5 * confidence) * b.standard_error;
         Estimate { value: b.difference, lower: b.difference - half_width, upper: b.difference + half_width }
     }

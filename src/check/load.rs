@@ -7,7 +7,10 @@ use std::path::{Path, PathBuf};
 use super::parquet::Table;
 use crate::error::{Error, Result};
 use crate::reduce::percentile_sorted;
-use crate::schema::{DESIGN_LOADS_FILE, ENVELOPES_FILE, Extreme, PEAKS_FILE, STATUS_OK, column, percentile_name};
+use crate::schema::{
+    DESIGN_LOADS_FILE, ENVELOPES_FILE, Extreme, PEAKS_FILE, STATUS_OK, WINDOW_PEAKS_FILE, column, percentile_name,
+    window_peak_name,
+};
 
 /// An output of the vehicle: quantity and station (`None` for vehicle-level quantities).
 /// The station is compared by its bits: both runs read it from a table, not computed.
@@ -83,6 +86,9 @@ pub(super) struct Run {
     pub(super) design: Vec<(RowKey, Vec<f64>)>,
     peaks: HashMap<Output, Peaks>,
     pub(super) envelopes: Vec<EnvelopeCell>,
+    /// With `window_peaks.parquet`: per envelope cell (in the order of `envelopes`), every
+    /// wind's value in wind-index order, NaN for a failed wind.
+    pub(super) window_peaks: Option<Vec<Vec<f32>>>,
 }
 
 fn parse_meta<T: std::str::FromStr>(table: &Table, key: &str) -> Result<T> {
@@ -127,6 +133,59 @@ fn row_keys(table: &Table, with_window: bool) -> Result<Vec<RowKey>> {
                 Error::in_file(&table.path, None, format!("row {i}: extreme {x:?} is neither {max:?} nor {min:?}"))
             })?;
             Ok(RowKey { output: Output::new(q, s), unit: u.to_string(), extreme, window })
+        })
+        .collect()
+}
+
+/// Every wind's value of each of `cells` from `window_peaks.parquet` (`table`), in
+/// wind-index order. The file must hold one row per wind and window in that order (as
+/// the run writes it) and agree with the cells' minimum, maximum and number of good winds,
+/// so that it is known to be the run's.
+fn read_window_peaks(table: &Table, cells: &[EnvelopeCell], winds: u64) -> Result<Vec<Vec<f32>>> {
+    let bad = |what: String| Error::in_file(&table.path, None, what);
+    let mut windows: Vec<u64> = Vec::new();
+    for c in cells {
+        let start = c.key.window.expect("an envelope cell has a window").0.to_bits();
+        if !windows.contains(&start) {
+            windows.push(start);
+        }
+    }
+    let index = table.required(column::WIND_INDEX, table.u64(column::WIND_INDEX)?)?;
+    let start = table.required(column::WINDOW_START_S, table.f64(column::WINDOW_START_S)?)?;
+    let w = windows.len();
+    if index.len() as u64 != winds * w as u64 {
+        return Err(bad(format!("{} rows, not one per wind and window ({winds} × {w})", index.len())));
+    }
+    let out_of_order = (0..index.len()).find(|&r| index[r] != (r / w) as u64 || start[r].to_bits() != windows[r % w]);
+    if let Some(r) = out_of_order {
+        return Err(bad(format!(
+            "row {r} (wind {}, window from {} s) is out of order: the rows must be per wind, then per window of envelopes.parquet",
+            index[r], start[r]
+        )));
+    }
+    let mut columns: HashMap<String, Vec<Option<f32>>> = HashMap::new();
+    cells
+        .iter()
+        .map(|c| {
+            let name = window_peak_name(&c.key.output.quantity, c.key.output.station(), c.key.extreme);
+            if !columns.contains_key(&name) {
+                let values = table.f32(&name)?;
+                columns.insert(name.clone(), values);
+            }
+            let window = windows.iter().position(|&s| s == c.key.window.expect("a window").0.to_bits()).expect("listed");
+            let values: Vec<f32> = columns[&name].iter().skip(window).step_by(w).map(|v| v.unwrap_or(f32::NAN)).collect();
+            let good: Vec<f32> = values.iter().copied().filter(|v| !v.is_nan()).collect();
+            let (min, max) = good.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+            let (cell_min, cell_max) = (c.points[0].1 as f32, c.points[c.points.len() - 1].1 as f32);
+            if good.len() as u64 != c.n_winds || min != cell_min || max != cell_max {
+                return Err(bad(format!(
+                    "column `{name}` in the window from {} s has {} good winds from {min} to {max}, but envelopes.parquet has {} from {cell_min} to {cell_max}: the files are not from one run",
+                    f64::from_bits(windows[window]),
+                    good.len(),
+                    c.n_winds
+                )));
+            }
+            Ok(values)
         })
         .collect()
 }
@@ -177,7 +236,7 @@ impl Run {
         let env_min = envelopes.required(column::MIN, envelopes.f64(column::MIN)?)?;
         let env_max = envelopes.required(column::MAX, envelopes.f64(column::MAX)?)?;
         let env_pct = names.iter().map(|n| envelopes.required(n, envelopes.f64(n)?)).collect::<Result<Vec<_>>>()?;
-        let cells = env_keys
+        let cells: Vec<EnvelopeCell> = env_keys
             .into_iter()
             .enumerate()
             .map(|(i, key)| {
@@ -188,18 +247,35 @@ impl Run {
             })
             .collect();
 
+        let window_peaks_path = dir.join(WINDOW_PEAKS_FILE);
+        let winds: u64 = parse_meta(&design, "winds")?;
+        let window_peaks = if window_peaks_path.exists() {
+            let table = Table::read(&window_peaks_path)?;
+            if table.meta("config_sha256")? != design.meta("config_sha256")? || table.meta("seed").ok() != design.meta("seed").ok() {
+                return Err(Error::in_file(
+                    &table.path,
+                    None,
+                    format!("its config or seed is not that of {DESIGN_LOADS_FILE}: the files are not from one run"),
+                ));
+            }
+            Some(read_window_peaks(&table, &cells, winds)?)
+        } else {
+            None
+        };
+
         let run = Run {
             dir: dir.to_path_buf(),
             version: design.meta("engine_version")?.to_string(),
             seed: design.meta("seed").ok().map(str::to_string),
             members: members.into_iter().collect(),
             confidence: parse_meta(&design, "confidence")?,
-            winds: parse_meta(&design, "winds")?,
+            winds,
             percentiles,
             design_columns: design.columns.clone(),
             design: design_rows,
             peaks: by_output,
             envelopes: cells,
+            window_peaks,
         };
         if !(run.confidence > 0.0 && run.confidence < 1.0) {
             return Err(Error::in_file(&design.path, None, format!("`windload.confidence` = {} is not in (0, 1)", run.confidence)));

@@ -86,16 +86,29 @@
 //! A side that N winds cannot bound (too few winds for that tail) is open, which makes the
 //! row `within_noise` on that side. Every row, paired or not, carries these two intervals.
 //!
-//! ## Envelopes: unpaired in both modes
+//! ## Envelopes: paired with `window_peaks.parquet`, unpaired otherwise
 //!
-//! Envelopes keep no per-wind values, only each cell's `min`, percentiles and `max`, and
-//! `peaks.parquet` holds each wind's peak over the whole flight, not per window. A paired
-//! difference per window would need every wind's value in every window (42,000 cells ×
-//! 3,000 winds for the default config), which no output stores; so the envelope cells are
-//! compared unpaired in both modes, as a screen, and carry no difference and no minimum
-//! detectable change.
+//! `envelopes.parquet` keeps no per-wind values, only each cell's `min`, percentiles and
+//! `max`, and `peaks.parquet` holds each wind's peak over the whole flight, not per window.
+//! A run made with `[run] window_peaks = true` also writes every wind's value of every cell
+//! (`window_peaks.parquet`, f32). When the runs are paired and both have it, each cell's
+//! percentiles are compared wind by wind: the difference of the two runs' sample quantiles
+//! over the winds good in both, with the asymptotic standard error of its joint influence
+//! function, widened to hold the difference of the sorted samples at every rank where the
+//! quantile may lie ([`quantile_pairs`]), the interval `D ± z·se` at the baseline's γ corrected over
+//! the envelope statistics, and the paired rule of the design loads (changed only with the
+//! whole interval beyond the tolerance). Not the bootstrap: 2,000 resamples of every cell
+//! (8,400 cells × 3,000 winds for the default config) would take minutes. The rows' values
+//! and intervals of each run are then the exact order statistics of its window peaks
+//! (rounded to f32 as stored, in both runs alike), not the sketch's; the file must agree with
+//! `envelopes.parquet` on each cell's good winds, minimum and maximum, and with
+//! `design_loads.parquet` on the config and seed, so that it is known to be the run's.
 //!
-//! The interval is found in ranks the same way — the order-statistic indices `lo`, `hi` at
+//! Otherwise (unpaired runs, or a run without `window_peaks.parquet`) the envelope cells are
+//! compared unpaired, as a screen, with no difference and no minimum detectable change; the
+//! report's `envelopes:` line says why.
+//!
+//! The unpaired interval is found in ranks the same way — the order-statistic indices `lo`, `hi` at
 //! the cell's `n_winds`, as levels `lo/(N − 1)` and `hi/(N − 1)` (numpy's linear convention),
 //! widened by the cell's `rank_error` when the run counted the envelope by sketch — and
 //! mapped to values with the cell's own points of its quantile function
@@ -183,6 +196,7 @@ mod intervals;
 mod load;
 mod pairing;
 mod parquet;
+mod quantile_pairs;
 mod report;
 mod verdict;
 

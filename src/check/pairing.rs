@@ -6,12 +6,14 @@
 use serde::Serialize;
 
 use super::load::Run;
+use crate::schema::WINDOW_PEAKS_FILE;
 
 /// How the two runs are compared.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Mode {
-    /// Wind by wind: a paired bootstrap of each design load's difference.
+    /// Wind by wind: a paired bootstrap of each design load's difference, and of each
+    /// envelope cell's the asymptotic standard error of its quantiles' difference.
     Paired,
     /// Each run's own intervals, which must not overlap.
     Unpaired,
@@ -65,4 +67,23 @@ pub(super) fn pairing(base: &Run, cand: &Run, unpaired: bool) -> (Mode, String) 
             base.winds
         ),
     )
+}
+
+/// How the envelope cells are compared, and why: paired when the runs are and both have
+/// every wind's window extremes (`window_peaks.parquet`), each run's own intervals otherwise.
+pub(super) fn envelope_pairing(mode: Mode, base: &Run, cand: &Run) -> (Mode, String) {
+    let missing = |run: &str| {
+        (
+            Mode::Unpaired,
+            format!("the {run} has no {WINDOW_PEAKS_FILE}, every wind's window extremes (written with `[run] window_peaks = true`)"),
+        )
+    };
+    match (mode, &base.window_peaks, &cand.window_peaks) {
+        (Mode::Unpaired, _, _) => (Mode::Unpaired, "the runs are compared unpaired".to_string()),
+        (Mode::Paired, None, _) => missing("baseline"),
+        (Mode::Paired, _, None) => missing("candidate"),
+        (Mode::Paired, Some(_), Some(_)) => {
+            (Mode::Paired, format!("both runs have {WINDOW_PEAKS_FILE}: each cell's values are paired by wind"))
+        }
+    }
 }

@@ -4,7 +4,7 @@
 use std::fs::File;
 use std::path::{Path, PathBuf};
 
-use arrow_array::{Array, Float64Array, RecordBatch, StringArray, UInt64Array};
+use arrow_array::{Array, Float32Array, Float64Array, RecordBatch, StringArray, UInt64Array};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 
 use crate::error::{Error, Result};
@@ -61,6 +61,10 @@ impl Table {
 
     pub(super) fn f64(&self, name: &str) -> Result<Vec<Option<f64>>> {
         Ok(self.arrays::<Float64Array>(name, "float64")?.into_iter().flat_map(|a| a.iter()).collect())
+    }
+
+    pub(super) fn f32(&self, name: &str) -> Result<Vec<Option<f32>>> {
+        Ok(self.arrays::<Float32Array>(name, "float32")?.into_iter().flat_map(|a| a.iter()).collect())
     }
 
     pub(super) fn u64(&self, name: &str) -> Result<Vec<Option<u64>>> {

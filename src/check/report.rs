@@ -4,7 +4,7 @@
 use std::fmt::Write as _;
 
 use super::intervals::Estimate;
-use super::{Comparison, Convergence};
+use super::{Comparison, Convergence, Mode};
 
 fn station_text(s: Option<f64>) -> String {
     s.map_or("-".to_string(), |s| format!("{s}"))
@@ -42,11 +42,16 @@ impl Comparison {
             self.rtol
         );
         let _ = writeln!(s, "mode: {} ({})", self.mode.name(), self.mode_reason);
+        let _ = writeln!(s, "envelopes: {} ({})", self.envelope_mode.name(), self.envelope_mode_reason);
         match &self.bootstrap {
             Some(b) => {
+                let envelopes = match self.envelope_mode {
+                    Mode::Paired => "asymptotic standard error of each cell's difference of quantiles",
+                    Mode::Unpaired => "each run's intervals",
+                };
                 let _ = writeln!(
                     s,
-                    "design loads: paired bootstrap of each difference over the wind indices ({} resamples, seed {:#x}), intervals at confidence {:.6}; envelopes: each run's intervals at {:.8} (unpaired: the outputs keep no per-wind values of a window)",
+                    "design loads: paired bootstrap of each difference over the wind indices ({} resamples, seed {:#x}), intervals at confidence {:.6}; envelopes: {envelopes} at {:.8}",
                     b.resamples, b.seed, b.confidence, self.interval_confidence.envelopes[0]
                 );
             }

@@ -55,7 +55,7 @@ pub struct Difference {
     /// Candidate value and interval.
     pub candidate: Estimate,
     /// `candidate − baseline` from the paired sample with its interval (paired design
-    /// loads; `null` otherwise).
+    /// loads and envelope cells; `null` otherwise).
     pub difference: Option<Estimate>,
     /// candidate / baseline.
     pub ratio: f64,
@@ -64,9 +64,9 @@ pub struct Difference {
     pub relative_change: f64,
     /// |relative_change|.
     pub relative_difference: f64,
-    /// Of design loads: the smallest relative change this comparison could tell from noise
-    /// at its confidence (see the module documentation of [`crate::check`]); `null` for
-    /// envelopes and where an interval is open.
+    /// Of design loads and paired envelope cells: the smallest relative change this
+    /// comparison could tell from noise at its confidence (see the module documentation of
+    /// [`crate::check`]); `null` for unpaired envelope cells and where an interval is open.
     pub minimum_detectable_change: Option<f64>,
     /// See [`separation`](super::intervals::separation): above 1 when the intervals are
     /// disjoint, or when the paired difference's interval excludes zero.
@@ -140,7 +140,8 @@ pub(super) fn judge(
         ratio: c.value / b.value,
         relative_change,
         relative_difference,
-        minimum_detectable_change: (file == DESIGN_LOADS && detectable.is_finite()).then_some(detectable),
+        minimum_detectable_change: ((file == DESIGN_LOADS || difference.is_some()) && detectable.is_finite())
+            .then_some(detectable),
         separation,
         verdict,
     }

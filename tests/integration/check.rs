@@ -328,22 +328,7 @@ fn paired_runs_detect_small_changes_where_they_are() {
     // the peaks are the baseline's and the difference exactly zero.
     let vehicle = r.root.join("m_gamma");
     let config = common::copy_default_vehicle(&vehicle, Some(&Path::new(env!("CARGO_MANIFEST_DIR")).join("wind_db")));
-    let stations = vehicle.join("saturn_v_rigid/stations.csv");
-    let table = std::fs::read_to_string(&stations).unwrap();
-    let mut edited = 0;
-    let lines: Vec<String> = table
-        .lines()
-        .map(|l| {
-            let mut f: Vec<String> = l.split(',').map(str::to_string).collect();
-            if f.get(1).map(String::as_str) == Some("60") {
-                f[2] = format!("{}", f[2].parse::<f64>().unwrap() * 1.03);
-                edited += 1;
-            }
-            f.join(",")
-        })
-        .collect();
-    assert!(edited > 0, "the station table has station 60");
-    std::fs::write(&stations, lines.join("\n") + "\n").unwrap();
+    common::scale_station_m_gamma(&vehicle, "60", 1.03);
     let stiffer = run(&r.root, &config, "m_gamma_60", WINDS, "1");
     let (code, doc) = check_json(base, &stiffer, &["--top", "1000000"]);
     assert_eq!(code, Some(0), "{:#}", doc["counts"]);

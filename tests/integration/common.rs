@@ -132,6 +132,27 @@ pub fn jet_gust_csv(jet_mps: f64) -> String {
     s
 }
 
+/// Scale the `M_gamma` column of station `station` (as the table spells it, e.g. `"60"`) in
+/// the copy of the default vehicle at `vehicle` ([`copy_default_vehicle`]) by `factor`.
+pub fn scale_station_m_gamma(vehicle: &Path, station: &str, factor: f64) {
+    let stations = vehicle.join("saturn_v_rigid/stations.csv");
+    let table = std::fs::read_to_string(&stations).unwrap();
+    let mut edited = 0;
+    let lines: Vec<String> = table
+        .lines()
+        .map(|l| {
+            let mut f: Vec<String> = l.split(',').map(str::to_string).collect();
+            if f.get(1).map(String::as_str) == Some(station) {
+                f[2] = format!("{}", f[2].parse::<f64>().unwrap() * factor);
+                edited += 1;
+            }
+            f.join(",")
+        })
+        .collect();
+    assert!(edited > 0, "the station table has station {station}");
+    std::fs::write(&stations, lines.join("\n") + "\n").unwrap();
+}
+
 /// Run the `windload` binary.
 pub fn windload(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_windload")).args(args).output().expect("the binary runs")
@@ -213,7 +234,7 @@ pub fn read_parquet(path: &Path) -> (arrow_schema::SchemaRef, arrow_array::Recor
 }
 
 fn arrow_select_concat(schema: &arrow_schema::SchemaRef, batches: &[arrow_array::RecordBatch]) -> arrow_array::RecordBatch {
-    use arrow_array::{Array, Float64Array, StringArray, UInt64Array};
+    use arrow_array::{Array, Float32Array, Float64Array, StringArray, UInt64Array};
     use std::sync::Arc;
     let columns = (0..schema.fields().len())
         .map(|c| -> arrow_array::ArrayRef {
@@ -221,6 +242,9 @@ fn arrow_select_concat(schema: &arrow_schema::SchemaRef, batches: &[arrow_array:
             match schema.field(c).data_type() {
                 arrow_schema::DataType::Float64 => Arc::new(Float64Array::from_iter(
                     parts.iter().flat_map(|a| a.as_any().downcast_ref::<Float64Array>().unwrap().iter()),
+                )),
+                arrow_schema::DataType::Float32 => Arc::new(Float32Array::from_iter(
+                    parts.iter().flat_map(|a| a.as_any().downcast_ref::<Float32Array>().unwrap().iter()),
                 )),
                 arrow_schema::DataType::UInt64 => Arc::new(UInt64Array::from_iter(
                     parts.iter().flat_map(|a| a.as_any().downcast_ref::<UInt64Array>().unwrap().iter()),
