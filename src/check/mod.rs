@@ -95,7 +95,7 @@
 //! percentiles are compared wind by wind: the difference of the two runs' sample quantiles
 //! over the winds good in both, with the asymptotic standard error of its joint influence
 //! function, widened to hold the difference of the sorted samples at every rank where the
-//! quantile may lie ([`quantile_pairs`]), the interval `D ± z·se` at the baseline's γ corrected over
+//! quantile may lie (`quantile_pairs.rs`), the interval `D ± z·se` at the baseline's γ corrected over
 //! the envelope statistics, and the paired rule of the design loads (changed only with the
 //! whole interval beyond the tolerance). Not the bootstrap: 2,000 resamples of every cell
 //! (8,400 cells × 3,000 winds for the default config) would take minutes. The rows' values
