@@ -7,10 +7,9 @@ use std::path::Path;
 use super::run::{BlockOutcome, Engine, RunResult};
 use super::spec::RunSpec;
 use crate::accuracy::AccuracyCheck;
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::io::{Column, Provenance, write_parquet, write_parquet_batches};
 use crate::reduce::envelope::cell_index;
-use crate::reduce::moments::summary;
 use crate::reduce::{DesignLoad, Exceedance, ExceedanceCounts};
 use crate::schema::{
     Extreme, FRACTION_OF_WINDS, MARGIN_UNIT, RANK_ERROR_UNIT, STATUS_FAILED, STATUS_OK, UNIT_OF_ROW, bound_min_n_name,
@@ -226,8 +225,14 @@ pub fn write_envelopes(path: &Path, engine: &Engine, result: &RunResult, prov: &
                 start.push(grid.time(w * steps));
                 end.push(grid.time(((w + 1) * steps).min(grid.steps)));
                 winds.push(n);
-                let blocks = result.outcomes.iter().map(|b| (&b.sums[cell], &b.range[cell]));
-                let summary = summary(blocks, result.envelope.shift(cell), n);
+                let summary = result.envelope.summary(cell, n).ok_or_else(|| {
+                    Error::Computation(format!(
+                        "the mean and standard deviation of {} ({:?}) in window {w} exceed the \
+                         fixed point their sums are kept in: a value there is some 10^10 times the \
+                         pilot's spread; check the model's outputs",
+                        engine.setup.model.outputs[j].quantity, extreme
+                    ))
+                })?;
                 min.push(summary.min);
                 max.push(summary.max);
                 mean.push(summary.mean);

@@ -14,8 +14,9 @@
 //!                                    previous one, or the section's start, and its
 //!                                    count), exact tails per cell
 //!                                    (cut to the tail size, most extreme
-//!                                    first), then per done block its sources,
-//!                                    peaks, failures, moment sums, ranges (and,
+//!                                    first), per cell its fixed-point moment sums
+//!                                    (2 × i128), range (2 × f64) and overflow flag, then
+//!                                    per done block its sources, peaks, failures (and,
 //!                                    for an exact run, its cell values)
 //! XXH3-64 of all the above           8 bytes: a truncated or corrupted file is refused
 //! ```
@@ -43,7 +44,7 @@ use crate::reduce::envelope::{CellLayout, SUB_BINS};
 const MAGIC: &[u8] = b"WINDLOAD-PARTIAL\n";
 const LAYOUT_MAGIC: &[u8] = b"WINDLOAD-LAYOUT\n";
 /// Version of the partial and layout formats.
-pub const FORMAT_VERSION: u32 = 3;
+pub const FORMAT_VERSION: u32 = 4;
 
 /// What a partial must agree on with the run that reads it.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -96,6 +97,7 @@ pub fn layout_bytes(layout: &CellLayout) -> Vec<u8> {
     w.u32s(&layout.tail);
     w.u32s(&layout.tail_floor);
     w.f64s(&layout.shift);
+    w.u32s(&layout.moment_exponent.iter().map(|&e| e as u32).collect::<Vec<u32>>());
     let digest = checksum(&w.0);
     w.0.extend_from_slice(&digest.to_le_bytes());
     w.0
@@ -132,6 +134,7 @@ pub fn read_layout(path: &Path) -> Result<(Option<CellLayout>, String)> {
         tail: r.u32s()?,
         tail_floor: r.u32s()?,
         shift: r.f64s()?,
+        moment_exponent: r.u32s()?.into_iter().map(|e| e as i32).collect(),
     };
     let cells = layout.tail.len();
     let consistent = layout.first_edge.len() == cells + 1
@@ -147,6 +150,8 @@ pub fn read_layout(path: &Path) -> Result<(Option<CellLayout>, String)> {
         })
         && layout.edge_counter.windows(2).all(|w| w[1] >= w[0])
         && layout.shift.len() == cells
+        && layout.moment_exponent.len() == cells
+        && layout.moment_exponent.iter().all(|e| e.abs() <= 480)
         && layout.edge_counter.len() == layout.edges.len()
         && layout.first_edge.last().is_some_and(|&e| e as usize == layout.edges.len())
         // Each spacing of a cell has 1 to SUB_BINS bins, so that its bins number in 16 bits.
@@ -261,9 +266,11 @@ impl SparseCounts {
 /// the pilot): about the memory estimate's share of a cell
 /// ([`crate::resources::Estimate::run`]).
 const COUNTERS_PER_CELL: u64 = 4096;
+/// Bytes of a cell's moment sums in a partial: two i128 sums, two f64 range ends, a flag.
+const MOMENT_BYTES: u64 = 16 * 2 + 8 * 2 + 1;
 
 /// An upper bound of the bytes of a partial of the engine's `blocks`, as [`write`] writes it: per cell at most one sparse entry (3 bytes) per counter and per
-/// wind and its tail; per block its moment sums and ranges; per wind its source and peaks.
+/// wind and its tail, and its moment sums; per wind its source and peaks.
 /// An exact run (no more winds than the pilot) keeps every cell's values instead of counts.
 /// A failed wind's reason is not known before the run and counted empty. Measured: the
 /// default vehicle's 10,000 winds write 59 MB, bounded by 147 MB.
@@ -276,10 +283,10 @@ pub fn bytes_bound(engine: &Engine, blocks: impl IntoIterator<Item = u64>) -> u6
     let envelope = if engine.blocks.winds <= engine.pilot_winds {
         winds.saturating_mul(8) + 8
     } else {
-        (3 * winds.min(COUNTERS_PER_CELL) + 8 * winds.min(crate::reduce::envelope::TAIL_MAX)) + 8
+        (3 * winds.min(COUNTERS_PER_CELL) + 8 * winds.min(crate::reduce::envelope::TAIL_MAX)) + 8 + MOMENT_BYTES
     };
     let header = 4096 + 24 * blocks;
-    let per_block = 48 + 32 * cells;
+    let per_block = 48u64;
     let per_wind = 4 + 32 * engine.propagator.p as u64 + 8;
     (SECTIONS as u64 * 16 + header)
         .saturating_add(envelope.saturating_mul(cells))
@@ -307,6 +314,15 @@ pub fn write(path: &Path, identity: &Identity, state: &RunState) -> Result<()> {
         for (cell, t) in c.tails.iter().enumerate() {
             w.f64s(&t.most_extreme(layout.tail[cell] as usize));
         }
+        let m = &c.moments;
+        for ((sums, range), &overflowed) in m.sums.iter().zip(&m.range).zip(&m.overflowed) {
+            for s in sums {
+                w.0.extend_from_slice(&s.to_le_bytes());
+            }
+            w.0.extend_from_slice(&range[0].to_le_bytes());
+            w.0.extend_from_slice(&range[1].to_le_bytes());
+            w.0.push(overflowed as u8);
+        }
     }
     for (outcome, kept) in state.blocks.values() {
         w.u64(outcome.sources.len() as u64);
@@ -324,9 +340,6 @@ pub fn write(path: &Path, identity: &Identity, state: &RunState) -> Result<()> {
             w.u64(reason.len() as u64);
             w.0.extend_from_slice(reason.as_bytes());
         }
-        let flat = |pairs: &[[f64; 2]]| pairs.iter().flatten().copied().collect::<Vec<f64>>();
-        w.f64s(&flat(&outcome.sums));
-        w.f64s(&flat(&outcome.range));
         w.u64(kept.len() as u64);
         for values in kept {
             w.f64s(values);
@@ -436,9 +449,6 @@ impl<'a> Reader<'a> {
         let n = self.len()?;
         Ok(self.take_items(n, 8)?.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes"))))
     }
-    fn pairs(&mut self) -> Result<Vec<[f64; 2]>> {
-        Ok(self.f64s()?.chunks_exact(2).map(|c| [c[0], c[1]]).collect())
-    }
 }
 
 /// Read a partial and check that it belongs to the run with `expected` identity.
@@ -526,6 +536,20 @@ pub fn read_deferred(
         for (cell, tail) in c.tails.iter_mut().enumerate() {
             tail.merge_most_extreme_first(r.f64_iter()?, layout.tail[cell] as usize);
         }
+        let mut moments = crate::reduce::moments::MomentSums::new(c.moments.sums.len());
+        for cell in 0..moments.sums.len() {
+            let bytes = r.take(MOMENT_BYTES as usize)?;
+            let word = |i: usize| bytes[8 * i..8 * i + 8].try_into().expect("8 bytes");
+            let half = |i: usize| i128::from_le_bytes(bytes[16 * i..16 * i + 16].try_into().expect("16 bytes"));
+            moments.sums[cell] = [half(0), half(1)];
+            moments.range[cell] = [f64::from_le_bytes(word(4)), f64::from_le_bytes(word(5))];
+            moments.overflowed[cell] = match bytes[48] {
+                0 => false,
+                1 => true,
+                _ => return Err(r.bad("a moment overflow flag")),
+            };
+        }
+        c.moments.merge(&moments);
     }
     for &block in &header.blocks {
         let len = r.len()?;
@@ -553,12 +577,8 @@ pub fn read_deferred(
             let reason = String::from_utf8(r.take(n)?.to_vec()).map_err(|_| r.bad("a failure reason is not UTF-8"))?;
             failures.push((index, reason));
         }
-        let (sums, range) = (r.pairs()?, r.pairs()?);
         let kept = (0..r.len()?).map(|_| r.f64s()).collect::<Result<Vec<_>>>()?;
-        if sums.len() != id.cells || range.len() != id.cells {
-            return Err(r.bad("block sums"));
-        }
-        state.blocks.insert(block, (BlockOutcome { block, sources, peaks, failures, sums, range }, kept));
+        state.blocks.insert(block, (BlockOutcome { block, sources, peaks, failures }, kept));
     }
     if r.at != r.bytes.len() {
         return Err(r.bad("trailing bytes"));

@@ -14,7 +14,7 @@ use crate::accuracy::{AccuracyCheck, Verdict};
 use crate::error::{Error, Result};
 use crate::propagate::{GROUPS, GridSampling, LANES, LaneBuffers, Peak, PlaneWind, Propagator, window_count};
 use crate::reduce::envelope::{CellLayout, EnvelopeCounts, EnvelopeData, PILOT_WINDS, PendingBins};
-use crate::reduce::moments::add_moments;
+use crate::reduce::moments::MomentSums;
 use crate::reduce::staged::Staged;
 use crate::wind::{ensemble_extensions, plane_wind, Ensemble, Extension};
 
@@ -72,10 +72,6 @@ pub struct BlockOutcome {
     pub peaks: Vec<Peak>,
     /// Failed winds: index and reason.
     pub failures: Vec<(u64, String)>,
-    /// Per cell: Σ(x − shift) and Σ(x − shift)² over the block's winds (see [`add_moments`]).
-    pub sums: Vec<[f64; 2]>,
-    /// Per cell: smallest and largest value.
-    pub range: Vec<[f64; 2]>,
 }
 
 /// Scratch of one worker thread.
@@ -124,15 +120,13 @@ impl Sink for PilotValues {
     }
 }
 
-/// A block's sink: values are staged, then counted into the worker's envelope counts (or
-/// kept, without a layout) and the block's moment sums.
+/// A block's sink: values are staged, then counted into the worker's envelope counts and
+/// moment sums (or kept, without a layout).
 struct BlockCount<'a> {
     staged: &'a mut Staged,
     pending: &'a mut PendingBins,
     layout: Option<&'a CellLayout>,
     counts: Option<&'a mut EnvelopeCounts>,
-    sums: Vec<[f64; 2]>,
-    range: Vec<[f64; 2]>,
     kept: Vec<Vec<f64>>,
 }
 
@@ -140,15 +134,14 @@ impl BlockCount<'_> {
     /// Count what is staged and empty the stage.
     fn count(&mut self, timing: &mut Timing) {
         let t = Instant::now();
-        let BlockCount { staged, pending, layout, counts, sums, range, kept } = self;
+        let BlockCount { staged, pending, layout, counts, kept } = self;
         let layout = *layout;
-        staged.drain(|cell, values| {
-            let shift = layout.map_or(0.0, |l| l.shift[cell]);
-            add_moments(values, shift, &mut sums[cell], &mut range[cell]);
-            match (counts.as_deref_mut(), layout) {
-                (Some(counts), Some(layout)) => layout.push_all(cell, values, counts, pending),
-                _ => kept[cell].extend_from_slice(values),
+        staged.drain(|cell, values| match (counts.as_deref_mut(), layout) {
+            (Some(counts), Some(layout)) => {
+                counts.moments.add(cell, values, layout.shift[cell], layout.moment_exponent[cell]);
+                layout.push_all(cell, values, counts, pending);
             }
+            _ => kept[cell].extend_from_slice(values),
         });
         timing.reduce_s += t.elapsed().as_secs_f64();
     }
@@ -257,8 +250,6 @@ impl<'a> Engine<'a> {
             sources: Vec::with_capacity(len),
             peaks: Vec::with_capacity(len * p),
             failures: Vec::new(),
-            sums: Vec::new(),
-            range: Vec::new(),
         };
         let nan = Peak { max: f64::NAN, max_step: 0, min: f64::NAN, min_step: 0 };
         let (model, grid) = (&self.setup.model, &self.setup.grid);
@@ -492,16 +483,12 @@ impl<'a> Engine<'a> {
                             pending,
                             layout,
                             counts: counts.as_mut(),
-                            sums: vec![[0.0; 2]; cells],
-                            range: vec![[f64::INFINITY, f64::NEG_INFINITY]; cells],
                             kept: vec![Vec::new(); if layout.is_none() { cells } else { 0 }],
                         };
                         let indices: Vec<u64> = self.blocks.range(b).collect();
-                        let mut outcome = self.simulate(&indices, lanes, timing, &mut sink);
+                        let outcome = self.simulate(&indices, lanes, timing, &mut sink);
                         sink.count(timing);
-                        let BlockCount { sums, range, kept, .. } = sink;
-                        outcome.sums = sums;
-                        outcome.range = range;
+                        let BlockCount { kept, .. } = sink;
                         let n = indices.len() as u64;
                         progress(done.fetch_add(n, Ordering::Relaxed) + n);
                         if checkpoint_due() {
@@ -602,7 +589,11 @@ impl RunState {
     /// Nothing done yet, with exact tails but no envelope counters (see
     /// [`crate::batch::partial::read_deferred`]).
     pub fn without_counters(layout: Option<Arc<CellLayout>>) -> RunState {
-        let counts = layout.as_deref().map(|l| EnvelopeCounts { counts: Vec::new(), tails: l.empty_tails() });
+        let counts = layout.as_deref().map(|l| EnvelopeCounts {
+            counts: Vec::new(),
+            tails: l.empty_tails(),
+            moments: MomentSums::new(l.tail.len()),
+        });
         RunState { layout, counts, blocks: Default::default(), timing: Timing::default() }
     }
 

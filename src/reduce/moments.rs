@@ -1,6 +1,7 @@
-//! Moments of the envelope cells: per block, the sums of `x − shift` and `(x − shift)²` and
-//! the smallest and largest value, in an order fixed by each value's place in the block,
-//! so that the sums are the same bits for any threads, scheduling or shards.
+//! Moments of the envelope cells: the smallest and largest value and the sums of
+//! `x − shift` and `(x − shift)²`, held in fixed point ([`MomentSums`]) so that they add
+//! the same in any order: the same bits for any threads, scheduling, shards or resumes,
+//! in a few bytes per cell whatever the number of winds.
 
 use multiversion::multiversion;
 
@@ -65,23 +66,195 @@ pub struct Summary {
     pub std: f64,
 }
 
-/// The [`Summary`] of `n` values from the sums and ranges that [`add_moments`] gave each
-/// block with `shift`, `(sums, range)` in block order: added in that order, the result
-/// is the same bits however the blocks were run.
-pub fn summary<'a>(blocks: impl IntoIterator<Item = (&'a [f64; 2], &'a [f64; 2])>, shift: f64, n: u64) -> Summary {
-    let (mut s1, mut s2) = (0.0, 0.0);
-    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-    for (sums, range) in blocks {
-        s1 += sums[0];
-        s2 += sums[1];
-        lo = lo.min(range[0]);
-        hi = hi.max(range[1]);
+/// Fractional bits of [`MomentSums`] below a cell's scale: its sums are kept to
+/// 2^−60 of the scale (of its square for the squares), far below the rounding of the f64
+/// sums they come from, with room for sums of 2^67 times the scale (its square).
+const FRACTION_BITS: i32 = 60;
+/// Bounds of a cell's scale exponent, so that every power of two the fixed point uses
+/// (down to 2^(2·e − 60)) is a normal f64.
+const SCALE_EXPONENTS: std::ops::RangeInclusive<i32> = -480..=480;
+
+/// 2^k for `k` in the normal range.
+fn pow2(k: i32) -> f64 {
+    debug_assert!((-1022..=1023).contains(&k));
+    f64::from_bits(((k + 1023) as u64) << 52)
+}
+
+/// The exponent e with |x| < 2^e (x finite and non-zero), clamped to [`SCALE_EXPONENTS`].
+pub fn scale_exponent(x: f64) -> i32 {
+    let biased = ((x.abs().to_bits() >> 52) & 0x7ff) as i32;
+    // A subnormal is below 2^−1022, far below the clamp.
+    (biased - 1022).clamp(*SCALE_EXPONENTS.start(), *SCALE_EXPONENTS.end())
+}
+
+/// `x` as a multiple of 2^`lsb`, truncated; `None` where it does not fit 127 bits.
+fn fixed(x: f64, lsb: i32) -> Option<i128> {
+    let y = x * pow2(-lsb);
+    (y.abs() < pow2(126)).then_some(y as i128)
+}
+
+/// Every cell's moment sums and range over the winds added so far.
+///
+/// Each [`Self::add`] sums its values in f64 as [`add_moments`] does (in an order fixed by
+/// their places in the slice), then rounds the two sums to fixed point at the cell's scale
+/// exponent e: Σ(x − shift) to a multiple of 2^(e − 60), Σ(x − shift)² of 2^(2e − 60).
+/// The fixed-point sums are integers, so adding them, and merging workers, shards or
+/// resumed partials, is exact and the same in any order. A sum beyond the fixed point's
+/// room (2^67 times the scale, which only a value some 10^10 times the pilot's spread
+/// reaches) marks the cell, and the run refuses to report its moments
+/// ([`Self::summary`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct MomentSums {
+    /// Per cell: Σ(x − shift) in units of 2^(e − 60), Σ(x − shift)² in 2^(2e − 60).
+    pub sums: Vec<[i128; 2]>,
+    /// Per cell: smallest and largest value.
+    pub range: Vec<[f64; 2]>,
+    /// Per cell: whether a sum overflowed the fixed point.
+    pub overflowed: Vec<bool>,
+}
+
+impl MomentSums {
+    /// No values yet, for `cells` cells.
+    pub fn new(cells: usize) -> MomentSums {
+        MomentSums {
+            sums: vec![[0; 2]; cells],
+            range: vec![[f64::INFINITY, f64::NEG_INFINITY]; cells],
+            overflowed: vec![false; cells],
+        }
     }
-    let nf = n as f64;
-    Summary {
-        min: lo,
-        max: hi,
-        mean: shift + s1 / nf,
-        std: if n > 1 { ((s2 - s1 * s1 / nf) / (nf - 1.0)).max(0.0).sqrt() } else { f64::NAN },
+
+    /// Back to no values, keeping the allocations.
+    pub fn clear(&mut self) {
+        self.sums.fill([0; 2]);
+        self.range.fill([f64::INFINITY, f64::NEG_INFINITY]);
+        self.overflowed.fill(false);
+    }
+
+    /// Add `values` of `cell`, whose sums are shifted by `shift` and kept at scale
+    /// exponent `exponent` ([`scale_exponent`] of the cell's typical |x − shift|).
+    pub fn add(&mut self, cell: usize, values: &[f64], shift: f64, exponent: i32) {
+        let mut sums = [0.0; 2];
+        add_moments(values, shift, &mut sums, &mut self.range[cell]);
+        let lsb = [exponent - FRACTION_BITS, 2 * exponent - FRACTION_BITS];
+        for k in 0..2 {
+            match fixed(sums[k], lsb[k]).and_then(|s| self.sums[cell][k].checked_add(s)) {
+                Some(s) => self.sums[cell][k] = s,
+                None => self.overflowed[cell] = true,
+            }
+        }
+    }
+
+    /// Add `other`'s sums and ranges (of the same cells and scales).
+    pub fn merge(&mut self, other: &MomentSums) {
+        for cell in 0..self.sums.len() {
+            for k in 0..2 {
+                match self.sums[cell][k].checked_add(other.sums[cell][k]) {
+                    Some(s) => self.sums[cell][k] = s,
+                    None => self.overflowed[cell] = true,
+                }
+            }
+            self.overflowed[cell] |= other.overflowed[cell];
+            self.range[cell][0] = self.range[cell][0].min(other.range[cell][0]);
+            self.range[cell][1] = self.range[cell][1].max(other.range[cell][1]);
+        }
+    }
+
+    /// The [`Summary`] of `cell`'s `n` values (added with `shift` and `exponent`), or
+    /// `None` where its sums overflowed.
+    pub fn summary(&self, cell: usize, shift: f64, exponent: i32, n: u64) -> Option<Summary> {
+        if self.overflowed[cell] {
+            return None;
+        }
+        let [s1, s2] = self.sums[cell];
+        let s1 = s1 as f64 * pow2(exponent - FRACTION_BITS);
+        let s2 = s2 as f64 * pow2(2 * exponent - FRACTION_BITS);
+        let [min, max] = self.range[cell];
+        Some(Summary::of_sums(min, max, shift, s1, s2, n))
+    }
+}
+
+impl Summary {
+    /// The summary of `n` values between `min` and `max` with Σ(x − shift) = `s1` and
+    /// Σ(x − shift)² = `s2`.
+    fn of_sums(min: f64, max: f64, shift: f64, s1: f64, s2: f64, n: u64) -> Summary {
+        let nf = n as f64;
+        Summary {
+            min,
+            max,
+            mean: shift + s1 / nf,
+            std: if n > 1 { ((s2 - s1 * s1 / nf) / (nf - 1.0)).max(0.0).sqrt() } else { f64::NAN },
+        }
+    }
+
+    /// The summary of sorted `values`, shifted by their mean (two passes, in the sorted
+    /// order, which does not depend on how the values were found).
+    pub fn of_sorted(values: &[f64]) -> Summary {
+        let n = values.len() as u64;
+        let (Some(&min), Some(&max)) = (values.first(), values.last()) else {
+            return Summary { min: f64::NAN, max: f64::NAN, mean: f64::NAN, std: f64::NAN };
+        };
+        let shift = values.iter().sum::<f64>() / n as f64;
+        let mut sums = [0.0; 2];
+        add_moments(values, shift, &mut sums, &mut [min, max]);
+        Summary::of_sums(min, max, shift, sums[0], sums[1], n)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+
+    /// The fixed-point sums give the same bits however the values are split and merged,
+    /// and agree with a direct two-pass computation to about f64 rounding.
+    #[test]
+    fn moment_sums_are_the_same_in_any_order_and_accurate() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let values: Vec<f64> = (0..10_000).map(|_| 3.0e6 + 2.0e5 * rng.random::<f64>()).collect();
+        let (shift, exponent) = (3.1e6, scale_exponent(2.0e5));
+        let mut whole = MomentSums::new(1);
+        for chunk in values.chunks(1000) {
+            whole.add(0, chunk, shift, exponent);
+        }
+        // Other splits, added to two accumulators and merged in the other order.
+        let (mut a, mut b) = (MomentSums::new(1), MomentSums::new(1));
+        for (i, chunk) in values.chunks(1000).enumerate().rev() {
+            if i % 2 == 0 { a.add(0, chunk, shift, exponent) } else { b.add(0, chunk, shift, exponent) }
+        }
+        b.merge(&a);
+        assert_eq!(b, whole);
+        let got = whole.summary(0, shift, exponent, values.len() as u64).unwrap();
+        let mut sorted = values.clone();
+        sorted.sort_by(f64::total_cmp);
+        let direct = Summary::of_sorted(&sorted);
+        assert_eq!((got.min, got.max), (direct.min, direct.max));
+        assert!((got.mean - direct.mean).abs() <= 1e-15 * direct.mean.abs() * 4.0, "{got:?} {direct:?}");
+        assert!((got.std - direct.std).abs() <= 1e-12 * direct.std, "{got:?} {direct:?}");
+        let uniform_std = 2.0e5 / 12f64.sqrt();
+        assert!((direct.std - uniform_std).abs() < 0.02 * uniform_std);
+    }
+
+    /// A value far beyond the cell's scale overflows the fixed point: the cell has no
+    /// summary instead of a wrong one, in itself and in what it is merged into.
+    #[test]
+    fn an_overflow_is_reported_not_wrapped() {
+        let mut m = MomentSums::new(2);
+        m.add(0, &[1.0, 2.0], 1.5, scale_exponent(0.5));
+        m.add(1, &[1.0, 1.0e30], 1.5, scale_exponent(0.5));
+        assert!(m.summary(0, 1.5, scale_exponent(0.5), 2).is_some());
+        assert!(m.summary(1, 1.5, scale_exponent(0.5), 2).is_none());
+        let mut total = MomentSums::new(2);
+        total.merge(&m);
+        assert!(total.summary(1, 1.5, scale_exponent(0.5), 2).is_none());
+    }
+
+    #[test]
+    fn scale_exponent_bounds_the_value() {
+        for x in [1.0e-9, 0.3, 1.0, 1.5, 2.0, 7.0e6, -4.0] {
+            let e = scale_exponent(x);
+            assert!(x.abs() < pow2(e) && x.abs() >= pow2(e - 1), "{x} {e}");
+        }
+        assert_eq!(scale_exponent(1e-300), -480);
+        assert_eq!(scale_exponent(1e300), 480);
     }
 }

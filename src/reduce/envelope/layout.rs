@@ -4,6 +4,7 @@
 
 use super::tails::Tail;
 use super::{BIG_ATOM, EnvelopeCounts, bin_share, SUB_BINS, TAIL_MAX, cell_extreme, levels, tail_size};
+use crate::reduce::moments::{MomentSums, scale_exponent};
 use crate::reduce::percentile::sort_total;
 use crate::schema::Extreme;
 
@@ -46,6 +47,9 @@ pub struct CellLayout {
     pub tail_floor: Vec<u32>,
     /// Shift of each cell's moment sums (the pilot mean).
     pub shift: Vec<f64>,
+    /// Scale exponent of each cell's moment sums ([`scale_exponent`] of the pilot's
+    /// largest |x − shift|; see [`crate::reduce::moments::MomentSums`]).
+    pub moment_exponent: Vec<i32>,
 }
 
 /// One cell's layout before it is laid out with the others: shift, tail size, and its
@@ -53,6 +57,9 @@ pub struct CellLayout {
 /// (first and last of those edges).
 struct CellPlan {
     shift: f64,
+    /// The pilot's largest |x − shift|, or |shift| where every pilot value is the same
+    /// (0 where that is 0 too).
+    scale: f64,
     tail: u32,
     tail_floor: u32,
     edges: Vec<(f64, u32)>,
@@ -123,10 +130,16 @@ impl CellLayout {
             tail: Vec::with_capacity(cells),
             tail_floor: Vec::with_capacity(cells),
             shift: Vec::with_capacity(cells),
+            moment_exponent: Vec::with_capacity(cells),
         };
+        // A cell whose pilot values are all zero takes the largest scale of any cell: its
+        // later values, if any, are then kept to 2^−60 of that.
+        let widest = plans.iter().map(|p| p.scale).fold(0.0, f64::max);
+        let fallback = if widest > 0.0 { widest } else { 1.0 };
         let mut counter = 0u32;
         for plan in plans {
             layout.shift.push(plan.shift);
+            layout.moment_exponent.push(scale_exponent(if plan.scale > 0.0 { plan.scale } else { fallback }));
             layout.tail.push(plan.tail);
             layout.tail_floor.push(plan.tail_floor);
             layout.first_edge.push(layout.edges.len() as u32);
@@ -205,7 +218,9 @@ impl CellLayout {
             }
         }
         let tail_floor = Self::tail_floor(values, &edges, tail, winds, extreme);
-        CellPlan { shift, tail, tail_floor, edges, brackets }
+        let spread = values.first().zip(values.last()).map_or(0.0, |(lo, hi)| (lo - shift).abs().max((hi - shift).abs()));
+        let scale = if spread > 0.0 { spread } else if shift.is_finite() { shift.abs() } else { 0.0 };
+        CellPlan { shift, scale, tail, tail_floor, edges, brackets }
     }
 
     /// The floor of a tail of `k` values in an ensemble of `winds` (see the module's
@@ -245,7 +260,11 @@ impl CellLayout {
 
     /// Empty counters and tails for this layout.
     pub fn empty(&self) -> EnvelopeCounts {
-        EnvelopeCounts { counts: vec![0; self.counters()], tails: self.empty_tails() }
+        EnvelopeCounts {
+            counts: vec![0; self.counters()],
+            tails: self.empty_tails(),
+            moments: MomentSums::new(self.tail.len()),
+        }
     }
 
     /// Empty tails for this layout.

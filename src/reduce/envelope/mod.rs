@@ -39,8 +39,9 @@
 //! - **Determinism.** Counts are integers and tails keep the same multiset of values
 //!   whatever the order of pushes and merges, so both merge the same in any order.
 //!   Mean and standard deviation come from sums of `x − shift` and `(x − shift)²`
-//!   (shift = the pilot mean, for accuracy) per block, added in an order fixed by each
-//!   value's place in the block, and merged in block order.
+//!   (shift = the pilot mean, for accuracy) held in fixed point at a scale the pilot
+//!   gives ([`MomentSums`]): integers too, so they merge the same in any order, in 48
+//!   bytes per cell whatever the number of winds.
 
 mod counting;
 mod held;
@@ -54,6 +55,7 @@ pub use tails::Tail;
 
 use std::sync::Arc;
 
+use crate::reduce::moments::{MomentSums, Summary};
 use crate::reduce::percentile_sorted;
 use crate::schema::Extreme;
 
@@ -122,13 +124,15 @@ fn tail_size(q: f64, n: u64, extreme: Extreme) -> u64 {
     from_end as u64 + 1
 }
 
-/// Counters and tails of some winds, mergeable in any order.
+/// Counters, tails and moment sums of some winds, mergeable in any order.
 #[derive(Debug, Clone)]
 pub struct EnvelopeCounts {
     /// Flat counters (see [`CellLayout::push`]).
     pub counts: Vec<u32>,
     /// Exact tails per cell.
     pub tails: Vec<Tail>,
+    /// Moment sums and ranges per cell.
+    pub moments: MomentSums,
 }
 
 impl EnvelopeCounts {
@@ -138,6 +142,7 @@ impl EnvelopeCounts {
         for tail in &mut self.tails {
             tail.clear();
         }
+        self.moments.clear();
     }
 
     /// Add `other`'s counts and tails, in sections side by side on the current pool.
@@ -152,6 +157,7 @@ impl EnvelopeCounts {
         self.tails.par_iter_mut().zip(&other.tails).enumerate().for_each(|(cell, (a, b))| {
             a.push_all(&b.values, layout.tail[cell] as usize);
         });
+        self.moments.merge(&other.moments);
     }
 }
 
@@ -169,12 +175,14 @@ pub enum EnvelopeData {
 }
 
 impl EnvelopeData {
-    /// The shift of `cell`'s moment sums: the pilot mean with the sketch, 0 where every
-    /// value is kept.
-    pub fn shift(&self, cell: usize) -> f64 {
+    /// The smallest, largest, mean and standard deviation of `cell`'s `n` values; `None`
+    /// where its moment sums overflowed (see [`MomentSums`]).
+    pub fn summary(&self, cell: usize, n: u64) -> Option<Summary> {
         match self {
-            EnvelopeData::Exact(_) => 0.0,
-            EnvelopeData::Sketch { layout, .. } => layout.shift[cell],
+            EnvelopeData::Exact(values) => Some(Summary::of_sorted(&values[cell])),
+            EnvelopeData::Sketch { layout, counts } => {
+                counts.moments.summary(cell, layout.shift[cell], layout.moment_exponent[cell], n)
+            }
         }
     }
 
