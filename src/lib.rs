@@ -27,3 +27,4 @@ pub mod reduce;
 pub mod schema;
 pub mod batch;
 pub mod check;
+pub mod plot;
