@@ -28,3 +28,4 @@ pub mod schema;
 pub mod batch;
 pub mod check;
 pub mod plot;
+pub mod report;

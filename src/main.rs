@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
-use windload::commands::{self, check, merge, plan, run, simulate, validate, winds};
+use windload::commands::{self, check, merge, plan, report, run, simulate, validate, winds};
 
 #[derive(Parser)]
 #[command(name = "windload", version, about = "Monte Carlo launch-vehicle wind loads")]
@@ -33,6 +33,9 @@ enum Command {
     Check(check::CheckArgs),
     /// Wind profiles: import soundings into a wind_db, export an ensemble.
     Winds(winds::WindsArgs),
+    /// A run's design loads, exceedance, envelopes and provenance as one self-contained
+    /// HTML page.
+    Report(report::ReportArgs),
 }
 
 fn main() -> ExitCode {
@@ -44,5 +47,6 @@ fn main() -> ExitCode {
         Command::Validate(args) => validate::run(args),
         Command::Check(args) => check::run(args),
         Command::Winds(args) => winds::run(args),
+        Command::Report(args) => report::run(args),
     })
 }

@@ -12,19 +12,19 @@ use crate::schema::{DESIGN_LOADS_FILE, ENVELOPES_FILE, Extreme, PEAKS_FILE, STAT
 /// An output of the vehicle: quantity and station (`None` for vehicle-level quantities).
 /// The station is compared by its bits: both runs read it from a table, not computed.
 #[derive(Debug, Clone, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub(super) struct Output {
-    pub(super) quantity: String,
-    pub(super) station_bits: Option<u64>,
+pub(crate) struct Output {
+    pub(crate) quantity: String,
+    pub(crate) station_bits: Option<u64>,
 }
 
 impl Output {
-    fn new(quantity: &str, station: Option<f64>) -> Output {
+    pub(crate) fn new(quantity: &str, station: Option<f64>) -> Output {
         Output { quantity: quantity.to_string(), station_bits: station.map(f64::to_bits) }
     }
-    pub(super) fn station(&self) -> Option<f64> {
+    pub(crate) fn station(&self) -> Option<f64> {
         self.station_bits.map(f64::from_bits)
     }
-    pub(super) fn describe(&self) -> String {
+    pub(crate) fn describe(&self) -> String {
         match self.station() {
             Some(s) => format!("{} at {s} m", self.quantity),
             None => self.quantity.clone(),
@@ -35,16 +35,16 @@ impl Output {
 /// One row of `design_loads.parquet` or `envelopes.parquet`: which output and extreme,
 /// and for envelopes which window.
 #[derive(Debug, Clone)]
-pub(super) struct RowKey {
-    pub(super) output: Output,
-    pub(super) unit: String,
-    pub(super) extreme: Extreme,
+pub(crate) struct RowKey {
+    pub(crate) output: Output,
+    pub(crate) unit: String,
+    pub(crate) extreme: Extreme,
     /// `None` for design loads (the peak over the whole flight).
-    pub(super) window: Option<(f64, f64)>,
+    pub(crate) window: Option<(f64, f64)>,
 }
 
 impl RowKey {
-    pub(super) fn id(&self) -> (Output, Extreme, Option<(u64, u64)>) {
+    pub(crate) fn id(&self) -> (Output, Extreme, Option<(u64, u64)>) {
         (self.output.clone(), self.extreme, self.window.map(|(a, b)| (a.to_bits(), b.to_bits())))
     }
 }
@@ -85,13 +85,13 @@ pub(super) struct Run {
     pub(super) envelopes: Vec<EnvelopeCell>,
 }
 
-fn parse_meta<T: std::str::FromStr>(table: &Table, key: &str) -> Result<T> {
+pub(crate) fn parse_meta<T: std::str::FromStr>(table: &Table, key: &str) -> Result<T> {
     let text = table.meta(key)?;
     text.parse().map_err(|_| Error::in_file(&table.path, None, format!("`windload.{key}` = {text:?} is not a number")))
 }
 
 /// `windload.percentiles`, written as a Rust list such as `[0.5, 0.99865]`.
-fn parse_percentiles(table: &Table) -> Result<Vec<f64>> {
+pub(crate) fn parse_percentiles(table: &Table) -> Result<Vec<f64>> {
     let text = table.meta("percentiles")?;
     let bad = || Error::in_file(&table.path, None, format!("`windload.percentiles` = {text:?} is not a list of fractions in (0, 1)"));
     let inner = text.trim().strip_prefix('[').and_then(|t| t.strip_suffix(']')).ok_or_else(bad)?;
@@ -102,7 +102,7 @@ fn parse_percentiles(table: &Table) -> Result<Vec<f64>> {
     Ok(levels)
 }
 
-fn row_keys(table: &Table, with_window: bool) -> Result<Vec<RowKey>> {
+pub(crate) fn row_keys(table: &Table, with_window: bool) -> Result<Vec<RowKey>> {
     let quantity = table.required(column::QUANTITY, table.str(column::QUANTITY)?)?;
     let unit = table.required(column::UNIT, table.str(column::UNIT)?)?;
     let extreme = table.required(column::EXTREME, table.str(column::EXTREME)?)?;

@@ -180,9 +180,9 @@ mod bootstrap;
 mod compat;
 mod convergence;
 mod intervals;
-mod load;
+pub(crate) mod load;
 mod pairing;
-mod parquet;
+pub(crate) mod parquet;
 mod report;
 mod verdict;
 

@@ -10,15 +10,15 @@ use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use crate::error::{Error, Result};
 
 /// A Parquet file read whole: schema metadata, column names and record batches.
-pub(super) struct Table {
-    pub(super) path: PathBuf,
+pub(crate) struct Table {
+    pub(crate) path: PathBuf,
     metadata: arrow_schema::Metadata,
-    pub(super) columns: Vec<String>,
+    pub(crate) columns: Vec<String>,
     batches: Vec<RecordBatch>,
 }
 
 impl Table {
-    pub(super) fn read(path: &Path) -> Result<Table> {
+    pub(crate) fn read(path: &Path) -> Result<Table> {
         let file = File::open(path).map_err(|e| Error::Input(format!("cannot read {}: {e}", path.display())))?;
         let unreadable = |e: parquet::errors::ParquetError| Error::in_file(path, None, format!("not a readable Parquet file: {e}"));
         let builder = ParquetRecordBatchReaderBuilder::try_new(file).map_err(unreadable)?;
@@ -37,11 +37,19 @@ impl Table {
     }
 
     /// Provenance value `windload.KEY`.
-    pub(super) fn meta(&self, key: &str) -> Result<&str> {
+    pub(crate) fn meta(&self, key: &str) -> Result<&str> {
         self.metadata
             .get(&format!("windload.{key}"))
             .map(String::as_str)
             .ok_or_else(|| Error::in_file(&self.path, None, format!("no `windload.{key}` in the schema metadata: not a windload run output")))
+    }
+
+    /// The provenance, `windload.KEY` as `(KEY, value)`, sorted by key.
+    pub(crate) fn provenance(&self) -> Vec<(&str, &str)> {
+        let mut keyed: Vec<(&str, &str)> =
+            self.metadata.iter().filter_map(|(k, v)| Some((k.strip_prefix("windload.")?, v.as_str()))).collect();
+        keyed.sort();
+        keyed
     }
 
     fn arrays<'a, T: Array + 'static>(&'a self, name: &str, kind: &str) -> Result<Vec<&'a T>> {
@@ -59,20 +67,20 @@ impl Table {
             .collect()
     }
 
-    pub(super) fn f64(&self, name: &str) -> Result<Vec<Option<f64>>> {
+    pub(crate) fn f64(&self, name: &str) -> Result<Vec<Option<f64>>> {
         Ok(self.arrays::<Float64Array>(name, "float64")?.into_iter().flat_map(|a| a.iter()).collect())
     }
 
-    pub(super) fn u64(&self, name: &str) -> Result<Vec<Option<u64>>> {
+    pub(crate) fn u64(&self, name: &str) -> Result<Vec<Option<u64>>> {
         Ok(self.arrays::<UInt64Array>(name, "uint64")?.into_iter().flat_map(|a| a.iter()).collect())
     }
 
-    pub(super) fn str(&self, name: &str) -> Result<Vec<Option<&str>>> {
+    pub(crate) fn str(&self, name: &str) -> Result<Vec<Option<&str>>> {
         Ok(self.arrays::<StringArray>(name, "utf8")?.into_iter().flat_map(|a| a.iter()).collect())
     }
 
     /// A column that must have no nulls, for the keys of a row.
-    pub(super) fn required<T>(&self, name: &str, values: Vec<Option<T>>) -> Result<Vec<T>> {
+    pub(crate) fn required<T>(&self, name: &str, values: Vec<Option<T>>) -> Result<Vec<T>> {
         values
             .into_iter()
             .enumerate()

@@ -10,6 +10,7 @@ pub mod check;
 pub mod merge;
 pub mod plan;
 pub mod progress;
+pub mod report;
 pub mod run;
 pub mod simulate;
 pub mod validate;
