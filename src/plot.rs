@@ -64,13 +64,15 @@ pub struct Ticks {
 
 impl Ticks {
     /// The label of tick value `v`: as many decimals as the step needs, and for very large
-    /// or very small values a power-of-ten exponent (`1.5e6`) instead of a row of zeros.
+    /// or very small values an exponent instead of a row of zeros, the same on every tick of
+    /// the axis and a multiple of three (`50e6`, `100e6`: mega, as engineers read them).
     pub fn label(&self, v: f64) -> String {
         if v == 0.0 {
             return "0".to_string();
         }
         let magnitude = self.lo.abs().max(self.hi.abs());
-        let exponent = if !(1e-3..1e5).contains(&magnitude) { magnitude.log10().floor() as i32 } else { 0 };
+        let exponent =
+            if !(1e-3..1e5).contains(&magnitude) { 3 * (magnitude.log10() / 3.0).floor() as i32 } else { 0 };
         let scale = 10f64.powi(exponent);
         let decimals = (-(self.step / scale).log10().floor()).max(0.0) as usize;
         let mantissa = format!("{:.*}", decimals, v / scale);
@@ -559,6 +561,11 @@ pub(crate) mod tests {
         assert_eq!((t.lo, t.hi, t.step), (-2e6, 3e6, 1e6));
         assert_eq!(t.label(2e6), "2e6");
         assert_eq!(t.label(-1e6), "-1e6");
+        let t = nice_ticks(-9.1e7, 9.3e7, 7);
+        assert_eq!(t.step, 5e7);
+        assert_eq!(t.label(5e7), "50e6");
+        assert_eq!(t.label(-1e8), "-100e6");
+        assert_eq!(nice_ticks(0.0, 4.2e-4, 7).label(1e-4), "100e-6");
         let t = nice_ticks(0.0, 1.0, 7);
         assert_eq!(t.step, 0.2);
         let labels: Vec<String> = t.values.iter().map(|&v| t.label(v)).collect();
