@@ -173,10 +173,12 @@ fn station_charts(run: &RunOutputs, top: usize) -> Vec<Chart> {
             of.sort_by(|a, b| a.key.output.station().unwrap_or(0.0).total_cmp(&b.key.output.station().unwrap_or(0.0)));
             let at = |d: &DesignRow| d.key.output.station().unwrap_or(f64::NAN);
             let values = of.iter().map(|d| (at(d), d.percentiles[top].value)).collect();
-            let bounds = of.iter().map(|d| (at(d), d.percentiles[top].bound.unwrap_or(f64::NAN))).collect();
-            chart = chart
-                .line(&format!("{} {name}", extreme.name()), values)
-                .line(&format!("{} bound ({})", extreme.name(), percent(run.confidence)), bounds);
+            chart = chart.line(&format!("{} {name}", extreme.name()), values);
+            // A run too small for the bound has none to draw, nor to name in the legend.
+            if of.iter().any(|d| d.percentiles[top].bound.is_some()) {
+                let bounds = of.iter().map(|d| (at(d), d.percentiles[top].bound.unwrap_or(f64::NAN))).collect();
+                chart = chart.line(&format!("{} bound ({})", extreme.name(), percent(run.confidence)), bounds);
+            }
         }
         charts.push(chart);
     }
@@ -496,6 +498,8 @@ mod tests {
             // The station chart and three envelope charts.
             assert_eq!((page.charts, page.envelopes_drawn, page.envelope_outputs), (4, 3, 3));
             assert_eq!(html.matches("<svg ").count(), 4);
+            // The fixture has no bound at the highest percentile: none drawn or named.
+            assert!(html.contains(">max P99.865<") && !html.contains("bound (90 %)"));
             // Provenance in the head; the long value folded, not in the head.
             assert!(html.contains("<meta name=\"windload.seed\" content=\"42\"/>"));
             assert!(!html.contains("<meta name=\"windload.propagator\""));

@@ -18,6 +18,7 @@ mod fuzz;
 mod hostile;
 mod resultant;
 mod run;
+mod report;
 mod shards;
 mod simulate;
 mod tables;
