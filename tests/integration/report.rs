@@ -34,10 +34,13 @@ fn chromium() -> Option<PathBuf> {
 }
 
 /// Run Chromium headless on `page` with `mode` (`--dump-dom` or `--screenshot=FILE`), in a
-/// profile of its own, with nothing that would reach the network.
+/// profile of its own, with nothing that would reach the network, and killed after 120 s
+/// (`timeout`) rather than hang the tests.
 fn headless(browser: &Path, page: &Path, mode: &str) -> String {
     let profile = tempfile::tempdir().unwrap();
-    let out = Command::new(browser)
+    let out = Command::new("timeout")
+        .arg("120")
+        .arg(browser)
         .args([
             "--headless",
             "--no-sandbox",
