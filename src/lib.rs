@@ -27,3 +27,5 @@ pub mod reduce;
 pub mod schema;
 pub mod batch;
 pub mod check;
+pub mod plot;
+pub mod report;
