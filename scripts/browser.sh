@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
-# A headless browser for checking the HTML report (scripts/report.sh): installs Debian's
-# `chromium` package when no chromium is on the PATH (needs root, as in CI). Running it
-# again does nothing. Prints the browser's path.
+# A headless browser for the HTML report's render test (tests/integration/report.rs):
+# installs Debian's `chromium` package when no chromium is on the PATH (needs root, as in
+# CI). Running it again does nothing. Prints the browser's path.
 set -euo pipefail
 if ! command -v chromium >/dev/null 2>&1; then
     if [ "$(id -u)" -ne 0 ]; then
