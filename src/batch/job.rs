@@ -227,16 +227,21 @@ pub struct Written {
 /// Write a finished job's outputs into `out`: `peaks.parquet`, `design_loads.parquet`,
 /// `envelopes.parquet` and, with allowables, `exceedance.parquet`, with the provenance of
 /// `windload run` (a merge writes the same files as a run). They are independent: written
-/// side by side on `threads`.
+/// side by side on `threads`. `extra`: provenance entries after the run's (how a run
+/// until converged stopped).
 pub fn write_outputs(
     engine: &Engine,
     accuracy: &AccuracyCheck,
     result: &RunResult,
     out: &Path,
     threads: &rayon::ThreadPool,
+    extra: &[(String, String)],
 ) -> Result<Written> {
     let start = Instant::now();
-    let prov = outputs::provenance(engine, "run", accuracy);
+    let mut prov = outputs::provenance(engine, "run", accuracy);
+    for (key, value) in extra {
+        prov.push(key, value);
+    }
     let (peaks, (loads, (envelopes, exceedance))) = threads.install(|| {
         rayon::join(
             || outputs::write_peaks(&out.join(PEAKS_FILE), engine, result, &prov),

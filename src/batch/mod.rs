@@ -8,3 +8,4 @@ pub mod outputs;
 pub mod partial;
 pub mod shard;
 pub mod spec;
+pub mod until;

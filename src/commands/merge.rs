@@ -68,7 +68,7 @@ pub fn run(args: MergeArgs) -> Result<Status> {
     }
     remove_temporaries(&out, Writers::Any);
     // The shards' partials stay: a merge whose writing fails is run again as it was.
-    let status = super::run::report(&planned.engine, &planned.plan.accuracy, &ran.finish(), &out, args.json, &pool)?;
+    let status = super::run::report(&planned.engine, &planned.plan.accuracy, &ran.finish(), &out, args.json, &pool, None)?;
     lock.release(&out);
     Ok(status)
 }

@@ -18,6 +18,7 @@ use crate::reduce::{DesignLoad, Exceedance};
 use crate::schema::percentile_name;
 use crate::batch::run::{Engine, RunResult};
 use crate::batch::shard::{Planned, read_plan, shard_partial};
+use crate::batch::until::{Converged, LoadGap, Stopping, UntilPrecision, WaveHooks, run_until};
 use crate::config::{ConfigSource, Setup};
 use crate::error::{Error, Result};
 use crate::io::outdir::{CHECKPOINT, LOCK, Lock, Writers, holds_results, refuse_a_file, remove_temporaries};
@@ -55,6 +56,14 @@ pub struct RunArgs {
     /// (recorded in the outputs' provenance; a shard follows its plan).
     #[arg(long, conflicts_with = "plan")]
     allow_inaccurate: bool,
+    /// Run waves of growing ensembles (instead of --winds) until every design load's
+    /// confidence bound at the highest percentile is within this relative precision of its
+    /// estimate, e.g. 0.01; the outputs are those of a fixed run of the final N.
+    #[arg(long, conflicts_with_all = ["winds", "plan"])]
+    until_precision: Option<f64>,
+    /// Most winds of --until-precision (default: the config's run.winds).
+    #[arg(long, requires = "until_precision")]
+    max_winds: Option<u64>,
 }
 
 /// `windload run CONFIG`: the whole ensemble.
@@ -66,6 +75,8 @@ struct WholeRun {
     json: bool,
     checkpoint_s: f64,
     allow_inaccurate: bool,
+    /// `--until-precision` and `--max-winds`, checked against the config once it is read.
+    until: Option<(f64, Option<u64>)>,
 }
 
 /// `windload run --plan DIR --shard K`: one shard of a plan.
@@ -102,6 +113,7 @@ impl RunArgs {
                 json: self.json,
                 checkpoint_s: self.checkpoint_s,
                 allow_inaccurate: self.allow_inaccurate,
+                until: self.until_precision.map(|p| (p, self.max_winds)),
             }),
             (_, _, Some(plan), Some(shard)) => {
                 let (threads, memory) = (ensemble.threads, ensemble.memory);
@@ -123,8 +135,12 @@ pub fn run(args: RunArgs) -> Result<Status> {
 /// The whole ensemble into `out`, going on from the checkpoint there unless `--force`.
 fn run_whole(run: WholeRun) -> Result<Status> {
     refuse_a_file(&run.out)?;
-    let setup = Setup::load(ConfigSource::File(run.config))?.with_memory_limit(run.ensemble.memory);
+    let setup = Setup::load(ConfigSource::File(run.config.clone()))?.with_memory_limit(run.ensemble.memory);
     let pool = run.ensemble.threads.pool()?;
+    if let Some((precision, max_winds)) = run.until {
+        let until = UntilPrecision::resolve(precision, max_winds, &setup.run)?;
+        return run_converging(&run, &setup, until, &pool);
+    }
     let checkpoint = run.out.join(CHECKPOINT);
     let resuming = checkpoint.exists() && !run.force;
     // A lock file left in `out` is a run or merge that did not finish: written again.
@@ -162,7 +178,7 @@ fn run_whole(run: WholeRun) -> Result<Status> {
     // The checkpoint goes once the outputs are written; if writing failed (a full disk) it
     // stays, and the lock file with it, so that the same command, once there is room, goes
     // on from the last checkpoint.
-    let status = report(&engine, &accuracy, &result, &run.out, run.json, &pool)?;
+    let status = report(&engine, &accuracy, &result, &run.out, run.json, &pool, None)?;
     if saved.path().exists() {
         std::fs::remove_file(saved.path()).map_err(|e| Error::writing(saved.path(), e))?;
     }
@@ -170,6 +186,80 @@ fn run_whole(run: WholeRun) -> Result<Status> {
     // them and stops, see above).
     lock.release(&run.out);
     Ok(status)
+}
+
+/// Waves of growing ensembles into `out` until `until` is met (see
+/// [`crate::batch::until`]); no checkpoint: a wave is a fixed run, and a crashed one is
+/// run again from its first wave.
+fn run_converging(run: &WholeRun, setup: &Setup, until: UntilPrecision, pool: &rayon::ThreadPool) -> Result<Status> {
+    let out = &run.out;
+    // A checkpoint in `out` is an unfinished fixed run's, which its own command goes on from.
+    let replaces = |unfinished: bool| -> Result<bool> { Ok(out.join(CHECKPOINT).exists() || !unfinished && holds_results(out)?) };
+    if out.exists() && !run.force && replaces(out.join(LOCK).exists())? {
+        return Err(Error::Input(format!(
+            "output directory {} exists: choose another --out or pass --force to replace its files",
+            out.display()
+        )));
+    }
+    let lock = Lock::take(out)?;
+    if !run.force && replaces(lock.unfinished)? {
+        return Err(Error::Input(format!(
+            "output directory {}: another run wrote there meanwhile; choose another --out or pass --force",
+            out.display()
+        )));
+    }
+    let mut hooks = Waves { pool, allow_inaccurate: run.allow_inaccurate, refused: None, wave: 0 };
+    let Some(converged) = run_until(setup, until, run.ensemble.seed, pool, out, &mut hooks)? else {
+        return Ok(hooks.refused.expect("a refused check says why"));
+    };
+    let Converged { engine, accuracy, result, stopping } = converged;
+    for (extension, winds) in engine.extensions() {
+        eprintln!("warning: {extension} ({winds} winds of the ensemble)");
+    }
+    remove_temporaries(out, Writers::Any);
+    let status = report(&engine, &accuracy, &result, out, run.json, pool, Some(&stopping))?;
+    // A fixed run's checkpoint replaced with `--force` would be gone on from by its command.
+    let checkpoint = out.join(CHECKPOINT);
+    if checkpoint.exists() {
+        std::fs::remove_file(&checkpoint).map_err(|e| Error::writing(&checkpoint, e))?;
+    }
+    lock.release(out);
+    Ok(status)
+}
+
+/// What `windload run --until-precision` does around each wave: the accuracy check's
+/// verdict, the wave's progress and a line when it is done, on stderr.
+struct Waves<'p> {
+    pool: &'p rayon::ThreadPool,
+    allow_inaccurate: bool,
+    /// The accuracy check's refusal, when it refused.
+    refused: Option<Status>,
+    wave: usize,
+}
+
+impl WaveHooks for Waves<'_> {
+    type Progress = Progress<'static>;
+
+    fn accuracy(&mut self, engine: &Engine) -> Result<Option<AccuracyCheck>> {
+        match accepted(engine.setup, engine.check_accuracy(self.pool, self.allow_inaccurate)?) {
+            Ok(accuracy) => Ok(Some(accuracy)),
+            Err(refused) => {
+                self.refused = Some(refused);
+                Ok(None)
+            }
+        }
+    }
+
+    fn progress(&mut self, engine: &Engine) -> Progress<'static> {
+        self.wave += 1;
+        eprintln!("wave {}: {} winds", self.wave, engine.blocks.winds);
+        Progress::new(engine.blocks.winds, Path::new(""))
+    }
+
+    fn wave_done(&mut self, engine: &Engine, gaps: &[LoadGap]) {
+        let met = gaps.iter().filter(|g| g.met).count();
+        eprintln!("wave {}: {} winds, {met} of {} design loads within the precision", self.wave, engine.blocks.winds, gaps.len());
+    }
 }
 
 /// One shard of a plan, into its partial.
@@ -195,6 +285,7 @@ fn run_shard(run: ShardRun) -> Result<Status> {
 
 /// Write a finished run's outputs into `out` and print its summary; failed when more
 /// winds failed than `run.max_failure_fraction` allows. `windload merge` reports alike.
+/// `until`: how a run until converged stopped, added to the summary and provenance.
 pub fn report(
     engine: &Engine,
     accuracy: &AccuracyCheck,
@@ -202,8 +293,10 @@ pub fn report(
     out: &Path,
     json: bool,
     pool: &rayon::ThreadPool,
+    until: Option<&Stopping>,
 ) -> Result<Status> {
-    let Written { loads, exceedance, write_s } = job::write_outputs(engine, accuracy, result, out, pool)?;
+    let extra = until.map_or_else(Vec::new, Stopping::provenance);
+    let Written { loads, exceedance, write_s } = job::write_outputs(engine, accuracy, result, out, pool, &extra)?;
     let threads = pool.current_num_threads();
 
     let failures: Vec<&(u64, String)> = result.outcomes.iter().flat_map(|b| &b.failures).collect();
@@ -232,6 +325,9 @@ pub fn report(
             "failures": failures.iter().take(20).map(|(i, r)| serde_json::json!({"wind_index": i, "reason": r})).collect::<Vec<_>>(),
             "design_loads": loads,
         });
+        if let Some(until) = until {
+            doc["until_precision"] = serde_json::to_value(until).expect("the stopping serialises");
+        }
         if !exceedance.is_empty() {
             doc["exceedance"] = serde_json::json!({ "confidence": engine.settings.confidence, "rows": exceedance });
         }
@@ -239,6 +335,9 @@ pub fn report(
     } else {
         print_summary(engine, &loads, (failures.len(), extended), wall_s, result, write_s);
         print_exceedance(engine, &exceedance);
+        if let Some(until) = until {
+            outln!("{}", until.summary());
+        }
         let report = &engine.propagator.report;
         outln!(
             "setup: config and tables read in {:.2} s; propagator ({}{}) built in {:.2} s",

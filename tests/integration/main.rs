@@ -21,4 +21,5 @@ mod run;
 mod shards;
 mod simulate;
 mod tables;
+mod until;
 mod winds;
