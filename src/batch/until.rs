@@ -111,6 +111,48 @@ pub fn load_name(quantity: &str, station_m: Option<f64>, extreme: Extreme) -> St
     }
 }
 
+/// A finished wave read back from its outputs in `dir` (the merge of a planned wave): its
+/// ensemble size, master seed, and its design loads' gaps at the highest percentile of
+/// `setup`. Refused when the outputs are of another config or lack that percentile.
+pub fn read_wave(dir: &Path, setup: &Setup, precision: f64) -> Result<(u64, u64, Vec<LoadGap>)> {
+    use crate::check::parquet::Table;
+    use crate::schema::{DESIGN_LOADS_FILE, bound_name, column, percentile_name};
+    let path = dir.join(DESIGN_LOADS_FILE);
+    if !path.exists() {
+        return Err(Error::Input(format!(
+            "--after {}: no {DESIGN_LOADS_FILE}; give the output directory of the last wave's merge",
+            dir.display()
+        )));
+    }
+    let table = Table::read(&path)?;
+    if table.meta("config_sha256")? != setup.sha256 {
+        return Err(Error::Input(format!(
+            "--after {}: its outputs are of another config than {} (config_sha256 differs); plan the waves of one config",
+            dir.display(),
+            setup.source.display()
+        )));
+    }
+    let number = |key: &str| -> Result<u64> {
+        let text = table.meta(key)?;
+        text.parse().map_err(|_| Error::in_file(&path, None, format!("`windload.{key}` = {text:?} is not a number")))
+    };
+    let (winds, seed) = (number("winds")?, number("seed")?);
+    let top = setup.run.percentiles[setup.run.percentiles.len() - 1];
+    let (value, bound) = (table.f64(&percentile_name(top))?, table.f64(&bound_name(top))?);
+    let quantity = table.required(column::QUANTITY, table.str(column::QUANTITY)?)?;
+    let extreme = table.required(column::EXTREME, table.str(column::EXTREME)?)?;
+    let station = table.f64(column::STATION_M)?;
+    let gaps = (0..quantity.len())
+        .map(|i| {
+            let extreme = Extreme::parse(extreme[i])
+                .ok_or_else(|| Error::in_file(&path, None, format!("row {i}: extreme {:?} is neither max nor min", extreme[i])))?;
+            let estimate = value[i].unwrap_or(f64::NAN);
+            Ok(gap(load_name(quantity[i], station[i], extreme), estimate, bound[i], precision))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    Ok((winds, seed, gaps))
+}
+
 /// One wave, as reported.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct Wave {

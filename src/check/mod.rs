@@ -182,7 +182,7 @@ mod convergence;
 mod intervals;
 mod load;
 mod pairing;
-mod parquet;
+pub(crate) mod parquet;
 mod report;
 mod verdict;
 

@@ -10,15 +10,15 @@ use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use crate::error::{Error, Result};
 
 /// A Parquet file read whole: schema metadata, column names and record batches.
-pub(super) struct Table {
-    pub(super) path: PathBuf,
+pub(crate) struct Table {
+    pub(crate) path: PathBuf,
     metadata: arrow_schema::Metadata,
     pub(super) columns: Vec<String>,
     batches: Vec<RecordBatch>,
 }
 
 impl Table {
-    pub(super) fn read(path: &Path) -> Result<Table> {
+    pub(crate) fn read(path: &Path) -> Result<Table> {
         let file = File::open(path).map_err(|e| Error::Input(format!("cannot read {}: {e}", path.display())))?;
         let unreadable = |e: parquet::errors::ParquetError| Error::in_file(path, None, format!("not a readable Parquet file: {e}"));
         let builder = ParquetRecordBatchReaderBuilder::try_new(file).map_err(unreadable)?;
@@ -37,7 +37,7 @@ impl Table {
     }
 
     /// Provenance value `windload.KEY`.
-    pub(super) fn meta(&self, key: &str) -> Result<&str> {
+    pub(crate) fn meta(&self, key: &str) -> Result<&str> {
         self.metadata
             .get(&format!("windload.{key}"))
             .map(String::as_str)
@@ -59,7 +59,7 @@ impl Table {
             .collect()
     }
 
-    pub(super) fn f64(&self, name: &str) -> Result<Vec<Option<f64>>> {
+    pub(crate) fn f64(&self, name: &str) -> Result<Vec<Option<f64>>> {
         Ok(self.arrays::<Float64Array>(name, "float64")?.into_iter().flat_map(|a| a.iter()).collect())
     }
 
@@ -67,12 +67,12 @@ impl Table {
         Ok(self.arrays::<UInt64Array>(name, "uint64")?.into_iter().flat_map(|a| a.iter()).collect())
     }
 
-    pub(super) fn str(&self, name: &str) -> Result<Vec<Option<&str>>> {
+    pub(crate) fn str(&self, name: &str) -> Result<Vec<Option<&str>>> {
         Ok(self.arrays::<StringArray>(name, "utf8")?.into_iter().flat_map(|a| a.iter()).collect())
     }
 
     /// A column that must have no nulls, for the keys of a row.
-    pub(super) fn required<T>(&self, name: &str, values: Vec<Option<T>>) -> Result<Vec<T>> {
+    pub(crate) fn required<T>(&self, name: &str, values: Vec<Option<T>>) -> Result<Vec<T>> {
         values
             .into_iter()
             .enumerate()

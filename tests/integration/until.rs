@@ -86,6 +86,31 @@ fn stops_where_every_bound_is_within_the_precision_and_equals_the_fixed_run() {
         }
         assert_eq!(&meta, sb.metadata(), "{f}: the rest of the provenance");
     }
+
+    // Planned waves, each merged before the next is planned, stop at the same N with the
+    // same design loads.
+    let mut after: Option<std::path::PathBuf> = None;
+    let mut planned = Vec::new();
+    let merged = loop {
+        let wave = dir.path().join(format!("wave{}", planned.len()));
+        let mut args = vec!["plan", s(&config), "--until-precision", "0.15", "--shards", "1", "--out", s(&wave)];
+        if let Some(a) = &after {
+            args.extend(["--after", s(a)]);
+        }
+        let text = run_ok(&args);
+        if text.contains("nothing planned") {
+            assert!(text.contains(&format!("converged at {n} winds")), "{text}");
+            break after.expect("the first wave is always planned");
+        }
+        planned.push(text.split_whitespace().nth(1).unwrap().parse::<u64>().unwrap());
+        run_ok(&["run", "--plan", s(&wave), "--shard", "0"]);
+        let out = dir.path().join(format!("merged{}", planned.len()));
+        run_ok(&["merge", s(&wave), "--out", s(&out)]);
+        after = Some(out);
+    };
+    assert_eq!(planned, waves);
+    let ((_, a), (_, b)) = (read_parquet(&merged.join("design_loads.parquet")), read_parquet(&until.join("design_loads.parquet")));
+    assert!(a.columns() == b.columns(), "the last merged wave's design loads differ from the run's");
 }
 
 #[test]
@@ -141,4 +166,12 @@ fn bad_precision_cap_and_combinations_are_refused() {
     assert!(!out.exists());
     let plan = dir.path().join("plan");
     expect_refused(&["run", "--plan", s(&plan), "--shard", "0", "--until-precision", "0.01"], &[], &["--until-precision"]);
+    // Planning after a wave needs that wave's merged outputs, of the same config.
+    let args = ["plan", s(&config), "--until-precision", "0.1", "--shards", "1", "--out", s(&plan), "--after"];
+    let missing = dir.path().join("missing");
+    expect_refused(&[&args[..], &[s(&missing)]].concat(), &[&plan], &["--after", "no design_loads.parquet"]);
+    let other = dir.path().join("other");
+    let default = crate::common::default_config();
+    run_ok(&["run", s(&default), "--winds", "300", "--out", s(&other)]);
+    expect_refused(&[&args[..], &[s(&other)]].concat(), &[&plan], &["another config", "config_sha256"]);
 }
