@@ -298,7 +298,10 @@ pub fn run_until<'a, H: WaveHooks>(
     let mut waves = Vec::new();
     let mut first = true;
     loop {
-        let engine = Engine::new(setup, Some(winds), seed)?;
+        let engine = Engine::new(setup, Some(winds), seed).map_err(|e| match e {
+            Error::Input(m) => Error::Input(format!("--until-precision: a wave of {winds} winds: {m}")),
+            e => e,
+        })?;
         job::disk_estimate(&engine, &[], None, true)
             .check(out, &format!("{}: a run of {winds} winds", setup.source.display()))?;
         if first && hooks.accuracy(&engine)?.is_none() {

@@ -22,7 +22,7 @@ use crate::error::{Error, Result};
 pub struct PlanArgs {
     /// The config (TOML).
     config: PathBuf,
-    /// Number of shards.
+    /// Number of shards (of a wave: at most one per block).
     #[arg(long)]
     shards: u64,
     /// Plan directory.
@@ -100,7 +100,10 @@ impl Planning {
             Ok(accuracy) => accuracy,
             Err(refused) => return Ok(refused),
         };
-        let plan = make_plan(&engine, pool, &self.config, self.shards, out, accuracy)?;
+        // A wave has as many shards as asked, or one per block if it has fewer blocks: the
+        // first waves are small.
+        let shards = if self.until.is_some() { self.shards.min(engine.blocks.count()) } else { self.shards };
+        let plan = make_plan(&engine, pool, &self.config, shards, out, accuracy)?;
         outln!(
             "planned {} winds (seed {}) in {} blocks of {} as {} shards in {}; submit with {}",
             plan.spec.winds,

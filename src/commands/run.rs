@@ -59,7 +59,7 @@ pub struct RunArgs {
     /// Run waves of growing ensembles (instead of --winds) until every design load's
     /// confidence bound at the highest percentile is within this relative precision of its
     /// estimate, e.g. 0.01; the outputs are those of a fixed run of the final N.
-    #[arg(long, conflicts_with_all = ["winds", "plan"])]
+    #[arg(long, conflicts_with_all = ["winds", "plan", "checkpoint_s"])]
     until_precision: Option<f64>,
     /// Most winds of --until-precision (default: the config's run.winds).
     #[arg(long, requires = "until_precision")]

@@ -102,7 +102,8 @@ fn stops_where_every_bound_is_within_the_precision_and_equals_the_fixed_run() {
             assert!(text.contains(&format!("converged at {n} winds")), "{text}");
             break after.expect("the first wave is always planned");
         }
-        planned.push(text.split_whitespace().nth(1).unwrap().parse::<u64>().unwrap());
+        let line = text.lines().find(|l| l.starts_with("planned ")).unwrap_or_else(|| panic!("no wave planned: {text}"));
+        planned.push(line.split_whitespace().nth(1).unwrap().parse::<u64>().unwrap());
         run_ok(&["run", "--plan", s(&wave), "--shard", "0"]);
         let out = dir.path().join(format!("merged{}", planned.len()));
         run_ok(&["merge", s(&wave), "--out", s(&out)]);
@@ -159,6 +160,8 @@ fn bad_precision_cap_and_combinations_are_refused() {
     }
     refused(&["--until-precision", "0.01", "--max-winds", "0"], &["--max-winds 0"]);
     refused(&["--until-precision", "0.01", "--winds", "1000"], &["--until-precision", "--winds"]);
+    // The waves save no checkpoint.
+    refused(&["--until-precision", "0.01", "--checkpoint-s", "1"], &["--until-precision", "--checkpoint-s"]);
     // A usage error of its own: exit 2, naming the argument it needs.
     let alone = windload(&args(&["--max-winds", "1000"]).iter().map(String::as_str).collect::<Vec<_>>());
     assert_eq!(alone.status.code(), Some(2));
