@@ -7,7 +7,7 @@
 //! contiguous ranges of indices whose ends move with N, and the envelope pilot is spread
 //! over all N, so a wind index means another wind at another N. A wave that is a fixed run
 //! makes the last wave's outputs those of `windload run --winds N` by construction, to the
-//! bit. The price is the earlier waves: with N doubling, the winds run add up to less than
+//! bit but for the provenance entries that say how N was reached ([`Stopping::provenance`]). The price is the earlier waves: with N doubling, the winds run add up to less than
 //! twice the final N.
 //!
 //! Growth: the first wave has the fewest winds whose sample maximum bounds the highest
