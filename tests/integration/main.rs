@@ -22,4 +22,5 @@ mod report;
 mod shards;
 mod simulate;
 mod tables;
+mod until;
 mod winds;
