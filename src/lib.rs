@@ -29,3 +29,4 @@ pub mod batch;
 pub mod check;
 pub mod plot;
 pub mod report;
+pub mod availability;

@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
-use windload::commands::{self, check, merge, plan, report, run, simulate, validate, winds};
+use windload::commands::{self, availability, check, merge, plan, report, run, simulate, validate, winds};
 
 #[derive(Parser)]
 #[command(name = "windload", version, about = "Monte Carlo launch-vehicle wind loads")]
@@ -36,6 +36,9 @@ enum Command {
     /// A run's design loads, exceedance, envelopes and provenance as one self-contained
     /// HTML page.
     Report(report::ReportArgs),
+    /// Launch availability: every measured profile selected from a wind_db through the
+    /// vehicle; per month (or site) the fraction within the allowables and its interval.
+    Availability(availability::AvailabilityArgs),
 }
 
 fn main() -> ExitCode {
@@ -48,5 +51,6 @@ fn main() -> ExitCode {
         Command::Check(args) => check::run(args),
         Command::Winds(args) => winds::run(args),
         Command::Report(args) => report::run(args),
+        Command::Availability(args) => availability::run(args),
     })
 }

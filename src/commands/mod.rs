@@ -6,6 +6,7 @@
 //! change beyond the noise, a tolerance, a failure fraction) is a verdict, an ordinary
 //! value with exit code 1; an [`crate::Error`] is a failure to get a result at all.
 
+pub mod availability;
 pub mod check;
 pub mod merge;
 pub mod plan;

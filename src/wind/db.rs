@@ -29,8 +29,8 @@
 //! [`WindDb::add_all`] writes profiles as `altitude_m,u_mps,v_mps` and appends their index
 //! rows in one write, which is how imported soundings enter a database: an archive of tens
 //! of thousands of soundings goes in at the cost of writing its files, not of rereading the
-//! index once per profile. [`WindDb::select`] picks profiles by site, month and date range
-//! ([`DbFilter`]), as a `measured` source does.
+//! index once per profile. [`WindDb::select`] picks profiles by site, month, hour and date range
+//! ([`DbFilter`]), as a `measured` source and `windload availability` do.
 
 use std::collections::HashMap;
 use std::io::Write as _;
@@ -105,6 +105,9 @@ pub struct DbFilter {
     pub from: Option<Date>,
     /// Last day, inclusive.
     pub to: Option<Date>,
+    /// Nominal hours, UTC, 0-23 (of the `hour` column): the 00Z and 12Z soundings of a
+    /// station sample different winds, and a launch window is a time of day.
+    pub hours: Option<Vec<u8>>,
 }
 
 impl DbFilter {
@@ -115,6 +118,29 @@ impl DbFilter {
             && self.months.as_ref().is_none_or(|ms| entry.month_of().is_some_and(|m| ms.contains(&m)))
             && self.from.is_none_or(|f| date.is_some_and(|d| d >= f))
             && self.to.is_none_or(|t| date.is_some_and(|d| d <= t))
+            && self.hours.as_ref().is_none_or(|hs| entry.hour.is_some_and(|h| hs.contains(&h)))
+    }
+
+    /// The selection in words, for messages and provenance (`""` when it keeps every
+    /// profile).
+    pub fn describe(&self) -> String {
+        let mut parts = Vec::new();
+        if let Some(s) = &self.site {
+            parts.push(format!("site = {s:?}"));
+        }
+        if let Some(m) = &self.months {
+            parts.push(format!("months = {m:?}"));
+        }
+        if let Some(h) = &self.hours {
+            parts.push(format!("hours = {h:?}"));
+        }
+        if let Some(f) = &self.from {
+            parts.push(format!("a date from {f}"));
+        }
+        if let Some(t) = &self.to {
+            parts.push(format!("a date up to {t}"));
+        }
+        parts.join(", ")
     }
 }
 
@@ -407,6 +433,14 @@ mod tests {
         let ksc = DbFilter { site: Some("KSC".into()), from: Date::new(1996, 1, 1), ..months(&[12, 1, 2]) };
         assert_eq!(db.select(&ksc), ["jan"]);
         assert_eq!(db.select(&DbFilter { to: Date::new(1996, 1, 10), ..DbFilter::default() }), ["dec", "jan"]);
+        // By hour: a profile without one is left out.
+        let noon = DbFilter { hours: Some(vec![12]), ..DbFilter::default() };
+        assert_eq!(db.select(&noon), ["jan"]);
+        assert_eq!(db.select(&DbFilter { hours: Some(vec![0, 12]), ..DbFilter::default() }), ["dec", "jan", "jul"]);
+        assert_eq!(
+            DbFilter { site: Some("KSC".into()), from: Date::new(1996, 1, 1), ..noon }.describe(),
+            "site = \"KSC\", hours = [12], a date from 1996-01-01"
+        );
         assert_eq!(db.select(&DbFilter::default()).len(), 5);
         write(d.path(), INDEX_FILE, &index.replace(",0,7", ",0,13"));
         let e = WindDb::open(d.path()).unwrap_err().to_string();

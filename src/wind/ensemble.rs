@@ -24,8 +24,9 @@
 //! [[winds.sources]]
 //! kind = "measured"         # profiles of a wind_db, optionally scaled and perturbed
 //! wind_db = "wind_db"
-//! site = "USM00072210"      # optional selection: the index's site, months and a date
-//! months = [12, 1, 2]       #   range (inclusive); the winter ensemble at one site
+//! site = "USM00072210"      # optional selection: the index's site, months, hours and a
+//! months = [12, 1, 2]       #   date range (inclusive); the winter ensemble at one site
+//! hours = [12]              #   (nominal hours, UTC)
 //! from = "1995-01-01"
 //! to = "2024-12-31"
 //! turbulence = { form = "von_karman", sigma_mps = 0.5 }   # form: "dryden" (default)
@@ -171,6 +172,9 @@ pub struct MeasuredConfig {
     /// Only the profiles of these months, 1-12 (`[12, 1, 2]`: the winter ensemble).
     #[serde(default)]
     pub months: Option<Vec<u8>>,
+    /// Only the profiles of these nominal hours, UTC, 0-23 (`[12]`: the 12Z soundings).
+    #[serde(default)]
+    pub hours: Option<Vec<u8>>,
     /// Only the profiles from this day on, `YYYY-MM-DD`, inclusive.
     #[serde(default)]
     pub from: Option<String>,
@@ -186,7 +190,7 @@ pub struct MeasuredConfig {
 }
 
 impl MeasuredConfig {
-    /// The selection by site, months and dates, checked (`key` names the source).
+    /// The selection by site, months, hours and dates, checked (`key` names the source).
     fn filter(&self, key: &str) -> Result<DbFilter> {
         if let Some(months) = &self.months
             && (months.is_empty() || months.iter().any(|m| !(1..=12).contains(m)))
@@ -204,25 +208,14 @@ impl MeasuredConfig {
         {
             return Err(Error::Input(format!("{key}: from = {f} is after to = {t}; give from ≤ to")));
         }
-        Ok(DbFilter { site: self.site.clone(), months: self.months.clone(), from, to })
-    }
-
-    /// The selection in words, for a message.
-    fn selection_text(&self) -> String {
-        let mut parts = Vec::new();
-        if let Some(s) = &self.site {
-            parts.push(format!("site = {s:?}"));
+        if let Some(hours) = &self.hours
+            && (hours.is_empty() || hours.iter().any(|h| *h > 23))
+        {
+            return Err(Error::Input(format!(
+                "{key}.hours = {hours:?}: list nominal hours from 0 to 23 (UTC), e.g. [0, 12]"
+            )));
         }
-        if let Some(m) = &self.months {
-            parts.push(format!("months = {m:?}"));
-        }
-        if let Some(f) = &self.from {
-            parts.push(format!("a date from {f}"));
-        }
-        if let Some(t) = &self.to {
-            parts.push(format!("a date up to {t}"));
-        }
-        parts.join(", ")
+        Ok(DbFilter { site: self.site.clone(), months: self.months.clone(), from, to, hours: self.hours.clone() })
     }
 }
 
@@ -241,6 +234,20 @@ struct WindsDocument {
 }
 
 impl WindsConfig {
+    /// `[winds]` with `sources` and every other key at its default, for a command that
+    /// builds its own ensemble from a config without a `[winds]` section.
+    pub fn with_defaults(seed: u64, sources: Vec<SourceConfig>) -> WindsConfig {
+        WindsConfig {
+            seed,
+            grid_bottom_m: 0.0,
+            grid_top_m: default_top(),
+            grid_step_m: default_step(),
+            coverage: Coverage::default(),
+            max_speed_mps: default_max_speed(),
+            sources,
+        }
+    }
+
     /// Parse a TOML document whose only table is `[winds]` (`path` is for messages).
     pub fn from_toml(path: &Path, text: &str) -> Result<WindsConfig> {
         toml::from_str::<WindsDocument>(text)
@@ -404,7 +411,7 @@ impl Ensemble {
                             return Err(Error::Input(format!(
                                 "{key}: no profile of wind_db {} has {}; widen the selection or import more soundings",
                                 db.dir().display(),
-                                c.selection_text()
+                                filter.describe()
                             )));
                         }
                         ids

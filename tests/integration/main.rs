@@ -8,6 +8,7 @@
 mod common;
 
 mod allowables;
+mod availability;
 mod analytic;
 mod archives;
 mod bad_input;
