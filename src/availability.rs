@@ -425,9 +425,9 @@ pub fn chart(availability: &Availability, by: GroupBy) -> Chart {
         .map(|(r, &x)| Interval { x, y: r.fraction_within, lo: r.fraction_within_lower, hi: r.fraction_within_upper })
         .collect();
     let mut chart = Chart::new("Launch availability: profiles within the allowables", by.name(), "fraction within")
-        .size(800.0, 400.0)
+        .size(880.0, 400.0)
         .categories(&categories)
-        .intervals(&format!("{conf} % interval"), points)
+        .intervals(&format!("fraction, {conf} % interval"), points)
         .y_include(0.0, 1.0);
     for (r, &x) in rows.iter().zip(&x) {
         chart = chart.note(x, &format!("n = {}", r.profiles_n));
@@ -507,7 +507,7 @@ mod tests {
         }
         assert_eq!(svg.matches("<g stroke=").count(), 2);
         assert!(svg.contains(">n = 2<") && svg.contains(">n = 1<") && svg.contains(">n = 0<"));
-        assert!(svg.contains(">90 % interval<"));
+        assert!(svg.contains(">fraction, 90 % interval<"));
         assert!(svg.contains("windload.config_sha256: abc") && svg.contains("# &lt;&amp;&gt;"));
         let sites = Availability { groups: groups(&availability.profiles, GroupBy::Site, 0.9), ..availability };
         let by_site = chart(&sites, GroupBy::Site).to_svg();

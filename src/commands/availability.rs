@@ -112,8 +112,15 @@ pub fn run(args: AvailabilityArgs) -> Result<Status> {
     let (setup, entries) = availability::prepare(setup, &run.selection)?;
     let pool = run.threads.pool()?;
     let engine = availability::engine(&setup)?;
-    for (extension, winds) in engine.extensions() {
-        eprintln!("warning: {extension} ({winds} profiles)");
+    // One line, not one per profile: soundings of an archive stop at about the same height,
+    // so a coverage policy extends most of them alike.
+    let extensions = engine.extensions();
+    if let Some((first, _)) = extensions.first() {
+        let more = match extensions.len() - 1 {
+            0 => String::new(),
+            n => format!("; and {n} more of the {} profiles", engine.blocks.winds),
+        };
+        eprintln!("warning: {first}{more}");
     }
     let accuracy = match accepted(&setup, engine.check_accuracy(&pool, run.allow_inaccurate)?) {
         Ok(accuracy) => accuracy,
