@@ -127,6 +127,10 @@ fn a_measured_source_selects_exactly_the_months_asked_for() {
     assert_eq!(at_site.len(), 2, "{at_site:?}");
     assert!(at_site[0].contains("USM00072210_1996-01-10_12z") && at_site[1].contains("USM00072210_1996-02-01_06z"));
     assert_eq!(members("months = [7]\nto = \"1996-07-04\"").len(), 1);
+    let noon = members("months = [12, 1, 2]\nhours = [12]");
+    assert!(noon.len() == 1 && noon[0].contains("USM00072210_1996-01-10_12z"), "{noon:?}");
+    let e = ensemble("hours = [24]").unwrap_err().to_string();
+    assert!(e.contains("winds.sources[0].hours = [24]: list nominal hours from 0 to 23"), "{e}");
     let e = ensemble("months = [6]").unwrap_err().to_string();
     assert!(e.contains("winds.sources[0]: no profile of wind_db") && e.contains("months = [6]"), "{e}");
     let e = ensemble("months = [0, 13]").unwrap_err().to_string();
