@@ -7,7 +7,8 @@
 use std::path::{Path, PathBuf};
 
 use crate::common::{
-    edited_default_config, expect_refused, f64_column, jet_gust_csv, read_parquet, str_column, u64_column, windload,
+    edited_default_config, expect_refused, f64_column, jet_gust_csv, read_parquet, str_column, two_plane_config, u64_column,
+    windload,
 };
 use windload::config::{ConfigSource, Setup};
 use windload::propagate::Peak;
@@ -232,25 +233,11 @@ fn allowables_by_time_and_by_mach_are_linear_between_rows() {
     }
 }
 
-/// The two-plane vehicle's config with `allowables` as its `[vehicle.allowables]` body,
-/// its tables pointing back at the repository's.
-fn two_plane(dir: &Path, allowables: &str) -> PathBuf {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let text = std::fs::read_to_string(root.join("configs/flex_two_plane.toml"))
-        .unwrap()
-        .replace("\"flex_two_plane/", &format!("\"{}/", root.join("configs/flex_two_plane").display()))
-        .replace("\"../wind_db\"", &format!("\"{}\"", root.join("wind_db").display()))
-        .replacen("\n[analysis]", &format!("\n[vehicle.allowables]\n{allowables}\n\n[analysis]"), 1);
-    let path = dir.join("two_plane.toml");
-    std::fs::write(&path, text).unwrap();
-    path
-}
-
 #[test]
 fn a_two_plane_vehicle_is_held_to_its_resultant_moment() {
     let dir = tempfile::tempdir().unwrap();
     let rows = "moment_rows = [{ station_m = 7.0, M_allow_Nm = 1e7 }, { station_m = 105.0, M_allow_Nm = 2e7 }]";
-    let setup = load(&two_plane(dir.path(), rows));
+    let setup = load(&two_plane_config(dir.path(), rows));
     let a = setup.allowables.as_ref().unwrap();
     for (o, allowable) in setup.model.outputs.iter().zip(&a.per_output) {
         assert_eq!(allowable.is_some(), o.quantity == "bending_moment", "{} {:?}", o.quantity, o.station_m);
@@ -311,6 +298,6 @@ fn bad_allowables_are_refused() {
         refused(&path, &fragments);
     }
     // A two-plane model's moment allowable is for the resultant, not one plane's component.
-    let path = two_plane(dir.path(), &format!("moment_quantity = \"bending_moment_pitch\"\nmoment_rows = [{both_ends}]"));
+    let path = two_plane_config(dir.path(), &format!("moment_quantity = \"bending_moment_pitch\"\nmoment_rows = [{both_ends}]"));
     refused(&path, &["component of the resultant `bending_moment`", "moment_quantity = \"bending_moment\""]);
 }

@@ -1,12 +1,14 @@
 //! `windload availability` on a small wind_db whose outcome is known by construction:
 //! calm jets that stay inside a q_alpha limit and strong jets that break it, in known
 //! months and at known sites; counts, fractions and Clopper–Pearson intervals against
-//! hand-computed values, the per-profile table, the plot's structure, and bad input refused.
+//! hand-computed values, the per-profile table, the plot's structure, profiles that cannot
+//! be run, a two-plane vehicle held to its resultant moment, and bad input refused.
 
 use std::path::{Path, PathBuf};
 
 use crate::common::{
-    edited_default_config, expect_refused, f64_column, jet_gust_csv, read_parquet, s, str_column, u64_column, windload,
+    edited_default_config, expect_refused, f64_column, jet_gust_csv, read_parquet, s, str_column, two_plane_config,
+    u64_column, windload,
 };
 
 /// The q_alpha limit, Pa·rad: twice the calm jets' largest peak (about 1,970 Pa·rad at
@@ -306,4 +308,52 @@ fn bad_input_is_refused_before_anything_is_written() {
     // Grouped by site, the undated profile is judged with the rest.
     let summary = ok(&args(&["--by", "site"]).iter().map(String::as_str).collect::<Vec<_>>());
     assert!(summary.lines().any(|l| l.starts_with("KSC") && l.contains(" 4 ")), "{summary}");
+}
+
+/// A jet plus gust blowing from `from_deg` (clockwise from north), as a
+/// `altitude_m,speed_mps,direction_deg` profile.
+fn jet_from(jet_mps: f64, from_deg: f64) -> String {
+    let mut text = String::from("altitude_m,speed_mps,direction_deg\n");
+    for line in jet_gust_csv(jet_mps).lines().skip(2) {
+        text += &format!("{line},{from_deg}\n");
+    }
+    text
+}
+
+#[test]
+fn a_two_plane_vehicle_is_judged_on_its_resultant_moment() {
+    let dir = tempfile::tempdir().unwrap();
+    // Calm jets (10 m/s) in January, strong ones (80 m/s) in July, each once along the flight
+    // azimuth (72°, a headwind: the pitch plane) and once across it (162°: the yaw plane).
+    // The planes are alike and uncoupled, so head and cross give the same resultant peak,
+    // about 1.3e7 N·m calm and 6.9e7 N·m strong; the allowable lies between.
+    let rows: [(&str, f64, f64, &str); 4] = [
+        ("calm_head", 10.0, 72.0, "1"),
+        ("calm_cross", 10.0, 162.0, "1"),
+        ("strong_head", 80.0, 72.0, "7"),
+        ("strong_cross", 80.0, 162.0, "7"),
+    ];
+    let db = dir.path().join("db");
+    std::fs::create_dir_all(&db).unwrap();
+    let mut index = String::from("id,file,source,site,date,hour,month\n");
+    for (id, jet, from, month) in rows {
+        std::fs::write(db.join(format!("{id}.csv")), jet_from(jet, from)).unwrap();
+        index += &format!("{id},{id}.csv,made for the test,KSC,,12,{month}\n");
+    }
+    std::fs::write(db.join("index.csv"), index).unwrap();
+    let allowables = "moment_rows = [{ station_m = 0.0, M_allow_Nm = 3e7 }, { station_m = 200.0, M_allow_Nm = 3e7 }]";
+    let config = two_plane_config(dir.path(), allowables);
+    let out = dir.path().join("out");
+    ok(&["availability", s(&config), "--db", s(&db), "--out", s(&out)]);
+    let (_, groups) = read_parquet(&out.join("availability.parquet"));
+    assert_eq!(str_column(&groups, "group"), ["Jan", "Jul", "all"]);
+    assert_eq!(u64_column(&groups, "within_n"), [2, 0, 2]);
+    let (_, profiles) = read_parquet(&out.join("availability_profiles.parquet"));
+    // The crosswind is held to the resultant, whose allowable it exceeds through the yaw
+    // plane alone, as the headwind does through the pitch plane.
+    assert_eq!(str_column(&profiles, "verdict"), ["within", "within", "exceeds", "exceeds"]);
+    assert!(str_column(&profiles, "limiting_quantity").iter().all(|q| q == "bending_moment"));
+    let margin = f64_column(&profiles, "min_margin");
+    let relative = |a: Option<f64>, b: Option<f64>| ((a.unwrap() - b.unwrap()) / a.unwrap()).abs();
+    assert!(relative(margin[0], margin[1]) < 1e-6 && relative(margin[2], margin[3]) < 1e-6, "{margin:?}");
 }

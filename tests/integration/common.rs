@@ -276,3 +276,17 @@ pub fn opt_str_column(batch: &arrow_array::RecordBatch, name: &str) -> Vec<Optio
         .map(|s| s.map(str::to_string))
         .collect()
 }
+
+/// The two-plane vehicle's config with `allowables` as its `[vehicle.allowables]` body,
+/// written as `dir/two_plane.toml` with its tables pointing back at the repository's.
+pub fn two_plane_config(dir: &Path, allowables: &str) -> PathBuf {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(root.join("configs/flex_two_plane.toml"))
+        .unwrap()
+        .replace("\"flex_two_plane/", &format!("\"{}/", root.join("configs/flex_two_plane").display()))
+        .replace("\"../wind_db\"", &format!("\"{}\"", root.join("wind_db").display()))
+        .replacen("\n[analysis]", &format!("\n[vehicle.allowables]\n{allowables}\n\n[analysis]"), 1);
+    let path = dir.join("two_plane.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
