@@ -225,6 +225,12 @@ fn availability_by_site_of_a_date_range() {
     let svg = std::fs::read_to_string(out.join("availability.svg")).unwrap();
     assert!(svg.contains(">KSC<") && svg.contains(">VAN<") && !svg.contains(">Jan<"));
     assert_eq!(svg.matches("<g stroke=").count(), 2);
+    // One thread writes the same bytes.
+    let one = dir.path().join("one");
+    ok(&["availability", s(&config), "--db", s(&db), "--out", s(&one), "--by", "site", "--from", "2020-01-01", "--hours", "12", "--threads", "1"]);
+    for file in ["availability.parquet", "availability_profiles.parquet", "availability.svg"] {
+        assert_eq!(std::fs::read(out.join(file)).unwrap(), std::fs::read(one.join(file)).unwrap(), "{file}");
+    }
 }
 
 #[test]
