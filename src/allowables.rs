@@ -23,6 +23,7 @@ use sha2::Digest;
 
 use crate::config::ConfigSource;
 use crate::error::{Error, Result};
+use crate::io::bytes::{Decoder, Encoder, Truncated};
 use crate::propagate::{Grid, Peak};
 use crate::table::linear::{LinearTable, weighed};
 use crate::vehicle::LtvModel;
@@ -146,9 +147,74 @@ impl Allowables {
     /// `allowable(t) / |u| − 1` at the time of its largest and of its smallest value
     /// (`+∞` for a peak of zero); `None` without an allowable.
     pub fn margin(&self, j: usize, peak: &Peak, grid: &Grid) -> Option<f64> {
+        self.judged(j, peak, grid).map(|(_, margin)| margin)
+    }
+
+    /// The allowable at the extreme that governs [`Self::margin`] (the one with the smaller
+    /// margin, the largest value on a tie), and the margin; `None` without an allowable.
+    pub fn judged(&self, j: usize, peak: &Peak, grid: &Grid) -> Option<(f64, f64)> {
         let allowable = self.per_output[j].as_ref()?;
-        let at = |value: f64, step: usize| allowable.at(grid.time(step)) / value.abs() - 1.0;
-        Some(at(peak.max, peak.max_step).min(at(peak.min, peak.min_step)))
+        let at = |value: f64, step: usize| {
+            let a = allowable.at(grid.time(step));
+            (a, a / value.abs() - 1.0)
+        };
+        let (at_max, at_min) = (at(peak.max, peak.max_step), at(peak.min, peak.min_step));
+        Some(if at_min.1 < at_max.1 { at_min } else { at_max })
+    }
+}
+
+/// A stored table of one column (an allowable's curve, the Mach number versus time).
+fn load_curve(d: &mut Decoder) -> Result<Option<LinearTable>, Truncated> {
+    Ok(LinearTable::load(d)?.filter(|t| t.columns.len() == 1))
+}
+
+impl Allowables {
+    /// Append the allowables' bytes to `e` ([`crate::io::bytes`]), for the vehicle cache:
+    /// each output's curves as validated, so that the cache judges a wind as the config
+    /// did without the tables it was read from.
+    pub fn store(&self, e: &mut Encoder) {
+        e.str(self.moment_by.unwrap_or(""));
+        e.str(&self.provenance);
+        e.seq(&self.per_output, |e, a| {
+            e.bool(a.is_some());
+            let Some(a) = a else { return };
+            e.str(a.by.name());
+            if let By::Mach(mach) = &a.by {
+                mach.store(e);
+            }
+            a.below.store(e);
+            a.above.store(e);
+            e.f64(a.weight);
+        });
+    }
+
+    /// The allowables [`Self::store`] wrote, or `None` for bytes that are not such.
+    pub fn load(d: &mut Decoder) -> Result<Option<Allowables>, Truncated> {
+        let name = |n: &str| ["station", "time_s", "mach"].into_iter().find(|&k| k == n);
+        let moment_by = d.str()?;
+        let moment_by = if moment_by.is_empty() { None } else { name(&moment_by) };
+        let provenance = d.str()?;
+        let mut sound = true;
+        let per_output = d.seq(|d| {
+            if !d.bool()? {
+                return Ok(None);
+            }
+            let by = match name(&d.str()?) {
+                Some("station") => Some(By::Station),
+                Some("time_s") => Some(By::Time),
+                Some(_) => load_curve(d)?.map(|t| By::Mach(Arc::new(t))),
+                None => None,
+            };
+            let (below, above, weight) = (load_curve(d)?, load_curve(d)?, d.f64()?);
+            match (by, below, above) {
+                (Some(by), Some(below), Some(above)) => Ok(Some(Allowable { by, below, above, weight })),
+                _ => {
+                    sound = false;
+                    Ok(None)
+                }
+            }
+        })?;
+        Ok(sound.then_some(Allowables { per_output, moment_by, provenance }))
     }
 }
 
@@ -459,5 +525,11 @@ mod tests {
         let zero = Peak { max: 0.0, max_step: 0, min: 0.0, min_step: 0 };
         assert_eq!(a.margin(0, &zero, &grid), Some(f64::INFINITY));
         assert_eq!(Allowable::constant(3.0).at(123.0), 3.0);
+        // Stored and loaded, the allowables give the same margins.
+        let mut e = Encoder::default();
+        a.store(&mut e);
+        let back = Allowables::load(&mut Decoder::new(&e.bytes)).unwrap().unwrap();
+        assert_eq!((back.margin(0, &peak, &grid), back.margin(1, &peak, &grid)), (Some(0.5), None));
+        assert_eq!(back.moment_by, Some("time_s"));
     }
 }

@@ -21,6 +21,7 @@ pub mod simulate;
 pub mod validate;
 pub mod accuracy;
 pub mod allowables;
+pub mod launch;
 pub mod vehicle;
 pub mod commands;
 pub mod reduce;

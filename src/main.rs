@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
-use windload::commands::{self, check, merge, plan, run, simulate, validate, winds};
+use windload::commands::{self, assess, check, merge, plan, prepare, run, simulate, validate, winds};
 
 #[derive(Parser)]
 #[command(name = "windload", version, about = "Monte Carlo launch-vehicle wind loads")]
@@ -33,6 +33,12 @@ enum Command {
     Check(check::CheckArgs),
     /// Wind profiles: import soundings into a wind_db, export an ensemble.
     Winds(winds::WindsArgs),
+    /// Launch day: build the vehicle once (propagator, flight path, allowables) into a
+    /// checksummed cache file for `assess`.
+    Prepare(prepare::PrepareArgs),
+    /// Launch day: one measured sounding through a prepared vehicle: per-output peaks,
+    /// margins and GO (exit 0) or NO-GO (exit 1).
+    Assess(assess::AssessArgs),
 }
 
 fn main() -> ExitCode {
@@ -44,5 +50,7 @@ fn main() -> ExitCode {
         Command::Validate(args) => validate::run(args),
         Command::Check(args) => check::run(args),
         Command::Winds(args) => winds::run(args),
+        Command::Prepare(args) => prepare::run(args),
+        Command::Assess(args) => assess::run(args),
     })
 }

@@ -6,9 +6,11 @@
 //! change beyond the noise, a tolerance, a failure fraction) is a verdict, an ordinary
 //! value with exit code 1; an [`crate::Error`] is a failure to get a result at all.
 
+pub mod assess;
 pub mod check;
 pub mod merge;
 pub mod plan;
+pub mod prepare;
 pub mod progress;
 pub mod run;
 pub mod simulate;

@@ -11,7 +11,7 @@ use crate::config::{ConfigSource, Setup};
 use crate::error::{Error, Result};
 use crate::io::Provenance;
 use crate::simulate::write_history;
-use crate::wind::{Coverage, Extension, Profile, SpeedLimit, plane_wind};
+use crate::wind::{Coverage, Extension, SpeedLimit, plane_wind, read_sounding};
 
 /// The arguments of `windload simulate`.
 #[derive(Args)]
@@ -19,9 +19,15 @@ use crate::wind::{Coverage, Extension, Profile, SpeedLimit, plane_wind};
 pub struct SimulateArgs {
     /// The config (TOML).
     config: PathBuf,
-    /// Wind profile file (CSV: altitude_m,u_mps,v_mps | altitude_m,speed_mps,direction_deg | altitude_m,wind_mps).
+    /// Wind profile file (CSV: altitude_m,u_mps,v_mps | altitude_m,speed_mps,direction_deg |
+    /// altitude_m,wind_mps), or a sounding: University of Wyoming TEXT:LIST or CSV, IGRA 2
+    /// station file.
     #[arg(long)]
     wind: Option<PathBuf>,
+    /// The sounding of an IGRA 2 station file to take, by its id STATION_YYYY-MM-DD_HHz
+    /// (default: the latest).
+    #[arg(long, value_name = "ID", requires = "wind")]
+    sounding: Option<String>,
     /// Member K of the config's [winds] ensemble, instead of a file.
     #[arg(long)]
     wind_index: Option<u64>,
@@ -47,7 +53,7 @@ pub struct SimulateArgs {
 /// The wind `simulate` runs: a profile file, or a member of the config's ensemble.
 #[derive(Debug, Clone, PartialEq)]
 enum WindChoice {
-    /// `--wind FILE`: a profile CSV in any layout of [`Profile::read_csv`].
+    /// `--wind FILE`: a profile or sounding in any layout of [`read_sounding`].
     File(PathBuf),
     /// `--wind-index K`: member K of the `[winds]` ensemble.
     Index(u64),
@@ -108,7 +114,7 @@ pub fn run(args: SimulateArgs) -> Result<Status> {
     };
     let mut prov = Provenance::new("simulate", &setup.sha256, &setup.text);
     let profile = match wind {
-        WindChoice::File(path) => Profile::read_csv(&path, limit)?,
+        WindChoice::File(path) => read_sounding(&path, limit, args.sounding.as_deref())?.profile,
         WindChoice::Index(k) => {
             let ensemble = setup.ensemble(None, None)?;
             let member = ensemble.member(k).map_err(|e| Error::Input(format!("--wind-index: {e}")))?;

@@ -1,6 +1,7 @@
 //! Output files: Parquet tables with units and provenance, writing any file atomically,
 //! and the output directories of runs and merges.
 
+pub mod bytes;
 pub mod outdir;
 pub mod parquet;
 

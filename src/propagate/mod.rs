@@ -16,6 +16,7 @@ mod kernel;
 mod sampling;
 mod schedule;
 mod steps;
+mod stored;
 mod structure;
 
 use nalgebra::DMatrix;
@@ -25,6 +26,7 @@ pub use input::PlaneWind;
 pub use kernel::{GROUPS, LANES, LaneBuffers, Peak, window_count};
 pub use sampling::{GridSampling, OnGrid};
 pub use schedule::{Grid, Schedule, Segment};
+pub use stored::Unstored;
 
 use crate::error::{Error, Result};
 use crate::vehicle::{LtvModel, Matrices, resultant};

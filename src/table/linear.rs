@@ -35,6 +35,21 @@ impl LinearTable {
         LinearTable { x, columns }
     }
 
+    /// Append the table's bytes to `e` ([`crate::io::bytes`]).
+    pub fn store(&self, e: &mut crate::io::bytes::Encoder) {
+        e.f64s(&self.x);
+        e.seq(&self.columns, |e, c| e.f64s(c));
+    }
+
+    /// A table [`Self::store`] wrote: `None` unless it has rows and every column is as
+    /// long as the abscissa, which evaluation relies on.
+    pub fn load(d: &mut crate::io::bytes::Decoder) -> Result<Option<LinearTable>, crate::io::bytes::Truncated> {
+        let x = d.f64s()?;
+        let columns = d.seq(|d| d.f64s())?;
+        let sound = !x.is_empty() && columns.iter().all(|c| c.len() == x.len());
+        Ok(sound.then(|| LinearTable::new(x, columns)))
+    }
+
     /// First and last abscissa.
     pub fn range(&self) -> (f64, f64) {
         (self.x[0], self.x[self.x.len() - 1])

@@ -23,9 +23,40 @@ pub fn plane_wind(
     coverage: Coverage,
     limit: SpeedLimit,
 ) -> Result<PlaneWind> {
+    plane_wind_along(FlightPath::of(model), grid, profile, coverage, limit)
+}
+
+/// What of a vehicle a profile is seen through: the plane of each wind input, the flight
+/// azimuth and the reference altitude versus time. A model has it, and so does the vehicle
+/// cache of `windload prepare`, which keeps the built propagator but no model.
+#[derive(Debug, Clone, Copy)]
+pub struct FlightPath<'a> {
+    /// The plane of each wind input.
+    pub inputs: &'a [Plane],
+    /// Flight azimuth, degrees clockwise from north.
+    pub flight_azimuth_deg: f64,
+    /// Reference-trajectory altitude: one column, m, versus time, s.
+    pub altitude: &'a LinearTable,
+}
+
+impl<'a> FlightPath<'a> {
+    /// The flight path of `model`.
+    pub fn of(model: &'a LtvModel) -> FlightPath<'a> {
+        FlightPath { inputs: &model.inputs, flight_azimuth_deg: model.flight_azimuth_deg, altitude: &model.altitude }
+    }
+}
+
+/// [`plane_wind`] for a vehicle known by its [`FlightPath`].
+pub fn plane_wind_along(
+    path: FlightPath,
+    grid: &Grid,
+    profile: &Profile,
+    coverage: Coverage,
+    limit: SpeedLimit,
+) -> Result<PlaneWind> {
     limit.check_profile(profile)?;
-    let wind = project(profile, &model.inputs, model.flight_azimuth_deg)?;
-    let (lo, hi) = model.altitude.extremes(0, grid.start_s, grid.end_s());
+    let wind = project(profile, path.inputs, path.flight_azimuth_deg)?;
+    let (lo, hi) = path.altitude.extremes(0, grid.start_s, grid.end_s());
     match (check_covers(&wind, lo, hi), coverage) {
         (Ok(()), _) => Ok(wind),
         (Err(e), Coverage::Error) => Err(e),
@@ -65,13 +96,24 @@ impl Extension {
     /// or `None` when the profile covers the altitudes flown over `grid` or the policy is
     /// [`Coverage::Error`] (which refuses the profile instead).
     pub fn of(model: &LtvModel, grid: &Grid, profile: &str, covered_m: (f64, f64), coverage: Coverage) -> Option<Extension> {
+        Extension::along(&model.altitude, grid, profile, covered_m, coverage)
+    }
+
+    /// [`Extension::of`] for a flight known by its altitude versus time.
+    pub fn along(
+        altitude: &LinearTable,
+        grid: &Grid,
+        profile: &str,
+        covered_m: (f64, f64),
+        coverage: Coverage,
+    ) -> Option<Extension> {
         let (t0, t1) = (grid.start_s, grid.end_s());
-        let ((lo_m, _), (hi_m, _)) = model.altitude.extremes(0, t0, t1);
+        let ((lo_m, _), (hi_m, _)) = altitude.extremes(0, t0, t1);
         let (a, b) = covered_m;
         let band = |end_m: f64, farthest_m: f64, beyond: &dyn Fn(f64) -> bool| InventedBand {
             end_m,
             farthest_m,
-            flown_s: times_where(&model.altitude, t0, t1, beyond),
+            flown_s: times_where(altitude, t0, t1, beyond),
         };
         let above = (hi_m > b).then(|| band(b, hi_m, &|h| h > b));
         let below = (lo_m < a).then(|| band(a, lo_m, &|h| h < a));

@@ -43,6 +43,11 @@ impl SpeedLimit {
         }
     }
 
+    /// The limit, m/s.
+    pub fn max_speed_mps(&self) -> f64 {
+        self.max_speed_mps
+    }
+
     /// What is wrong with a horizontal speed at an altitude, if anything: a speed above the
     /// limit, or one that is not a number. The one rule, which both checks below apply.
     fn excess(&self, speed_mps: f64, altitude_m: f64) -> Option<String> {

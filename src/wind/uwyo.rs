@@ -179,6 +179,12 @@ fn field(line: &str, start: usize, end: usize) -> &str {
     if start >= end { "" } else { line[start..end].trim() }
 }
 
+/// Whether `text` reads as a `TEXT:LIST` sounding: some line is its header, with `PRES`
+/// and `HGHT`.
+pub fn is_text_list(text: &str) -> bool {
+    text.lines().any(is_header)
+}
+
 fn is_header(line: &str) -> bool {
     let names: Vec<&str> = line.split_whitespace().collect();
     names.contains(&"PRES") && names.contains(&"HGHT")
