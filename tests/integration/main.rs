@@ -16,6 +16,7 @@ mod convergence;
 mod flexible;
 mod fuzz;
 mod hostile;
+mod launch_day;
 mod resultant;
 mod run;
 mod shards;
