@@ -179,19 +179,21 @@ impl Assessment {
     }
 }
 
-/// The largest and smallest value of output `j` in a (K+1)×p history, the first on ties,
-/// as the lane kernel finds them.
-fn peak_of(values: &[f64], p: usize, j: usize) -> Peak {
-    let mut peak = Peak { max: values[j], max_step: 0, min: values[j], min_step: 0 };
-    for (k, v) in values.iter().skip(j).step_by(p).enumerate().skip(1) {
-        if *v > peak.max {
-            (peak.max, peak.max_step) = (*v, k);
-        }
-        if *v < peak.min {
-            (peak.min, peak.min_step) = (*v, k);
+/// The largest and smallest value of every output in a (K+1)×p history, the first on
+/// ties, as the lane kernel finds them; in one pass over the history, time by time.
+fn peaks_of(values: &[f64], p: usize) -> Vec<Peak> {
+    let mut peaks: Vec<Peak> = values[..p].iter().map(|&v| Peak { max: v, max_step: 0, min: v, min_step: 0 }).collect();
+    for (k, row) in values.chunks_exact(p).enumerate().skip(1) {
+        for (peak, &v) in peaks.iter_mut().zip(row) {
+            if v > peak.max {
+                (peak.max, peak.max_step) = (v, k);
+            }
+            if v < peak.min {
+                (peak.min, peak.min_step) = (v, k);
+            }
         }
     }
-    peak
+    peaks
 }
 
 /// Judge `profile` with the prepared vehicle: projected and extended as `simulate` does
@@ -213,9 +215,10 @@ pub fn assess(vehicle: &PreparedVehicle, profile: &Profile, coverage: Option<Cov
             vehicle.outputs[k % p].quantity
         )));
     }
-    let loads = (0..p)
-        .map(|j| {
-            let peak = peak_of(&values, p, j);
+    let loads = peaks_of(&values, p)
+        .into_iter()
+        .enumerate()
+        .map(|(j, peak)| {
             let judged = vehicle.allowables.judged(j, &peak, &grid);
             OutputLoad {
                 output: vehicle.outputs[j].clone(),
@@ -239,7 +242,8 @@ mod tests {
     fn peaks_are_the_first_extremes() {
         // Output 1: 0, 5, 5, -2, -2.
         let values = [9.0, 0.0, 1.0, 5.0, 2.0, 5.0, 3.0, -2.0, 4.0, -2.0];
-        assert_eq!(peak_of(&values, 2, 1), Peak { max: 5.0, max_step: 1, min: -2.0, min_step: 3 });
-        assert_eq!(peak_of(&values, 2, 0), Peak { max: 9.0, max_step: 0, min: 1.0, min_step: 1 });
+        let peaks = peaks_of(&values, 2);
+        assert_eq!(peaks[1], Peak { max: 5.0, max_step: 1, min: -2.0, min_step: 3 });
+        assert_eq!(peaks[0], Peak { max: 9.0, max_step: 0, min: 1.0, min_step: 1 });
     }
 }
