@@ -46,14 +46,13 @@ pub fn run(args: PrepareArgs) -> Result<Status> {
         Err(refused) => return Ok(refused),
     };
     let vehicle = prepared(engine, &accuracy);
-    let bytes = cache::to_bytes(&vehicle);
-    crate::io::write_atomic(&args.out, &bytes)?;
+    let bytes = cache::write(&args.out, &vehicle)?;
     let judged = vehicle.allowables.per_output.iter().filter(|a| a.is_some()).count();
     outln!(
         "prepare: vehicle cache {} ({} bytes): {} outputs over {} output steps, {judged} with allowables; \
          accuracy check on {}: {:.2e} of the peak (tolerance {:.0e})",
         args.out.display(),
-        bytes.len(),
+        bytes,
         vehicle.outputs.len(),
         vehicle.propagator.grid.steps,
         accuracy.wind,

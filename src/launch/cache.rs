@@ -61,7 +61,7 @@ fn payload(vehicle: &PreparedVehicle) -> Vec<u8> {
 }
 
 /// The cache's bytes.
-pub fn to_bytes(vehicle: &PreparedVehicle) -> Vec<u8> {
+fn to_bytes(vehicle: &PreparedVehicle) -> Vec<u8> {
     let mut e = Encoder::default();
     e.bytes.extend_from_slice(MAGIC);
     e.u64(FORMAT_VERSION);
@@ -77,9 +77,12 @@ pub fn to_bytes(vehicle: &PreparedVehicle) -> Vec<u8> {
     e.bytes
 }
 
-/// Write the cache to `path` (atomically: a failed write leaves no partial cache).
-pub fn write(path: &Path, vehicle: &PreparedVehicle) -> Result<()> {
-    crate::io::write_atomic(path, &to_bytes(vehicle))
+/// Write the cache to `path` (atomically: a failed write leaves no partial cache); its
+/// size in bytes.
+pub fn write(path: &Path, vehicle: &PreparedVehicle) -> Result<usize> {
+    let bytes = to_bytes(vehicle);
+    crate::io::write_atomic(path, &bytes)?;
+    Ok(bytes.len())
 }
 
 /// A refusal of the cache at `path`: the reason, then the fix.
