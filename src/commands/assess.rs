@@ -92,7 +92,7 @@ fn to_json(a: &Assessment, vehicle: &PreparedVehicle, args: &AssessArgs, layout:
         "cache": args.cache.display().to_string(),
         "config_path": vehicle.config_path.display().to_string(),
         "config_sha256": vehicle.config_sha256,
-        "engine_version": vehicle.recorded("engine_version"),
+        "engine_version": vehicle.provenance.get("engine_version"),
         "exceeding": a.exceeding(),
         "min_margin": worst.and_then(|l| l.margin).filter(|m| m.is_finite()),
         "governing": worst.map(|l| serde_json::json!({ "quantity": l.output.quantity, "station_m": l.output.station_m })),

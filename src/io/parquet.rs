@@ -45,6 +45,11 @@ impl Provenance {
         self.entries.push((key.to_string(), value.to_string()));
     }
 
+    /// The value of the first entry `key`, if any.
+    pub fn get(&self, key: &str) -> Option<&str> {
+        self.entries.iter().find(|(k, _)| k == key).map(|(_, v)| v.as_str())
+    }
+
     /// The entries under the keys they are written with.
     fn keyed(&self) -> impl Iterator<Item = (String, String)> + '_ {
         self.entries.iter().map(|(k, v)| (format!("windload.{k}"), v.clone()))

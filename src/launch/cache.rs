@@ -121,8 +121,7 @@ pub fn from_bytes(path: &Path, bytes: &[u8]) -> Result<PreparedVehicle> {
     }
     let entries = d.seq(|d| Ok((d.str()?, d.str()?))).map_err(cut)?;
     let provenance = Provenance { entries };
-    let entry = |key: &str| provenance.entries.iter().find(|(k, _)| k == key).map(|(_, v)| v.as_str());
-    let engine = (entry("engine"), entry("engine_version"));
+    let engine = (provenance.get("engine"), provenance.get("engine_version"));
     let ours = env!("CARGO_PKG_VERSION");
     if engine != (Some("windload"), Some(ours)) {
         return Err(refused(
@@ -154,8 +153,8 @@ pub fn from_bytes(path: &Path, bytes: &[u8]) -> Result<PreparedVehicle> {
     let decoded = decoded.map_err(|what| refused(path, format!("its {what} cannot be read although its checksum matches")))?;
     let (propagator, outputs, inputs, flight_azimuth_deg, altitude, coverage, limit, allowables) = decoded;
     Ok(PreparedVehicle {
-        config_path: entry("config_path").unwrap_or_default().into(),
-        config_sha256: entry("config_sha256").unwrap_or_default().to_string(),
+        config_path: provenance.get("config_path").unwrap_or_default().into(),
+        config_sha256: provenance.get("config_sha256").unwrap_or_default().to_string(),
         provenance,
         propagator,
         outputs,

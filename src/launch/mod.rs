@@ -65,11 +65,6 @@ impl PreparedVehicle {
     pub fn flight_path(&self) -> FlightPath<'_> {
         FlightPath { inputs: &self.inputs, flight_azimuth_deg: self.flight_azimuth_deg, altitude: &self.altitude }
     }
-
-    /// The provenance value of `key`, if recorded.
-    pub fn recorded(&self, key: &str) -> Option<&str> {
-        self.provenance.entries.iter().find(|(k, _)| k == key).map(|(_, v)| v.as_str())
-    }
 }
 
 /// The run engine of `setup` for launch day and the accuracy check of its propagator, on
