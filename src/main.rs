@@ -5,7 +5,9 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
-use windload::commands::{self, availability, check, merge, plan, report, run, simulate, validate, winds};
+use windload::commands::{
+    self, assess, availability, check, merge, plan, prepare, report, run, simulate, validate, winds,
+};
 
 #[derive(Parser)]
 #[command(name = "windload", version, about = "Monte Carlo launch-vehicle wind loads")]
@@ -39,6 +41,12 @@ enum Command {
     /// Launch availability: every measured profile selected from a wind_db through the
     /// vehicle; per month (or site) the fraction within the allowables and its interval.
     Availability(availability::AvailabilityArgs),
+    /// Launch day: build the vehicle once (propagator, flight path, allowables) into a
+    /// checksummed cache file for `assess`.
+    Prepare(prepare::PrepareArgs),
+    /// Launch day: one measured sounding through a prepared vehicle: per-output peaks,
+    /// margins and GO (exit 0) or NO-GO (exit 1).
+    Assess(assess::AssessArgs),
 }
 
 fn main() -> ExitCode {
@@ -52,5 +60,7 @@ fn main() -> ExitCode {
         Command::Winds(args) => winds::run(args),
         Command::Report(args) => report::run(args),
         Command::Availability(args) => availability::run(args),
+        Command::Prepare(args) => prepare::run(args),
+        Command::Assess(args) => assess::run(args),
     })
 }
