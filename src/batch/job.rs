@@ -237,16 +237,21 @@ fn remove_stale(path: &Path) -> Result<()> {
 /// `envelopes.parquet`, with allowables `exceedance.parquet` and with `[run] window_peaks`
 /// `window_peaks.parquet`, with the provenance of
 /// `windload run` (a merge writes the same files as a run). They are independent: written
-/// side by side on `threads`.
+/// side by side on `threads`. `extra`: provenance entries after the run's (how a run
+/// until converged stopped).
 pub fn write_outputs(
     engine: &Engine,
     accuracy: &AccuracyCheck,
     result: &RunResult,
     out: &Path,
     threads: &rayon::ThreadPool,
+    extra: &[(String, String)],
 ) -> Result<Written> {
     let start = Instant::now();
-    let prov = outputs::provenance(engine, "run", accuracy);
+    let mut prov = outputs::provenance(engine, "run", accuracy);
+    for (key, value) in extra {
+        prov.push(key, value);
+    }
     let window_peaks = |path: &Path| {
         if engine.settings.window_peaks {
             outputs::write_window_peaks(path, engine, result, &prov)

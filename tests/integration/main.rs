@@ -8,6 +8,7 @@
 mod common;
 
 mod allowables;
+mod availability;
 mod analytic;
 mod archives;
 mod bad_input;
@@ -16,10 +17,13 @@ mod convergence;
 mod flexible;
 mod fuzz;
 mod hostile;
+mod launch_day;
 mod resultant;
 mod run;
+mod report;
 mod shards;
 mod simulate;
 mod tables;
+mod until;
 mod window_peaks;
 mod winds;
