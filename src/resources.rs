@@ -50,6 +50,13 @@ impl Estimate {
         }
     }
 
+    /// With `[run] window_peaks`: every wind's value of each of `cells` cells, held as f32
+    /// until the run is written, counted with the peaks.
+    pub fn with_window_peaks(self, winds: u64, cells: usize) -> Estimate {
+        let bytes = winds.saturating_mul(cells as u64).saturating_mul(4);
+        Estimate { peaks: self.peaks.saturating_add(bytes), ..self }
+    }
+
     /// All parts.
     pub fn total(&self) -> u64 {
         self.propagator.saturating_add(self.peaks).saturating_add(self.envelopes)
@@ -251,6 +258,11 @@ mod tests {
         let job = Estimate::propagator(14_000, 3, 1, 19).run(10_000, 19, 8_400, 2);
         assert!(job.total() < 1 << 30, "{job:?}");
         assert!(job.check_within(4 << 30, MemoryLimit::NONE, "run").is_ok());
+        // Window peaks of 100,000 winds: 8,400 × 100,000 × 4 bytes more than the run.
+        let plain = Estimate::propagator(14_000, 3, 1, 19).run(100_000, 19, 8_400, 2);
+        let wide = plain.with_window_peaks(100_000, 8_400);
+        assert_eq!(wide.total() - plain.total(), 3_360_000_000);
+        assert!(wide.check_within(3 << 30, MemoryLimit::NONE, "run").is_err());
         let huge = Estimate::propagator(14_000, 3, 1, 19).run(1_000_000_000_000, 19, 8_400, 2);
         let message = huge.check_within(24 << 30, MemoryLimit::NONE, "run configs/v.toml").unwrap_err().to_string();
         assert!(message.contains("per-wind peaks 1132") && message.contains("fewer winds"), "{message}");

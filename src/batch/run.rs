@@ -190,9 +190,12 @@ impl<'a> Engine<'a> {
         let (n, m, p) = (setup.model.n(), setup.model.m(), setup.model.p());
         let windows = window_count(setup.grid.steps, settings.envelope_steps);
         let cells = settings.envelope_outputs.len() * windows * 2;
-        Estimate::propagator(setup.grid.steps, n, m, p)
-            .run(ensemble.len(), p, cells, rayon::current_num_threads())
-            .check(setup.memory, &format!("{}: a run of {} winds", setup.source.display(), ensemble.len()))?;
+        let mut estimate =
+            Estimate::propagator(setup.grid.steps, n, m, p).run(ensemble.len(), p, cells, rayon::current_num_threads());
+        if settings.window_peaks {
+            estimate = estimate.with_window_peaks(ensemble.len(), cells);
+        }
+        estimate.check(setup.memory, &format!("{}: a run of {} winds", setup.source.display(), ensemble.len()))?;
         let propagator = setup.propagator(setup.method)?;
         let mut envelope_slot = vec![None; propagator.p];
         for (e, &j) in settings.envelope_outputs.iter().enumerate() {
