@@ -344,6 +344,7 @@ mod tests {
             envelope_steps: 50,
             envelope_outputs: Vec::new(),
             max_failure_fraction: 0.0,
+            window_peaks: false,
         }
     }
 
