@@ -24,12 +24,7 @@ if [ "$peer" = 1 ]; then
     .venv/bin/python -m pip install --quiet --disable-pip-version-check scipy
   }
 fi
-# The machine, for every result line: the CPU model and the widest vectors it has.
-cpu=$(sed -n 's/^model name[[:space:]]*: *//p' /proc/cpuinfo | head -1)
-if grep -qw avx512f /proc/cpuinfo; then vector_bits=512
-elif grep -qw avx2 /proc/cpuinfo; then vector_bits=256
-else vector_bits=128; fi
-machine="[${cpu:-unknown CPU}, ${vector_bits}-bit vectors]"
+machine="[$(scripts/machine.sh)]"
 load_start=$(cut -d' ' -f1 /proc/loadavg)
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT

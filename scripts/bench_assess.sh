@@ -13,7 +13,7 @@ repeats=${1:-11}
 command -v /usr/bin/time >/dev/null || { apt-get update -qq && apt-get install -y -qq time >/dev/null; }
 cargo build --release --quiet
 root=$(pwd)
-cpu=$(sed -n 's/^model name[[:space:]]*: *//p' /proc/cpuinfo | head -1)
+machine=$(scripts/machine.sh)
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
 allowables='[vehicle.allowables]\nmoment_rows = [{ station_m = 0.0, M_allow_Nm = 5e7 }, { station_m = 120.0, M_allow_Nm = 5e7 }]\n\n[analysis]'
@@ -34,5 +34,5 @@ for vehicle in saturn_v_rigid flex_two_plane; do
   stats() { grep -v status "$out/times.txt" | awk "{ print $1 }" | sort -g | awk '{ v[NR] = $1 } END { printf "best %.3f s, median %.3f s", v[1], v[int((NR + 1) / 2)] }'; }
   printf '%s: cache %.1f MB, prepare %s s; assess wall %s; CPU %s (%d runs) [%s, load %s]\n' "$vehicle" \
     "$(awk -v b="$(stat -c %s "$out/$vehicle.cache")" 'BEGIN { print b / 1e6 }')" "$(cat "$out/prepare.txt")" \
-    "$(stats '$1')" "$(stats '$2 + $3')" "$repeats" "$cpu" "$(cut -d' ' -f1 /proc/loadavg)"
+    "$(stats '$1')" "$(stats '$2 + $3')" "$repeats" "$machine" "$(cut -d' ' -f1 /proc/loadavg)"
 done
