@@ -170,6 +170,23 @@ pub enum RawVehicle {
 }
 
 impl RawVehicle {
+    /// The tables the vehicle is read from, with their keys, as the config names them.
+    pub fn tables(&self) -> Vec<(&'static str, &Path)> {
+        let mut tables = match self {
+            RawVehicle::RigidBody(r) => {
+                let mut t = vec![("vehicle.coefficients", r.coefficients.as_path()), ("vehicle.stations", &r.stations)];
+                t.extend(r.reference_loads.as_deref().map(|p| ("vehicle.reference_loads", p)));
+                t
+            }
+            RawVehicle::StateSpace(s) => {
+                vec![("vehicle.matrices", s.matrices.as_path()), ("vehicle.trajectory", &s.trajectory)]
+            }
+        };
+        let moment_table = self.allowables().and_then(|a| a.moment_table.as_deref());
+        tables.extend(moment_table.map(|p| ("vehicle.allowables.moment_table", p)));
+        tables
+    }
+
     /// `[vehicle.allowables]`, whichever the model.
     pub fn allowables(&self) -> Option<&RawAllowables> {
         match self {

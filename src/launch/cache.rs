@@ -15,7 +15,9 @@
 //! prepare`), when it is not one (magic), was written in another layout (format version) or
 //! by another engine version (whose propagator could differ), is cut short, fails its
 //! checksum, or when the config it was made from has changed since (its recorded path, or
-//! the `--config` given, holds a text of another SHA-256).
+//! the `--config` given, holds a text of another SHA-256), or one of the vehicle's tables
+//! has (the header records each table's path and SHA-256: a config's hash covers its text,
+//! not the tables it names).
 
 use std::path::Path;
 
@@ -205,9 +207,63 @@ fn decode(payload: &[u8]) -> std::result::Result<Payload, String> {
     Ok((propagator, outputs, inputs, azimuth, altitude, coverage, limit, allowables))
 }
 
+/// One vehicle table as the cache's header records it.
+#[derive(Debug, serde::Serialize, serde::Deserialize)]
+pub struct TableHash {
+    /// The config key that names it.
+    pub key: String,
+    /// Where it was when the cache was made (absolute).
+    pub path: std::path::PathBuf,
+    /// SHA-256 of its bytes, hex.
+    pub sha256: String,
+}
+
+/// The SHA-256 of every table `setup`'s vehicle is read from.
+pub fn table_hashes(setup: &crate::config::Setup) -> Result<Vec<TableHash>> {
+    let base = setup.source.base_dir();
+    setup
+        .raw
+        .vehicle
+        .tables()
+        .into_iter()
+        .map(|(key, rel)| {
+            let joined = base.join(rel);
+            let path = std::fs::canonicalize(&joined).unwrap_or(joined);
+            let sha256 = file_sha256(&path)
+                .map_err(|e| Error::reading(format_args!("{key}: cannot read {}", path.display()), e))?;
+            Ok(TableHash { key: key.to_string(), path, sha256 })
+        })
+        .collect()
+}
+
+fn file_sha256(path: &Path) -> std::io::Result<String> {
+    Ok(hex(&Sha256::digest(std::fs::read(path)?)))
+}
+
 /// Refuse the cache when the config it was made from has changed: the recorded file, if
-/// it is still there, and `config`, if given (which must be readable).
+/// it is still there, and `config`, if given (which must be readable); or when a recorded
+/// vehicle table that is still there has other bytes.
 fn check_config(path: &Path, vehicle: &PreparedVehicle, config: Option<&Path>) -> Result<()> {
+    let tables: Vec<TableHash> = vehicle
+        .provenance
+        .get("tables")
+        .and_then(|t| serde_json::from_str(t).ok())
+        .ok_or_else(|| refused(path, "its record of the vehicle's tables is missing or cannot be read"))?;
+    for table in tables.iter().filter(|t| t.path.exists()) {
+        let now = file_sha256(&table.path)
+            .map_err(|e| Error::reading(format_args!("cannot read the vehicle table {}", table.path.display()), e))?;
+        if now != table.sha256 {
+            return Err(refused(
+                path,
+                format!(
+                    "the vehicle table {} ({}) has changed since the cache was made from it (SHA-256 {} then)",
+                    table.path.display(),
+                    table.key,
+                    table.sha256
+                ),
+            ));
+        }
+    }
     let recorded = vehicle.config_path.as_path();
     let candidates = [config.map(|c| (c, true)), recorded.exists().then_some((recorded, false))];
     for (file, given) in candidates.into_iter().flatten() {

@@ -2,7 +2,7 @@
 //! and a strong one (NO-GO, exit 1) against allowables far from both; assess's peaks equal
 //! `simulate`'s history bit for bit, for a sounding in every layout; every refusal of the
 //! cache (a damaged byte, a cut file, another magic, format or engine version, a changed
-//! config) exits 2 naming its reason; and a config without allowables cannot be prepared.
+//! config or vehicle table) exits 2 naming its reason; and a config without allowables cannot be prepared.
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
@@ -245,4 +245,38 @@ fn a_config_without_allowables_is_not_prepared() {
     let config = edited_default_config(dir.path(), "plain.toml", &[]);
     let cache = dir.path().join("vehicle.cache");
     expect_refused(&["prepare", s(&config), "--out", s(&cache)], &[&cache], &["has no [vehicle.allowables]", "GO or NO-GO"]);
+}
+
+/// A config's hash covers its text, not the tables it names: a cache whose vehicle table
+/// changed since (same config text) is refused naming the table, and answers again once
+/// the table is as it was.
+#[test]
+fn a_changed_vehicle_table_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/saturn_v_rigid");
+    let tables = dir.path().join("tables");
+    std::fs::create_dir_all(&tables).unwrap();
+    for name in ["coefficients.csv", "stations.csv"] {
+        std::fs::copy(root.join(name), tables.join(name)).unwrap();
+    }
+    let config = config_with_allowables(dir.path(), "v.toml");
+    let text = std::fs::read_to_string(&config).unwrap().replace(&format!("{}/", root.display()), "tables/");
+    std::fs::write(&config, text).unwrap();
+    let cache = dir.path().join("vehicle.cache");
+    let out = windload(&["prepare", s(&config), "--out", s(&cache)]);
+    assert!(out.status.success(), "prepare: {}", String::from_utf8_lossy(&out.stderr));
+    let wind = dir.path().join("calm.csv");
+    std::fs::write(&wind, CALM).unwrap();
+    let assess = || windload(&["assess", s(&cache), "--wind", s(&wind)]).status.code();
+    assert_eq!(assess(), Some(0));
+    let stations = tables.join("stations.csv");
+    let original = std::fs::read_to_string(&stations).unwrap();
+    std::fs::write(&stations, format!("{original}\n")).unwrap();
+    expect_refused(
+        &["assess", s(&cache), "--wind", s(&wind)],
+        &[],
+        &["stations.csv (vehicle.stations) has changed since the cache was made", "run windload prepare again"],
+    );
+    std::fs::write(&stations, original).unwrap();
+    assert_eq!(assess(), Some(0), "the same bytes again are the same table");
 }
