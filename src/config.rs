@@ -344,6 +344,40 @@ impl ConfigSource {
     }
 }
 
+/// One vehicle table: the config key that names it, where it is (absolute) and the
+/// SHA-256 of its bytes.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, Deserialize)]
+pub struct TableHash {
+    /// The config key that names it.
+    pub key: String,
+    /// Where it was read (absolute).
+    pub path: PathBuf,
+    /// SHA-256 of its bytes, hex.
+    pub sha256: String,
+}
+
+/// SHA-256 of the file at `path`, hex.
+pub fn file_sha256(path: &Path) -> std::io::Result<String> {
+    Ok(hex(&Sha256::digest(std::fs::read(path)?)))
+}
+
+/// The [`TableHash`] of every table `vehicle` is read from.
+fn table_hashes(source: &ConfigSource, vehicle: &RawVehicle) -> Result<Vec<TableHash>> {
+    let base = source.base_dir();
+    vehicle
+        .tables()
+        .into_iter()
+        .map(|(key, rel)| {
+            let joined = base.join(rel);
+            let path = std::fs::canonicalize(&joined).unwrap_or(joined);
+            let sha256 = file_sha256(&path).map_err(|e| {
+                Error::reading(format_args!("{}: {key} = \"{}\": cannot read", source.display(), rel.display()), e)
+            })?;
+            Ok(TableHash { key: key.to_string(), path, sha256 })
+        })
+        .collect()
+}
+
 /// Line and column (1-based) of a byte offset.
 fn line_col(text: &str, offset: usize) -> (usize, usize) {
     let before = &text[..offset.min(text.len())];
@@ -361,6 +395,12 @@ pub struct Setup {
     pub text: String,
     /// SHA-256 of the config text, hex.
     pub sha256: String,
+    /// The vehicle's tables, each with its SHA-256 ([`TableHash`]): a config's hash covers
+    /// its text, not the tables it names.
+    pub tables: Vec<TableHash>,
+    /// SHA-256 over the tables' keys and hashes, hex: with [`Self::sha256`], what the
+    /// vehicle is.
+    pub tables_sha256: String,
     /// The parsed config.
     pub raw: RawConfig,
     /// The vehicle model.
@@ -498,10 +538,20 @@ impl Setup {
             ),
             _ => None,
         };
+        let tables = table_hashes(&source, &raw.vehicle)?;
+        let tables_sha256 = {
+            let mut h = Sha256::new();
+            for t in &tables {
+                h.update(format!("{}\n{}\n", t.key, t.sha256));
+            }
+            hex(&h.finalize())
+        };
         Ok(Setup {
             source,
             text,
             sha256,
+            tables,
+            tables_sha256,
             raw: raw.clone(),
             model,
             grid,

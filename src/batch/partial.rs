@@ -519,6 +519,7 @@ pub fn read_deferred(
     same!(format_version);
     same!(spec.engine_version);
     same!(spec.config_sha256);
+    same!(spec.tables_sha256);
     same!(spec.seed);
     same!(spec.winds);
     same!(spec.block_size);

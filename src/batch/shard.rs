@@ -54,6 +54,7 @@ struct PlanFile {
     engine_version: String,
     config: PathBuf,
     config_sha256: String,
+    tables_sha256: String,
     seed: u64,
     winds: u64,
     block_size: u64,
@@ -63,9 +64,19 @@ struct PlanFile {
 
 impl From<PlanFile> for Plan {
     fn from(file: PlanFile) -> Plan {
-        let PlanFile { format_version, engine_version, config, config_sha256, seed, winds, block_size, shards, accuracy } =
-            file;
-        let spec = RunSpec { engine_version, config_sha256, seed, winds, block_size };
+        let PlanFile {
+            format_version,
+            engine_version,
+            config,
+            config_sha256,
+            tables_sha256,
+            seed,
+            winds,
+            block_size,
+            shards,
+            accuracy,
+        } = file;
+        let spec = RunSpec { engine_version, config_sha256, tables_sha256, seed, winds, block_size };
         Plan { format_version, spec, config, shards, accuracy }
     }
 }
@@ -73,8 +84,19 @@ impl From<PlanFile> for Plan {
 impl From<Plan> for PlanFile {
     fn from(plan: Plan) -> PlanFile {
         let Plan { format_version, spec, config, shards, accuracy } = plan;
-        let RunSpec { engine_version, config_sha256, seed, winds, block_size } = spec;
-        PlanFile { format_version, engine_version, config, config_sha256, seed, winds, block_size, shards, accuracy }
+        let RunSpec { engine_version, config_sha256, tables_sha256, seed, winds, block_size } = spec;
+        PlanFile {
+            format_version,
+            engine_version,
+            config,
+            config_sha256,
+            tables_sha256,
+            seed,
+            winds,
+            block_size,
+            shards,
+            accuracy,
+        }
     }
 }
 
@@ -216,6 +238,17 @@ pub fn read_plan(dir: &Path) -> Result<(Plan, Setup)> {
             plan.config.display(),
             plan.spec.config_sha256,
             setup.sha256
+        )));
+    }
+    if setup.tables_sha256 != plan.spec.tables_sha256 {
+        let tables: Vec<String> = setup.tables.iter().map(|t| t.path.display().to_string()).collect();
+        return Err(Error::Input(format!(
+            "{}: a vehicle table of {} changed since it was planned (tables SHA-256 {} then, {} now; tables: {}): plan again",
+            path.display(),
+            plan.config.display(),
+            plan.spec.tables_sha256,
+            setup.tables_sha256,
+            tables.join(", ")
         )));
     }
     Ok((plan, setup))

@@ -1,5 +1,5 @@
-//! What makes two runs the same run: the engine version, the config, the master seed, the
-//! ensemble size and the block size.
+//! What makes two runs the same run: the engine version, the config and the vehicle tables
+//! it names, the master seed, the ensemble size and the block size.
 //!
 //! Every statistic is a function of these alone (not of threads, scheduling or shards),
 //! so a plan records them, every partial carries them (a partial of another run is
@@ -17,6 +17,8 @@ pub struct RunSpec {
     pub engine_version: String,
     /// SHA-256 of the config text.
     pub config_sha256: String,
+    /// SHA-256 of the vehicle tables the config names (see [`crate::config::Setup::tables_sha256`]).
+    pub tables_sha256: String,
     /// Master seed.
     pub seed: u64,
     /// Ensemble size N.
@@ -31,6 +33,7 @@ impl RunSpec {
         RunSpec {
             engine_version: env!("CARGO_PKG_VERSION").into(),
             config_sha256: engine.setup.sha256.clone(),
+            tables_sha256: engine.setup.tables_sha256.clone(),
             seed: engine.ensemble.seed(),
             winds: engine.blocks.winds,
             block_size: engine.blocks.block_size,
@@ -38,9 +41,11 @@ impl RunSpec {
     }
 
     /// The provenance of a file written by `command` for this run of the config
-    /// `config_text`: the engine's entries, then seed, ensemble size and block size.
+    /// `config_text`: the engine's entries, then the tables' hash, seed, ensemble size and
+    /// block size.
     pub fn provenance(&self, command: &str, config_text: &str) -> Provenance {
         let mut prov = Provenance::new(command, &self.config_sha256, config_text);
+        prov.push("tables_sha256", &self.tables_sha256);
         prov.push("seed", self.seed);
         prov.push("winds", self.winds);
         prov.push("block_size", self.block_size);

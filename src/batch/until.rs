@@ -125,12 +125,14 @@ pub fn read_wave(dir: &Path, setup: &Setup, precision: f64) -> Result<(u64, u64,
         )));
     }
     let table = Table::read(&path)?;
-    if table.meta("config_sha256")? != setup.sha256 {
-        return Err(Error::Input(format!(
-            "--after {}: its outputs are of another config than {} (config_sha256 differs); plan the waves of one config",
-            dir.display(),
-            setup.source.display()
-        )));
+    for (key, ours) in [("config_sha256", &setup.sha256), ("tables_sha256", &setup.tables_sha256)] {
+        if table.meta(key)? != *ours {
+            return Err(Error::Input(format!(
+                "--after {}: its outputs are of another config than {} ({key} differs); plan the waves of one config",
+                dir.display(),
+                setup.source.display()
+            )));
+        }
     }
     let number = |key: &str| -> Result<u64> {
         let text = table.meta(key)?;

@@ -45,7 +45,7 @@ pub fn run(args: PrepareArgs) -> Result<Status> {
         Ok(accuracy) => accuracy,
         Err(refused) => return Ok(refused),
     };
-    let vehicle = prepared(engine, &accuracy)?;
+    let vehicle = prepared(engine, &accuracy);
     let bytes = cache::write(&args.out, &vehicle)?;
     let judged = vehicle.allowables.per_output.iter().filter(|a| a.is_some()).count();
     outln!(

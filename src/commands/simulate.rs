@@ -113,6 +113,7 @@ pub fn run(args: SimulateArgs) -> Result<Status> {
         None => setup.speed_limit()?,
     };
     let mut prov = Provenance::new("simulate", &setup.sha256, &setup.text);
+    prov.push("tables_sha256", &setup.tables_sha256);
     let profile = match wind {
         WindChoice::File(path) => read_sounding(&path, limit, args.sounding.as_deref())?.profile,
         WindChoice::Index(k) => {

@@ -25,7 +25,7 @@ use sha2::{Digest, Sha256};
 
 use super::PreparedVehicle;
 use crate::allowables::Allowables;
-use crate::config::hex;
+use crate::config::{TableHash, file_sha256, hex};
 use crate::error::{Error, Result};
 use crate::io::Provenance;
 use crate::io::bytes::{Decoder, Encoder, Truncated};
@@ -205,39 +205,6 @@ fn decode(payload: &[u8]) -> std::result::Result<Payload, String> {
         return Err(vehicle());
     }
     Ok((propagator, outputs, inputs, azimuth, altitude, coverage, limit, allowables))
-}
-
-/// One vehicle table as the cache's header records it.
-#[derive(Debug, serde::Serialize, serde::Deserialize)]
-pub struct TableHash {
-    /// The config key that names it.
-    pub key: String,
-    /// Where it was when the cache was made (absolute).
-    pub path: std::path::PathBuf,
-    /// SHA-256 of its bytes, hex.
-    pub sha256: String,
-}
-
-/// The SHA-256 of every table `setup`'s vehicle is read from.
-pub fn table_hashes(setup: &crate::config::Setup) -> Result<Vec<TableHash>> {
-    let base = setup.source.base_dir();
-    setup
-        .raw
-        .vehicle
-        .tables()
-        .into_iter()
-        .map(|(key, rel)| {
-            let joined = base.join(rel);
-            let path = std::fs::canonicalize(&joined).unwrap_or(joined);
-            let sha256 = file_sha256(&path)
-                .map_err(|e| Error::reading(format_args!("{key}: cannot read {}", path.display()), e))?;
-            Ok(TableHash { key: key.to_string(), path, sha256 })
-        })
-        .collect()
-}
-
-fn file_sha256(path: &Path) -> std::io::Result<String> {
-    Ok(hex(&Sha256::digest(std::fs::read(path)?)))
 }
 
 /// Refuse the cache when the config it was made from has changed: the recorded file, if

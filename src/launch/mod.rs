@@ -91,14 +91,14 @@ pub fn checked_engine<'a>(setup: &'a Setup, pool: &rayon::ThreadPool, allow: boo
 }
 
 /// The vehicle of a [`checked_engine`] whose check was accepted, as the cache keeps it.
-pub fn prepared(engine: Engine, accuracy: &AccuracyCheck) -> Result<PreparedVehicle> {
+pub fn prepared(engine: Engine, accuracy: &AccuracyCheck) -> PreparedVehicle {
     let setup = engine.setup;
-    let tables = cache::table_hashes(setup)?;
     let allowables = setup.allowables.clone().expect("checked_engine refuses a config without allowables");
     let config_path = match &setup.source {
         crate::config::ConfigSource::File(p) => std::fs::canonicalize(p).unwrap_or_else(|_| p.clone()),
     };
     let mut provenance = Provenance::new("prepare", &setup.sha256, &setup.text);
+    provenance.push("tables_sha256", &setup.tables_sha256);
     provenance.push("config_path", config_path.display());
     provenance.push("seed", engine.ensemble.seed());
     provenance.push("winds", engine.ensemble.len());
@@ -106,8 +106,8 @@ pub fn prepared(engine: Engine, accuracy: &AccuracyCheck) -> Result<PreparedVehi
     provenance.push("propagator", engine.propagator.report.to_json());
     provenance.push("accuracy_check", accuracy.to_json());
     provenance.push("allowables", &allowables.provenance);
-    provenance.push("tables", serde_json::to_string(&tables).expect("table hashes serialise"));
-    Ok(PreparedVehicle {
+    provenance.push("tables", serde_json::to_string(&setup.tables).expect("table hashes serialise"));
+    PreparedVehicle {
         config_path,
         config_sha256: setup.sha256.clone(),
         provenance,
@@ -119,7 +119,7 @@ pub fn prepared(engine: Engine, accuracy: &AccuracyCheck) -> Result<PreparedVehi
         limit: engine.ensemble.speed_limit(),
         allowables,
         propagator: engine.propagator,
-    })
+    }
 }
 
 /// One output's loads for the sounding, and its margin.

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use crate::common::{edited_default_config, s, windload};
+use crate::common::{edited_default_config, read_parquet, s, windload};
 
 const FILES: [&str; 3] = ["peaks.parquet", "design_loads.parquet", "envelopes.parquet"];
 const WINDS: &str = "3000";
@@ -226,4 +226,39 @@ fn a_run_whose_writing_failed_resumes_from_its_checkpoint() {
     assert!(stderr.contains("resuming from"), "{stderr}");
     assert!(!out.join(".windload-run.part").exists() && !out.join(".windload-run.lock").exists());
     assert_same_outputs(&out, &whole);
+}
+
+/// A config's hash covers its text, not the tables it names: a plan whose vehicle table
+/// changed since (same config text) is refused by its shards and its merge, naming the
+/// table, and the outputs record the tables' hash.
+#[test]
+fn a_plan_whose_vehicle_table_changed_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/saturn_v_rigid");
+    let tables = dir.path().join("tables");
+    std::fs::create_dir_all(&tables).unwrap();
+    for name in ["coefficients.csv", "stations.csv"] {
+        std::fs::copy(root.join(name), tables.join(name)).unwrap();
+    }
+    let config = config(dir.path());
+    let text = std::fs::read_to_string(&config).unwrap().replace(&format!("{}/", root.display()), "tables/");
+    std::fs::write(&config, text).unwrap();
+    let plan = dir.path().join("plan");
+    ok(&["plan", s(&config), "--shards", "2", "--out", s(&plan), "--winds", WINDS]);
+    ok(&["run", "--plan", s(&plan), "--shard", "0", "--threads", "1"]);
+    let stations = tables.join("stations.csv");
+    let original = std::fs::read_to_string(&stations).unwrap();
+    std::fs::write(&stations, format!("{original}\n")).unwrap();
+    for args in [vec!["run", "--plan", s(&plan), "--shard", "1"], vec!["merge", s(&plan)]] {
+        let out = windload(&args);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(stderr.contains("a vehicle table of") && stderr.contains("stations.csv") && stderr.contains("plan again"), "{stderr}");
+    }
+    std::fs::write(&stations, original).unwrap();
+    ok(&["run", "--plan", s(&plan), "--shard", "1", "--threads", "1"]);
+    ok(&["merge", s(&plan)]);
+    let (schema, _) = read_parquet(&plan.join("out/peaks.parquet"));
+    let tables_sha256 = &schema.metadata()["windload.tables_sha256"];
+    assert!(tables_sha256.len() == 64 && tables_sha256.bytes().all(|b| b.is_ascii_hexdigit()), "{tables_sha256}");
 }
