@@ -314,3 +314,18 @@ pub fn two_plane_config(dir: &Path, allowables: &str) -> PathBuf {
     std::fs::write(&path, text).unwrap();
     path
 }
+
+/// Point `config` (written by [`edited_default_config`] into `dir`) at copies of the
+/// default vehicle's tables in `dir/tables`, for a test that edits a table; the path of
+/// the copied `stations.csv`.
+pub fn with_copied_tables(dir: &Path, config: &Path) -> PathBuf {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/saturn_v_rigid");
+    let tables = dir.join("tables");
+    std::fs::create_dir_all(&tables).unwrap();
+    for name in ["coefficients.csv", "stations.csv"] {
+        std::fs::copy(root.join(name), tables.join(name)).unwrap();
+    }
+    let text = std::fs::read_to_string(config).unwrap().replace(&format!("{}/", root.display()), "tables/");
+    std::fs::write(config, text).unwrap();
+    tables.join("stations.csv")
+}

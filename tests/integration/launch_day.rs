@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 use crate::archives::{IGRA, csv_sounding};
-use crate::common::{edited_default_config, expect_refused, f64_column, jet_gust_csv, read_parquet, s, str_column, windload};
+use crate::common::{edited_default_config, expect_refused, f64_column, jet_gust_csv, read_parquet, s, str_column, windload, with_copied_tables};
 use crate::hostile::SOUNDING;
 
 /// Moment allowable at every station, N·m: far above the calm profile's moments (about
@@ -253,15 +253,8 @@ fn a_config_without_allowables_is_not_prepared() {
 #[test]
 fn a_changed_vehicle_table_is_refused() {
     let dir = tempfile::tempdir().unwrap();
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/saturn_v_rigid");
-    let tables = dir.path().join("tables");
-    std::fs::create_dir_all(&tables).unwrap();
-    for name in ["coefficients.csv", "stations.csv"] {
-        std::fs::copy(root.join(name), tables.join(name)).unwrap();
-    }
     let config = config_with_allowables(dir.path(), "v.toml");
-    let text = std::fs::read_to_string(&config).unwrap().replace(&format!("{}/", root.display()), "tables/");
-    std::fs::write(&config, text).unwrap();
+    let stations = with_copied_tables(dir.path(), &config);
     let cache = dir.path().join("vehicle.cache");
     let out = windload(&["prepare", s(&config), "--out", s(&cache)]);
     assert!(out.status.success(), "prepare: {}", String::from_utf8_lossy(&out.stderr));
@@ -269,7 +262,6 @@ fn a_changed_vehicle_table_is_refused() {
     std::fs::write(&wind, CALM).unwrap();
     let assess = || windload(&["assess", s(&cache), "--wind", s(&wind)]).status.code();
     assert_eq!(assess(), Some(0));
-    let stations = tables.join("stations.csv");
     let original = std::fs::read_to_string(&stations).unwrap();
     std::fs::write(&stations, format!("{original}\n")).unwrap();
     expect_refused(

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use crate::common::{edited_default_config, read_parquet, s, windload};
+use crate::common::{edited_default_config, read_parquet, s, windload, with_copied_tables};
 
 const FILES: [&str; 3] = ["peaks.parquet", "design_loads.parquet", "envelopes.parquet"];
 const WINDS: &str = "3000";
@@ -234,19 +234,11 @@ fn a_run_whose_writing_failed_resumes_from_its_checkpoint() {
 #[test]
 fn a_plan_whose_vehicle_table_changed_is_refused() {
     let dir = tempfile::tempdir().unwrap();
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/saturn_v_rigid");
-    let tables = dir.path().join("tables");
-    std::fs::create_dir_all(&tables).unwrap();
-    for name in ["coefficients.csv", "stations.csv"] {
-        std::fs::copy(root.join(name), tables.join(name)).unwrap();
-    }
     let config = config(dir.path());
-    let text = std::fs::read_to_string(&config).unwrap().replace(&format!("{}/", root.display()), "tables/");
-    std::fs::write(&config, text).unwrap();
+    let stations = with_copied_tables(dir.path(), &config);
     let plan = dir.path().join("plan");
     ok(&["plan", s(&config), "--shards", "2", "--out", s(&plan), "--winds", WINDS]);
     ok(&["run", "--plan", s(&plan), "--shard", "0", "--threads", "1"]);
-    let stations = tables.join("stations.csv");
     let original = std::fs::read_to_string(&stations).unwrap();
     std::fs::write(&stations, format!("{original}\n")).unwrap();
     for args in [vec!["run", "--plan", s(&plan), "--shard", "1"], vec!["merge", s(&plan)]] {
