@@ -19,7 +19,6 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use serde::Deserialize;
-use sha2::Digest;
 
 use crate::config::ConfigSource;
 use crate::error::{Error, Result};
@@ -346,8 +345,8 @@ pub fn validate(
     let table_sha256 = match &raw.moment_table {
         Some(path) => {
             let full = source.base_dir().join(path);
-            let bytes = std::fs::read(&full).map_err(|e| Error::reading(format_args!("cannot read {}", full.display()), e))?;
-            Some(crate::config::hex(&sha2::Sha256::digest(&bytes)))
+            let sha256 = crate::config::file_sha256(&full);
+            Some(sha256.map_err(|e| Error::reading(format_args!("cannot read {}", full.display()), e))?)
         }
         None => None,
     };
