@@ -13,7 +13,7 @@ use crate::config::{RunSettings, Setup};
 use crate::accuracy::{AccuracyCheck, Verdict};
 use crate::error::{Error, Result};
 use crate::propagate::{GROUPS, GridSampling, LANES, LaneBuffers, Peak, PlaneWind, Propagator, window_count};
-use crate::reduce::envelope::{CellLayout, EnvelopeCounts, EnvelopeData, PILOT_WINDS, PendingBins};
+use crate::reduce::envelope::{CellLayout, EnvelopeCounts, EnvelopeData, PILOT_WINDS, PendingBins, PilotChunk, PilotValues};
 use crate::reduce::moments::MomentSums;
 use crate::reduce::staged::Staged;
 use crate::wind::{ensemble_extensions, plane_wind, Ensemble, Extension};
@@ -103,24 +103,27 @@ trait Sink {
     fn filled(&mut self, ok: &[[bool; LANES]]);
 }
 
-/// The pilot's sink: every good value of every cell, kept.
-struct PilotValues {
+/// The pilot's sink: every value of every cell, written into the worker's chunk of the
+/// pilot where the kernel leaves it.
+struct PilotSink {
     windows: Vec<f64>,
     windows_len: usize,
-    kept: Vec<Vec<f64>>,
+    chunk: PilotChunk,
+    /// Winds of the chunk not yet given room.
+    left: usize,
 }
 
-impl Sink for PilotValues {
+impl Sink for PilotSink {
     fn room(&mut self, groups: usize, _: &mut Timing) -> &mut [f64] {
         &mut self.windows[..groups * self.windows_len]
     }
 
     fn filled(&mut self, ok: &[[bool; LANES]]) {
         for (g, ok) in ok.iter().enumerate() {
+            let winds = self.left.min(LANES);
             let windows = &self.windows[g * self.windows_len..(g + 1) * self.windows_len];
-            for (values, lanes) in self.kept.iter_mut().zip(windows.chunks_exact(LANES)) {
-                values.extend(lanes.iter().zip(ok).filter(|(_, ok)| **ok).map(|(&v, _)| v));
-            }
+            self.chunk.push_group(windows, LANES, &ok[..winds]);
+            self.left -= winds;
         }
     }
 }
@@ -394,11 +397,11 @@ impl<'a> Engine<'a> {
         (0..p).map(|i| (i as u128 * n as u128 / p as u128) as u64).collect()
     }
 
-    /// The pilot: cell values of the pilot winds, `pilot[cell][i]`.
-    fn pilot(&self, threads: &rayon::ThreadPool) -> Vec<Vec<f64>> {
+    /// The pilot: cell values of the pilot winds, a chunk per block of them.
+    fn pilot(&self, threads: &rayon::ThreadPool) -> PilotValues {
         let indices = self.pilot_indices();
         let cells = self.cells();
-        let per_chunk: Vec<Vec<Vec<f64>>> = threads.install(|| {
+        let chunks: Vec<PilotChunk> = threads.install(|| {
             indices
                 .par_chunks(self.blocks.block_size as usize)
                 .map_init(
@@ -406,22 +409,15 @@ impl<'a> Engine<'a> {
                     |lanes, chunk| {
                         let windows_len = lanes.windows_len();
                         let windows = vec![0.0; GROUPS * windows_len];
-                        let kept = (0..cells).map(|_| Vec::with_capacity(chunk.len())).collect();
-                        let mut sink = PilotValues { windows, windows_len, kept };
+                        let mut sink =
+                            PilotSink { windows, windows_len, chunk: PilotChunk::new(cells, chunk.len()), left: chunk.len() };
                         self.simulate(chunk, lanes, &mut Timing::default(), &mut sink);
-                        sink.kept
+                        sink.chunk
                     },
                 )
                 .collect()
         });
-        // Each cell's values in index order: the first chunk's, with each later chunk's
-        // appended and freed, so the pilot's values are not held twice.
-        let mut chunks = per_chunk.into_iter();
-        let mut kept = chunks.next().unwrap_or_else(|| vec![Vec::new(); cells]);
-        for chunk in chunks {
-            threads.install(|| kept.par_iter_mut().zip(chunk).for_each(|(values, more)| values.extend_from_slice(&more)));
-        }
-        kept
+        PilotValues::from_chunks(cells, chunks)
     }
 
     /// The envelope layout from the pilot, or `None` when the ensemble is no larger than

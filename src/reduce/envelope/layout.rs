@@ -2,6 +2,7 @@
 //! fixed from the pilot (the module documentation of [`super`] explains the choices),
 //! laid out in flat arrays shared read-only by every worker.
 
+use super::pilot::PilotValues;
 use super::tails::Tail;
 use super::{BIG_ATOM, EnvelopeCounts, bin_share, SUB_BINS, TAIL_MAX, cell_extreme, levels, tail_size};
 use crate::reduce::moments::{MomentSums, scale_exponent};
@@ -106,19 +107,23 @@ fn bins_of_spacing(values: &[f64], i: usize, share: f64) -> u32 {
 }
 
 impl CellLayout {
-    /// Layout from the pilot values of every cell (`pilot[cell]`); each cell of the
-    /// extreme [`cell_extreme`] says.
-    pub fn from_pilot(pilot: Vec<Vec<f64>>, percentiles: &[f64], winds: u64) -> CellLayout {
+    /// Layout from the pilot values of every cell; each cell of the extreme
+    /// [`cell_extreme`] says.
+    pub fn from_pilot(pilot: impl Into<PilotValues>, percentiles: &[f64], winds: u64) -> CellLayout {
         use rayon::prelude::*;
         // Each cell's brackets on its own (in parallel: sorting the pilot is most of it),
-        // then laid out one after the other. A cell's pilot values are freed once its plan
-        // is made, and each plan once it is laid out: the pilot is the largest thing a run
-        // holds, and it is not held beside the layout.
-        let plans: Vec<CellPlan> = pilot
+        // its values gathered into a worker's scratch row, then laid out one after the
+        // other. The pilot is freed once the plans are made, and each plan once it is laid
+        // out: the pilot is the largest thing a run holds, and it is not held twice.
+        let pilot = pilot.into();
+        let plans: Vec<CellPlan> = (0..pilot.cells())
             .into_par_iter()
-            .enumerate()
-            .map(|(cell, mut values)| Self::cell_plan(&mut values, percentiles, winds, cell_extreme(cell)))
+            .map_init(Vec::new, |values, cell| {
+                pilot.gather(cell, values);
+                Self::cell_plan(values, percentiles, winds, cell_extreme(cell))
+            })
             .collect();
+        drop(pilot);
         let cells = plans.len();
         let mut layout = CellLayout {
             winds,

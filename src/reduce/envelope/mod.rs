@@ -46,11 +46,13 @@
 mod counting;
 mod held;
 mod layout;
+mod pilot;
 mod quantiles;
 mod tails;
 
 pub use held::PendingBins;
 pub use layout::CellLayout;
+pub use pilot::{PilotChunk, PilotValues};
 pub use tails::Tail;
 
 use std::sync::Arc;

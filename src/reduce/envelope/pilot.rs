@@ -1,0 +1,99 @@
+//! The pilot's values of every cell, held as the workers produce them.
+//!
+//! The pilot is the largest thing a run holds (on a flexible vehicle in two planes, 85,424
+//! cells × 2,048 winds × 8 bytes: 1.4 GB), so it is written once, where it is produced, and
+//! never copied whole: each worker fills one chunk of consecutive pilot winds, cell-major, and
+//! the layout gathers one cell's values at a time from the chunks into a scratch row.
+
+/// The values of every cell for one run of consecutive pilot winds.
+#[derive(Debug, Clone)]
+pub struct PilotChunk {
+    /// Winds in the chunk.
+    winds: usize,
+    /// Whether each wind is good (a failed wind's values are left out).
+    good: Vec<bool>,
+    /// `values[cell · winds + i]`: cell `cell` of the chunk's wind `i`.
+    values: Vec<f64>,
+}
+
+impl PilotChunk {
+    /// Room for `winds` winds of `cells` cells.
+    pub fn new(cells: usize, winds: usize) -> PilotChunk {
+        PilotChunk { winds, good: Vec::with_capacity(winds), values: vec![0.0; cells * winds] }
+    }
+
+    /// Add the next lane group: `lanes[cell · lanes_len + lane]` (the kernel's layout of one
+    /// group's window extremes), of which the first `ok.len()` lanes are winds of the chunk.
+    pub fn push_group(&mut self, lanes: &[f64], lanes_len: usize, ok: &[bool]) {
+        let (at, winds) = (self.good.len(), ok.len());
+        assert!(at + winds <= self.winds, "a pilot chunk holds {} winds", self.winds);
+        for (row, group) in self.values.chunks_exact_mut(self.winds).zip(lanes.chunks_exact(lanes_len)) {
+            row[at..at + winds].copy_from_slice(&group[..winds]);
+        }
+        self.good.extend_from_slice(ok);
+    }
+}
+
+/// The pilot's values of every cell, in chunks of consecutive winds (in wind order).
+#[derive(Debug, Clone)]
+pub struct PilotValues {
+    cells: usize,
+    chunks: Vec<PilotChunk>,
+}
+
+impl PilotValues {
+    /// The pilot from its chunks, in wind order.
+    pub fn from_chunks(cells: usize, chunks: Vec<PilotChunk>) -> PilotValues {
+        assert!(chunks.iter().all(|c| c.values.len() == cells * c.winds), "every chunk holds every cell");
+        PilotValues { cells, chunks }
+    }
+
+    /// Number of cells.
+    pub fn cells(&self) -> usize {
+        self.cells
+    }
+
+    /// Cell `cell`'s good values in wind order, into `out` (emptied first).
+    pub fn gather(&self, cell: usize, out: &mut Vec<f64>) {
+        out.clear();
+        for chunk in &self.chunks {
+            let row = &chunk.values[cell * chunk.winds..(cell + 1) * chunk.winds];
+            out.extend(row.iter().zip(&chunk.good).filter(|(_, good)| **good).map(|(&v, _)| v));
+        }
+    }
+}
+
+/// One good value per wind for each cell (`pilot[cell][wind]`, every cell the same length).
+impl From<Vec<Vec<f64>>> for PilotValues {
+    fn from(pilot: Vec<Vec<f64>>) -> PilotValues {
+        let winds = pilot.first().map_or(0, Vec::len);
+        assert!(pilot.iter().all(|v| v.len() == winds), "every cell has a value of every wind");
+        let chunk = PilotChunk { winds, good: vec![true; winds], values: pilot.concat() };
+        PilotValues::from_chunks(pilot.len(), vec![chunk])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cells_gather_their_good_values_in_wind_order_across_chunks() {
+        // Two cells; lanes of 4; chunk one holds winds 0-4 (wind 2 failed), chunk two 5-6.
+        let group = |first: f64| -> Vec<f64> { (0..2).flat_map(|c| (0..4).map(move |l| first + l as f64 + 100.0 * c as f64)).collect() };
+        let mut one = PilotChunk::new(2, 5);
+        one.push_group(&group(0.0), 4, &[true, true, false, true]);
+        one.push_group(&group(4.0), 4, &[true]);
+        let mut two = PilotChunk::new(2, 2);
+        two.push_group(&group(5.0), 4, &[true, true]);
+        let pilot = PilotValues::from_chunks(2, vec![one, two]);
+        let mut out = Vec::new();
+        pilot.gather(0, &mut out);
+        assert_eq!(out, [0.0, 1.0, 3.0, 4.0, 5.0, 6.0]);
+        pilot.gather(1, &mut out);
+        assert_eq!(out, [100.0, 101.0, 103.0, 104.0, 105.0, 106.0]);
+        let same: PilotValues = vec![vec![1.0, 2.0], vec![3.0, 4.0]].into();
+        same.gather(1, &mut out);
+        assert_eq!(out, [3.0, 4.0]);
+    }
+}
