@@ -153,8 +153,8 @@ impl Allowables {
     /// margin, the largest value on a tie), and the margin; `None` without an allowable.
     pub fn judged(&self, j: usize, peak: &Peak, grid: &Grid) -> Option<(f64, f64)> {
         let allowable = self.per_output[j].as_ref()?;
-        let at = |value: f64, step: usize| {
-            let a = allowable.at(grid.time(step));
+        let at = |value: f64, step: u32| {
+            let a = allowable.at(grid.time(step as usize));
             (a, a / value.abs() - 1.0)
         };
         let (at_max, at_min) = (at(peak.max, peak.max_step), at(peak.min, peak.min_step));

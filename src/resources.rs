@@ -13,14 +13,16 @@
 use std::path::Path;
 
 use crate::error::{Error, Result};
+use crate::propagate::Peak;
 
 /// Bytes of one envelope cell's state (counters of the bins bracketing its quantiles, the
 /// exact tail, held values), rounded up; each worker stages its own besides the run's.
 const ENVELOPE_CELL_BYTES: u64 = 16 << 10;
 
-/// Bytes per wind and output: the peak (value and step of the maximum and the minimum),
-/// once in the run and once more as the columns of `peaks.parquet`.
-const PEAK_BYTES: u64 = 2 * 32;
+/// Bytes per wind and output: the peak as the run holds it ([`Peak`]: value and step of
+/// the maximum and the minimum), and once more its values and times as the four f64
+/// columns of `peaks.parquet`.
+const PEAK_BYTES: u64 = std::mem::size_of::<Peak>() as u64 + 4 * 8;
 
 /// A job's memory, by part, bytes.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -265,7 +267,7 @@ mod tests {
         assert!(wide.check_within(3 << 30, MemoryLimit::NONE, "run").is_err());
         let huge = Estimate::propagator(14_000, 3, 1, 19).run(1_000_000_000_000, 19, 8_400, 2);
         let message = huge.check_within(24 << 30, MemoryLimit::NONE, "run configs/v.toml").unwrap_err().to_string();
-        assert!(message.contains("per-wind peaks 1132") && message.contains("fewer winds"), "{message}");
+        assert!(message.contains("per-wind peaks 990927") && message.contains("fewer winds"), "{message}");
         assert!(message.contains("and 24.00 GiB is free") && !message.contains("--max-memory"), "{message}");
     }
 

@@ -117,9 +117,9 @@ fn peak_columns(engine: &Engine, outcome: &BlockOutcome) -> Vec<Column> {
         Column::f64_opt(column::STATION_M, "m", rows().map(|(_, j)| outputs[j].station_m).collect()),
         Column::utf8_from(column::UNIT, rows().map(|(_, j)| outputs[j].unit.as_str())),
         Column::f64_opt(column::MAX, UNIT_OF_ROW, value(&|w, j| peak(w, j).max)),
-        Column::f64_opt(column::MAX_TIME_S, "s", value(&|w, j| grid.time(peak(w, j).max_step))),
+        Column::f64_opt(column::MAX_TIME_S, "s", value(&|w, j| grid.time(peak(w, j).max_step as usize))),
         Column::f64_opt(column::MIN, UNIT_OF_ROW, value(&|w, j| peak(w, j).min)),
-        Column::f64_opt(column::MIN_TIME_S, "s", value(&|w, j| grid.time(peak(w, j).min_step))),
+        Column::f64_opt(column::MIN_TIME_S, "s", value(&|w, j| grid.time(peak(w, j).min_step as usize))),
     ];
     if let Some(allowables) = &engine.setup.allowables {
         let margins = rows().map(|(w, j)| if ok(w) { allowables.margin(j, peak(w, j), grid) } else { None }).collect();

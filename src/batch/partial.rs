@@ -571,9 +571,9 @@ pub fn read_deferred(
                 let word = |i: usize| u64::from_le_bytes(p[8 * i..8 * i + 8].try_into().expect("8 bytes"));
                 Peak {
                     max: f64::from_bits(word(0)),
-                    max_step: word(1) as usize,
+                    max_step: word(1) as u32,
                     min: f64::from_bits(word(2)),
-                    min_step: word(3) as usize,
+                    min_step: word(3) as u32,
                 }
             })
             .collect();

@@ -183,10 +183,10 @@ fn peaks_of(values: &[f64], p: usize) -> Vec<Peak> {
     for (k, row) in values.chunks_exact(p).enumerate().skip(1) {
         for (peak, &v) in peaks.iter_mut().zip(row) {
             if v > peak.max {
-                (peak.max, peak.max_step) = (v, k);
+                (peak.max, peak.max_step) = (v, k as u32);
             }
             if v < peak.min {
-                (peak.min, peak.min_step) = (v, k);
+                (peak.min, peak.min_step) = (v, k as u32);
             }
         }
     }
@@ -220,8 +220,8 @@ pub fn assess(vehicle: &PreparedVehicle, profile: &Profile, coverage: Option<Cov
             OutputLoad {
                 output: vehicle.outputs[j].clone(),
                 peak,
-                max_time_s: grid.time(peak.max_step),
-                min_time_s: grid.time(peak.min_step),
+                max_time_s: grid.time(peak.max_step as usize),
+                min_time_s: grid.time(peak.min_step as usize),
                 allowable: judged.map(|(allowable, _)| allowable),
                 margin: judged.map(|(_, margin)| margin),
             }

@@ -30,16 +30,18 @@ use crate::vehicle::resultant_squared;
 pub const LANES: usize = 16;
 
 /// What the kernel reports per output: peaks over the window with the output step of each.
+/// A run holds one per wind and output until it writes them (15 million on the flexible
+/// two-plane vehicle at 100,000 winds), so the steps are 32 bits: 24 bytes a peak.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Peak {
     /// Largest value.
     pub max: f64,
-    /// Output step of the largest value (first one on ties).
-    pub max_step: usize,
     /// Smallest value.
     pub min: f64,
+    /// Output step of the largest value (first one on ties).
+    pub max_step: u32,
     /// Output step of the smallest value (first one on ties).
-    pub min_step: usize,
+    pub min_step: u32,
 }
 
 /// Lane groups run together, window by window: the coefficients of a window, read from
@@ -103,7 +105,7 @@ impl LaneBuffers {
     /// Peak of `output` for `lane` of group `g`.
     pub fn peak(&self, g: usize, output: usize, lane: usize) -> Peak {
         let at = |q: usize| self.peaks[g * self.peaks_len + (output * 4 + q) * LANES + lane];
-        Peak { max: at(0), max_step: at(1) as usize, min: at(2), min_step: at(3) as usize }
+        Peak { max: at(0), max_step: at(1) as u32, min: at(2), min_step: at(3) as u32 }
     }
 }
 
