@@ -5,7 +5,7 @@ use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
-use windload::reduce::envelope::{CellLayout, PILOT_WINDS, PendingBins, levels};
+use windload::reduce::envelope::{CellLayout, CellsMut, PILOT_WINDS, PendingBins, levels};
 use windload::schema::Extreme;
 
 fn reduce(c: &mut Criterion) {
@@ -21,16 +21,19 @@ fn reduce(c: &mut Criterion) {
     let staged: Vec<Vec<f64>> = (0..64).map(|_| sample(1024)).collect();
     let mut counts = layout.empty();
     let mut pending = PendingBins::new(2);
+    let mut two = CellsMut::new(&mut counts, &mut pending);
+    let mut found = Vec::new();
     let mut group = c.benchmark_group("reduce");
     group.throughput(Throughput::Elements(2 * 1024));
     let mut next = 0;
-    group.bench_function("push_all (1024 values into a max and a min cell)", |b| {
+    group.bench_function("count (1024 values into a max and a min cell)", |b| {
         b.iter(|| {
             next = (next + 1) % staged.len();
-            layout.push_all(0, &staged[next], &mut counts, &mut pending);
-            layout.push_all(1, &staged[next], &mut counts, &mut pending);
+            two.count(&layout, 0, &staged[next], &mut found);
+            two.count(&layout, 1, &staged[next], &mut found);
         })
     });
+    two.add_held(&layout);
     // All of W1's 8,400 cells (280 windows × 15 outputs × {max, min}), each counting a
     // block's 1,024 values: the layout and counters no longer fit in cache.
     let cells = 8400;
@@ -39,17 +42,17 @@ fn reduce(c: &mut Criterion) {
     let block: Vec<Vec<f64>> = (0..cells).map(|_| sample(1024)).collect();
     let mut all_counts = all.empty();
     let mut all_pending = PendingBins::new(cells);
+    let mut every = CellsMut::new(&mut all_counts, &mut all_pending);
     group.throughput(Throughput::Elements((cells * 1024) as u64));
     group.sample_size(10);
-    group.bench_function("push_all (a block of 1024 winds into 8400 cells)", |b| {
+    group.bench_function("count (a block of 1024 winds into 8400 cells)", |b| {
         b.iter(|| {
             for (cell, values) in block.iter().enumerate() {
-                all.push_all(cell, values, &mut all_counts, &mut all_pending);
+                every.count(&all, cell, values, &mut found);
             }
         })
     });
     group.finish();
-    pending.add_all(&layout, &mut counts);
     let n = (counts.counts.iter().map(|&c| c as u64).sum::<u64>() / 2).max(1);
     let levels = levels(&percentiles, Extreme::Max);
     c.bench_function("reduce/quantiles (one cell, 5 levels)", |b| {

@@ -13,9 +13,11 @@
 use std::path::Path;
 
 use crate::error::{Error, Result};
+use crate::propagate::GROUPS;
+use crate::reduce::staged::Staged;
 
 /// Bytes of one envelope cell's state (counters of the bins bracketing its quantiles, the
-/// exact tail, held values), rounded up; each worker stages its own besides the run's.
+/// exact tail, held values), rounded up: held once, all workers count into it.
 const ENVELOPE_CELL_BYTES: u64 = 16 << 10;
 
 /// Bytes per wind and output: the peak (value and step of the maximum and the minimum),
@@ -29,7 +31,7 @@ pub struct Estimate {
     pub propagator: u64,
     /// Every wind's peaks.
     pub peaks: u64,
-    /// The envelope cells, the run's and each worker's.
+    /// The envelope cells, and each worker's stage of them.
     pub envelopes: u64,
 }
 
@@ -45,7 +47,9 @@ impl Estimate {
     pub fn run(self, winds: u64, p: usize, cells: usize, threads: usize) -> Estimate {
         Estimate {
             peaks: winds.saturating_mul(p as u64).saturating_mul(PEAK_BYTES),
-            envelopes: (cells as u64).saturating_mul(ENVELOPE_CELL_BYTES).saturating_mul(1 + threads as u64),
+            envelopes: (cells as u64)
+                .saturating_mul(ENVELOPE_CELL_BYTES)
+                .saturating_add(Staged::bytes(cells, GROUPS).saturating_mul(threads as u64)),
             ..self
         }
     }

@@ -13,7 +13,7 @@ use crate::config::{RunSettings, Setup};
 use crate::accuracy::{AccuracyCheck, Verdict};
 use crate::error::{Error, Result};
 use crate::propagate::{GROUPS, GridSampling, LANES, LaneBuffers, Peak, PlaneWind, Propagator, window_count};
-use crate::reduce::envelope::{CellLayout, EnvelopeCounts, EnvelopeData, PILOT_WINDS, PendingBins};
+use crate::reduce::envelope::{CellLayout, CountShards, EnvelopeCounts, EnvelopeData, PILOT_WINDS, PendingBins};
 use crate::reduce::moments::MomentSums;
 use crate::reduce::staged::Staged;
 use crate::wind::{ensemble_extensions, plane_wind, Ensemble, Extension};
@@ -79,17 +79,17 @@ pub struct BlockOutcome {
     pub window_peaks: Vec<f32>,
 }
 
-/// Scratch of one worker thread.
+/// Scratch of one worker thread: its lane buffers, its stage, and the bins it finds in
+/// the values of one cell (see [`CountShards`]).
 struct Scratch {
     lanes: LaneBuffers,
     staged: Staged,
+    found: Vec<u16>,
 }
 
-/// What one worker thread of [`Engine::run_blocks`] holds: its scratch, and the counts
-/// (with the bins held back from them) and times of the blocks it ran.
+/// What one worker thread of [`Engine::run_blocks`] holds: its scratch and the times of
+/// the blocks it ran (their counts go into the run's one set).
 struct Worker {
-    counts: Option<EnvelopeCounts>,
-    pending: PendingBins,
     timing: Timing,
     scratch: Scratch,
 }
@@ -125,34 +125,38 @@ impl Sink for PilotValues {
     }
 }
 
-/// A block's sink: values are staged, then counted into the worker's envelope counts and
-/// moment sums (or kept, without a layout).
-struct BlockCount<'a> {
+/// A block's sink: values are staged, then counted into the run's envelope counts
+/// (or kept, without a layout).
+struct BlockCount<'a, 's> {
     staged: &'a mut Staged,
-    pending: &'a mut PendingBins,
-    layout: Option<&'a CellLayout>,
-    counts: Option<&'a mut EnvelopeCounts>,
+    found: &'a mut Vec<u16>,
+    /// The run's counts, with their layout, and which of `workers` workers counts.
+    counts: Option<(&'a CountShards<'s>, &'a CellLayout)>,
+    worker: usize,
+    workers: usize,
     kept: Vec<Vec<f64>>,
 }
 
-impl BlockCount<'_> {
+impl BlockCount<'_, '_> {
     /// Count what is staged and empty the stage.
     fn count(&mut self, timing: &mut Timing) {
+        if self.staged.is_empty() {
+            return;
+        }
         let t = Instant::now();
-        let BlockCount { staged, pending, layout, counts, kept } = self;
-        let layout = *layout;
-        staged.drain(|cell, values| match (counts.as_deref_mut(), layout) {
-            (Some(counts), Some(layout)) => {
-                counts.moments.add(cell, values, layout.shift[cell], layout.moment_exponent[cell]);
-                layout.push_all(cell, values, counts, pending);
-            }
-            _ => kept[cell].extend_from_slice(values),
-        });
+        let BlockCount { staged, found, counts, worker, workers, kept } = self;
+        match counts {
+            Some((shards, layout)) => shards.each(*worker, *workers, |cells| {
+                staged.read(cells.cells(), |cell, values| cells.count(layout, cell, values, found))
+            }),
+            None => staged.read(0..kept.len(), |cell, values| kept[cell].extend_from_slice(values)),
+        }
+        staged.clear();
         timing.reduce_s += t.elapsed().as_secs_f64();
     }
 }
 
-impl Sink for BlockCount<'_> {
+impl Sink for BlockCount<'_, '_> {
     fn room(&mut self, groups: usize, timing: &mut Timing) -> &mut [f64] {
         if !self.staged.has_room(groups) {
             self.count(timing);
@@ -237,7 +241,7 @@ impl<'a> Engine<'a> {
     }
 
     fn scratch(&self) -> Scratch {
-        Scratch { lanes: self.lane_buffers(), staged: Staged::new(self.cells(), GROUPS) }
+        Scratch { lanes: self.lane_buffers(), staged: Staged::new(self.cells(), GROUPS), found: Vec::new() }
     }
 
     /// Simulate winds `indices` (increasing), [`GROUPS`] groups of `LANES` at a time, the
@@ -450,8 +454,10 @@ impl<'a> Engine<'a> {
     /// the running ones are done, the state is brought up to date and given to `save`, so
     /// an interrupted run loses at most what ran since, and the run goes on.
     /// Without a save the workers never wait for each other before the end (fixed chunks
-    /// of blocks would make every chunk wait for its slowest block). The state is the same
-    /// whatever the saves, threads or scheduling.
+    /// of blocks would make every chunk wait for its slowest block). Every worker counts
+    /// into the state's own counts, shard by shard ([`CountShards`]), so they are held once
+    /// whatever the threads. The state is the same whatever the saves, threads or
+    /// scheduling.
     pub fn run_blocks(
         &self,
         threads: &rayon::ThreadPool,
@@ -464,24 +470,21 @@ impl<'a> Engine<'a> {
         let mut todo: Vec<u64> = blocks.iter().copied().filter(|b| !state.blocks.contains_key(b)).collect();
         let done = AtomicU64::new(state.blocks.values().map(|b| b.0.sources.len() as u64).sum());
         let cells = self.cells();
-        let layout = state.layout.as_deref();
         if todo.is_empty() {
             return Ok(());
         }
-        // One worker per thread, each with its scratch and counts: the state's own counts
-        // and T − 1 more, merged into the state's (and cleared) when it is saved or done.
-        let mut idle: Vec<Worker> = (0..threads.current_num_threads())
-            .map(|t| Worker {
-                counts: if t == 0 { state.counts.take() } else { layout.map(CellLayout::empty) },
-                pending: PendingBins::new(if layout.is_some() { cells } else { 0 }),
-                timing: Timing::default(),
-                scratch: self.scratch(),
-            })
-            .collect();
+        let layout = state.layout.as_deref();
+        let worker_count = threads.current_num_threads();
+        // One worker per thread, each with its scratch; the bins the workers hold back
+        // from the state's counts, held once for all of them.
+        let mut idle: Vec<Worker> =
+            (0..worker_count).map(|_| Worker { timing: Timing::default(), scratch: self.scratch() }).collect();
+        let mut pending = PendingBins::new(if layout.is_some() { cells } else { 0 });
         let save_due = AtomicBool::new(false);
         while !todo.is_empty() {
             save_due.store(false, Ordering::Relaxed);
             let workers: Vec<Mutex<Worker>> = idle.drain(..).map(Mutex::new).collect();
+            let mut shards = state.counts.as_mut().zip(layout).map(|(c, l)| CountShards::new(l, c, &mut pending));
             let results: Vec<Option<(BlockOutcome, Vec<Vec<f64>>)>> = threads.install(|| {
                 todo.par_iter()
                     .map(|&b| {
@@ -490,13 +493,14 @@ impl<'a> Engine<'a> {
                         }
                         let me = rayon::current_thread_index().expect("inside the pool");
                         let mut guard = workers[me].lock().expect("one worker per thread");
-                        let Worker { counts, pending, timing, scratch } = &mut *guard;
-                        let Scratch { lanes, staged } = scratch;
+                        let Worker { timing, scratch } = &mut *guard;
+                        let Scratch { lanes, staged, found } = scratch;
                         let mut sink = BlockCount {
                             staged,
-                            pending,
-                            layout,
-                            counts: counts.as_mut(),
+                            found,
+                            counts: shards.as_ref().zip(layout),
+                            worker: me,
+                            workers: worker_count,
                             kept: vec![Vec::new(); if layout.is_none() { cells } else { 0 }],
                         };
                         let indices: Vec<u64> = self.blocks.range(b).collect();
@@ -519,34 +523,18 @@ impl<'a> Engine<'a> {
             todo.retain(|b| !state.blocks.contains_key(b));
             let last = todo.is_empty();
             if last || checkpoint_due() {
-                // Each worker adds the bins it holds to its own counts, side by side.
-                threads.install(|| {
-                    idle.par_iter_mut().for_each(|w| {
-                        if let (Some(c), Some(layout)) = (w.counts.as_mut(), layout) {
-                            let t = Instant::now();
-                            w.pending.add_all(layout, c);
-                            w.timing.reduce_s += t.elapsed().as_secs_f64();
-                        }
-                    })
-                });
+                // The held bins are added, shard by shard side by side, before the counts
+                // are read.
+                if let (Some(shards), Some(layout)) = (shards.as_mut(), layout) {
+                    state.timing.reduce_s += threads.install(|| shards.add_held(layout));
+                }
+                drop(shards);
                 for w in &mut idle {
                     state.timing.add(&std::mem::take(&mut w.timing));
                 }
-                let (first, others) = idle.split_first_mut().expect("one worker per thread");
-                for w in others {
-                    if let (Some(all), Some(c), Some(layout)) = (first.counts.as_mut(), w.counts.as_mut(), layout) {
-                        threads.install(|| all.merge(c, layout));
-                        // A worker's counts go on only if the run does.
-                        if !last {
-                            c.clear();
-                        }
-                    }
-                }
-                state.counts = first.counts.take();
                 // After the last round the caller has the finished state.
                 if !last {
                     save(state)?;
-                    first.counts = state.counts.take();
                 }
             }
         }

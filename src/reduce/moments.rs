@@ -95,8 +95,8 @@ fn fixed(x: f64, lsb: i32) -> Option<i128> {
 
 /// Every cell's moment sums and range over the winds added so far.
 ///
-/// Each [`Self::add`] sums its values in f64 as [`add_moments`] does (in an order fixed by
-/// their places in the slice), then rounds the two sums to fixed point at the cell's scale
+/// Each [`MomentsMut::add`] sums its values in f64 as [`add_moments`] does (in an order
+/// fixed by their places in the slice), then rounds the two sums to fixed point at the cell's scale
 /// exponent e: Σ(x − shift) to a multiple of 2^(e − 60), Σ(x − shift)² of 2^(2e − 60).
 /// The fixed-point sums are integers, so adding them, and merging workers, shards or
 /// resumed partials, is exact and the same in any order. A sum beyond the fixed point's
@@ -123,25 +123,9 @@ impl MomentSums {
         }
     }
 
-    /// Back to no values, keeping the allocations.
-    pub fn clear(&mut self) {
-        self.sums.fill([0; 2]);
-        self.range.fill([f64::INFINITY, f64::NEG_INFINITY]);
-        self.overflowed.fill(false);
-    }
-
-    /// Add `values` of `cell`, whose sums are shifted by `shift` and kept at scale
-    /// exponent `exponent` ([`scale_exponent`] of the cell's typical |x − shift|).
-    pub fn add(&mut self, cell: usize, values: &[f64], shift: f64, exponent: i32) {
-        let mut sums = [0.0; 2];
-        add_moments(values, shift, &mut sums, &mut self.range[cell]);
-        let lsb = [exponent - FRACTION_BITS, 2 * exponent - FRACTION_BITS];
-        for k in 0..2 {
-            match fixed(sums[k], lsb[k]).and_then(|s| self.sums[cell][k].checked_add(s)) {
-                Some(s) => self.sums[cell][k] = s,
-                None => self.overflowed[cell] = true,
-            }
-        }
+    /// Every cell's sums, borrowed, to be split among the workers that add to them.
+    pub fn as_mut(&mut self) -> MomentsMut<'_> {
+        MomentsMut { sums: &mut self.sums, range: &mut self.range, overflowed: &mut self.overflowed }
     }
 
     /// Add `other`'s sums and ranges (of the same cells and scales).
@@ -170,6 +154,42 @@ impl MomentSums {
         let s2 = s2 as f64 * pow2(2 * exponent - FRACTION_BITS);
         let [min, max] = self.range[cell];
         Some(Summary::of_sums(min, max, shift, s1, s2, n))
+    }
+}
+
+/// The moment sums of consecutive cells, borrowed from a [`MomentSums`] (cells numbered
+/// from the first), so that workers add to disjoint cells of one set.
+#[derive(Debug)]
+pub struct MomentsMut<'a> {
+    sums: &'a mut [[i128; 2]],
+    range: &'a mut [[f64; 2]],
+    overflowed: &'a mut [bool],
+}
+
+impl<'a> MomentsMut<'a> {
+    /// The first `cells` cells and the rest.
+    pub fn split_at(self, cells: usize) -> (MomentsMut<'a>, MomentsMut<'a>) {
+        let (sums, more_sums) = self.sums.split_at_mut(cells);
+        let (range, more_range) = self.range.split_at_mut(cells);
+        let (overflowed, more_overflowed) = self.overflowed.split_at_mut(cells);
+        (
+            MomentsMut { sums, range, overflowed },
+            MomentsMut { sums: more_sums, range: more_range, overflowed: more_overflowed },
+        )
+    }
+
+    /// Add `values` of `cell`, whose sums are shifted by `shift` and kept at scale
+    /// exponent `exponent` ([`scale_exponent`] of the cell's typical |x − shift|).
+    pub fn add(&mut self, cell: usize, values: &[f64], shift: f64, exponent: i32) {
+        let mut sums = [0.0; 2];
+        add_moments(values, shift, &mut sums, &mut self.range[cell]);
+        let lsb = [exponent - FRACTION_BITS, 2 * exponent - FRACTION_BITS];
+        for k in 0..2 {
+            match fixed(sums[k], lsb[k]).and_then(|s| self.sums[cell][k].checked_add(s)) {
+                Some(s) => self.sums[cell][k] = s,
+                None => self.overflowed[cell] = true,
+            }
+        }
     }
 }
 
@@ -214,12 +234,12 @@ mod tests {
         let (shift, exponent) = (3.1e6, scale_exponent(2.0e5));
         let mut whole = MomentSums::new(1);
         for chunk in values.chunks(1000) {
-            whole.add(0, chunk, shift, exponent);
+            whole.as_mut().add(0, chunk, shift, exponent);
         }
         // Other splits, added to two accumulators and merged in the other order.
         let (mut a, mut b) = (MomentSums::new(1), MomentSums::new(1));
         for (i, chunk) in values.chunks(1000).enumerate().rev() {
-            if i % 2 == 0 { a.add(0, chunk, shift, exponent) } else { b.add(0, chunk, shift, exponent) }
+            if i % 2 == 0 { a.as_mut().add(0, chunk, shift, exponent) } else { b.as_mut().add(0, chunk, shift, exponent) }
         }
         b.merge(&a);
         assert_eq!(b, whole);
@@ -239,8 +259,8 @@ mod tests {
     #[test]
     fn an_overflow_is_reported_not_wrapped() {
         let mut m = MomentSums::new(2);
-        m.add(0, &[1.0, 2.0], 1.5, scale_exponent(0.5));
-        m.add(1, &[1.0, 1.0e30], 1.5, scale_exponent(0.5));
+        m.as_mut().add(0, &[1.0, 2.0], 1.5, scale_exponent(0.5));
+        m.as_mut().add(1, &[1.0, 1.0e30], 1.5, scale_exponent(0.5));
         assert!(m.summary(0, 1.5, scale_exponent(0.5), 2).is_some());
         assert!(m.summary(1, 1.5, scale_exponent(0.5), 2).is_none());
         let mut total = MomentSums::new(2);

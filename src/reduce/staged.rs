@@ -33,8 +33,7 @@ pub struct Staged {
 impl Staged {
     /// An empty stage for `cells` cells, with room for at least `min_groups` groups.
     pub fn new(cells: usize, min_groups: usize) -> Staged {
-        let group_bytes = (cells * LANES * std::mem::size_of::<f64>()).max(1);
-        let capacity = (STAGE_BYTES / group_bytes).clamp(min_groups, STAGED_GROUPS.max(min_groups));
+        let capacity = Self::capacity(cells, min_groups);
         Staged {
             cells,
             capacity,
@@ -42,6 +41,18 @@ impl Staged {
             ok: Vec::with_capacity(capacity),
             tile: vec![0.0; TILE_CELLS * capacity * LANES],
         }
+    }
+
+    /// Groups a stage for `cells` cells holds, with room for at least `min_groups`.
+    fn capacity(cells: usize, min_groups: usize) -> usize {
+        let group_bytes = (cells * LANES * std::mem::size_of::<f64>()).max(1);
+        (STAGE_BYTES / group_bytes).clamp(min_groups, STAGED_GROUPS.max(min_groups))
+    }
+
+    /// Bytes of a stage [`Self::new`] makes: its groups and its tile.
+    pub fn bytes(cells: usize, min_groups: usize) -> u64 {
+        let capacity = Self::capacity(cells, min_groups);
+        ((cells + TILE_CELLS) * capacity * LANES * std::mem::size_of::<f64>()) as u64
     }
 
     /// Whether `groups` more groups fit beside those staged.
@@ -61,16 +72,18 @@ impl Staged {
         self.ok.extend_from_slice(ok);
     }
 
-    /// Call `each(cell, values)` for every cell with its staged good values in wind
-    /// order, then empty the stage.
-    pub fn drain(&mut self, mut each: impl FnMut(usize, &[f64])) {
-        if self.ok.is_empty() {
-            return;
-        }
+    /// Whether no group is staged.
+    pub fn is_empty(&self) -> bool {
+        self.ok.is_empty()
+    }
+
+    /// Call `each(cell, values)` for every cell of `cells` with its staged good values in
+    /// wind order (the same values however the cells are asked for).
+    pub fn read(&mut self, cells: std::ops::Range<usize>, mut each: impl FnMut(usize, &[f64])) {
         let block = self.cells * LANES;
         let winds: usize = self.ok.iter().map(|ok| ok.iter().filter(|&&ok| ok).count()).sum();
-        for first in (0..self.cells).step_by(TILE_CELLS) {
-            let tile_cells = TILE_CELLS.min(self.cells - first);
+        for first in cells.clone().step_by(TILE_CELLS) {
+            let tile_cells = TILE_CELLS.min(cells.end - first);
             let mut at = 0;
             for (g, ok) in self.ok.iter().enumerate() {
                 let lanes = &self.groups[g * block + first * LANES..g * block + (first + tile_cells) * LANES];
@@ -91,6 +104,10 @@ impl Staged {
                 each(first + c, &self.tile[c * winds..(c + 1) * winds]);
             }
         }
+    }
+
+    /// Empty the stage.
+    pub fn clear(&mut self) {
         self.ok.clear();
     }
 }

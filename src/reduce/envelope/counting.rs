@@ -4,35 +4,24 @@
 
 use multiversion::multiversion;
 
-use super::{CellLayout, EnvelopeCounts, PendingBins};
+use super::CellLayout;
 
-/// How many cells ahead [`CellLayout::push_all`] brings a cell's bins into cache.
+/// How many cells ahead [`CellLayout::count_cell`] brings a cell's bins into cache.
 const WARM_AHEAD: usize = 2;
 
 impl CellLayout {
-    /// Count `values` of `cell`: each in its bin (held in `pending` until the cell has
-    /// enough of them; see [`PendingBins`]), and in the cell's tail when it has one.
-    pub fn push_all(&self, cell: usize, values: &[f64], acc: &mut EnvelopeCounts, pending: &mut PendingBins) {
-        let k = self.tail[cell] as usize;
-        if k > 0 {
-            acc.tails[cell].push_all(values, k);
-        }
+    /// Count `values` of `cell` into its `counts` (its counters, numbered from its first):
+    /// those in the gaps at once; the bins of those inside a bracket are put in `found`
+    /// (emptied first), for the caller to hold back (see [`super::PendingBins`]).
+    pub(super) fn count_cell(&self, cell: usize, values: &[f64], counts: &mut [u32], found: &mut Vec<u16>) {
         self.warm(cell + WARM_AHEAD);
         let (e0, e1) = (self.first_edge[cell] as usize, self.first_edge[cell + 1] as usize);
         let brackets = &self.brackets[self.first_bracket[cell] as usize..self.first_bracket[cell + 1] as usize];
-        pending.found.clear();
-        count_bins(
-            &self.edges[e0..e1],
-            &self.edge_counter[e0..e1],
-            brackets,
-            values,
-            &mut acc.counts,
-            &mut pending.found,
-        );
-        pending.hold(self, cell, &mut acc.counts);
+        found.clear();
+        count_bins(&self.edges[e0..e1], &self.edge_counter[e0..e1], brackets, values, counts, found);
     }
 
-    /// Read the edges of `cell` in order, for a later [`Self::push_all`]. They are
+    /// Read the edges of `cell` in order, for a later [`Self::count_cell`]. They are
     /// kilobytes per cell and a block visits thousands of cells, so they are not in cache;
     /// these loads do not wait on each other (and the hardware prefetcher streams them),
     /// while the steps of the searches would each wait for memory. (The counters are not
@@ -57,8 +46,8 @@ const CLASSIFY_LANES: usize = 8;
 
 /// Count `values` into one cell's spacings and bins (`edges`, `edge_counter` and
 /// `brackets` of [`CellLayout`], numbered inside the cell): the gaps' counts are added to
-/// `counts`, the bin of each value inside a bracket is pushed to `bins` (numbered from
-/// the cell's first counter) for the caller to add. Compiled for AVX-512, AVX2 and
+/// the cell's `counts` (numbered from its first counter, as are the bins), the bin of each
+/// value inside a bracket is pushed to `bins` for the caller to add. Compiled for AVX-512, AVX2 and
 /// baseline x86-64 and chosen at run time, like the propagation kernel: all of it is
 /// comparisons and counting, which the wide vectors do several values at a time.
 #[multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2+avx"))]
@@ -120,9 +109,9 @@ fn count_bins(
     }
     // The gaps: below the first bracket, and after each bracket up to the next one.
     let above = |j: usize| at_or_above.get(j).map_or(0, |lanes| lanes.iter().sum::<u32>());
-    counts[edge_counter[0] as usize] += values.len() as u32 - above(0);
+    counts[0] += values.len() as u32 - above(0);
     for (b, &[_, end]) in brackets.iter().enumerate() {
-        counts[edge_counter[end as usize] as usize] += above(2 * b + 1) - above(2 * b + 2);
+        counts[edge_counter[end as usize] as usize - base] += above(2 * b + 1) - above(2 * b + 2);
     }
 }
 

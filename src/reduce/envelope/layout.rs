@@ -272,10 +272,11 @@ impl CellLayout {
         (0..self.tail.len()).map(|cell| Tail::new(cell_extreme(cell), self.floor_value(cell))).collect()
     }
 
-    /// The cell's first counter: bins are numbered from it (they fit 16 bits, see
-    /// [`Self::from_pilot`]).
-    pub(super) fn first_counter(&self, cell: usize) -> usize {
-        self.edge_counter[self.first_edge[cell] as usize] as usize
+    /// The cell's counters: from its first, from which its bins are numbered (they fit 16
+    /// bits, see [`Self::from_pilot`]), to that of its last edge, its end.
+    pub(super) fn counters_of(&self, cell: usize) -> std::ops::Range<usize> {
+        let (e0, e1) = (self.first_edge[cell] as usize, self.first_edge[cell + 1] as usize);
+        self.edge_counter[e0] as usize..self.edge_counter[e1 - 1] as usize
     }
 
     /// The value of the tail floor of `cell`.

@@ -47,10 +47,12 @@ mod counting;
 mod held;
 mod layout;
 mod quantiles;
+mod shards;
 mod tails;
 
 pub use held::PendingBins;
 pub use layout::CellLayout;
+pub use shards::{CellsMut, CountShards};
 pub use tails::Tail;
 
 use std::sync::Arc;
@@ -136,15 +138,6 @@ pub struct EnvelopeCounts {
 }
 
 impl EnvelopeCounts {
-    /// Back to no winds, keeping the allocations.
-    pub fn clear(&mut self) {
-        self.counts.fill(0);
-        for tail in &mut self.tails {
-            tail.clear();
-        }
-        self.moments.clear();
-    }
-
     /// Add `other`'s counts and tails, in sections side by side on the current pool.
     pub fn merge(&mut self, other: &EnvelopeCounts, layout: &CellLayout) {
         use rayon::prelude::*;
@@ -241,16 +234,21 @@ mod tests {
             let per_edge = layout.counters() as f64 / layout.edges.len() as f64;
             assert!(per_edge < 3.0, "{name}: {per_edge:.2} counters per edge");
         }
-        // Pushed in blocks of 1000 into two accumulators (as two workers would, each
-        // holding bins back across blocks), then merged.
+        // Pushed in blocks of 1000 into two accumulators (as two shards of a plan would,
+        // each holding bins back across blocks), then merged.
         let mut groups = [layout.empty(), layout.empty()];
         let mut pending = [PendingBins::new(2), PendingBins::new(2)];
-        for (b, block) in values.chunks(1000).enumerate() {
-            layout.push_all(0, block, &mut groups[b % 2], &mut pending[b % 2]);
-            layout.push_all(1, block, &mut groups[b % 2], &mut pending[b % 2]);
-        }
-        for (acc, pending) in groups.iter_mut().zip(&mut pending) {
-            pending.add_all(&layout, acc);
+        {
+            let mut cells: Vec<CellsMut> =
+                groups.iter_mut().zip(&mut pending).map(|(acc, pending)| CellsMut::new(acc, pending)).collect();
+            let mut found = Vec::new();
+            for (b, block) in values.chunks(1000).enumerate() {
+                cells[b % 2].count(&layout, 0, block, &mut found);
+                cells[b % 2].count(&layout, 1, block, &mut found);
+            }
+            for c in &mut cells {
+                c.add_held(&layout);
+            }
         }
         let [mut acc, odd] = groups;
         acc.merge(&odd, &layout);
@@ -322,9 +320,10 @@ mod tests {
         let pilot = values[..PILOT_WINDS as usize].to_vec();
         let layout = CellLayout::from_pilot(vec![pilot.clone(), pilot], &percentiles, n);
         let (mut acc, mut pending) = (layout.empty(), PendingBins::new(2));
-        layout.push_all(0, &values, &mut acc, &mut pending);
-        layout.push_all(1, &values, &mut acc, &mut pending);
-        pending.add_all(&layout, &mut acc);
+        let mut cells = CellsMut::new(&mut acc, &mut pending);
+        cells.count(&layout, 0, &values, &mut Vec::new());
+        cells.count(&layout, 1, &values, &mut Vec::new());
+        cells.add_held(&layout);
         assert!(layout.beyond_floor(0, &acc) < 201, "the maxima floor leaves P99's 201 values short");
         let mut sorted = values.clone();
         sorted.sort_by(f64::total_cmp);
@@ -360,11 +359,12 @@ mod tests {
         let n = 10_000;
         let values = sample(60, n, &mut rng);
         let layout = CellLayout::from_pilot(vec![values[..PILOT_WINDS as usize].to_vec()], &[0.5, 0.9], n as u64);
-        let (mut acc, mut pending) = (layout.empty(), PendingBins::new(1));
-        layout.push_all(0, &[0.0; 1000], &mut acc, &mut pending);
-        assert!(pending.found.is_empty(), "{} zeros searched", pending.found.len());
-        layout.push_all(0, &values, &mut acc, &mut pending);
-        pending.add_all(&layout, &mut acc);
+        let (mut acc, mut pending, mut found) = (layout.empty(), PendingBins::new(1), Vec::new());
+        let mut cells = CellsMut::new(&mut acc, &mut pending);
+        cells.count(&layout, 0, &[0.0; 1000], &mut found);
+        assert!(found.is_empty(), "{} zeros searched", found.len());
+        cells.count(&layout, 0, &values, &mut found);
+        cells.add_held(&layout);
         let quantiles = layout.quantiles(0, &acc, (n + 1000) as u64, [-5.0, 5.0], &[0.5]);
         assert_eq!(quantiles, vec![(0.0, 0)]);
         // Two zeros in a hundred: 42 of the pilot's values, fewer than BIG_ATOM.
@@ -372,8 +372,8 @@ mod tests {
         let pilot = &small[..PILOT_WINDS as usize];
         assert!(pilot.iter().filter(|&&v| v == 0.0).count() < BIG_ATOM);
         let layout = CellLayout::from_pilot(vec![pilot.to_vec()], &[0.5, 0.9], n as u64);
-        layout.push_all(0, &[0.0; 1000], &mut layout.empty(), &mut pending);
-        assert_eq!(pending.found.len(), 1000, "a small atom's values are searched");
+        CellsMut::new(&mut layout.empty(), &mut PendingBins::new(1)).count(&layout, 0, &[0.0; 1000], &mut found);
+        assert_eq!(found.len(), 1000, "a small atom's values are searched");
     }
 
     /// The bins' share: the margin below the rank error in large ensembles, and in smaller
@@ -397,8 +397,9 @@ mod tests {
         let layout = CellLayout::from_pilot(pilot, &[0.5, 0.9], 5000);
         let mut acc = layout.empty();
         let mut pending = PendingBins::new(2);
-        layout.push_all(0, &[0.0; 5000], &mut acc, &mut pending);
-        pending.add_all(&layout, &mut acc);
+        let mut cells = CellsMut::new(&mut acc, &mut pending);
+        cells.count(&layout, 0, &[0.0; 5000], &mut Vec::new());
+        cells.add_held(&layout);
         assert_eq!(layout.quantiles(0, &acc, 5000, [0.0, 0.0], &[0.5, 0.9]), vec![(0.0, 0); 2]);
     }
 }

@@ -6,13 +6,16 @@ use crate::schema::Extreme;
 
 /// A cell's most extreme values (largest for maxima, smallest for minima), kept exactly:
 /// candidates beyond the current threshold are appended, and when twice the tail size is
-/// reached the buffer is cut back to the tail size by selection. Amortised O(1) per push,
-/// and the kept multiset does not depend on the order of pushes or merges.
+/// reached the buffer is cut back to the tail size by selection. Amortised O(1) per push.
+/// The k most extreme values kept ([`Self::most_extreme`]) do not depend on the order of
+/// pushes or merges, nor on how the pushes of several workers interleave: the threshold is
+/// the least extreme of k values pushed, so a value among the k most extreme of all is at
+/// or beyond it whenever it comes, and a cut keeps it.
 #[derive(Debug, Clone)]
 pub struct Tail {
     extreme: Extreme,
-    /// The threshold with no values yet: the floor (see [`CellLayout::tail_floor`]).
-    start: f64,
+    /// Candidates are values at or beyond it: with no values yet, the floor (see
+    /// [`CellLayout::tail_floor`]).
     threshold: f64,
     pub(super) values: Vec<f64>,
 }
@@ -21,11 +24,11 @@ impl Tail {
     /// A tail that keeps values at or above `floor` (maxima), or below it (minima).
     pub(super) fn new(extreme: Extreme, floor: f64) -> Tail {
         // Candidates are values at or beyond the threshold.
-        let start = match extreme {
+        let threshold = match extreme {
             Extreme::Min => floor.next_down(),
             Extreme::Max => floor,
         };
-        Tail { extreme, start, threshold: start, values: Vec::new() }
+        Tail { extreme, threshold, values: Vec::new() }
     }
 
     /// Whether `v` is at or beyond the threshold (a candidate for the tail).
@@ -98,11 +101,6 @@ impl Tail {
             let order = extreme_first(self.extreme);
             self.threshold = *self.values.iter().max_by(|a, b| order(a, b)).expect("k values");
         }
-    }
-
-    pub(super) fn clear(&mut self) {
-        self.threshold = self.start;
-        self.values.clear();
     }
 
     /// The `k` most extreme kept values, most extreme first: all a tail of size `k` needs.

@@ -1,0 +1,229 @@
+//! One set of envelope counts shared by every worker of a run: the counters, tails, moment
+//! sums and held bins of consecutive cells form a shard behind a lock, and a worker counts
+//! its stage into the shards one after the other, taking those that are free first.
+//!
+//! Each worker with a copy of its own would hold the counters of every cell (on a large
+//! model most of a run's memory) once more. Sharing one set changes no result: counts and
+//! moment sums are integers and the tails keep the same values, whatever the order in
+//! which the workers' values arrive (see [`super`]).
+
+use std::ops::Range;
+use std::sync::{Mutex, TryLockError};
+
+use rayon::prelude::*;
+
+use super::held::HeldBins;
+use super::{CellLayout, EnvelopeCounts, PendingBins, Tail};
+use crate::reduce::moments::MomentsMut;
+
+/// Shards a run's cells are cut into: many more than workers, so that a worker rarely
+/// finds the next shard taken.
+const SHARDS: usize = 128;
+
+/// The counts of the consecutive cells `cells`, borrowed from an [`EnvelopeCounts`] with
+/// the bins a [`PendingBins`] holds for them.
+#[derive(Debug)]
+pub struct CellsMut<'a> {
+    cells: Range<usize>,
+    /// The first cell's first counter: where `counts` starts.
+    first_counter: usize,
+    counts: &'a mut [u32],
+    tails: &'a mut [Tail],
+    moments: MomentsMut<'a>,
+    held: HeldBins<'a>,
+}
+
+impl<'a> CellsMut<'a> {
+    /// Every cell of `counts`, with the bins `pending` holds for them.
+    pub fn new(counts: &'a mut EnvelopeCounts, pending: &'a mut PendingBins) -> CellsMut<'a> {
+        CellsMut {
+            cells: 0..counts.tails.len(),
+            first_counter: 0,
+            counts: &mut counts.counts,
+            tails: &mut counts.tails,
+            moments: counts.moments.as_mut(),
+            held: pending.as_mut(),
+        }
+    }
+
+    /// The cells before `cell` and the rest.
+    fn split_at(self, layout: &CellLayout, cell: usize) -> (CellsMut<'a>, CellsMut<'a>) {
+        let CellsMut { cells, first_counter, counts, tails, moments, held } = self;
+        let at = cell - cells.start;
+        let counter = layout.counters_of(cell).start;
+        let (counts, more_counts) = counts.split_at_mut(counter - first_counter);
+        let (tails, more_tails) = tails.split_at_mut(at);
+        let (moments, more_moments) = moments.split_at(at);
+        let (held, more_held) = held.split_at(at);
+        (
+            CellsMut { cells: cells.start..cell, first_counter, counts, tails, moments, held },
+            CellsMut {
+                cells: cell..cells.end,
+                first_counter: counter,
+                counts: more_counts,
+                tails: more_tails,
+                moments: more_moments,
+                held: more_held,
+            },
+        )
+    }
+
+    /// The cells it holds.
+    pub fn cells(&self) -> Range<usize> {
+        self.cells.clone()
+    }
+
+    /// Count `values` of `cell` (one of [`Self::cells`]): into its moment sums, its tail
+    /// when it has one, and its bins, held back in the cell's [`PendingBins`]. `found` is
+    /// the caller's scratch.
+    pub fn count(&mut self, layout: &CellLayout, cell: usize, values: &[f64], found: &mut Vec<u16>) {
+        let at = cell - self.cells.start;
+        self.moments.add(at, values, layout.shift[cell], layout.moment_exponent[cell]);
+        let k = layout.tail[cell] as usize;
+        if k > 0 {
+            self.tails[at].push_all(values, k);
+        }
+        let counters = layout.counters_of(cell);
+        let counts = &mut self.counts[counters.start - self.first_counter..counters.end - self.first_counter];
+        layout.count_cell(cell, values, counts, found);
+        self.held.hold(at, found, counts);
+    }
+
+    /// Add every held bin to the counters, as each reader of the counts needs.
+    pub fn add_held(&mut self, layout: &CellLayout) {
+        for cell in self.cells() {
+            let counters = layout.counters_of(cell);
+            let counts = &mut self.counts[counters.start - self.first_counter..counters.end - self.first_counter];
+            self.held.add(cell - self.cells.start, counts);
+        }
+    }
+}
+
+/// One [`EnvelopeCounts`] and its [`PendingBins`] cut into [`SHARDS`] shards of
+/// consecutive cells, each behind its own lock, for the workers of a run to count into
+/// side by side.
+pub struct CountShards<'a> {
+    shards: Vec<Mutex<CellsMut<'a>>>,
+}
+
+impl<'a> CountShards<'a> {
+    /// `counts` of `layout`'s cells and the bins `pending` holds for them, in shards.
+    pub fn new(layout: &CellLayout, counts: &'a mut EnvelopeCounts, pending: &'a mut PendingBins) -> CountShards<'a> {
+        let cells = counts.tails.len();
+        let shards = SHARDS.min(cells).max(1);
+        let mut rest = CellsMut::new(counts, pending);
+        let mut out = Vec::with_capacity(shards);
+        for s in 1..shards {
+            let (shard, more) = rest.split_at(layout, s * cells / shards);
+            out.push(Mutex::new(shard));
+            rest = more;
+        }
+        out.push(Mutex::new(rest));
+        CountShards { shards: out }
+    }
+
+    /// Call `each` once with every shard, for worker `worker` of `workers`: from a shard
+    /// of its own (spread over the shards by worker), taking the next shard that is free
+    /// and coming back to the busy ones; it waits for a lock only when every shard it has
+    /// left is busy.
+    pub fn each(&self, worker: usize, workers: usize, mut each: impl FnMut(&mut CellsMut<'a>)) {
+        let n = self.shards.len();
+        let start = worker % workers.max(1) * n / workers.max(1);
+        let mut left: Vec<usize> = (0..n).map(|i| (start + i) % n).collect();
+        while !left.is_empty() {
+            let before = left.len();
+            left.retain(|&s| match self.shards[s].try_lock() {
+                Ok(mut shard) => {
+                    each(&mut shard);
+                    false
+                }
+                Err(TryLockError::WouldBlock) => true,
+                Err(TryLockError::Poisoned(_)) => panic!("a worker panicked while counting"),
+            });
+            if left.len() == before {
+                let s = left.remove(0);
+                each(&mut self.shards[s].lock().expect("no worker panicked while counting"));
+            }
+        }
+    }
+
+    /// Add every held bin to the counters, the shards side by side on the current pool;
+    /// returns the time it took, summed over the shards, s.
+    pub fn add_held(&mut self, layout: &CellLayout) -> f64 {
+        self.shards
+            .par_iter_mut()
+            .map(|shard| {
+                let start = std::time::Instant::now();
+                shard.get_mut().expect("no worker panicked while counting").add_held(layout);
+                start.elapsed().as_secs_f64()
+            })
+            .sum()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+    use rand_distr::{Distribution, Normal};
+
+    /// Two workers counting blocks of winds into the shards at once, each from its own
+    /// shard and in whatever order the locks allow, give the counts, tails and moment
+    /// sums of one worker counting every block in order.
+    #[test]
+    fn two_workers_through_the_shards_count_what_one_does_alone() {
+        let (cells, winds, block) = (300, 6_000, 150);
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let values: Vec<Vec<f64>> = (0..cells)
+            .map(|cell| {
+                let normal = Normal::new(cell as f64, 1.0 + cell as f64 / 100.0).unwrap();
+                (0..winds).map(|_| normal.sample(&mut rng)).collect()
+            })
+            .collect();
+        let pilot = values.iter().map(|v| v[..crate::reduce::envelope::PILOT_WINDS as usize].to_vec()).collect();
+        let layout = CellLayout::from_pilot(pilot, &[0.5, 0.9, 0.99865], winds as u64);
+        assert!(layout.tail.iter().all(|&k| k > 0), "every cell has a tail");
+        let blocks: Vec<std::ops::Range<usize>> = (0..winds).step_by(block).map(|b| b..b + block).collect();
+
+        let (mut alone, mut alone_pending) = (layout.empty(), PendingBins::new(cells));
+        let mut one = CellsMut::new(&mut alone, &mut alone_pending);
+        let mut found = Vec::new();
+        for b in &blocks {
+            for (cell, v) in values.iter().enumerate() {
+                one.count(&layout, cell, &v[b.clone()], &mut found);
+            }
+        }
+        one.add_held(&layout);
+
+        let (mut shared, mut shared_pending) = (layout.empty(), PendingBins::new(cells));
+        let mut shards = CountShards::new(&layout, &mut shared, &mut shared_pending);
+        assert_eq!(shards.shards.len(), SHARDS);
+        std::thread::scope(|scope| {
+            for worker in 0..2 {
+                let (shards, layout, values, blocks) = (&shards, &layout, &values, &blocks);
+                scope.spawn(move || {
+                    let mut found = Vec::new();
+                    for b in blocks.iter().skip(worker).step_by(2) {
+                        shards.each(worker, 2, |part| {
+                            for cell in part.cells() {
+                                part.count(layout, cell, &values[cell][b.clone()], &mut found);
+                            }
+                        });
+                    }
+                });
+            }
+        });
+        shards.add_held(&layout);
+        drop(shards);
+
+        assert_eq!(shared.counts, alone.counts);
+        assert_eq!(shared.moments, alone.moments);
+        for cell in 0..cells {
+            let k = layout.tail[cell] as usize;
+            assert_eq!(shared.tails[cell].most_extreme(k), alone.tails[cell].most_extreme(k), "cell {cell}");
+        }
+        let counted: u64 = shared.counts.iter().map(|&c| c as u64).sum();
+        assert_eq!(counted, (cells * winds) as u64);
+    }
+}
