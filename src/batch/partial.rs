@@ -39,7 +39,10 @@ use std::sync::Arc;
 use super::run::{BlockOutcome, Engine, RunState, Timing};
 use super::spec::RunSpec;
 use crate::error::{Error, Result};
-use crate::io::write_atomic;
+use std::hash::Hasher;
+use std::io::Write;
+
+use crate::io::{write_atomic, write_atomic_with};
 use crate::propagate::Peak;
 use crate::reduce::envelope::{CellLayout, SUB_BINS};
 
@@ -87,8 +90,8 @@ fn hash_of_layout_bytes(bytes: Option<&[u8]>) -> String {
 
 /// A layout's bytes: magic, its arrays, XXH3-64 of the above.
 pub fn layout_bytes(layout: &CellLayout) -> Vec<u8> {
-    let mut w = Writer(Vec::with_capacity(16 * layout.edges.len() + (1 << 16)));
-    w.0.extend_from_slice(LAYOUT_MAGIC);
+    let mut w = Writer::new(Vec::with_capacity(12 * layout.edges.len() + (1 << 16)));
+    w.bytes(LAYOUT_MAGIC);
     w.u64(FORMAT_VERSION as u64);
     w.u64(layout.winds);
     w.f64s(&layout.edges);
@@ -100,9 +103,7 @@ pub fn layout_bytes(layout: &CellLayout) -> Vec<u8> {
     w.u32s(&layout.tail_floor);
     w.f64s(&layout.shift);
     w.u32s(&layout.moment_exponent.iter().map(|&e| e as u32).collect::<Vec<u32>>());
-    let digest = checksum(&w.0);
-    w.0.extend_from_slice(&digest.to_le_bytes());
-    w.0
+    w.finish().expect("a vector takes every byte")
 }
 
 /// Write `layout` (or, for an exact run, an empty file) atomically to `path`.
@@ -186,31 +187,65 @@ fn checksum(bytes: &[u8]) -> u64 {
     twox_hash::XxHash3_64::oneshot(bytes)
 }
 
-struct Writer(Vec<u8>);
+/// Bytes a [`Writer`] gathers before it hashes them and sends them on.
+const WRITE_CHUNK: usize = 1 << 20;
 
-impl Writer {
+/// Little-endian output of partials and layouts. Everything written goes to `out` and into
+/// the XXH3-64 that ends the file ([`checksum`]) a chunk at a time, so a partial (every done
+/// wind's peaks: gigabytes in a large run) is streamed to its file, never held whole. The
+/// first write error is kept and returned by [`Writer::finish`].
+struct Writer<W: Write> {
+    out: W,
+    buf: Vec<u8>,
+    hash: twox_hash::XxHash3_64,
+    error: Option<std::io::Error>,
+}
+
+impl<W: Write> Writer<W> {
+    fn new(out: W) -> Writer<W> {
+        Writer { out, buf: Vec::with_capacity(WRITE_CHUNK), hash: twox_hash::XxHash3_64::new(), error: None }
+    }
+    fn bytes(&mut self, b: &[u8]) {
+        self.buf.extend_from_slice(b);
+        if self.buf.len() >= WRITE_CHUNK {
+            self.send();
+        }
+    }
+    fn send(&mut self) {
+        self.hash.write(&self.buf);
+        if self.error.is_none()
+            && let Err(e) = self.out.write_all(&self.buf)
+        {
+            self.error = Some(e);
+        }
+        self.buf.clear();
+    }
+    /// The checksum of everything written, appended; the output, or the first error.
+    fn finish(mut self) -> std::io::Result<W> {
+        self.send();
+        let digest = self.hash.finish();
+        self.bytes(&digest.to_le_bytes());
+        if self.error.is_none()
+            && let Err(e) = self.out.write_all(&self.buf)
+        {
+            self.error = Some(e);
+        }
+        self.error.map_or(Ok(self.out), Err)
+    }
     fn u64(&mut self, v: u64) {
-        self.0.extend_from_slice(&v.to_le_bytes());
+        self.bytes(&v.to_le_bytes());
     }
     fn f64s(&mut self, v: &[f64]) {
         self.u64(v.len() as u64);
         for x in v {
-            self.0.extend_from_slice(&x.to_le_bytes());
+            self.bytes(&x.to_le_bytes());
         }
     }
     fn u32s(&mut self, v: &[u32]) {
         self.u64(v.len() as u64);
         for x in v {
-            self.0.extend_from_slice(&x.to_le_bytes());
+            self.bytes(&x.to_le_bytes());
         }
-    }
-    /// LEB128: seven bits per byte, low first, the high bit set on all but the last.
-    fn varint(&mut self, mut v: u64) {
-        while v >= 0x80 {
-            self.0.push((v as u8) | 0x80);
-            v >>= 7;
-        }
-        self.0.push(v as u8);
     }
     /// The non-zero counters in [`SECTIONS`] ranges of indices, each: its number of
     /// entries and bytes, then per counter (distance from the previous index or the
@@ -218,20 +253,29 @@ impl Writer {
     fn sparse(&mut self, counts: &[u32]) {
         for section in 0..SECTIONS {
             let counts = &counts[section_range(counts.len(), section)];
-            let mut entries = Writer(Vec::new());
+            let mut entries = Vec::new();
             let mut previous = 0;
             let mut n = 0;
             for (i, &c) in counts.iter().enumerate().filter(|(_, c)| **c > 0) {
-                entries.varint((i - previous) as u64);
-                entries.varint(c as u64);
+                push_varint(&mut entries, (i - previous) as u64);
+                push_varint(&mut entries, c as u64);
                 previous = i;
                 n += 1;
             }
             self.u64(n);
-            self.u64(entries.0.len() as u64);
-            self.0.extend_from_slice(&entries.0);
+            self.u64(entries.len() as u64);
+            self.bytes(&entries);
         }
     }
+}
+
+/// LEB128: seven bits per byte, low first, the high bit set on all but the last.
+fn push_varint(out: &mut Vec<u8>, mut v: u64) {
+    while v >= 0x80 {
+        out.push((v as u8) | 0x80);
+        v >>= 7;
+    }
+    out.push(v as u8);
 }
 
 /// Sections of the sparse counts: merging adds one section of every partial at a time,
@@ -307,54 +351,54 @@ pub fn write(path: &Path, identity: &Identity, state: &RunState) -> Result<()> {
         timing: state.timing,
     };
     let header = serde_json::to_vec(&header).expect("header serialises");
-    let mut w = Writer(Vec::with_capacity(MAGIC.len() + header.len() + (1 << 20)));
-    w.0.extend_from_slice(MAGIC);
-    w.u64(header.len() as u64);
-    w.0.extend_from_slice(&header);
-    if let Some(c) = &state.counts {
-        w.sparse(&c.counts);
-        let layout = state.layout.as_deref().expect("counts come with a layout");
-        for (cell, t) in c.tails.iter().enumerate() {
-            w.f64s(&t.most_extreme(layout.tail[cell] as usize));
-        }
-        let m = &c.moments;
-        for ((sums, range), &overflowed) in m.sums.iter().zip(&m.range).zip(&m.overflowed) {
-            for s in sums {
-                w.0.extend_from_slice(&s.to_le_bytes());
+    write_atomic_with(path, |file| {
+        let mut w = Writer::new(file);
+        w.bytes(MAGIC);
+        w.u64(header.len() as u64);
+        w.bytes(&header);
+        if let Some(c) = &state.counts {
+            w.sparse(&c.counts);
+            let layout = state.layout.as_deref().expect("counts come with a layout");
+            for (cell, t) in c.tails.iter().enumerate() {
+                w.f64s(&t.most_extreme(layout.tail[cell] as usize));
             }
-            w.0.extend_from_slice(&range[0].to_le_bytes());
-            w.0.extend_from_slice(&range[1].to_le_bytes());
-            w.0.push(overflowed as u8);
-        }
-    }
-    for (outcome, kept) in state.blocks.values() {
-        w.u64(outcome.sources.len() as u64);
-        for s in &outcome.sources {
-            w.0.extend_from_slice(&s.to_le_bytes());
-        }
-        for p in &outcome.peaks {
-            for x in [p.max.to_bits(), p.max_step as u64, p.min.to_bits(), p.min_step as u64] {
-                w.u64(x);
+            let m = &c.moments;
+            for ((sums, range), &overflowed) in m.sums.iter().zip(&m.range).zip(&m.overflowed) {
+                for s in sums {
+                    w.bytes(&s.to_le_bytes());
+                }
+                w.bytes(&range[0].to_le_bytes());
+                w.bytes(&range[1].to_le_bytes());
+                w.bytes(&[overflowed as u8]);
             }
         }
-        w.u64(outcome.failures.len() as u64);
-        for (index, reason) in &outcome.failures {
-            w.u64(*index);
-            w.u64(reason.len() as u64);
-            w.0.extend_from_slice(reason.as_bytes());
+        for (outcome, kept) in state.blocks.values() {
+            w.u64(outcome.sources.len() as u64);
+            for s in &outcome.sources {
+                w.bytes(&s.to_le_bytes());
+            }
+            for p in &outcome.peaks {
+                for x in [p.max.to_bits(), p.max_step as u64, p.min.to_bits(), p.min_step as u64] {
+                    w.u64(x);
+                }
+            }
+            w.u64(outcome.failures.len() as u64);
+            for (index, reason) in &outcome.failures {
+                w.u64(*index);
+                w.u64(reason.len() as u64);
+                w.bytes(reason.as_bytes());
+            }
+            w.u64(outcome.window_peaks.len() as u64);
+            for x in &outcome.window_peaks {
+                w.bytes(&x.to_le_bytes());
+            }
+            w.u64(kept.len() as u64);
+            for values in kept {
+                w.f64s(values);
+            }
         }
-        w.u64(outcome.window_peaks.len() as u64);
-        for x in &outcome.window_peaks {
-            w.0.extend_from_slice(&x.to_le_bytes());
-        }
-        w.u64(kept.len() as u64);
-        for values in kept {
-            w.f64s(values);
-        }
-    }
-    let digest = checksum(&w.0);
-    w.0.extend_from_slice(&digest.to_le_bytes());
-    write_atomic(path, &w.0)
+        w.finish().map(drop)
+    })
 }
 
 struct Reader<'a> {
@@ -605,6 +649,21 @@ pub fn read_deferred(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A file written in many chunks ends with the checksum of all of it, as a reader
+    /// computes it in one go.
+    #[test]
+    fn a_streamed_file_ends_with_the_checksum_of_its_bytes() {
+        let mut w = Writer::new(Vec::new());
+        let values: Vec<f64> = (0..3 * WRITE_CHUNK / 8 + 5).map(|i| i as f64 * 0.5).collect();
+        w.f64s(&values);
+        w.u64(7);
+        let bytes = w.finish().unwrap();
+        assert_eq!(bytes.len(), 8 + values.len() * 8 + 8 + 8);
+        let (content, digest) = bytes.split_at(bytes.len() - 8);
+        assert_eq!(u64::from_le_bytes(digest.try_into().unwrap()), checksum(content));
+        assert_eq!(&content[16..24], &0.5f64.to_le_bytes());
+    }
 
     /// A layout read back equals the one written, and the hash taken from the file's bytes
     /// is the layout's own; an empty file is the exact run's.

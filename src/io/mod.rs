@@ -5,6 +5,7 @@ pub mod bytes;
 pub mod outdir;
 pub mod parquet;
 
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
 pub use parquet::{Column, Provenance, write_parquet, write_parquet_batches};
@@ -54,11 +55,25 @@ pub fn temporary_path(path: &Path) -> PathBuf {
     path.with_file_name(format!(".{name}.tmp-{}", std::process::id()))
 }
 
-/// Write `bytes` to [`temporary_path`], then rename it over `path`. A failed write (a full
-/// disk) removes the temporary file, so the space comes back and nothing is left behind.
+/// Write `bytes` to [`temporary_path`], then rename it over `path` (see [`write_atomic_with`]).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    write_atomic_with(path, |file| file.write_all(bytes))
+}
+
+/// Let `write` write the file to [`temporary_path`] (buffered), then rename it over `path`.
+/// A failed write (a full disk) removes the temporary file, so the space comes back and
+/// nothing is left behind.
+pub fn write_atomic_with(
+    path: &Path,
+    write: impl FnOnce(&mut std::io::BufWriter<std::fs::File>) -> std::io::Result<()>,
+) -> Result<()> {
     let tmp = temporary_path(path);
-    let written = std::fs::write(&tmp, bytes)
+    let written = std::fs::File::create(&tmp)
+        .and_then(|file| {
+            let mut out = std::io::BufWriter::new(file);
+            write(&mut out)?;
+            out.into_inner().map_err(std::io::IntoInnerError::into_error).map(drop)
+        })
         .map_err(|e| Error::writing(&tmp, e))
         .and_then(|()| std::fs::rename(&tmp, path).map_err(|e| Error::writing(path, e)));
     if written.is_err() {
