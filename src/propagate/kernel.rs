@@ -251,7 +251,7 @@ fn kernel<DC: Dim, DQ: Dim, const W: usize>(
             let wind = &wind[g * wind_len..(g + 1) * wind_len];
             let states = &mut states[g * span..(g + 1) * span];
             let ws = &wind[first * m * LANES..];
-            let walk = Walk { first, len, n, m, states, wind: ws, component_span };
+            let walk = Walk { first, len, n, m, states, wind: ws, component_span, fetch_ahead: g == 0 };
             window_extremes::<_, _, W>(dc, dq, t, &walk, &mut components, &mut extremes);
             for (j, (max, min)) in extremes.iter().enumerate() {
                 if let Some(e) = envelope_slot[j] {
@@ -306,7 +306,8 @@ fn kernel<DC: Dim, DQ: Dim, const W: usize>(
 }
 
 /// One lane group's window: `len` output steps from `first`, their states
-/// (`[(k − first) · n + i]`) and winds (`[((k − first) · m + input) · LANES + lane]`).
+/// (`[(k − first) · n + i]`) and winds (`[((k − first) · m + input) · LANES + lane]`);
+/// whether it is the first group's, which asks for the next window's output coefficients.
 struct Walk<'a> {
     first: usize,
     len: usize,
@@ -315,6 +316,7 @@ struct Walk<'a> {
     states: &'a [Lanes],
     wind: &'a [f64],
     component_span: usize,
+    fetch_ahead: bool,
 }
 
 /// The extremes of every output over one window (`extremes[j]`): the tasks of linear
@@ -332,6 +334,13 @@ fn window_extremes<DC: Dim, DQ: Dim, const W: usize>(
     let (n, m, len) = (walk.n, walk.m, walk.len);
     for task in &t.rows.tasks {
         let coefs = &t.rows.coefs[task.at + walk.first * task.per_time()..][..len * task.per_time()];
+        if walk.fetch_ahead {
+            // The task's rows for the next window follow these; asked for now, they
+            // arrive while this window is walked (see [`prefetch`]).
+            let next = (walk.first + len).min(t.times());
+            let until = (next + len).min(t.times());
+            prefetch(&t.rows.coefs[task.at + next * task.per_time()..task.at + until * task.per_time()]);
+        }
         match task.outputs.len() {
             1 => task_extremes::<_, _, 1, W>(dc, dq, t, task, coefs, walk, components, extremes),
             2 => task_extremes::<_, _, 2, W>(dc, dq, t, task, coefs, walk, components, extremes),
@@ -409,6 +418,24 @@ fn task_extremes<DC: Dim, DQ: Dim, const B: usize, const W: usize>(
             extremes[j].1[l0..l0 + W].copy_from_slice(&ext[r].1);
         }
     }
+}
+
+/// Ask the processor to bring `values` into its second-level cache, without waiting for
+/// them. A task's rows for a window are a few kilobytes of their own (7.2 kB for W2's
+/// bending moments), read from memory by a worker's first group and from cache by the
+/// others, and the rows of one task after another are too short a stream for the
+/// hardware prefetcher to find in time: on W2 one group of 16 winds took 20.5-21.9 ms
+/// waiting for them, 14.1-16.5 ms with each task's rows asked for a window ahead. A hint
+/// only: it changes no value, and is left out off x86-64.
+#[inline(always)]
+fn prefetch(values: &[f64]) {
+    #[cfg(target_arch = "x86_64")]
+    for line in values.chunks(8) {
+        // SAFETY: a prefetch never faults and writes nothing; the address is in `values`.
+        unsafe { std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T1 }>(line.as_ptr().cast()) };
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = values;
 }
 
 /// `u += a · x`, lane by lane: one loop over the lanes alone, which compiles to vector
