@@ -32,16 +32,14 @@
 //! A partial written by another engine version, config, seed, ensemble size, block size
 //! or envelope layout is refused with the path and the field that differs.
 
+use std::hash::Hasher;
+use std::io::Write;
 use std::path::Path;
-
 use std::sync::Arc;
 
 use super::run::{BlockOutcome, Engine, RunState, Timing};
 use super::spec::RunSpec;
 use crate::error::{Error, Result};
-use std::hash::Hasher;
-use std::io::Write;
-
 use crate::io::{write_atomic, write_atomic_with};
 use crate::propagate::Peak;
 use crate::reduce::envelope::{CellLayout, SUB_BINS};
@@ -224,12 +222,8 @@ impl<W: Write> Writer<W> {
     fn finish(mut self) -> std::io::Result<W> {
         self.send();
         let digest = self.hash.finish();
-        self.bytes(&digest.to_le_bytes());
-        if self.error.is_none()
-            && let Err(e) = self.out.write_all(&self.buf)
-        {
-            self.error = Some(e);
-        }
+        self.buf.extend_from_slice(&digest.to_le_bytes());
+        self.send();
         self.error.map_or(Ok(self.out), Err)
     }
     fn u64(&mut self, v: u64) {

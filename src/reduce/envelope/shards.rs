@@ -83,8 +83,7 @@ impl<'a> CellsMut<'a> {
         if k > 0 {
             self.tails[at].push_all(values, k);
         }
-        let counters = layout.counters_of(cell);
-        let counts = &mut self.counts[counters.start - self.first_counter..counters.end - self.first_counter];
+        let counts = cell_counts(self.counts, self.first_counter, layout, cell);
         layout.count_cell(cell, values, counts, found);
         self.held.hold(at, found, counts);
     }
@@ -92,11 +91,17 @@ impl<'a> CellsMut<'a> {
     /// Add every held bin to the counters, as each reader of the counts needs.
     pub fn add_held(&mut self, layout: &CellLayout) {
         for cell in self.cells() {
-            let counters = layout.counters_of(cell);
-            let counts = &mut self.counts[counters.start - self.first_counter..counters.end - self.first_counter];
+            let counts = cell_counts(self.counts, self.first_counter, layout, cell);
             self.held.add(cell - self.cells.start, counts);
         }
     }
+}
+
+/// The counters of `cell` in `counts`, a slice of the layout's counters from
+/// `first_counter` on.
+fn cell_counts<'c>(counts: &'c mut [u32], first_counter: usize, layout: &CellLayout, cell: usize) -> &'c mut [u32] {
+    let counters = layout.counters_of(cell);
+    &mut counts[counters.start - first_counter..counters.end - first_counter]
 }
 
 /// One [`EnvelopeCounts`] and its [`PendingBins`] cut into [`SHARDS`] shards of
