@@ -251,14 +251,14 @@ pub fn engine(setup: &Setup) -> Result<Engine<'_>> {
 }
 
 /// The verdict of every profile of a finished run, `entries` in wind order.
-pub fn judge(engine: &Engine, result: &RunResult, entries: &[DbEntry], by: GroupBy) -> Availability {
+pub fn judge(engine: &Engine, result: &RunResult, entries: &[DbEntry], by: GroupBy) -> Result<Availability> {
     let allowables: &Allowables = engine.setup.allowables.as_ref().expect("prepare refuses a config without allowables");
     let (p, grid) = (engine.setup.model.p(), &engine.setup.grid);
     let mut profiles = Vec::with_capacity(entries.len());
     for outcome in &result.outcomes {
         let first = engine.blocks.range(outcome.block).start;
         let mut failures = outcome.failures.iter().peekable();
-        for (w, peaks) in outcome.peaks.chunks_exact(p).enumerate() {
+        for (w, peaks) in outcome.peaks.wind_major(p)?.chunks_exact(p).enumerate() {
             let index = first + w as u64;
             let outcome = match failures.next_if(|f| f.0 == index) {
                 Some((_, reason)) => Outcome::Failed(reason.clone()),
@@ -278,7 +278,7 @@ pub fn judge(engine: &Engine, result: &RunResult, entries: &[DbEntry], by: Group
         }
     }
     let confidence = engine.settings.confidence;
-    Availability { groups: groups(&profiles, by, confidence), profiles, confidence }
+    Ok(Availability { groups: groups(&profiles, by, confidence), profiles, confidence })
 }
 
 /// The rows of `profiles` grouped `by`, in key order, then the row over all.

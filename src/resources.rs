@@ -14,6 +14,7 @@ use std::path::Path;
 
 use crate::error::{Error, Result};
 use crate::propagate::{GROUPS, Peak};
+use crate::reduce::design_loads::GATHER_BYTES;
 use crate::reduce::staged::Staged;
 
 /// Bytes of one envelope cell's state (counters of the bins bracketing its quantiles, the
@@ -55,6 +56,14 @@ impl Estimate {
         }
     }
 
+    /// The run with its per-wind peaks on disk ([`crate::batch::peaks`]): it holds those
+    /// of the `in_flight` winds being run or written, and the design loads' gather of a
+    /// few outputs of all `winds` winds at a time (a maximum and a minimum each).
+    pub fn peaks_on_disk(self, in_flight: u64, winds: u64, p: usize) -> Estimate {
+        let gather = winds.saturating_mul(p as u64).saturating_mul(16).min(GATHER_BYTES);
+        Estimate { peaks: in_flight.saturating_mul(p as u64).saturating_mul(PEAK_BYTES).saturating_add(gather), ..self }
+    }
+
     /// With `[run] window_peaks`: every wind's value of each of `cells` cells, held as f32
     /// until the run is written, counted with the peaks.
     pub fn with_window_peaks(self, winds: u64, cells: usize) -> Estimate {
@@ -65,6 +74,11 @@ impl Estimate {
     /// All parts.
     pub fn total(&self) -> u64 {
         self.propagator.saturating_add(self.peaks).saturating_add(self.envelopes)
+    }
+
+    /// Whether the job fits in what the machine has free and `limit` allows.
+    pub fn fits(&self, limit: MemoryLimit) -> bool {
+        self.total() <= limit.0.unwrap_or(u64::MAX).min(available_memory())
     }
 
     /// Refuse the job when it needs more than the machine has free ([`available_memory`])

@@ -25,7 +25,7 @@ use super::run::{Engine, RunResult, RunState};
 use crate::accuracy::AccuracyCheck;
 use crate::error::Result;
 use crate::reduce::envelope::CellLayout;
-use crate::reduce::{DesignLoad, Exceedance, design_loads};
+use crate::reduce::{DesignLoad, Exceedance};
 use crate::resources::DiskEstimate;
 use crate::schema::{DESIGN_LOADS_FILE, ENVELOPES_FILE, EXCEEDANCE_FILE, PEAKS_FILE, WINDOW_PEAKS_FILE};
 
@@ -271,12 +271,7 @@ pub fn write_outputs(
             || {
                 rayon::join(
                     || {
-                        let loads = design_loads(
-                            &engine.setup.model.outputs,
-                            result.outcomes.iter().map(|b| b.peaks.as_slice()),
-                            &engine.settings.percentiles,
-                            engine.settings.confidence,
-                        );
+                        let loads = result.design_loads(engine)?;
                         outputs::write_design_loads(&out.join(DESIGN_LOADS_FILE), engine, &loads, &prov)
                             .map(|()| loads)
                     },
@@ -284,7 +279,7 @@ pub fn write_outputs(
                         rayon::join(
                             || outputs::write_envelopes(&out.join(ENVELOPES_FILE), engine, result, &prov),
                             || {
-                                let rows = outputs::exceedance(engine, result);
+                                let rows = outputs::exceedance(engine, result)?;
                                 if rows.is_empty() {
                                     return remove_stale(&out.join(EXCEEDANCE_FILE)).map(|()| rows);
                                 }

@@ -6,6 +6,7 @@ pub mod plan;
 pub mod run;
 pub mod outputs;
 pub mod partial;
+pub mod peaks;
 pub mod shard;
 pub mod spec;
 pub mod until;

@@ -89,7 +89,7 @@ pub fn write_peaks(path: &Path, engine: &Engine, result: &RunResult, prov: &Prov
 }
 
 /// The rows of `peaks.parquet` for one block: per wind, one row per output.
-fn peak_columns(engine: &Engine, outcome: &BlockOutcome) -> Vec<Column> {
+fn peak_columns(engine: &Engine, outcome: &BlockOutcome) -> Result<Vec<Column>> {
     let outputs = &engine.setup.model.outputs;
     let p = outputs.len();
     let grid = &engine.setup.grid;
@@ -102,7 +102,8 @@ fn peak_columns(engine: &Engine, outcome: &BlockOutcome) -> Vec<Column> {
     }
     let rows = || (0..winds).flat_map(move |w| (0..p).map(move |j| (w, j)));
     let ok = |w: usize| failure[w].is_none();
-    let peak = |w: usize, j: usize| &outcome.peaks[w * p + j];
+    let peaks = outcome.peaks.wind_major(p)?;
+    let peak = |w: usize, j: usize| &peaks[w * p + j];
     let value =
         |f: &dyn Fn(usize, usize) -> f64| -> Vec<Option<f64>> { rows().map(|(w, j)| ok(w).then(|| f(w, j))).collect() };
     let mut columns = vec![
@@ -125,7 +126,7 @@ fn peak_columns(engine: &Engine, outcome: &BlockOutcome) -> Vec<Column> {
         let margins = rows().map(|(w, j)| if ok(w) { allowables.margin(j, peak(w, j), grid) } else { None }).collect();
         columns.push(Column::f64_opt(column::MARGIN, MARGIN_UNIT, margins));
     }
-    columns
+    Ok(columns)
 }
 
 /// `window_peaks.parquet`: one row per wind and envelope window, in wind then window order,
@@ -135,7 +136,7 @@ fn peak_columns(engine: &Engine, outcome: &BlockOutcome) -> Vec<Column> {
 /// every value and be larger than the values themselves. Written block by block, from
 /// what the kernel gave, so its bytes do not depend on threads or scheduling.
 pub fn write_window_peaks(path: &Path, engine: &Engine, result: &RunResult, prov: &Provenance) -> Result<()> {
-    write_parquet_batches(path, result.outcomes.iter().map(|outcome| window_peak_columns(engine, outcome)), prov)
+    write_parquet_batches(path, result.outcomes.iter().map(|outcome| Ok(window_peak_columns(engine, outcome))), prov)
 }
 
 /// The rows of `window_peaks.parquet` for one block.
@@ -171,15 +172,17 @@ fn window_peak_columns(engine: &Engine, outcome: &BlockOutcome) -> Vec<Column> {
 
 /// The exceedance of the allowables over a finished run's good winds, per output with an
 /// allowable and overall, at the run's confidence; none without allowables.
-pub fn exceedance(engine: &Engine, result: &RunResult) -> Vec<Exceedance> {
-    let Some(allowables) = &engine.setup.allowables else { return Vec::new() };
+pub fn exceedance(engine: &Engine, result: &RunResult) -> Result<Vec<Exceedance>> {
+    let Some(allowables) = &engine.setup.allowables else { return Ok(Vec::new()) };
     let (p, grid) = (engine.setup.model.p(), &engine.setup.grid);
     let mut counts = ExceedanceCounts::new(p);
     // A failed wind's peaks are NaN.
-    for wind in result.outcomes.iter().flat_map(|o| o.peaks.chunks_exact(p)).filter(|w| !w[0].max.is_nan()) {
-        counts.add_wind((0..p).map(|j| allowables.margin(j, &wind[j], grid)));
+    for outcome in &result.outcomes {
+        for wind in outcome.peaks.wind_major(p)?.chunks_exact(p).filter(|w| !w[0].max.is_nan()) {
+            counts.add_wind((0..p).map(|j| allowables.margin(j, &wind[j], grid)));
+        }
     }
-    counts.finish(&engine.setup.model.outputs, &allowables.has(), engine.settings.confidence)
+    Ok(counts.finish(&engine.setup.model.outputs, &allowables.has(), engine.settings.confidence))
 }
 
 /// `exceedance.parquet`: one row per output with an allowable, then the overall row.

@@ -37,6 +37,7 @@ use std::io::Write;
 use std::path::Path;
 use std::sync::Arc;
 
+use super::peaks::BlockPeaks;
 use super::run::{BlockOutcome, Engine, RunState, Timing};
 use super::spec::RunSpec;
 use crate::error::{Error, Result};
@@ -371,7 +372,8 @@ pub fn write(path: &Path, identity: &Identity, state: &RunState) -> Result<()> {
             for s in &outcome.sources {
                 w.bytes(&s.to_le_bytes());
             }
-            for p in &outcome.peaks {
+            let peaks = outcome.peaks.wind_major(identity.outputs).map_err(std::io::Error::other)?;
+            for p in peaks.iter() {
                 for x in [p.max.to_bits(), p.max_step as u64, p.min.to_bits(), p.min_step as u64] {
                     w.u64(x);
                 }
@@ -630,7 +632,7 @@ pub fn read_deferred(
         if !(n == 0 || Some(n) == len.checked_mul(id.cells)) {
             return Err(r.bad("a block's window peaks"));
         }
-        let outcome = BlockOutcome { block, sources, peaks, failures, window_peaks };
+        let outcome = BlockOutcome { block, sources, peaks: BlockPeaks::Held(peaks), failures, window_peaks };
         state.blocks.insert(block, (outcome, kept));
     }
     if r.at != r.bytes.len() {

@@ -7,6 +7,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 use super::job::{Job, NoCheckpoint, ProgressFn};
+use super::peaks::{BlockPeaks, PEAKS_HELD_MAX, PeakSpill};
 use super::plan::Blocks;
 use crate::resources::{Estimate, return_free_memory};
 use crate::config::{RunSettings, Setup};
@@ -17,6 +18,7 @@ use crate::reduce::envelope::{
     CellLayout, CountShards, EnvelopeCounts, EnvelopeData, PILOT_WINDS, PendingBins, PilotChunk, PilotValues,
 };
 use crate::reduce::moments::MomentSums;
+use crate::reduce::{DesignLoad, design_loads};
 use crate::reduce::staged::Staged;
 use crate::wind::{ensemble_extensions, plane_wind, Ensemble, Extension};
 
@@ -61,6 +63,8 @@ pub struct Engine<'a> {
     pub windows: usize,
     /// Winds in the pilot; an ensemble no larger keeps every envelope value (exact).
     pub pilot_winds: u64,
+    /// Whether finished blocks keep their peaks on disk ([`PeakSpill`]) instead of in memory.
+    pub peaks_on_disk: bool,
 }
 
 /// One block's results, merged later in block order.
@@ -70,8 +74,8 @@ pub struct BlockOutcome {
     pub block: u64,
     /// Source number of each wind.
     pub sources: Vec<u32>,
-    /// Peaks, wind-major (`wind · p + output`); NaN for failed winds.
-    pub peaks: Vec<Peak>,
+    /// Peaks, wind-major (`wind · p + output`) where held; NaN for failed winds.
+    pub peaks: BlockPeaks,
     /// Failed winds: index and reason.
     pub failures: Vec<(u64, String)>,
     /// With `[run] window_peaks`: every wind's value of every cell, wind-major
@@ -199,12 +203,21 @@ impl<'a> Engine<'a> {
         let (n, m, p) = (setup.model.n(), setup.model.m(), setup.model.p());
         let windows = window_count(setup.grid.steps, settings.envelope_steps);
         let cells = settings.envelope_outputs.len() * windows * 2;
+        let threads = rayon::current_num_threads();
+        let held = Estimate::propagator(setup.grid.steps, n, m, p).run(ensemble.len(), p, cells, threads);
+        // Past `PEAKS_HELD_MAX`, or where holding them would not fit, the peaks go to disk;
+        // a worker holds the block it runs and one being written.
+        let peaks_on_disk = held.peaks > PEAKS_HELD_MAX || !held.fits(setup.memory);
         let mut estimate =
-            Estimate::propagator(setup.grid.steps, n, m, p).run(ensemble.len(), p, cells, rayon::current_num_threads());
+            if peaks_on_disk { held.peaks_on_disk(2 * threads as u64 * settings.block_size, ensemble.len(), p) } else { held };
         if settings.window_peaks {
             estimate = estimate.with_window_peaks(ensemble.len(), cells);
         }
-        estimate.check(setup.memory, &format!("{}: a run of {} winds", setup.source.display(), ensemble.len()))?;
+        let what = format!("{}: a run of {} winds", setup.source.display(), ensemble.len());
+        estimate.check(setup.memory, &what)?;
+        if peaks_on_disk {
+            PeakSpill::check_room(ensemble.len(), p, &what)?;
+        }
         let propagator = setup.propagator(setup.method)?;
         let mut envelope_slot = vec![None; propagator.p];
         for (e, &j) in settings.envelope_outputs.iter().enumerate() {
@@ -222,6 +235,7 @@ impl<'a> Engine<'a> {
             envelope_slot,
             windows,
             pilot_winds: PILOT_WINDS,
+            peaks_on_disk,
         })
     }
 
@@ -265,10 +279,11 @@ impl<'a> Engine<'a> {
         let mut out = BlockOutcome {
             block: indices.first().map_or(0, |i| i / self.blocks.block_size),
             sources: Vec::with_capacity(len),
-            peaks: Vec::with_capacity(len * p),
+            peaks: BlockPeaks::Held(Vec::new()),
             failures: Vec::new(),
             window_peaks: Vec::new(),
         };
+        let mut peaks = Vec::with_capacity(len * p);
         let cells = if self.settings.window_peaks { self.cells() } else { 0 };
         let nan = Peak { max: f64::NAN, max_step: 0, min: f64::NAN, min_step: 0 };
         let (model, grid) = (&self.setup.model, &self.setup.grid);
@@ -309,9 +324,9 @@ impl<'a> Engine<'a> {
                         out.failures.push((index, "response not finite".into()));
                     }
                     if ok[lane] {
-                        out.peaks.extend((0..p).map(|j| lanes.peak(g, j, lane)));
+                        peaks.extend((0..p).map(|j| lanes.peak(g, j, lane)));
                     } else {
-                        out.peaks.extend(std::iter::repeat_n(nan, p));
+                        peaks.extend(std::iter::repeat_n(nan, p));
                     }
                     // The group's extremes are `cells[cell · LANES + lane]`.
                     let group = &windows[g * cells * LANES..(g + 1) * cells * LANES];
@@ -322,6 +337,7 @@ impl<'a> Engine<'a> {
             sink.filled(&ok[..groups]);
         }
         out.failures.sort_by_key(|f| f.0);
+        out.peaks = BlockPeaks::Held(peaks);
         out
     }
 
@@ -348,7 +364,7 @@ impl<'a> Engine<'a> {
         });
         let p = self.propagator.p;
         let size = |pk: &Peak| pk.max.abs().max(pk.min.abs());
-        let peaks: Vec<&Peak> = outcomes.iter().flat_map(|o| &o.peaks).collect();
+        let peaks: Vec<&Peak> = outcomes.iter().flat_map(|o| o.peaks.held()).collect();
         let mut largest = vec![0.0f64; p];
         for wind in peaks.chunks_exact(p) {
             for (l, pk) in largest.iter_mut().zip(wind) {
@@ -478,12 +494,14 @@ impl<'a> Engine<'a> {
         let mut idle: Vec<Worker> =
             (0..worker_count).map(|_| Worker { timing: Timing::default(), scratch: self.scratch() }).collect();
         let mut pending = PendingBins::new(if layout.is_some() { cells } else { 0 });
+        let spill = if self.peaks_on_disk { Some(PeakSpill::new()?) } else { None };
+        let p = self.propagator.p;
         let save_due = AtomicBool::new(false);
         while !todo.is_empty() {
             save_due.store(false, Ordering::Relaxed);
             let workers: Vec<Mutex<Worker>> = idle.drain(..).map(Mutex::new).collect();
             let mut shards = state.counts.as_mut().zip(layout).map(|(c, l)| CountShards::new(l, c, &mut pending));
-            let results: Vec<Option<(BlockOutcome, Vec<Vec<f64>>)>> = threads.install(|| {
+            let results: Vec<Option<Result<(BlockOutcome, Vec<Vec<f64>>)>>> = threads.install(|| {
                 todo.par_iter()
                     .map(|&b| {
                         if save_due.load(Ordering::Relaxed) {
@@ -502,20 +520,27 @@ impl<'a> Engine<'a> {
                             kept: vec![Vec::new(); if layout.is_none() { cells } else { 0 }],
                         };
                         let indices: Vec<u64> = self.blocks.range(b).collect();
-                        let outcome = self.simulate(&indices, lanes, timing, &mut sink);
+                        let mut outcome = self.simulate(&indices, lanes, timing, &mut sink);
                         sink.count(timing);
+                        if let Some(spill) = &spill {
+                            match spill.put(outcome.peaks.held(), p) {
+                                Ok(peaks) => outcome.peaks = peaks,
+                                Err(e) => return Some(Err(e)),
+                            }
+                        }
                         let BlockCount { kept, .. } = sink;
                         let n = indices.len() as u64;
                         progress(done.fetch_add(n, Ordering::Relaxed) + n);
                         if checkpoint_due() {
                             save_due.store(true, Ordering::Relaxed);
                         }
-                        Some((outcome, kept))
+                        Some(Ok((outcome, kept)))
                     })
                     .collect()
             });
             idle = workers.into_iter().map(|w| w.into_inner().expect("workers finished")).collect();
-            for (outcome, kept) in results.into_iter().flatten() {
+            for done in results.into_iter().flatten() {
+                let (outcome, kept) = done?;
                 state.blocks.insert(outcome.block, (outcome, kept));
             }
             todo.retain(|b| !state.blocks.contains_key(b));
@@ -563,6 +588,26 @@ impl<'a> Engine<'a> {
             _ => unreachable!("a layout comes with its counts"),
         };
         RunResult { envelope, outcomes, timing: state.timing, pilot_s: 0.0, run_s: 0.0 }
+    }
+}
+
+impl RunResult {
+    /// The design loads of every output of `engine`'s model, over every good wind.
+    pub fn design_loads(&self, engine: &Engine) -> Result<Vec<DesignLoad>> {
+        let p = engine.propagator.p;
+        let winds = self.outcomes.iter().map(|o| o.sources.len()).sum();
+        let gather = |outputs: std::ops::Range<usize>, values: &mut [Vec<f64>]| {
+            let first = outputs.start;
+            self.outcomes.iter().try_for_each(|o| {
+                o.peaks.each_output(p, outputs.clone(), |j, peaks| {
+                    let (max, min) = values[2 * (j - first)..].split_at_mut(1);
+                    max[0].extend(peaks.iter().map(|pk| pk.max).filter(|v| !v.is_nan()));
+                    min[0].extend(peaks.iter().map(|pk| pk.min).filter(|v| !v.is_nan()));
+                })
+            })
+        };
+        let settings = &engine.settings;
+        design_loads(&engine.setup.model.outputs, winds, gather, &settings.percentiles, settings.confidence)
     }
 }
 

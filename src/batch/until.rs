@@ -23,7 +23,7 @@ use super::run::{Engine, RunResult};
 use crate::accuracy::AccuracyCheck;
 use crate::config::{RunSettings, Setup};
 use crate::error::{Error, Result};
-use crate::reduce::{DesignLoad, design_loads, min_n_for_bound};
+use crate::reduce::{DesignLoad, min_n_for_bound};
 use crate::schema::Extreme;
 
 /// How far to run: the relative precision asked of every design load, and the most winds.
@@ -312,12 +312,7 @@ pub fn run_until<'a, H: WaveHooks>(
         first = false;
         let progress = hooks.progress(&engine);
         let result = Job::whole(&engine).run(threads, &NoCheckpoint, &progress)?.finish();
-        let loads = design_loads(
-            &setup.model.outputs,
-            result.outcomes.iter().map(|b| b.peaks.as_slice()),
-            &engine.settings.percentiles,
-            engine.settings.confidence,
-        );
+        let loads = result.design_loads(&engine)?;
         let gaps = gaps(&loads, until.precision);
         hooks.wave_done(&engine, &gaps);
         let met = gaps.iter().all(|g| g.met);

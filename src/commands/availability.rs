@@ -130,7 +130,7 @@ pub fn run(args: AvailabilityArgs) -> Result<Status> {
     remove_temporaries(&run.out, Writers::Any);
     let progress = Progress::new(engine.blocks.winds, Path::new(""));
     let result = Job::whole(&engine).run(&pool, &NoCheckpoint, &progress)?.finish();
-    let found = availability::judge(&engine, &result, &entries, run.selection.by);
+    let found = availability::judge(&engine, &result, &entries, run.selection.by)?;
     availability::write_outputs(&run.out, &engine, &accuracy, &found, &run.selection)?;
     lock.release(&run.out);
     let wall_s = start.elapsed().as_secs_f64();

@@ -124,7 +124,7 @@ impl Column {
 
 /// Write `columns` as one Parquet file at `path` (atomically: temporary name, then rename).
 pub fn write_parquet(path: &Path, columns: Vec<Column>, provenance: &Provenance) -> Result<()> {
-    write_parquet_batches(path, std::iter::once(columns), provenance)
+    write_parquet_batches(path, std::iter::once(Ok(columns)), provenance)
 }
 
 /// Write the column batches of `batches` (the same names, types and units in each) as one
@@ -134,7 +134,7 @@ pub fn write_parquet(path: &Path, columns: Vec<Column>, provenance: &Provenance)
 /// encoding is its own).
 pub fn write_parquet_batches(
     path: &Path,
-    batches: impl IntoIterator<Item = Vec<Column>>,
+    batches: impl IntoIterator<Item = Result<Vec<Column>>>,
     provenance: &Provenance,
 ) -> Result<()> {
     use parquet::arrow::arrow_writer::{ArrowColumnWriter, ArrowRowGroupWriterFactory, compute_leaves};
@@ -173,6 +173,7 @@ pub fn write_parquet_batches(
         let max_rows = props.max_row_group_row_count().unwrap_or(usize::MAX);
         let mut open: Option<Open> = None;
         for columns in batches {
+            let columns = columns?;
             let open = match open.as_mut() {
                 Some(open) => open,
                 None => {

@@ -4,6 +4,9 @@
 use std::path::Path;
 
 use crate::common::{self, edited_default_config, f64_column, read_parquet, str_column, u64_column, windload};
+use windload::accuracy::Verdict;
+use windload::batch::job::{Job, NoCheckpoint, ProgressFn, write_outputs};
+use windload::batch::partial;
 use windload::batch::run::Engine;
 use windload::config::{ConfigSource, Setup};
 use windload::reduce::envelope::{EnvelopeData, cell_extreme, levels};
@@ -39,6 +42,39 @@ fn outputs_are_bit_identical_for_one_and_two_threads() {
     let other = dir.path().join("other");
     ok(&run(&config, &other, &["--winds", "3000", "--seed", "7"]));
     assert_ne!(std::fs::read(one.join(FILES[1])).unwrap(), std::fs::read(other.join(FILES[1])).unwrap());
+}
+
+#[test]
+fn peaks_kept_on_disk_give_the_files_of_peaks_held_in_memory() {
+    // A large run keeps finished blocks' peaks in an unnamed temporary file; the outputs
+    // and the partial a checkpoint writes must not tell.
+    let dir = tempfile::tempdir().unwrap();
+    let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/saturn_v_rigid.toml");
+    let setup = Setup::load(ConfigSource::File(config)).unwrap();
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+    let (mut written, mut saved) = (Vec::new(), Vec::new());
+    for on_disk in [false, true] {
+        let mut engine = Engine::new(&setup, Some(3000), None).unwrap();
+        assert!(!engine.peaks_on_disk, "3000 winds of the rigid body are held in memory");
+        engine.peaks_on_disk = on_disk;
+        let Verdict::Accepted(accuracy) = engine.check_accuracy(&pool, false).unwrap() else { panic!("accurate") };
+        let ran = Job::whole(&engine).run(&pool, &NoCheckpoint, &ProgressFn(&|_| {})).unwrap();
+        let out = dir.path().join(format!("on_disk_{on_disk}"));
+        std::fs::create_dir(&out).unwrap();
+        let path = out.join("state.partial");
+        partial::write(&path, &ran.identity, &ran.state).unwrap();
+        let state = partial::read(&path, &ran.identity, ran.state.layout.clone()).unwrap();
+        let p = engine.propagator.p;
+        saved.push(state.blocks.values().flat_map(|(o, _)| o.peaks.wind_major(p).unwrap().into_owned()).collect::<Vec<_>>());
+        write_outputs(&engine, &accuracy, &ran.finish(), &out, &pool, &[]).unwrap();
+        written.push(out);
+    }
+    for file in FILES {
+        let [held, on_disk] = [0, 1].map(|i| std::fs::read(written[i].join(file)).unwrap());
+        assert!(held == on_disk, "{file} differs with the peaks on disk");
+    }
+    assert_eq!(saved[0].len(), 3000 * setup.model.p());
+    assert!(saved[0] == saved[1], "the partials' peaks differ with the peaks on disk");
 }
 
 #[test]
