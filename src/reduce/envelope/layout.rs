@@ -2,11 +2,12 @@
 //! fixed from the pilot (the module documentation of [`super`] explains the choices),
 //! laid out in flat arrays shared read-only by every worker.
 
-use super::pilot::PilotValues;
+use super::pilot::{PilotValues, SEGMENT_CELLS};
 use super::tails::Tail;
 use super::{BIG_ATOM, EnvelopeCounts, bin_share, SUB_BINS, TAIL_MAX, cell_extreme, levels, tail_size};
 use crate::reduce::moments::{MomentSums, scale_exponent};
 use crate::reduce::percentile::sort_total;
+use crate::resources::return_free_memory;
 use crate::schema::Extreme;
 
 /// Most brackets a cell is cut into when atoms are taken out: the most for which
@@ -113,18 +114,11 @@ impl CellLayout {
         use rayon::prelude::*;
         // Each cell's brackets on its own (in parallel: sorting the pilot is most of it),
         // its values gathered into a worker's scratch row, then laid out one after the
-        // other. The pilot is freed once the plans are made, and each plan once it is laid
-        // out: the pilot is the largest thing a run holds, and it is not held twice.
-        let pilot = pilot.into();
-        let plans: Vec<CellPlan> = (0..pilot.cells())
-            .into_par_iter()
-            .map_init(Vec::new, |values, cell| {
-                pilot.gather(cell, values);
-                Self::cell_plan(values, percentiles, winds, cell_extreme(cell))
-            })
-            .collect();
-        drop(pilot);
-        let cells = plans.len();
+        // other, a pilot segment of cells at a time, each segment freed (and given back to
+        // the system) once laid out: the pilot is the largest thing a run holds, and the
+        // layout is not held beside it.
+        let mut pilot = pilot.into();
+        let cells = pilot.cells();
         let mut layout = CellLayout {
             winds,
             edges: Vec::new(),
@@ -135,31 +129,44 @@ impl CellLayout {
             tail: Vec::with_capacity(cells),
             tail_floor: Vec::with_capacity(cells),
             shift: Vec::with_capacity(cells),
-            moment_exponent: Vec::with_capacity(cells),
+            moment_exponent: Vec::new(),
         };
+        let mut scales = Vec::with_capacity(cells);
+        let mut counter = 0u32;
+        for first in (0..cells).step_by(SEGMENT_CELLS) {
+            let plans: Vec<CellPlan> = (first..(first + SEGMENT_CELLS).min(cells))
+                .into_par_iter()
+                .map_init(Vec::new, |values, cell| {
+                    pilot.gather(cell, values);
+                    Self::cell_plan(values, percentiles, winds, cell_extreme(cell))
+                })
+                .collect();
+            pilot.free_before(first + SEGMENT_CELLS);
+            return_free_memory();
+            for plan in plans {
+                layout.shift.push(plan.shift);
+                scales.push(plan.scale);
+                layout.tail.push(plan.tail);
+                layout.tail_floor.push(plan.tail_floor);
+                layout.first_edge.push(layout.edges.len() as u32);
+                layout.first_bracket.push(layout.brackets.len() as u32);
+                // Edges are numbered after the −∞ one.
+                layout.brackets.extend(plan.brackets.iter().map(|&[a, b]| [a + 1, b + 1]));
+                let gap_below = std::iter::once((f64::NEG_INFINITY, 1));
+                for (edge, bins) in gap_below.chain(plan.edges) {
+                    layout.edges.push(edge);
+                    layout.edge_counter.push(counter);
+                    counter += bins;
+                }
+                layout.edges.push(f64::INFINITY);
+                layout.edge_counter.push(counter);
+            }
+        }
         // A cell whose pilot values are all zero takes the largest scale of any cell: its
         // later values, if any, are then kept to 2^−60 of that.
-        let widest = plans.iter().map(|p| p.scale).fold(0.0, f64::max);
+        let widest = scales.iter().copied().fold(0.0, f64::max);
         let fallback = if widest > 0.0 { widest } else { 1.0 };
-        let mut counter = 0u32;
-        for plan in plans {
-            layout.shift.push(plan.shift);
-            layout.moment_exponent.push(scale_exponent(if plan.scale > 0.0 { plan.scale } else { fallback }));
-            layout.tail.push(plan.tail);
-            layout.tail_floor.push(plan.tail_floor);
-            layout.first_edge.push(layout.edges.len() as u32);
-            layout.first_bracket.push(layout.brackets.len() as u32);
-            // Edges are numbered after the −∞ one.
-            layout.brackets.extend(plan.brackets.iter().map(|&[a, b]| [a + 1, b + 1]));
-            let gap_below = std::iter::once((f64::NEG_INFINITY, 1));
-            for (edge, bins) in gap_below.chain(plan.edges) {
-                layout.edges.push(edge);
-                layout.edge_counter.push(counter);
-                counter += bins;
-            }
-            layout.edges.push(f64::INFINITY);
-            layout.edge_counter.push(counter);
-        }
+        layout.moment_exponent = scales.iter().map(|&s| scale_exponent(if s > 0.0 { s } else { fallback })).collect();
         layout.first_edge.push(layout.edges.len() as u32);
         layout.first_bracket.push(layout.brackets.len() as u32);
         layout

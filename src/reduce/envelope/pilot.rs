@@ -3,7 +3,13 @@
 //! The pilot is the largest thing a run holds (on a flexible vehicle in two planes, 85,424
 //! cells × 2,048 winds × 8 bytes: 1.4 GB), so it is written once, where it is produced, and
 //! never copied whole: each worker fills one chunk of consecutive pilot winds, cell-major, and
-//! the layout gathers one cell's values at a time from the chunks into a scratch row.
+//! the layout gathers one cell's values at a time from the chunks into a scratch row. A
+//! chunk is held in segments of [`SEGMENT_CELLS`] cells, and the layout frees each segment
+//! once its cells are laid out, so that the layout grows as the pilot shrinks instead of
+//! on top of it.
+
+/// Cells of a pilot segment: 8 MB of a chunk of 1,024 winds.
+pub const SEGMENT_CELLS: usize = 1024;
 
 /// The values of every cell for one run of consecutive pilot winds.
 #[derive(Debug, Clone)]
@@ -12,14 +18,20 @@ pub struct PilotChunk {
     winds: usize,
     /// Whether each wind is good (a failed wind's values are left out).
     good: Vec<bool>,
-    /// `values[cell · winds + i]`: cell `cell` of the chunk's wind `i`.
-    values: Vec<f64>,
+    /// Segment k holds cells from `k · SEGMENT_CELLS`: `[(cell − first) · winds + i]` is
+    /// its cell `cell` of the chunk's wind `i`. Emptied as the layout is made.
+    segments: Vec<Vec<f64>>,
 }
 
 impl PilotChunk {
     /// Room for `winds` winds of `cells` cells.
     pub fn new(cells: usize, winds: usize) -> PilotChunk {
-        PilotChunk { winds, good: Vec::with_capacity(winds), values: vec![0.0; cells * winds] }
+        let segment = |first: usize| vec![0.0; (cells - first).min(SEGMENT_CELLS) * winds];
+        PilotChunk { winds, good: Vec::with_capacity(winds), segments: (0..cells).step_by(SEGMENT_CELLS).map(segment).collect() }
+    }
+
+    fn cells(&self) -> usize {
+        self.segments.iter().map(|s| s.len()).sum::<usize>() / self.winds.max(1)
     }
 
     /// Add the next lane group: `lanes[cell · lanes_len + lane]` (the kernel's layout of one
@@ -27,7 +39,8 @@ impl PilotChunk {
     pub fn push_group(&mut self, lanes: &[f64], lanes_len: usize, ok: &[bool]) {
         let (at, winds) = (self.good.len(), ok.len());
         assert!(at + winds <= self.winds, "a pilot chunk holds {} winds", self.winds);
-        for (row, group) in self.values.chunks_exact_mut(self.winds).zip(lanes.chunks_exact(lanes_len)) {
+        let rows = self.segments.iter_mut().flat_map(|s| s.chunks_exact_mut(self.winds));
+        for (row, group) in rows.zip(lanes.chunks_exact(lanes_len)) {
             row[at..at + winds].copy_from_slice(&group[..winds]);
         }
         self.good.extend_from_slice(ok);
@@ -44,7 +57,7 @@ pub struct PilotValues {
 impl PilotValues {
     /// The pilot from its chunks, in wind order.
     pub fn from_chunks(cells: usize, chunks: Vec<PilotChunk>) -> PilotValues {
-        assert!(chunks.iter().all(|c| c.values.len() == cells * c.winds), "every chunk holds every cell");
+        assert!(chunks.iter().all(|c| c.cells() == cells || c.winds == 0), "every chunk holds every cell");
         PilotValues { cells, chunks }
     }
 
@@ -56,9 +69,19 @@ impl PilotValues {
     /// Cell `cell`'s good values in wind order, into `out` (emptied first).
     pub fn gather(&self, cell: usize, out: &mut Vec<f64>) {
         out.clear();
+        let (segment, at) = (cell / SEGMENT_CELLS, cell % SEGMENT_CELLS);
         for chunk in &self.chunks {
-            let row = &chunk.values[cell * chunk.winds..(cell + 1) * chunk.winds];
+            let values = &chunk.segments[segment];
+            assert!(!values.is_empty() || chunk.winds == 0, "cell {cell} of the pilot is freed");
+            let row = &values[at * chunk.winds..(at + 1) * chunk.winds];
             out.extend(row.iter().zip(&chunk.good).filter(|(_, good)| **good).map(|(&v, _)| v));
+        }
+    }
+
+    /// Free the values of the cells before `cell` that fill whole segments.
+    pub fn free_before(&mut self, cell: usize) {
+        for chunk in &mut self.chunks {
+            chunk.segments.iter_mut().take(cell / SEGMENT_CELLS).for_each(|s| *s = Vec::new());
         }
     }
 }
@@ -68,7 +91,11 @@ impl From<Vec<Vec<f64>>> for PilotValues {
     fn from(pilot: Vec<Vec<f64>>) -> PilotValues {
         let winds = pilot.first().map_or(0, Vec::len);
         assert!(pilot.iter().all(|v| v.len() == winds), "every cell has a value of every wind");
-        let chunk = PilotChunk { winds, good: vec![true; winds], values: pilot.concat() };
+        let mut chunk = PilotChunk::new(pilot.len(), winds);
+        for (row, values) in chunk.segments.iter_mut().flat_map(|s| s.chunks_exact_mut(winds.max(1))).zip(&pilot) {
+            row.copy_from_slice(values);
+        }
+        chunk.good = vec![true; winds];
         PilotValues::from_chunks(pilot.len(), vec![chunk])
     }
 }
@@ -95,5 +122,21 @@ mod tests {
         let same: PilotValues = vec![vec![1.0, 2.0], vec![3.0, 4.0]].into();
         same.gather(1, &mut out);
         assert_eq!(out, [3.0, 4.0]);
+    }
+
+    #[test]
+    fn cells_past_a_freed_segment_keep_their_values() {
+        let cells = SEGMENT_CELLS + 6;
+        let value = |cell: usize, wind: usize| (cell * 10 + wind) as f64;
+        let mut pilot: PilotValues = (0..cells).map(|c| (0..3).map(|w| value(c, w)).collect()).collect::<Vec<Vec<f64>>>().into();
+        let mut out = Vec::new();
+        for cell in [0, SEGMENT_CELLS - 1, SEGMENT_CELLS, cells - 1] {
+            pilot.gather(cell, &mut out);
+            assert_eq!(out, [value(cell, 0), value(cell, 1), value(cell, 2)]);
+        }
+        pilot.free_before(SEGMENT_CELLS + 3);
+        assert!(pilot.chunks[0].segments[0].is_empty(), "the first segment's cells are all before");
+        pilot.gather(SEGMENT_CELLS + 1, &mut out);
+        assert_eq!(out, [value(SEGMENT_CELLS + 1, 0), value(SEGMENT_CELLS + 1, 1), value(SEGMENT_CELLS + 1, 2)]);
     }
 }
