@@ -501,7 +501,7 @@ impl<'a> Engine<'a> {
             save_due.store(false, Ordering::Relaxed);
             let workers: Vec<Mutex<Worker>> = idle.drain(..).map(Mutex::new).collect();
             let mut shards = state.counts.as_mut().zip(layout).map(|(c, l)| CountShards::new(l, c, &mut pending));
-            let results: Vec<Option<Result<(BlockOutcome, Vec<Vec<f64>>)>>> = threads.install(|| {
+            let results: Vec<Option<Result<DoneBlock>>> = threads.install(|| {
                 todo.par_iter()
                     .map(|&b| {
                         if save_due.load(Ordering::Relaxed) {
@@ -611,6 +611,9 @@ impl RunResult {
     }
 }
 
+/// A done block: its outcome and, without a layout, its kept cell values.
+pub type DoneBlock = (BlockOutcome, Vec<Vec<f64>>);
+
 /// What a run (or a shard) has done so far: mergeable, and saved as a partial.
 #[derive(Debug, Clone)]
 pub struct RunState {
@@ -618,8 +621,8 @@ pub struct RunState {
     pub layout: Option<Arc<CellLayout>>,
     /// Envelope counts of the done blocks (with a layout).
     pub counts: Option<EnvelopeCounts>,
-    /// Done blocks, by number: outcome and, without a layout, the kept cell values.
-    pub blocks: std::collections::BTreeMap<u64, (BlockOutcome, Vec<Vec<f64>>)>,
+    /// Done blocks, by number.
+    pub blocks: std::collections::BTreeMap<u64, DoneBlock>,
     /// Time per phase so far.
     pub timing: Timing,
 }
