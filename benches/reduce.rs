@@ -5,7 +5,7 @@ use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
-use windload::reduce::envelope::{CellLayout, CellsMut, PILOT_WINDS, PendingBins, levels};
+use windload::reduce::envelope::{CellLayout, CellsMut, CountScratch, PILOT_WINDS, PendingBins, levels};
 use windload::schema::Extreme;
 
 fn reduce(c: &mut Criterion) {
@@ -22,15 +22,15 @@ fn reduce(c: &mut Criterion) {
     let mut counts = layout.empty();
     let mut pending = PendingBins::new(2);
     let mut two = CellsMut::new(&mut counts, &mut pending);
-    let mut found = Vec::new();
+    let mut scratch = CountScratch::default();
     let mut group = c.benchmark_group("reduce");
     group.throughput(Throughput::Elements(2 * 1024));
     let mut next = 0;
     group.bench_function("count (1024 values into a max and a min cell)", |b| {
         b.iter(|| {
             next = (next + 1) % staged.len();
-            two.count(&layout, 0, &staged[next], &mut found);
-            two.count(&layout, 1, &staged[next], &mut found);
+            two.count(&layout, 0, &staged[next], &mut scratch);
+            two.count(&layout, 1, &staged[next], &mut scratch);
         })
     });
     two.add_held(&layout);
@@ -48,7 +48,7 @@ fn reduce(c: &mut Criterion) {
     group.bench_function("count (a block of 1024 winds into 8400 cells)", |b| {
         b.iter(|| {
             for (cell, values) in block.iter().enumerate() {
-                every.count(&all, cell, values, &mut found);
+                every.count(&all, cell, values, &mut scratch);
             }
         })
     });

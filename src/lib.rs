@@ -14,6 +14,7 @@ pub use error::{Error, Result};
 pub mod config;
 pub mod io;
 pub mod profiles;
+pub mod prefetch;
 pub mod propagate;
 pub mod reference;
 pub mod resources;

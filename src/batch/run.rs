@@ -14,7 +14,7 @@ use crate::accuracy::{AccuracyCheck, Verdict};
 use crate::error::{Error, Result};
 use crate::propagate::{GROUPS, GridSampling, LANES, LaneBuffers, Peak, PlaneWind, Propagator, window_count};
 use crate::reduce::envelope::{
-    CellLayout, CountShards, EnvelopeCounts, EnvelopeData, PILOT_WINDS, PendingBins, PilotChunk, PilotValues,
+    CellLayout, CountScratch, CountShards, EnvelopeCounts, EnvelopeData, PILOT_WINDS, PendingBins, PilotChunk, PilotValues,
 };
 use crate::reduce::moments::MomentSums;
 use crate::reduce::staged::Staged;
@@ -81,12 +81,12 @@ pub struct BlockOutcome {
     pub window_peaks: Vec<f32>,
 }
 
-/// Scratch of one worker thread: its lane buffers, its stage, and the bins it finds in
-/// the values of one cell (see [`CountShards`]).
+/// Scratch of one worker thread: its lane buffers, its stage, and what it counts one
+/// cell's values with (see [`CountShards`]).
 struct Scratch {
     lanes: LaneBuffers,
     staged: Staged,
-    found: Vec<u16>,
+    counting: CountScratch,
 }
 
 /// What one worker thread of [`Engine::run_blocks`] holds: its scratch and the times of
@@ -134,7 +134,7 @@ impl Sink for PilotSink {
 /// (or kept, without a layout).
 struct BlockCount<'a, 's> {
     staged: &'a mut Staged,
-    found: &'a mut Vec<u16>,
+    counting: &'a mut CountScratch,
     /// The run's counts, with their layout, and which of `workers` workers counts.
     counts: Option<(&'a CountShards<'s>, &'a CellLayout)>,
     worker: usize,
@@ -143,28 +143,29 @@ struct BlockCount<'a, 's> {
 }
 
 impl BlockCount<'_, '_> {
-    /// Count what is staged and empty the stage.
-    fn count(&mut self, timing: &mut Timing) {
+    /// Count what is staged and empty the stage; `last`: the staged groups end a batch
+    /// (see [`Staged::count_before`]).
+    fn count(&mut self, timing: &mut Timing, last: bool) {
         if self.staged.is_empty() {
             return;
         }
         let t = Instant::now();
-        let BlockCount { staged, found, counts, worker, workers, kept } = self;
+        let BlockCount { staged, counting, counts, worker, workers, kept } = self;
         match counts {
             Some((shards, layout)) => shards.each(*worker, *workers, |cells| {
-                staged.read(cells.cells(), |cell, values| cells.count(layout, cell, values, found))
+                staged.read(cells.cells(), last, |cell, values, part| cells.count_part(layout, cell, values, counting, part))
             }),
-            None => staged.read(0..kept.len(), |cell, values| kept[cell].extend_from_slice(values)),
+            None => staged.read(0..kept.len(), last, |cell, values, _| kept[cell].extend_from_slice(values)),
         }
-        staged.clear();
+        staged.clear(last);
         timing.reduce_s += t.elapsed().as_secs_f64();
     }
 }
 
 impl Sink for BlockCount<'_, '_> {
     fn room(&mut self, groups: usize, timing: &mut Timing) -> &mut [f64] {
-        if !self.staged.has_room(groups) {
-            self.count(timing);
+        if let Some(last) = self.staged.count_before(groups) {
+            self.count(timing, last);
         }
         self.staged.room(groups)
     }
@@ -246,7 +247,7 @@ impl<'a> Engine<'a> {
     }
 
     fn scratch(&self) -> Scratch {
-        Scratch { lanes: self.lane_buffers(), staged: Staged::new(self.cells(), GROUPS), found: Vec::new() }
+        Scratch { lanes: self.lane_buffers(), staged: Staged::new(self.cells(), GROUPS), counting: CountScratch::default() }
     }
 
     /// Simulate winds `indices` (increasing), [`GROUPS`] groups of `LANES` at a time, the
@@ -492,10 +493,10 @@ impl<'a> Engine<'a> {
                         let me = rayon::current_thread_index().expect("inside the pool");
                         let mut guard = workers[me].lock().expect("one worker per thread");
                         let Worker { timing, scratch } = &mut *guard;
-                        let Scratch { lanes, staged, found } = scratch;
+                        let Scratch { lanes, staged, counting } = scratch;
                         let mut sink = BlockCount {
                             staged,
-                            found,
+                            counting,
                             counts: shards.as_ref().zip(layout),
                             worker: me,
                             workers: worker_count,
@@ -503,7 +504,8 @@ impl<'a> Engine<'a> {
                         };
                         let indices: Vec<u64> = self.blocks.range(b).collect();
                         let outcome = self.simulate(&indices, lanes, timing, &mut sink);
-                        sink.count(timing);
+                        // A block ends its last batch.
+                        sink.count(timing, true);
                         let BlockCount { kept, .. } = sink;
                         let n = indices.len() as u64;
                         progress(done.fetch_add(n, Ordering::Relaxed) + n);

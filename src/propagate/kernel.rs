@@ -25,6 +25,7 @@ use multiversion::multiversion;
 use super::structure::{OutputTask, StateRows, TASK_OUTPUTS};
 use super::{OutputForm, Propagator};
 use crate::vehicle::resultant_squared;
+use crate::prefetch::{Hint, prefetch};
 
 /// Winds propagated together.
 pub const LANES: usize = 16;
@@ -338,10 +339,16 @@ fn window_extremes<DC: Dim, DQ: Dim, const W: usize>(
         let coefs = &t.rows.coefs[task.at + walk.first * task.per_time()..][..len * task.per_time()];
         if walk.fetch_ahead {
             // The task's rows for the next window follow these; asked for now, they
-            // arrive while this window is walked (see [`prefetch`]).
+            // arrive in the second-level cache while this window is walked. A task's rows
+            // for a window are a few kilobytes of their own (7.2 kB for W2's bending
+            // moments), read from memory by a worker's first group and from cache by the
+            // others, and the rows of one task after another are too short a stream for
+            // the hardware prefetcher to find in time: on W2 one group of 16 winds took
+            // 20.5-21.9 ms waiting for them, 14.1-16.5 ms with each task's rows asked for
+            // a window ahead.
             let next = (walk.first + len).min(t.times());
             let until = (next + len).min(t.times());
-            prefetch(&t.rows.coefs[task.at + next * task.per_time()..task.at + until * task.per_time()]);
+            prefetch(&t.rows.coefs[task.at + next * task.per_time()..task.at + until * task.per_time()], Hint::L2);
         }
         match task.outputs.len() {
             1 => task_extremes::<_, _, 1, W>(dc, dq, t, task, coefs, walk, components, extremes),
@@ -420,24 +427,6 @@ fn task_extremes<DC: Dim, DQ: Dim, const B: usize, const W: usize>(
             extremes[j].1[l0..l0 + W].copy_from_slice(&ext[r].1);
         }
     }
-}
-
-/// Ask the processor to bring `values` into its second-level cache, without waiting for
-/// them. A task's rows for a window are a few kilobytes of their own (7.2 kB for W2's
-/// bending moments), read from memory by a worker's first group and from cache by the
-/// others, and the rows of one task after another are too short a stream for the
-/// hardware prefetcher to find in time: on W2 one group of 16 winds took 20.5-21.9 ms
-/// waiting for them, 14.1-16.5 ms with each task's rows asked for a window ahead. A hint
-/// only: it changes no value, and is left out off x86-64.
-#[inline(always)]
-fn prefetch(values: &[f64]) {
-    #[cfg(target_arch = "x86_64")]
-    for line in values.chunks(8) {
-        // SAFETY: a prefetch never faults and writes nothing; the address is in `values`.
-        unsafe { std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T1 }>(line.as_ptr().cast()) };
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = values;
 }
 
 /// `u += a · x`, lane by lane: one loop over the lanes alone, which compiles to vector

@@ -13,15 +13,32 @@ const WAYS: usize = 8;
 /// vectorise); which value goes to which sum depends on its place in `values` alone, so
 /// the result is the same for any threads or scheduling.
 pub fn add_moments(values: &[f64], shift: f64, sums: &mut [f64; 2], range: &mut [f64; 2]) {
+    let mut ways = [[0.0; WAYS]; 2];
+    add_to_ways(values, 0, shift, &mut ways, range);
+    for (sum, ways) in sums.iter_mut().zip(&ways) {
+        *sum += ways.iter().sum::<f64>();
+    }
+}
+
+/// The interleaved sums of [`add_moments`] (Σ d and Σ d² per way, d = x − shift), with
+/// `values` the values from place `at` on of a longer run whose earlier ones are in
+/// `ways`: the sums come out the same as over the whole run at once. The smallest and
+/// largest are added to `range`.
+fn add_to_ways(values: &[f64], at: usize, shift: f64, ways: &mut [[f64; WAYS]; 2], range: &mut [f64; 2]) {
+    // Up to the next place that starts a way's turn, one value at a time.
+    let lead = ((WAYS - at % WAYS) % WAYS).min(values.len());
+    let mut acc = [ways[0], ways[1], [range[0]; WAYS], [range[1]; WAYS]];
+    for (l, &v) in values[..lead].iter().enumerate() {
+        add_to_way(&mut acc, (at + l) % WAYS, v, shift);
+    }
+    let values = &values[lead..];
     let whole = values.len() / WAYS * WAYS;
-    let start = [[0.0; WAYS], [0.0; WAYS], [range[0]; WAYS], [range[1]; WAYS]];
-    let mut acc = accumulate_ways(&values[..whole], shift, start);
+    acc = accumulate_ways(&values[..whole], shift, acc);
     for (l, &v) in values[whole..].iter().enumerate() {
         add_to_way(&mut acc, l, v, shift);
     }
     let [s1, s2, lo, hi] = acc;
-    sums[0] += s1.iter().sum::<f64>();
-    sums[1] += s2.iter().sum::<f64>();
+    *ways = [s1, s2];
     range[0] = lo.into_iter().fold(range[0], f64::min);
     range[1] = hi.into_iter().fold(range[1], f64::max);
 }
@@ -181,8 +198,19 @@ impl<'a> MomentsMut<'a> {
     /// Add `values` of `cell`, whose sums are shifted by `shift` and kept at scale
     /// exponent `exponent` ([`scale_exponent`] of the cell's typical |x − shift|).
     pub fn add(&mut self, cell: usize, values: &[f64], shift: f64, exponent: i32) {
-        let mut sums = [0.0; 2];
-        add_moments(values, shift, &mut sums, &mut self.range[cell]);
+        self.add_part(cell, values, shift, exponent, Part { ways: &mut [[0.0; WAYS]; 2], at: 0, last: true });
+    }
+
+    /// Add `values` of `cell` as [`Self::add`] adds a longer run of which they are a
+    /// part (see [`Part`]): the sums are those of [`Self::add`] with the whole run.
+    pub fn add_part(&mut self, cell: usize, values: &[f64], shift: f64, exponent: i32, part: Part<'_>) {
+        let Part { ways, at, last } = part;
+        add_to_ways(values, at, shift, ways, &mut self.range[cell]);
+        if !last {
+            return;
+        }
+        let sums = ways.map(|ways| 0.0 + ways.iter().sum::<f64>());
+        *ways = [[0.0; WAYS]; 2];
         let lsb = [exponent - FRACTION_BITS, 2 * exponent - FRACTION_BITS];
         for k in 0..2 {
             match fixed(sums[k], lsb[k]).and_then(|s| self.sums[cell][k].checked_add(s)) {
@@ -192,6 +220,25 @@ impl<'a> MomentsMut<'a> {
         }
     }
 }
+
+/// Where some values of a cell fall in the run of values its moment sums are added from
+/// in one f64 sum (those of a stage, see [`crate::reduce::staged::Staged`]), when the
+/// run is counted in parts: the run's f64 sums so far, which `ways` carries from part to
+/// part (all zero before the first), the values of the run before these (`at`), and
+/// whether these are its last, after which its sums are added in fixed point.
+#[derive(Debug)]
+pub struct Part<'a> {
+    /// The interleaved sums (Σ d and Σ d² per way) of the run's values before these.
+    pub ways: &'a mut Ways,
+    /// Values of the run before these.
+    pub at: usize,
+    /// Whether these end the run.
+    pub last: bool,
+}
+
+/// The interleaved f64 sums of a run of a cell's values (Σ d and Σ d² per way of
+/// [`add_moments`]), carried from part to part of the run.
+pub type Ways = [[f64; WAYS]; 2];
 
 impl Summary {
     /// The summary of `n` values between `min` and `max` with Σ(x − shift) = `s1` and
@@ -252,6 +299,26 @@ mod tests {
         assert!((got.std - direct.std).abs() <= 1e-12 * direct.std, "{got:?} {direct:?}");
         let uniform_std = 2.0e5 / 12f64.sqrt();
         assert!((direct.std - uniform_std).abs() < 0.02 * uniform_std);
+    }
+
+    /// A run added in parts of any lengths, its f64 sums carried from part to part, gives
+    /// the bits of the run added at once (and so does its range).
+    #[test]
+    fn a_run_added_in_parts_is_the_run_added_whole() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let values: Vec<f64> = (0..1000).map(|_| 3.0e6 + 2.0e5 * rng.random::<f64>()).collect();
+        let (shift, exponent) = (3.1e6, scale_exponent(2.0e5));
+        let mut whole = MomentSums::new(1);
+        whole.as_mut().add(0, &values, shift, exponent);
+        for cuts in [vec![0, 1000], vec![0, 3, 8, 17, 500, 1000], vec![0, 999, 1000], vec![0, 0, 7, 7, 1000]] {
+            let (mut parts, mut ways) = (MomentSums::new(1), Ways::default());
+            for (i, w) in cuts.windows(2).enumerate() {
+                let part = Part { ways: &mut ways, at: w[0], last: i + 2 == cuts.len() };
+                parts.as_mut().add_part(0, &values[w[0]..w[1]], shift, exponent, part);
+            }
+            assert_eq!(parts, whole, "cut at {cuts:?}");
+            assert_eq!(ways, Ways::default(), "the last part leaves nothing carried");
+        }
     }
 
     /// A value far beyond the cell's scale overflows the fixed point: the cell has no

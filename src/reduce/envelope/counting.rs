@@ -5,51 +5,80 @@
 use multiversion::multiversion;
 
 use super::CellLayout;
+use crate::prefetch::{Hint, prefetch};
 
-/// How many cells ahead [`CellLayout::count_cell`] brings a cell's bins into cache.
+/// How many cells ahead [`CellLayout::count_cell`] brings a cell's edges into cache.
 const WARM_AHEAD: usize = 2;
+
+/// What counting one cell needs besides its values and counters, kept by a worker from
+/// cell to cell, so that counting a cell allocates nothing and clears nothing: a cell is
+/// visited once per stage, for as few as 64 values, and each visit's fixed cost is paid
+/// for every cell of the model.
+#[derive(Debug, Default)]
+pub struct CountScratch {
+    /// The bins [`CellLayout::count_cell`] found for values inside a bracket.
+    pub(super) found: Vec<u16>,
+    /// Values inside a bracket, gathered for their searches (only the first ones written
+    /// by a count are read).
+    inside: Vec<f64>,
+    /// The bracket ends of [`count_bins`].
+    ends: Vec<f64>,
+    /// Values at or above each bracket end, per lane of [`classify`].
+    at_or_above: Vec<[u32; CLASSIFY_LANES]>,
+}
 
 impl CellLayout {
     /// Count `values` of `cell` into its `counts` (its counters, numbered from its first):
-    /// those in the gaps at once; the bins of those inside a bracket are put in `found`
-    /// (emptied first), for the caller to hold back (see [`super::PendingBins`]).
-    pub(super) fn count_cell(&self, cell: usize, values: &[f64], counts: &mut [u32], found: &mut Vec<u16>) {
+    /// those in the gaps at once; the bins of those inside a bracket are put in
+    /// `scratch.found` (emptied first), for the caller to hold back (see
+    /// [`super::PendingBins`]).
+    pub(super) fn count_cell(&self, cell: usize, values: &[f64], counts: &mut [u32], scratch: &mut CountScratch) {
         self.warm(cell + WARM_AHEAD);
         let (e0, e1) = (self.first_edge[cell] as usize, self.first_edge[cell + 1] as usize);
         let brackets = &self.brackets[self.first_bracket[cell] as usize..self.first_bracket[cell + 1] as usize];
-        found.clear();
-        count_bins(&self.edges[e0..e1], &self.edge_counter[e0..e1], brackets, values, counts, found);
+        count_bins(&self.edges[e0..e1], &self.edge_counter[e0..e1], brackets, values, counts, scratch);
     }
 
-    /// Read the edges of `cell` in order, for a later [`Self::count_cell`]. They are
-    /// kilobytes per cell and a block visits thousands of cells, so they are not in cache;
-    /// these loads do not wait on each other (and the hardware prefetcher streams them),
-    /// while the steps of the searches would each wait for memory. (The counters are not
-    /// read ahead: a read before the first write of a fresh page maps the shared zero page,
-    /// and the write then costs every CPU a TLB flush.)
+    /// Ask for the edges and brackets of `cell`, for a later [`Self::count_cell`]. They are
+    /// kilobytes per cell and a stage visits tens of thousands of cells, so they are not
+    /// in cache; asked for two cells ahead, they arrive while the cells before are counted
+    /// (the steps of the searches would each wait for memory).
     fn warm(&self, cell: usize) {
         if cell >= self.tail.len() {
             return;
         }
         let (e0, e1) = (self.first_edge[cell] as usize, self.first_edge[cell + 1] as usize);
-        let counters = self.edge_counter[e0..e1].iter().step_by(16).fold(0u32, |a, &c| a ^ c);
-        std::hint::black_box(counters as f64 + self.edges[e0..e1].iter().step_by(8).sum::<f64>());
+        prefetch(&self.edges[e0..e1], Hint::L1);
+        prefetch(&self.edge_counter[e0..e1], Hint::L1);
+        prefetch(&self.brackets[self.first_bracket[cell] as usize..self.first_bracket[cell + 1] as usize], Hint::L1);
+    }
+
+    /// The counters of `cell` that [`Self::count_cell`] adds to for its gaps (numbered
+    /// from the layout's first), whose edges are in cache after [`Self::warm`]: the
+    /// caller asks for them ahead (a counter read before the first write of its page
+    /// would map the shared zero page, and the write then costs every CPU a TLB flush;
+    /// a prefetch maps nothing).
+    pub(super) fn gap_counters(&self, cell: usize) -> impl Iterator<Item = usize> + '_ {
+        let e0 = self.first_edge[cell] as usize;
+        let brackets = &self.brackets[self.first_bracket[cell] as usize..self.first_bracket[cell + 1] as usize];
+        std::iter::once(e0)
+            .chain(brackets.iter().map(move |&[_, end]| e0 + end as usize))
+            .map(|e| self.edge_counter[e] as usize)
     }
 }
 
 /// Values whose searches [`count_bins`] interleaves.
 const SEARCH_LANES: usize = 16;
-/// Values [`count_bins`] sorts into gaps and brackets at a time.
-const SEARCH_CHUNK: usize = 1024;
 /// Values [`count_bins`] compares with the bracket ends side by side.
 const CLASSIFY_LANES: usize = 8;
 
 /// Count `values` into one cell's spacings and bins (`edges`, `edge_counter` and
 /// `brackets` of [`CellLayout`], numbered inside the cell): the gaps' counts are added to
 /// the cell's `counts` (numbered from its first counter, as are the bins), the bin of each
-/// value inside a bracket is pushed to `bins` for the caller to add. Compiled for AVX-512, AVX2 and
-/// baseline x86-64 and chosen at run time, like the propagation kernel: all of it is
-/// comparisons and counting, which the wide vectors do several values at a time.
+/// value inside a bracket is put in `scratch.found` for the caller to add. Compiled for
+/// AVX-512, AVX2 and baseline x86-64 and chosen at run time, like the propagation kernel:
+/// all of it is comparisons and counting, which the wide vectors do several values at a
+/// time.
 #[multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2+avx"))]
 fn count_bins(
     edges: &[f64],
@@ -57,8 +86,9 @@ fn count_bins(
     brackets: &[[u32; 2]],
     values: &[f64],
     counts: &mut [u32],
-    bins: &mut Vec<u16>,
+    scratch: &mut CountScratch,
 ) {
+    let CountScratch { found: bins, inside, ends, at_or_above } = scratch;
     // The spacing of v (−∞ ≤ v < +∞), and its bin: (v − lo)/(hi − lo) is NaN or 0 in the
     // infinite gaps, which the cast takes to bin 0; single-bin spacings clamp to it.
     let base = edge_counter[0] as usize;
@@ -75,36 +105,40 @@ fn count_bins(
     // inside a bracket when an odd number of ends lie at or below it; only those values,
     // gathered without branches, are searched, [`SEARCH_LANES`] at a time (the steps of
     // one search depend on each other, those of different values do not).
-    let ends: Vec<f64> = brackets.iter().flat_map(|&[s, e]| [edges[s as usize], edges[e as usize]]).collect();
-    let mut at_or_above = vec![[0u32; CLASSIFY_LANES]; ends.len()];
-    let mut inside = [0.0; SEARCH_CHUNK];
-    for chunk in values.chunks(SEARCH_CHUNK) {
-        // The usual numbers of ends (brackets of up to six levels) with their counts in
-        // registers; any other number with them in memory.
-        let n = match ends.len() {
-            2 => classify_in_registers::<2>(&ends, chunk, &mut at_or_above, &mut inside),
-            4 => classify_in_registers::<4>(&ends, chunk, &mut at_or_above, &mut inside),
-            6 => classify_in_registers::<6>(&ends, chunk, &mut at_or_above, &mut inside),
-            8 => classify_in_registers::<8>(&ends, chunk, &mut at_or_above, &mut inside),
-            10 => classify_in_registers::<10>(&ends, chunk, &mut at_or_above, &mut inside),
-            12 => classify_in_registers::<12>(&ends, chunk, &mut at_or_above, &mut inside),
-            _ => classify_chunk(&ends, chunk, &mut at_or_above, &mut inside),
-        };
-        let mut groups = inside[..n].chunks_exact(SEARCH_LANES);
-        for group in &mut groups {
-            let v: &[f64; SEARCH_LANES] = group.try_into().expect("SEARCH_LANES values");
-            for (&v, at) in v.iter().zip(edges_at_or_below_lanes(edges, v)) {
-                bins.push((counter(v, at) - base) as u16);
-            }
+    ends.clear();
+    ends.extend(brackets.iter().flat_map(|&[s, e]| [edges[s as usize], edges[e as usize]]));
+    at_or_above.clear();
+    at_or_above.resize(ends.len(), [0; CLASSIFY_LANES]);
+    if inside.len() < values.len() {
+        inside.resize(values.len(), 0.0);
+    }
+    // The usual numbers of ends (brackets of up to six levels) with their counts in
+    // registers; any other number with them in memory.
+    let n = match ends.len() {
+        2 => classify_in_registers::<2>(ends, values, at_or_above, inside),
+        4 => classify_in_registers::<4>(ends, values, at_or_above, inside),
+        6 => classify_in_registers::<6>(ends, values, at_or_above, inside),
+        8 => classify_in_registers::<8>(ends, values, at_or_above, inside),
+        10 => classify_in_registers::<10>(ends, values, at_or_above, inside),
+        12 => classify_in_registers::<12>(ends, values, at_or_above, inside),
+        _ => classify_chunk(ends, values, at_or_above, inside),
+    };
+    bins.clear();
+    bins.reserve(n);
+    let mut groups = inside[..n].chunks_exact(SEARCH_LANES);
+    for group in &mut groups {
+        let v: &[f64; SEARCH_LANES] = group.try_into().expect("SEARCH_LANES values");
+        for (&v, at) in v.iter().zip(edges_at_or_below_lanes(edges, v)) {
+            bins.push((counter(v, at) - base) as u16);
         }
-        // The rest in one search, padded with copies that are not counted.
-        let rest = groups.remainder();
-        if let Some(&pad) = rest.first() {
-            let mut v = [pad; SEARCH_LANES];
-            v[..rest.len()].copy_from_slice(rest);
-            for (&v, at) in rest.iter().zip(edges_at_or_below_lanes(edges, &v)) {
-                bins.push((counter(v, at) - base) as u16);
-            }
+    }
+    // The rest in one search, padded with copies that are not counted.
+    let rest = groups.remainder();
+    if let Some(&pad) = rest.first() {
+        let mut v = [pad; SEARCH_LANES];
+        v[..rest.len()].copy_from_slice(rest);
+        for (&v, at) in rest.iter().zip(edges_at_or_below_lanes(edges, &v)) {
+            bins.push((counter(v, at) - base) as u16);
         }
     }
     // The gaps: below the first bracket, and after each bracket up to the next one.
@@ -124,7 +158,7 @@ fn classify_in_registers<const E: usize>(
     ends: &[f64],
     chunk: &[f64],
     at_or_above: &mut [[u32; CLASSIFY_LANES]],
-    inside: &mut [f64; SEARCH_CHUNK],
+    inside: &mut [f64],
 ) -> usize {
     let ends: &[f64; E] = ends.try_into().expect("E ends");
     let mut counts = [[0u32; CLASSIFY_LANES]; E];
@@ -137,15 +171,15 @@ fn classify_in_registers<const E: usize>(
     n
 }
 
-/// Classify `chunk` (at most [`SEARCH_CHUNK`] values) against the bracket `ends`,
-/// [`CLASSIFY_LANES`] values at a time (see [`classify`]). Returns how many are inside a
-/// bracket: the first ones of `inside`.
+/// Classify `chunk` against the bracket `ends`, [`CLASSIFY_LANES`] values at a time (see
+/// [`classify`]). Returns how many are inside a bracket: the first ones of `inside` (at
+/// least as long as `chunk`).
 #[inline(always)]
 fn classify_chunk(
     ends: &[f64],
     chunk: &[f64],
     at_or_above: &mut [[u32; CLASSIFY_LANES]],
-    inside: &mut [f64; SEARCH_CHUNK],
+    inside: &mut [f64],
 ) -> usize {
     let mut n = 0;
     let mut groups = chunk.chunks_exact(CLASSIFY_LANES);
@@ -173,7 +207,7 @@ fn classify(
     at_or_above: &mut [[u32; CLASSIFY_LANES]],
     v: &[f64; CLASSIFY_LANES],
     lanes: usize,
-    inside: &mut [f64; SEARCH_CHUNK],
+    inside: &mut [f64],
     mut n: usize,
 ) -> usize {
     let mut ends_below = [0u32; CLASSIFY_LANES];
@@ -193,7 +227,7 @@ fn classify(
 
 /// Number of `edges` (increasing) at or below each of `v`: binary searches without
 /// branches on the data (they are random), side by side.
-#[inline]
+#[inline(always)]
 fn edges_at_or_below_lanes(edges: &[f64], v: &[f64; SEARCH_LANES]) -> [usize; SEARCH_LANES] {
     let mut base = [0usize; SEARCH_LANES];
     let mut size = edges.len();
@@ -229,11 +263,10 @@ mod tests {
     fn classifying_in_registers_matches_the_general_loop() {
         let mut rng = ChaCha8Rng::seed_from_u64(5);
         let ends = [-1.5, -1.0, -0.2, 0.1, 0.1, 0.7, 1.2, 2.0];
-        let mut chunk: Vec<f64> =
-            (0..SEARCH_CHUNK - 3).map(|_| Normal::new(0.0, 1.0).unwrap().sample(&mut rng)).collect();
+        let mut chunk: Vec<f64> = (0..1021).map(|_| Normal::new(0.0, 1.0).unwrap().sample(&mut rng)).collect();
         chunk[..ends.len()].copy_from_slice(&ends);
         let (mut fast, mut general) = ([[0u32; CLASSIFY_LANES]; 8], [[0u32; CLASSIFY_LANES]; 8]);
-        let (mut fast_inside, mut general_inside) = ([0.0; SEARCH_CHUNK], [0.0; SEARCH_CHUNK]);
+        let (mut fast_inside, mut general_inside) = (vec![0.0; chunk.len()], vec![0.0; chunk.len()]);
         let n = classify_in_registers::<8>(&ends, &chunk, &mut fast, &mut fast_inside);
         assert_eq!(n, classify_chunk(&ends, &chunk, &mut general, &mut general_inside));
         assert_eq!(fast, general);

@@ -2,6 +2,7 @@
 //! memory once for thousands of values instead of once per block.
 
 use super::{PILOT_WINDS, SUB_BINS};
+use crate::prefetch::{Hint, prefetch};
 
 /// Bins a cell holds before they are added to its counters (see [`PendingBins`]).
 const PENDING_PER_CELL: usize = 1024;
@@ -74,6 +75,14 @@ impl<'a> HeldBins<'a> {
         let at = cell * PENDING_PER_CELL + len;
         self.held[at..at + found.len()].copy_from_slice(found);
         self.len[cell] = (len + found.len()) as u32;
+    }
+
+    /// Ask for the line where the next bins of `cell` go, owned for writing.
+    pub(super) fn ask_for(&self, cell: usize) {
+        let at = cell * PENDING_PER_CELL + self.len[cell] as usize;
+        if let Some(slot) = self.held.get(at..at + 1) {
+            prefetch(slot, Hint::Write);
+        }
     }
 
     /// Add the bins held for `cell` to its `counts`.

@@ -51,6 +51,7 @@ mod quantiles;
 mod shards;
 mod tails;
 
+pub use counting::CountScratch;
 pub use held::PendingBins;
 pub use layout::CellLayout;
 pub use pilot::{PilotChunk, PilotValues};
@@ -243,10 +244,10 @@ mod tests {
         {
             let mut cells: Vec<CellsMut> =
                 groups.iter_mut().zip(&mut pending).map(|(acc, pending)| CellsMut::new(acc, pending)).collect();
-            let mut found = Vec::new();
+            let mut scratch = CountScratch::default();
             for (b, block) in values.chunks(1000).enumerate() {
-                cells[b % 2].count(&layout, 0, block, &mut found);
-                cells[b % 2].count(&layout, 1, block, &mut found);
+                cells[b % 2].count(&layout, 0, block, &mut scratch);
+                cells[b % 2].count(&layout, 1, block, &mut scratch);
             }
             for c in &mut cells {
                 c.add_held(&layout);
@@ -323,8 +324,8 @@ mod tests {
         let layout = CellLayout::from_pilot(vec![pilot.clone(), pilot], &percentiles, n);
         let (mut acc, mut pending) = (layout.empty(), PendingBins::new(2));
         let mut cells = CellsMut::new(&mut acc, &mut pending);
-        cells.count(&layout, 0, &values, &mut Vec::new());
-        cells.count(&layout, 1, &values, &mut Vec::new());
+        cells.count(&layout, 0, &values, &mut CountScratch::default());
+        cells.count(&layout, 1, &values, &mut CountScratch::default());
         cells.add_held(&layout);
         assert!(layout.beyond_floor(0, &acc) < 201, "the maxima floor leaves P99's 201 values short");
         let mut sorted = values.clone();
@@ -361,11 +362,11 @@ mod tests {
         let n = 10_000;
         let values = sample(60, n, &mut rng);
         let layout = CellLayout::from_pilot(vec![values[..PILOT_WINDS as usize].to_vec()], &[0.5, 0.9], n as u64);
-        let (mut acc, mut pending, mut found) = (layout.empty(), PendingBins::new(1), Vec::new());
+        let (mut acc, mut pending, mut scratch) = (layout.empty(), PendingBins::new(1), CountScratch::default());
         let mut cells = CellsMut::new(&mut acc, &mut pending);
-        cells.count(&layout, 0, &[0.0; 1000], &mut found);
-        assert!(found.is_empty(), "{} zeros searched", found.len());
-        cells.count(&layout, 0, &values, &mut found);
+        cells.count(&layout, 0, &[0.0; 1000], &mut scratch);
+        assert!(scratch.found.is_empty(), "{} zeros searched", scratch.found.len());
+        cells.count(&layout, 0, &values, &mut scratch);
         cells.add_held(&layout);
         let quantiles = layout.quantiles(0, &acc, (n + 1000) as u64, [-5.0, 5.0], &[0.5]);
         assert_eq!(quantiles, vec![(0.0, 0)]);
@@ -374,8 +375,8 @@ mod tests {
         let pilot = &small[..PILOT_WINDS as usize];
         assert!(pilot.iter().filter(|&&v| v == 0.0).count() < BIG_ATOM);
         let layout = CellLayout::from_pilot(vec![pilot.to_vec()], &[0.5, 0.9], n as u64);
-        CellsMut::new(&mut layout.empty(), &mut PendingBins::new(1)).count(&layout, 0, &[0.0; 1000], &mut found);
-        assert_eq!(found.len(), 1000, "a small atom's values are searched");
+        CellsMut::new(&mut layout.empty(), &mut PendingBins::new(1)).count(&layout, 0, &[0.0; 1000], &mut scratch);
+        assert_eq!(scratch.found.len(), 1000, "a small atom's values are searched");
     }
 
     /// The bins' share: the margin below the rank error in large ensembles, and in smaller
@@ -400,7 +401,7 @@ mod tests {
         let mut acc = layout.empty();
         let mut pending = PendingBins::new(2);
         let mut cells = CellsMut::new(&mut acc, &mut pending);
-        cells.count(&layout, 0, &[0.0; 5000], &mut Vec::new());
+        cells.count(&layout, 0, &[0.0; 5000], &mut CountScratch::default());
         cells.add_held(&layout);
         assert_eq!(layout.quantiles(0, &acc, 5000, [0.0, 0.0], &[0.5, 0.9]), vec![(0.0, 0); 2]);
     }

@@ -13,8 +13,9 @@ use std::sync::{Mutex, TryLockError};
 use rayon::prelude::*;
 
 use super::held::HeldBins;
-use super::{CellLayout, EnvelopeCounts, PendingBins, Tail};
-use crate::reduce::moments::MomentsMut;
+use super::{CellLayout, CountScratch, EnvelopeCounts, PendingBins, Tail};
+use crate::prefetch::{Hint, prefetch};
+use crate::reduce::moments::{MomentsMut, Part, Ways};
 
 /// Shards a run's cells are cut into: many more than workers, so that a worker rarely
 /// finds the next shard taken.
@@ -74,18 +75,33 @@ impl<'a> CellsMut<'a> {
     }
 
     /// Count `values` of `cell` (one of [`Self::cells`]): into its moment sums, its tail
-    /// when it has one, and its bins, held back in the cell's [`PendingBins`]. `found` is
-    /// the caller's scratch.
-    pub fn count(&mut self, layout: &CellLayout, cell: usize, values: &[f64], found: &mut Vec<u16>) {
+    /// when it has one, and its bins, held back in the cell's [`PendingBins`]. `scratch`
+    /// is the caller's, kept from cell to cell.
+    pub fn count(&mut self, layout: &CellLayout, cell: usize, values: &[f64], scratch: &mut CountScratch) {
+        self.count_part(layout, cell, values, scratch, Part { ways: &mut Ways::default(), at: 0, last: true });
+    }
+
+    /// [`Self::count`] for values that are a `part` of the run the cell's moment sums add
+    /// up at once (see [`Part`]).
+    pub fn count_part(&mut self, layout: &CellLayout, cell: usize, values: &[f64], scratch: &mut CountScratch, part: Part<'_>) {
         let at = cell - self.cells.start;
-        self.moments.add(at, values, layout.shift[cell], layout.moment_exponent[cell]);
+        // The next cell's counters for its gaps, and where its held bins go: the lines
+        // its count writes first, owned by the time it comes (its edges, whose addresses
+        // they are read from, were asked for a cell before).
+        if cell + 1 < self.cells.end {
+            for counter in layout.gap_counters(cell + 1) {
+                prefetch(&self.counts[counter - self.first_counter..][..1], Hint::Write);
+            }
+            self.held.ask_for(at + 1);
+        }
+        self.moments.add_part(at, values, layout.shift[cell], layout.moment_exponent[cell], part);
         let k = layout.tail[cell] as usize;
         if k > 0 {
             self.tails[at].push_all(values, k);
         }
         let counts = cell_counts(self.counts, self.first_counter, layout, cell);
-        layout.count_cell(cell, values, counts, found);
-        self.held.hold(at, found, counts);
+        layout.count_cell(cell, values, counts, scratch);
+        self.held.hold(at, &scratch.found, counts);
     }
 
     /// Add every held bin to the counters, as each reader of the counts needs.
@@ -193,10 +209,10 @@ mod tests {
 
         let (mut alone, mut alone_pending) = (layout.empty(), PendingBins::new(cells));
         let mut one = CellsMut::new(&mut alone, &mut alone_pending);
-        let mut found = Vec::new();
+        let mut scratch = CountScratch::default();
         for b in &blocks {
             for (cell, v) in values.iter().enumerate() {
-                one.count(&layout, cell, &v[b.clone()], &mut found);
+                one.count(&layout, cell, &v[b.clone()], &mut scratch);
             }
         }
         one.add_held(&layout);
@@ -208,11 +224,11 @@ mod tests {
             for worker in 0..2 {
                 let (shards, layout, values, blocks) = (&shards, &layout, &values, &blocks);
                 scope.spawn(move || {
-                    let mut found = Vec::new();
+                    let mut scratch = CountScratch::default();
                     for b in blocks.iter().skip(worker).step_by(2) {
                         shards.each(worker, 2, |part| {
                             for cell in part.cells() {
-                                part.count(layout, cell, &values[cell][b.clone()], &mut found);
+                                part.count(layout, cell, &values[cell][b.clone()], &mut scratch);
                             }
                         });
                     }
