@@ -4,24 +4,30 @@
 //! loaded for a step serves all lanes and the lane loops compile to vector instructions.
 //! The function is compiled for AVX-512, AVX2 and baseline x86-64 and the best one is
 //! chosen at run time ([`multiversion`]), so one binary runs on any x86-64 node and uses
-//! the wide vectors where they exist. No fused multiply-add is used (Rust does not
-//! contract `a * b + c`), so every variant gives the same bits.
+//! the wide vectors where they exist; the inner loops are written against a vector unit
+//! ([`super::simd`]: explicit AVX-512 or AVX2 instructions, or portable code). No fused
+//! multiply-add is used, so every variant gives the same bits (the tests below compare
+//! them).
 //!
 //! Time is walked window by window (the envelope windows): first the states of the
 //! window's steps, then the outputs over the window with their running extremes in
 //! registers, so the per-step work stores nothing but states (and the components of
 //! resultants). Only the structure's nonzero entries are used ([`super::structure`]): the
-//! state update block by block, and the linear outputs in tasks of up to four that read
-//! the same states, so that a state loaded at a step serves them all, as in the
-//! register-blocked micro-kernel of a matrix product. Both passes give the processor
-//! independent work side by side: the lane groups' state steps are interleaved (each step
-//! waits on the one before it), and a task's outputs are independent chains of additions.
+//! state update block by block in tiles of rows, and the linear outputs in tasks of up to
+//! four that read the same states, so that a state loaded at a step serves them all, as
+//! in the register-blocked micro-kernel of a matrix product. Both passes give the
+//! processor independent work side by side: the lane groups' state steps are interleaved
+//! (each step waits on the one before it), and a tile's rows and a task's outputs are
+//! independent chains of additions.
 //! A derived output (a resultant) is formed from its components' values at each step,
 //! kept by their tasks' walks, and its extremes are the square roots of the extremes of
 //! the sum of their squares. docs/performance.md has what each choice measured.
 
 use multiversion::multiversion;
 
+#[cfg(target_arch = "x86_64")]
+use super::simd::{Avx2, Avx512};
+use super::simd::{Portable, Simd};
 use super::structure::{OutputTask, StateRows, TASK_OUTPUTS};
 use super::{OutputForm, Propagator};
 use crate::vehicle::resultant_squared;
@@ -190,15 +196,32 @@ fn propagate_lanes(
 ) {
     // The rigid-body pitch plane (every row reads 3 states and 1 wind) gets its own
     // unrolled copy.
-    // Lanes an output task walks at a time, so that its sums and running extremes stay
-    // in registers: all 16 with AVX-512's 32 registers of 512 bits, 8 with AVX2's 16 of
-    // 256; the rigid body's outputs, walked one at a time, measured best with all 16.
-    let wide = multiversion::target::target_cfg_f!(target_feature = "avx512f");
+    // Vectors of lanes an output task walks at a time (NV), so that its sums and running
+    // extremes stay in registers: all 16 lanes with AVX-512's 32 registers of 8 values, 8
+    // with AVX2's 16 of 4; the rigid body's outputs, walked one at a time, measured best
+    // with all 16. Vectors of lanes a tile of state rows is formed for at a time (NS): the
+    // [`STATE_TILE`] rows' sums take 8 registers either way.
     let args = (t, envelope_slot, envelopes, window_steps, groups, lens, wind, out);
-    match (t.uniform_structure(), wide) {
-        (Some((3, 1)), _) => kernel::<_, _, LANES>(Fixed::<3>, Fixed::<1>, args),
-        (_, true) => kernel::<_, _, LANES>(Runtime, Runtime, args),
-        (_, false) => kernel::<_, _, { LANES / 2 }>(Runtime, Runtime, args),
+    let rigid = t.uniform_structure() == Some((3, 1));
+    #[cfg(target_arch = "x86_64")]
+    {
+        use multiversion::target::target_cfg_f;
+        if let Some(s) = Avx512::detect().filter(|_| target_cfg_f!(target_feature = "avx512f")) {
+            return match rigid {
+                true => kernel::<_, _, _, 2, 2>(s, Fixed::<3>, Fixed::<1>, args),
+                false => kernel::<_, _, _, 2, 2>(s, Runtime, Runtime, args),
+            };
+        }
+        if let Some(s) = Avx2::detect().filter(|_| target_cfg_f!(target_feature = "avx2")) {
+            return match rigid {
+                true => kernel::<_, _, _, 4, 2>(s, Fixed::<3>, Fixed::<1>, args),
+                false => kernel::<_, _, _, 2, 2>(s, Runtime, Runtime, args),
+            };
+        }
+    }
+    match rigid {
+        true => kernel::<_, _, _, 2, 2>(Portable, Fixed::<3>, Fixed::<1>, args),
+        false => kernel::<_, _, _, 2, 2>(Portable, Runtime, Runtime, args),
     }
 }
 
@@ -206,7 +229,8 @@ fn propagate_lanes(
 type KernelArgs<'a> = (&'a Propagator, &'a [Option<usize>], usize, usize, usize, [usize; 3], &'a [f64], Out<'a>);
 
 #[inline(always)]
-fn kernel<DC: Dim, DQ: Dim, const W: usize>(
+fn kernel<S: Simd, DC: Dim, DQ: Dim, const NV: usize, const NS: usize>(
+    s: S,
     dc: DC,
     dq: DQ,
     (t, envelope_slot, envelopes, window_steps, groups, [wind_len, peaks_len, windows_len], wind, out): KernelArgs,
@@ -230,7 +254,6 @@ fn kernel<DC: Dim, DQ: Dim, const W: usize>(
     // A window's values of the resultants' components, `[slot · (window_steps + 1) + i]`.
     let component_span = window_steps + 1;
     let mut components: Vec<Lanes> = vec![[0.0; LANES]; t.component_slot.iter().flatten().count() * component_span];
-    let mut extremes: Vec<Extremes> = vec![([0.0; LANES], [0.0; LANES]); p];
     for window in 0..window_total {
         // A window holds `window_steps` output steps; the last one also the final time.
         let (first, last) = window_bounds(window, window_steps, steps);
@@ -246,7 +269,7 @@ fn kernel<DC: Dim, DQ: Dim, const W: usize>(
             for g in 0..groups {
                 let wind = &wind[g * wind_len..(g + 1) * wind_len];
                 let (now, next) = states[g * span + i * n..g * span + (i + 2) * n].split_at_mut(n);
-                next_state(dc, dq, &t.state, k, now, &wind[k * m * LANES..], &wind[(k + 1) * m * LANES..], next);
+                next_state::<_, _, _, NS>(s, dc, dq, &t.state, k, now, &wind[k * m * LANES..], &wind[(k + 1) * m * LANES..], next);
             }
         }
         for g in 0..groups {
@@ -254,24 +277,14 @@ fn kernel<DC: Dim, DQ: Dim, const W: usize>(
             let states = &mut states[g * span..(g + 1) * span];
             let ws = &wind[first * m * LANES..];
             let walk = Walk { first, len, n, m, states, wind: ws, component_span, fetch_ahead: g == 0 };
-            window_extremes::<_, _, W>(dc, dq, t, &walk, &mut components, &mut extremes);
-            for (j, (max, min)) in extremes.iter().enumerate() {
-                if let Some(e) = envelope_slot[j] {
-                    let at = g * windows_len + ((window * envelopes + e) * 2) * LANES;
-                    out.windows[at..at + LANES].copy_from_slice(max);
-                    out.windows[at + LANES..at + 2 * LANES].copy_from_slice(min);
-                }
-                // A later window with an equal extreme does not replace the first.
-                let (pk, wf) = (&mut peak[g * p + j], window as f64);
-                for l in 0..LANES {
-                    let up = max[l] > pk[0][l];
-                    pk[0][l] = if up { max[l] } else { pk[0][l] };
-                    pk[1][l] = if up { wf } else { pk[1][l] };
-                    let down = min[l] < pk[2][l];
-                    pk[2][l] = if down { min[l] } else { pk[2][l] };
-                    pk[3][l] = if down { wf } else { pk[3][l] };
-                }
-            }
+            let mut sink = Sink {
+                window,
+                envelopes,
+                envelope_slot,
+                windows: &mut out.windows[g * windows_len..(g + 1) * windows_len],
+                peak: &mut peak[g * p..(g + 1) * p],
+            };
+            window_extremes::<_, _, _, NV>(s, dc, dq, t, &walk, &mut components, &mut sink);
             // The next window starts from the state after this one's last step.
             if last < steps {
                 let (head, tail) = states.split_at_mut(len * n);
@@ -321,17 +334,56 @@ struct Walk<'a> {
     fetch_ahead: bool,
 }
 
-/// The extremes of every output over one window (`extremes[j]`): the tasks of linear
+/// Where one lane group's extremes over a window go, as each output's are found: its
+/// window extremes (for the outputs with envelopes) and its running peaks. Taken from the
+/// registers of the walk that found them, they pass through no array of every output's
+/// extremes (on W2 the loop over such an array, writing the window extremes and peaks,
+/// had 13 % of the kernel's samples; recorded so, 6 %).
+struct Sink<'a> {
+    window: usize,
+    envelopes: usize,
+    envelope_slot: &'a [Option<usize>],
+    /// The group's window extremes (see [`Propagator::run_lanes`]).
+    windows: &'a mut [f64],
+    /// The group's running peaks per output: max, its window, min, its window.
+    peak: &'a mut [[Lanes; 4]],
+}
+
+impl Sink<'_> {
+    /// Output j's extremes over the window for lanes `l0..l0 + w` (of `max`, `min`).
+    #[inline(always)]
+    fn record(&mut self, j: usize, l0: usize, w: usize, max: &Lanes, min: &Lanes) {
+        let lanes = l0..l0 + w;
+        if let Some(e) = self.envelope_slot[j] {
+            let at = (self.window * self.envelopes + e) * 2 * LANES;
+            self.windows[at + l0..at + l0 + w].copy_from_slice(&max[lanes.clone()]);
+            self.windows[at + LANES + l0..at + LANES + l0 + w].copy_from_slice(&min[lanes.clone()]);
+        }
+        // A later window with an equal extreme does not replace the first.
+        let (pk, wf) = (&mut self.peak[j], self.window as f64);
+        for l in lanes {
+            let up = max[l] > pk[0][l];
+            pk[0][l] = if up { max[l] } else { pk[0][l] };
+            pk[1][l] = if up { wf } else { pk[1][l] };
+            let down = min[l] < pk[2][l];
+            pk[2][l] = if down { min[l] } else { pk[2][l] };
+            pk[3][l] = if down { wf } else { pk[3][l] };
+        }
+    }
+}
+
+/// The extremes of every output over one window, into `sink`: the tasks of linear
 /// outputs walked one after the other (their components of resultants kept per step),
 /// then the outputs read as they are, then the resultants from their kept components.
 #[inline(always)]
-fn window_extremes<DC: Dim, DQ: Dim, const W: usize>(
+fn window_extremes<S: Simd, DC: Dim, DQ: Dim, const NV: usize>(
+    s: S,
     dc: DC,
     dq: DQ,
     t: &Propagator,
     walk: &Walk,
     components: &mut [Lanes],
-    extremes: &mut [Extremes],
+    sink: &mut Sink,
 ) {
     let (n, m, len) = (walk.n, walk.m, walk.len);
     for task in &t.rows.tasks {
@@ -344,14 +396,14 @@ fn window_extremes<DC: Dim, DQ: Dim, const W: usize>(
             prefetch(&t.rows.coefs[task.at + next * task.per_time()..task.at + until * task.per_time()]);
         }
         match task.outputs.len() {
-            1 => task_extremes::<_, _, 1, W>(dc, dq, t, task, coefs, walk, components, extremes),
-            2 => task_extremes::<_, _, 2, W>(dc, dq, t, task, coefs, walk, components, extremes),
-            3 => task_extremes::<_, _, 3, W>(dc, dq, t, task, coefs, walk, components, extremes),
-            _ => task_extremes::<_, _, TASK_OUTPUTS, W>(dc, dq, t, task, coefs, walk, components, extremes),
+            1 => task_extremes::<_, _, _, 1, NV>(s, dc, dq, t, task, coefs, walk, components, sink),
+            2 => task_extremes::<_, _, _, 2, NV>(s, dc, dq, t, task, coefs, walk, components, sink),
+            3 => task_extremes::<_, _, _, 3, NV>(s, dc, dq, t, task, coefs, walk, components, sink),
+            _ => task_extremes::<_, _, _, TASK_OUTPUTS, NV>(s, dc, dq, t, task, coefs, walk, components, sink),
         }
     }
     for (j, form) in t.forms.iter().enumerate() {
-        extremes[j] = match *form {
+        let (max, min) = match *form {
             _ if t.rows.place.get(j).is_some_and(Option::is_some) => continue,
             OutputForm::State(i) => extremes_of(walk.states.chunks_exact(n).take(len).map(|z| z[i].map(|v| 0.0 + v))),
             OutputForm::Wind(q) => extremes_of(
@@ -364,18 +416,21 @@ fn window_extremes<DC: Dim, DQ: Dim, const W: usize>(
             }
             OutputForm::Combination => unreachable!("every combination is in a task"),
         };
+        sink.record(j, 0, LANES, &max, &min);
     }
 }
 
 /// The extremes over a window of the `B` outputs of a task, walked together: at each step
 /// the states and winds the task reads are loaded once for all of them, each formed as
 /// `offset + Σ C z + Σ D w` in that order (as [`Propagator::output_one`] adds). The lanes
-/// are walked `W` at a time, so that the sums and their running extremes stay in the
-/// vector registers. The values of outputs that are components of resultants are kept in
-/// `components`.
+/// are walked `NV` vectors at a time, so that the sums and their running extremes stay in
+/// the vector registers. The values of outputs that are components of resultants are kept
+/// in `components`. A step's rows are cut into each output's columns and inputs before
+/// the loops over them, which then index nothing they have not bounded.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn task_extremes<DC: Dim, DQ: Dim, const B: usize, const W: usize>(
+fn task_extremes<S: Simd, DC: Dim, DQ: Dim, const B: usize, const NV: usize>(
+    s: S,
     dc: DC,
     dq: DQ,
     t: &Propagator,
@@ -383,41 +438,59 @@ fn task_extremes<DC: Dim, DQ: Dim, const B: usize, const W: usize>(
     coefs: &[f64],
     walk: &Walk,
     components: &mut [Lanes],
-    extremes: &mut [Extremes],
+    sink: &mut Sink,
 ) {
     let (c, q) = (dc.len(task.cols.len()), dq.len(task.inputs.len()));
     let row_len = c + q + 1;
     let (cols, inputs) = (&task.cols[..c], &task.inputs[..q]);
     let outputs = &task.outputs[..B];
     let slots: [Option<usize>; B] = std::array::from_fn(|r| t.component_slot[outputs[r]]);
-    for l0 in (0..LANES).step_by(W) {
-        let mut ext = [([f64::NEG_INFINITY; W], [f64::INFINITY; W]); B];
+    let w = NV * S::LANES;
+    for l0 in (0..LANES).step_by(w) {
+        let mut max = [[s.splat(f64::NEG_INFINITY); NV]; B];
+        let mut min = [[s.splat(f64::INFINITY); NV]; B];
         let steps = walk.states.chunks_exact(walk.n).zip(walk.wind.chunks_exact(walk.m * LANES));
         for (i, ((z, wk), rows)) in steps.zip(coefs.chunks_exact(B * row_len)).take(walk.len).enumerate() {
-            let mut u: [[f64; W]; B] = std::array::from_fn(|r| [rows[r * row_len + c + q]; W]);
+            let cz: [&[f64]; B] = std::array::from_fn(|r| &rows[r * row_len..][..c]);
+            let dw: [&[f64]; B] = std::array::from_fn(|r| &rows[r * row_len + c..][..q]);
+            let mut u: [[S::V; NV]; B] = std::array::from_fn(|r| [s.splat(rows[r * row_len + c + q]); NV]);
             for (ci, &col) in cols.iter().enumerate() {
-                let zc: [f64; W] = z[col][l0..l0 + W].try_into().expect("W lanes");
+                let x: [S::V; NV] = std::array::from_fn(|v| s.load(&z[col][l0 + v * S::LANES..]));
                 for r in 0..B {
-                    add_scaled(&mut u[r], rows[r * row_len + ci], &zc);
+                    let a = s.splat(cz[r][ci]);
+                    for v in 0..NV {
+                        u[r][v] = s.add_product(u[r][v], a, x[v]);
+                    }
                 }
             }
             for (qi, &input) in inputs.iter().enumerate() {
-                let w: [f64; W] = wk[input * LANES + l0..input * LANES + l0 + W].try_into().expect("W lanes");
+                let x: [S::V; NV] = std::array::from_fn(|v| s.load(&wk[input * LANES + l0 + v * S::LANES..]));
                 for r in 0..B {
-                    add_scaled(&mut u[r], rows[r * row_len + c + qi], &w);
+                    let d = s.splat(dw[r][qi]);
+                    for v in 0..NV {
+                        u[r][v] = s.add_product(u[r][v], d, x[v]);
+                    }
                 }
             }
             for r in 0..B {
-                let (max, min) = &mut ext[r];
-                track(max, min, &u[r]);
+                for v in 0..NV {
+                    (max[r][v], min[r][v]) = (s.max(u[r][v], max[r][v]), s.min(u[r][v], min[r][v]));
+                }
                 if let Some(slot) = slots[r] {
-                    components[slot * walk.component_span + i][l0..l0 + W].copy_from_slice(&u[r]);
+                    let kept = &mut components[slot * walk.component_span + i];
+                    for v in 0..NV {
+                        s.store(u[r][v], &mut kept[l0 + v * S::LANES..]);
+                    }
                 }
             }
         }
         for (r, &j) in outputs.iter().enumerate() {
-            extremes[j].0[l0..l0 + W].copy_from_slice(&ext[r].0);
-            extremes[j].1[l0..l0 + W].copy_from_slice(&ext[r].1);
+            let (mut mx, mut mn) = ([0.0; LANES], [0.0; LANES]);
+            for v in 0..NV {
+                s.store(max[r][v], &mut mx[l0 + v * S::LANES..]);
+                s.store(min[r][v], &mut mn[l0 + v * S::LANES..]);
+            }
+            sink.record(j, l0, w, &mx, &mn);
         }
     }
 }
@@ -438,16 +511,6 @@ fn prefetch(values: &[f64]) {
     }
     #[cfg(not(target_arch = "x86_64"))]
     let _ = values;
-}
-
-/// `u += a · x`, lane by lane: one loop over the lanes alone, which compiles to vector
-/// multiplies and adds (written inline beside the loop over a task's outputs, the
-/// compiler vectorises across the outputs instead, with shuffles).
-#[inline(always)]
-fn add_scaled<const W: usize>(u: &mut [f64; W], a: f64, x: &[f64; W]) {
-    for l in 0..W {
-        u[l] += a * x[l];
-    }
 }
 
 /// The extremes of a window's values of an output that is a state or a wind.
@@ -498,41 +561,87 @@ fn track<const W: usize>(max: &mut [f64; W], min: &mut [f64; W], u: &[f64; W]) {
     }
 }
 
+/// Rows of a state block formed together (see [`next_state`]).
+const STATE_TILE: usize = 4;
+
 /// One state step for all lanes, block by block: `next = Φ_k z + Γ0_k w_k + Γ1_k w_{k+1}`
 /// over each block's nonzero columns and inputs, added in [`Propagator::step_one`]'s order.
+/// A block's rows are formed [`STATE_TILE`] at a time, column by column: each state loaded
+/// serves all of them, and their sums are independent chains of additions side by side
+/// (a row at a time, each 13-term sum on W2 was one chain of dependent additions, and its
+/// loop spent more instructions on indices and bounds than on arithmetic). Tiles of 2 and
+/// 4 rows measured the same on W2, of 6 rows 13 % slower.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn next_state<DC: Dim, DQ: Dim>(
+fn next_state<S: Simd, DC: Dim, DQ: Dim, const NS: usize>(
+    s: S,
     dc: DC,
     dq: DQ,
-    s: &StateRows,
+    rows: &StateRows,
     k: usize,
     z: &[Lanes],
     wk: &[f64],
     wn: &[f64],
     next: &mut [Lanes],
 ) {
-    let coefs = &s.coefs[k * s.per_step..(k + 1) * s.per_step];
-    for block in &s.blocks {
+    let coefs = &rows.coefs[k * rows.per_step..(k + 1) * rows.per_step];
+    for block in &rows.blocks {
         let (c, q) = (dc.len(block.cols.len()), dq.len(block.inputs.len()));
         let row_len = c + 2 * q;
-        let (cols, inputs) = (&block.cols[..c], &block.inputs[..q]);
-        let rows = coefs[block.at..block.at + block.rows.len() * row_len].chunks_exact(row_len);
-        for (&i, row) in block.rows.iter().zip(rows) {
-            let mut acc = [0.0; LANES];
-            for (&a, &col) in row[..c].iter().zip(cols) {
-                let zc = &z[col];
-                for l in 0..LANES {
-                    acc[l] += a * zc[l];
+        let shape = (&block.cols[..c], &block.inputs[..q], row_len);
+        let block_coefs = &coefs[block.at..block.at + block.rows.len() * row_len];
+        for (tile, coefs) in block.rows.chunks(STATE_TILE).zip(block_coefs.chunks(STATE_TILE * row_len)) {
+            for l0 in (0..LANES).step_by(NS * S::LANES) {
+                let at = (z, wk, wn, l0);
+                match tile.len() {
+                    1 => state_tile::<_, 1, NS>(s, shape, tile, coefs, at, next),
+                    2 => state_tile::<_, 2, NS>(s, shape, tile, coefs, at, next),
+                    3 => state_tile::<_, 3, NS>(s, shape, tile, coefs, at, next),
+                    _ => state_tile::<_, STATE_TILE, NS>(s, shape, tile, coefs, at, next),
                 }
             }
-            for (g, &input) in row[c..].chunks_exact(2).zip(inputs) {
-                let (w0, w1) = (lanes(&wk[input * LANES..]), lanes(&wn[input * LANES..]));
-                for l in 0..LANES {
-                    acc[l] += g[0] * w0[l] + g[1] * w1[l];
-                }
+        }
+    }
+}
+
+/// The R rows `tile` of a state block (`(cols, inputs, row_len)`) from their
+/// coefficients `coefs`, for the `NS` vectors of lanes from `l0` of state `z` and winds
+/// `wk`, `wn`.
+#[inline(always)]
+fn state_tile<S: Simd, const R: usize, const NS: usize>(
+    s: S,
+    (cols, inputs, row_len): (&[usize], &[usize], usize),
+    tile: &[usize],
+    coefs: &[f64],
+    (z, wk, wn, l0): (&[Lanes], &[f64], &[f64], usize),
+    next: &mut [Lanes],
+) {
+    let (c, q) = (cols.len(), inputs.len());
+    let phi: [&[f64]; R] = std::array::from_fn(|r| &coefs[r * row_len..][..c]);
+    let gamma: [&[f64]; R] = std::array::from_fn(|r| &coefs[r * row_len + c..][..2 * q]);
+    let mut acc = [[s.splat(0.0); NS]; R];
+    for (ci, &col) in cols.iter().enumerate() {
+        let x: [S::V; NS] = std::array::from_fn(|v| s.load(&z[col][l0 + v * S::LANES..]));
+        for r in 0..R {
+            let a = s.splat(phi[r][ci]);
+            for v in 0..NS {
+                acc[r][v] = s.add_product(acc[r][v], a, x[v]);
             }
-            next[i] = acc;
+        }
+    }
+    for (qi, &input) in inputs.iter().enumerate() {
+        let w0: [S::V; NS] = std::array::from_fn(|v| s.load(&wk[input * LANES + l0 + v * S::LANES..]));
+        let w1: [S::V; NS] = std::array::from_fn(|v| s.load(&wn[input * LANES + l0 + v * S::LANES..]));
+        for r in 0..R {
+            let (g0, g1) = (s.splat(gamma[r][2 * qi]), s.splat(gamma[r][2 * qi + 1]));
+            for v in 0..NS {
+                acc[r][v] = s.add(acc[r][v], s.add(s.mul(g0, w0[v]), s.mul(g1, w1[v])));
+            }
+        }
+    }
+    for r in 0..R {
+        for v in 0..NS {
+            s.store(acc[r][v], &mut next[tile[r]][l0 + v * S::LANES..]);
         }
     }
 }
@@ -593,4 +702,60 @@ fn peak_steps(
     }
     // A lane whose response is not finite has no peak to find; its step is 0.
     steps.iter().map(|&k| if k == usize::MAX { 0 } else { k }).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use std::path::Path;
+
+    use super::*;
+    use crate::config::{ConfigSource, Setup};
+
+    /// Peaks, window extremes and finiteness of every group of `config`'s propagator on
+    /// made-up winds, through `unit` with `NV` and `NS` vectors of lanes, as bits.
+    fn run_with<S: Simd, const NV: usize, const NS: usize>(setup: &Setup, prop: &Propagator, unit: S) -> Vec<u64> {
+        let envelopes = &setup.run.envelope_outputs;
+        let mut slot = vec![None; prop.p];
+        for (e, &j) in envelopes.iter().enumerate() {
+            slot[j] = Some(e);
+        }
+        let steps = setup.run.envelope_steps;
+        let mut buf = LaneBuffers::new(prop, envelopes.len(), steps);
+        let mut windows = vec![0.0; GROUPS * buf.windows_len()];
+        for (i, w) in buf.wind.iter_mut().enumerate() {
+            *w = 10.0 * ((i / LANES) as f64 * 0.01 + (i % LANES) as f64).sin();
+        }
+        let lens = [buf.wind_len, buf.peaks_len, buf.windows_len];
+        let out = Out { peaks: &mut buf.peaks, windows: &mut windows, finite: &mut buf.finite };
+        let args = (prop, &slot[..], envelopes.len(), steps, GROUPS, lens, &buf.wind[..], out);
+        match prop.uniform_structure() {
+            Some((3, 1)) => kernel::<_, _, _, NV, NS>(unit, Fixed::<3>, Fixed::<1>, args),
+            _ => kernel::<_, _, _, NV, NS>(unit, Runtime, Runtime, args),
+        }
+        let finite = buf.finite.iter().flatten().map(|&f| f as u64);
+        buf.peaks.iter().chain(&windows).map(|v| v.to_bits()).chain(finite).collect()
+    }
+
+    /// Every vector unit the processor has, at each width the dispatch uses, gives the
+    /// portable kernel's bits on the rigid body (W1) and the flexible two-plane vehicle
+    /// (W2), whose outputs the integration tests compare with the single-wind path.
+    #[test]
+    fn every_vector_unit_gives_the_portable_bits() {
+        for name in ["w1", "w2"] {
+            let config = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("configs/{name}.toml"));
+            let setup = Setup::load(ConfigSource::File(config)).expect("the benchmark configs load");
+            let prop = setup.propagator(setup.method).expect("builds");
+            let portable = run_with::<_, 2, 2>(&setup, &prop, Portable);
+            #[cfg(target_arch = "x86_64")]
+            {
+                if let Some(unit) = Avx512::detect() {
+                    assert!(run_with::<_, 2, 2>(&setup, &prop, unit) == portable, "{name}: AVX-512");
+                }
+                if let Some(unit) = Avx2::detect() {
+                    assert!(run_with::<_, 2, 2>(&setup, &prop, unit) == portable, "{name}: AVX2");
+                    assert!(run_with::<_, 4, 2>(&setup, &prop, unit) == portable, "{name}: AVX2, 16 lanes");
+                }
+            }
+        }
+    }
 }

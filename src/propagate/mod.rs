@@ -15,6 +15,7 @@ mod input;
 mod kernel;
 mod sampling;
 mod schedule;
+mod simd;
 mod steps;
 mod stored;
 mod structure;
