@@ -201,7 +201,7 @@ mod tests {
             let a: Vec<f64> = (0..16).map(|l| VALUES[l % 8]).collect();
             let b: Vec<f64> = (0..16).map(|l| VALUES[(l + shift) % 8]).collect();
             for op in 0..6 {
-                let mut out = vec![0.0; 16];
+                let mut out = [0.0; 16];
                 for l0 in (0..16).step_by(S::LANES) {
                     let (x, y) = (s.load(&a[l0..]), s.load(&b[l0..]));
                     let v = match op {
