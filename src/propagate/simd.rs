@@ -98,44 +98,6 @@ mod x86 {
         }
     }
 
-    // SAFETY (every `unsafe` block of this impl): an `Avx512` exists only where the
-    // processor has AVX-512F ([`Avx512::detect`]), and the loads and stores stay within
-    // their slices (8 values, bounds-checked).
-    impl Simd for Avx512 {
-        type V = __m512d;
-        const LANES: usize = 8;
-        #[inline(always)]
-        fn splat(self, a: f64) -> __m512d {
-            unsafe { _mm512_set1_pd(a) }
-        }
-        #[inline(always)]
-        fn load(self, x: &[f64]) -> __m512d {
-            let x = &x[..8];
-            unsafe { _mm512_loadu_pd(x.as_ptr()) }
-        }
-        #[inline(always)]
-        fn store(self, v: __m512d, out: &mut [f64]) {
-            let out = &mut out[..8];
-            unsafe { _mm512_storeu_pd(out.as_mut_ptr(), v) }
-        }
-        #[inline(always)]
-        fn add(self, a: __m512d, b: __m512d) -> __m512d {
-            unsafe { _mm512_add_pd(a, b) }
-        }
-        #[inline(always)]
-        fn mul(self, a: __m512d, b: __m512d) -> __m512d {
-            unsafe { _mm512_mul_pd(a, b) }
-        }
-        #[inline(always)]
-        fn max(self, a: __m512d, b: __m512d) -> __m512d {
-            unsafe { _mm512_max_pd(a, b) }
-        }
-        #[inline(always)]
-        fn min(self, a: __m512d, b: __m512d) -> __m512d {
-            unsafe { _mm512_min_pd(a, b) }
-        }
-    }
-
     /// AVX2 (with AVX): 4 values a vector, 16 registers.
     #[derive(Clone, Copy)]
     pub(in crate::propagate) struct Avx2(());
@@ -148,43 +110,51 @@ mod x86 {
         }
     }
 
-    // SAFETY (every `unsafe` block of this impl): an `Avx2` exists only where the processor
-    // has AVX2 and AVX ([`Avx2::detect`]), and the loads and stores stay within their
-    // slices (4 values, bounds-checked).
-    impl Simd for Avx2 {
-        type V = __m256d;
-        const LANES: usize = 4;
-        #[inline(always)]
-        fn splat(self, a: f64) -> __m256d {
-            unsafe { _mm256_set1_pd(a) }
-        }
-        #[inline(always)]
-        fn load(self, x: &[f64]) -> __m256d {
-            let x = &x[..4];
-            unsafe { _mm256_loadu_pd(x.as_ptr()) }
-        }
-        #[inline(always)]
-        fn store(self, v: __m256d, out: &mut [f64]) {
-            let out = &mut out[..4];
-            unsafe { _mm256_storeu_pd(out.as_mut_ptr(), v) }
-        }
-        #[inline(always)]
-        fn add(self, a: __m256d, b: __m256d) -> __m256d {
-            unsafe { _mm256_add_pd(a, b) }
-        }
-        #[inline(always)]
-        fn mul(self, a: __m256d, b: __m256d) -> __m256d {
-            unsafe { _mm256_mul_pd(a, b) }
-        }
-        #[inline(always)]
-        fn max(self, a: __m256d, b: __m256d) -> __m256d {
-            unsafe { _mm256_max_pd(a, b) }
-        }
-        #[inline(always)]
-        fn min(self, a: __m256d, b: __m256d) -> __m256d {
-            unsafe { _mm256_min_pd(a, b) }
-        }
+    /// The [`Simd`] of a unit from its instructions, the same for each width.
+    macro_rules! unit {
+        ($unit:ident, $v:ty, $lanes:literal, $set1:ident, $loadu:ident, $storeu:ident, $add:ident, $mul:ident, $max:ident, $min:ident) => {
+            // SAFETY (every `unsafe` block of this impl): the unit's handle exists only
+            // where the processor has its instructions (its `detect`), and the loads and
+            // stores stay within their slices (bounds-checked to `LANES` values).
+            impl Simd for $unit {
+                type V = $v;
+                const LANES: usize = $lanes;
+                #[inline(always)]
+                fn splat(self, a: f64) -> $v {
+                    unsafe { $set1(a) }
+                }
+                #[inline(always)]
+                fn load(self, x: &[f64]) -> $v {
+                    let x = &x[..$lanes];
+                    unsafe { $loadu(x.as_ptr()) }
+                }
+                #[inline(always)]
+                fn store(self, v: $v, out: &mut [f64]) {
+                    let out = &mut out[..$lanes];
+                    unsafe { $storeu(out.as_mut_ptr(), v) }
+                }
+                #[inline(always)]
+                fn add(self, a: $v, b: $v) -> $v {
+                    unsafe { $add(a, b) }
+                }
+                #[inline(always)]
+                fn mul(self, a: $v, b: $v) -> $v {
+                    unsafe { $mul(a, b) }
+                }
+                #[inline(always)]
+                fn max(self, a: $v, b: $v) -> $v {
+                    unsafe { $max(a, b) }
+                }
+                #[inline(always)]
+                fn min(self, a: $v, b: $v) -> $v {
+                    unsafe { $min(a, b) }
+                }
+            }
+        };
     }
+
+    unit!(Avx512, __m512d, 8, _mm512_set1_pd, _mm512_loadu_pd, _mm512_storeu_pd, _mm512_add_pd, _mm512_mul_pd, _mm512_max_pd, _mm512_min_pd);
+    unit!(Avx2, __m256d, 4, _mm256_set1_pd, _mm256_loadu_pd, _mm256_storeu_pd, _mm256_add_pd, _mm256_mul_pd, _mm256_max_pd, _mm256_min_pd);
 }
 
 #[cfg(test)]
