@@ -57,11 +57,14 @@ impl Estimate {
     }
 
     /// The run with its per-wind peaks on disk ([`crate::batch::peaks`]): it holds those
-    /// of the `in_flight` winds being run or written, and the design loads' gather of a
-    /// few outputs of all `winds` winds at a time (a maximum and a minimum each).
+    /// of the `in_flight` winds being run or written, the design loads' gather of as many
+    /// outputs of all `winds` winds as [`GATHER_BYTES`] holds but at least one (a maximum
+    /// and a minimum each), and each wind's source (4 bytes).
     pub fn peaks_on_disk(self, in_flight: u64, winds: u64, p: usize) -> Estimate {
-        let gather = winds.saturating_mul(p as u64).saturating_mul(16).min(GATHER_BYTES);
-        Estimate { peaks: in_flight.saturating_mul(p as u64).saturating_mul(PEAK_BYTES).saturating_add(gather), ..self }
+        let output = winds.saturating_mul(16);
+        let gather = output.saturating_mul(p as u64).min(GATHER_BYTES).max(output);
+        let peaks = in_flight.saturating_mul(p as u64).saturating_mul(PEAK_BYTES);
+        Estimate { peaks: peaks.saturating_add(gather).saturating_add(winds.saturating_mul(4)), ..self }
     }
 
     /// With `[run] window_peaks`: every wind's value of each of `cells` cells, held as f32
@@ -269,6 +272,20 @@ pub fn available_memory() -> u64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn peaks_on_disk_hold_the_blocks_in_flight_and_one_gather() {
+        // W2: 154 outputs, two threads with two blocks of 1,024 winds each.
+        let (p, in_flight) = (154, 4 * 1024);
+        let peaks = |winds: u64| Estimate::default().peaks_on_disk(in_flight, winds, p).peaks;
+        let blocks = in_flight * p as u64 * PEAK_BYTES;
+        // Ten million winds: a gather of 256 MiB and 40 MB of sources beside the blocks.
+        assert_eq!(peaks(10_000_000), blocks + GATHER_BYTES + 40_000_000);
+        // A thousand winds gather every output at once, 2.5 MB.
+        assert_eq!(peaks(1000), blocks + 1000 * p as u64 * 16 + 4000);
+        // A trillion winds: one output's maxima and minima alone are 16 TB.
+        assert!(peaks(1_000_000_000_000) > 16_000_000_000_000);
+    }
 
     #[test]
     fn the_default_job_fits_and_a_trillion_winds_do_not() {
