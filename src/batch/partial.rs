@@ -95,7 +95,7 @@ pub fn layout_bytes(layout: &CellLayout) -> Vec<u8> {
     w.u64(layout.winds);
     w.f64s(&layout.edges);
     w.u32s(&layout.first_edge);
-    w.u32s(&layout.edge_counter);
+    w.u32s(&layout.edge_counters_from_first());
     w.u32s(&layout.brackets.iter().flatten().copied().collect::<Vec<u32>>());
     w.u32s(&layout.first_bracket);
     w.u32s(&layout.tail);
@@ -126,11 +126,14 @@ pub fn read_layout(path: &Path) -> Result<(Option<CellLayout>, String)> {
     if r.u64()? != FORMAT_VERSION as u64 {
         return Err(r.bad("another format version"));
     }
-    let layout = CellLayout {
-        winds: r.u64()?,
-        edges: r.f64s()?,
-        first_edge: r.u32s()?,
-        edge_counter: r.u32s()?,
+    // Edge counters are stored numbered from the layout's first counter.
+    let (winds, edges, first_edge, edge_counter) = (r.u64()?, r.f64s()?, r.u32s()?, r.u32s()?);
+    let mut layout = CellLayout {
+        winds,
+        edges,
+        first_edge,
+        edge_counter: Vec::new(),
+        first_counter: Vec::new(),
         brackets: r.u32s()?.chunks_exact(2).map(|c| [c[0], c[1]]).collect(),
         first_bracket: r.u32s()?,
         tail: r.u32s()?,
@@ -150,18 +153,21 @@ pub fn read_layout(path: &Path) -> Result<(Option<CellLayout>, String)> {
             let brackets = &layout.brackets[layout.first_bracket[c] as usize..layout.first_bracket[c + 1] as usize];
             brackets.iter().all(|&[s, e]| 0 < s && s <= e && e + 1 < size) && layout.tail_floor[c] < size
         })
-        && layout.edge_counter.windows(2).all(|w| w[1] >= w[0])
+        && edge_counter.windows(2).all(|w| w[1] >= w[0])
         && layout.shift.len() == cells
         && layout.moment_exponent.len() == cells
         && layout.moment_exponent.iter().all(|e| e.abs() <= 480)
-        && layout.edge_counter.len() == layout.edges.len()
+        && edge_counter.len() == layout.edges.len()
         && layout.first_edge.last().is_some_and(|&e| e as usize == layout.edges.len())
         // Each spacing of a cell has 1 to SUB_BINS bins, so that its bins number in 16 bits.
         && layout.first_edge.windows(2).all(|w| {
-            layout.edge_counter[w[0] as usize..w[1] as usize]
-                .windows(2)
-                .all(|c| c[1] > c[0] && c[1] - c[0] <= SUB_BINS as u32)
+            let counters = &edge_counter[w[0] as usize..w[1] as usize];
+            counters.windows(2).all(|c| c[1] > c[0] && c[1] - c[0] <= SUB_BINS as u32)
+                && counters[counters.len() - 1] - counters[0] <= u16::MAX as u32
         });
+    if consistent {
+        layout.set_edge_counters_from_first(&edge_counter);
+    }
     if !consistent || r.at != r.bytes.len() {
         return Err(r.bad("inconsistent arrays"));
     }

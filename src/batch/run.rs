@@ -1,5 +1,6 @@
 //! Running blocks of winds through the shared propagator on a rayon pool.
 
+use std::ops::Range;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
@@ -16,6 +17,7 @@ use crate::error::{Error, Result};
 use crate::propagate::{GROUPS, GridSampling, LANES, LaneBuffers, Peak, PlaneWind, Propagator, window_count};
 use crate::reduce::envelope::{
     CellLayout, CountScratch, CountShards, EnvelopeCounts, EnvelopeData, PILOT_WINDS, PendingBins, PilotChunk, PilotValues,
+    pilot_passes,
 };
 use crate::reduce::moments::MomentSums;
 use crate::reduce::{DesignLoad, design_loads};
@@ -420,21 +422,20 @@ impl<'a> Engine<'a> {
         (0..p).map(|i| (i as u128 * n as u128 / p as u128) as u64).collect()
     }
 
-    /// The pilot: cell values of the pilot winds, a chunk per block of them.
-    fn pilot(&self, threads: &rayon::ThreadPool) -> PilotValues {
+    /// The pilot's values of the cells `cells`: of the pilot winds, a chunk per block of them.
+    fn pilot(&self, threads: &rayon::ThreadPool, cells: Range<usize>) -> PilotValues {
         let indices = self.pilot_indices();
-        let cells = self.cells();
         let chunks: Vec<PilotChunk> = threads.install(|| {
             indices
                 .par_chunks(self.blocks.block_size as usize)
                 .map_init(
                     || self.lane_buffers(),
-                    |lanes, chunk| {
+                    |lanes, winds| {
                         let windows_len = lanes.windows_len();
                         let windows = vec![0.0; GROUPS * windows_len];
-                        let mut sink =
-                            PilotSink { windows, windows_len, chunk: PilotChunk::new(cells, chunk.len()), left: chunk.len() };
-                        self.simulate(chunk, lanes, &mut Timing::default(), &mut sink);
+                        let chunk = PilotChunk::new(cells.clone(), winds.len());
+                        let mut sink = PilotSink { windows, windows_len, chunk, left: winds.len() };
+                        self.simulate(winds, lanes, &mut Timing::default(), &mut sink);
                         sink.chunk
                     },
                 )
@@ -444,11 +445,14 @@ impl<'a> Engine<'a> {
     }
 
     /// The envelope layout from the pilot, or `None` when the ensemble is no larger than
-    /// the pilot and every value is kept (exact statistics).
+    /// the pilot and every value is kept (exact statistics). The pilot winds are simulated
+    /// in as many passes as [`pilot_passes`] cuts their values into.
     pub fn layout(&self, threads: &rayon::ThreadPool) -> Option<Arc<CellLayout>> {
         (self.blocks.winds > self.pilot_winds).then(|| {
-            let pilot = self.pilot(threads);
-            let layout = threads.install(|| CellLayout::from_pilot(pilot, &self.settings.percentiles, self.blocks.winds));
+            let passes = pilot_passes(self.cells(), self.pilot_indices().len());
+            let pilots = passes.into_iter().map(|cells| self.pilot(threads, cells));
+            let percentiles = &self.settings.percentiles;
+            let layout = threads.install(|| CellLayout::from_pilot_passes(pilots, percentiles, self.blocks.winds));
             return_free_memory();
             Arc::new(layout)
         })

@@ -18,7 +18,7 @@ const BATCH_BYTES: usize = 384 << 20;
 /// model beyond this; a batch larger than the stage is counted in parts, each cell's
 /// f64 moment sums carried from part to part. Fewer winds per visit of a cell cost time
 /// (each visit costs about the same, some 0.8 µs, however few values it brings): on W2
-/// (85,424 cells, a batch of 36 groups, 20,000 winds on two threads) the reduction took
+/// (85,120 cells, a batch of 36 groups, 20,000 winds on two threads) the reduction took
 /// 1.3 ms of CPU per wind with 48 MiB (4 groups), 0.96 ms with 96 MiB (8), 0.69 ms with
 /// 168 MiB (16), 0.62-0.74 ms with 216 MiB (20) and 0.55 ms with a whole batch staged
 /// (384 MiB). 216 MiB takes 0.3 GB less memory on two threads than a whole batch, for a

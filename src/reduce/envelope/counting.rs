@@ -59,11 +59,11 @@ impl CellLayout {
     /// would map the shared zero page, and the write then costs every CPU a TLB flush;
     /// a prefetch maps nothing).
     pub(super) fn gap_counters(&self, cell: usize) -> impl Iterator<Item = usize> + '_ {
-        let e0 = self.first_edge[cell] as usize;
+        let (e0, c0) = (self.first_edge[cell] as usize, self.first_counter[cell] as usize);
         let brackets = &self.brackets[self.first_bracket[cell] as usize..self.first_bracket[cell + 1] as usize];
         std::iter::once(e0)
             .chain(brackets.iter().map(move |&[_, end]| e0 + end as usize))
-            .map(|e| self.edge_counter[e] as usize)
+            .map(move |e| c0 + self.edge_counter[e] as usize)
     }
 }
 
@@ -82,7 +82,7 @@ const CLASSIFY_LANES: usize = 8;
 #[multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2+avx"))]
 fn count_bins(
     edges: &[f64],
-    edge_counter: &[u32],
+    edge_counter: &[u16],
     brackets: &[[u32; 2]],
     values: &[f64],
     counts: &mut [u32],
@@ -91,13 +91,12 @@ fn count_bins(
     let CountScratch { found: bins, inside, ends, at_or_above } = scratch;
     // The spacing of v (−∞ ≤ v < +∞), and its bin: (v − lo)/(hi − lo) is NaN or 0 in the
     // infinite gaps, which the cast takes to bin 0; single-bin spacings clamp to it.
-    let base = edge_counter[0] as usize;
     let counter = |v: f64, at: usize| {
         let g = at.saturating_sub(1);
-        let (first, next) = (edge_counter[g], edge_counter[g + 1]);
+        let (first, next) = (edge_counter[g] as u32, edge_counter[g + 1] as u32);
         let last = next - first - 1;
         let bin = (((v - edges[g]) / (edges[g + 1] - edges[g])) * (last + 1) as f64) as u32;
-        (first + std::hint::select_unpredictable(bin < last, bin, last)) as usize
+        (first + std::hint::select_unpredictable(bin < last, bin, last)) as u16
     };
     // Most values fall in the gaps around the brackets. Those are counted from how many
     // values lie at or above each bracket end: ends[2b] is bracket b's first edge,
@@ -129,7 +128,7 @@ fn count_bins(
     for group in &mut groups {
         let v: &[f64; SEARCH_LANES] = group.try_into().expect("SEARCH_LANES values");
         for (&v, at) in v.iter().zip(edges_at_or_below_lanes(edges, v)) {
-            bins.push((counter(v, at) - base) as u16);
+            bins.push(counter(v, at));
         }
     }
     // The rest in one search, padded with copies that are not counted.
@@ -138,14 +137,14 @@ fn count_bins(
         let mut v = [pad; SEARCH_LANES];
         v[..rest.len()].copy_from_slice(rest);
         for (&v, at) in rest.iter().zip(edges_at_or_below_lanes(edges, &v)) {
-            bins.push((counter(v, at) - base) as u16);
+            bins.push(counter(v, at));
         }
     }
     // The gaps: below the first bracket, and after each bracket up to the next one.
     let above = |j: usize| at_or_above.get(j).map_or(0, |lanes| lanes.iter().sum::<u32>());
     counts[0] += values.len() as u32 - above(0);
     for (b, &[_, end]) in brackets.iter().enumerate() {
-        counts[edge_counter[end as usize] as usize - base] += above(2 * b + 1) - above(2 * b + 2);
+        counts[edge_counter[end as usize] as usize] += above(2 * b + 1) - above(2 * b + 2);
     }
 }
 

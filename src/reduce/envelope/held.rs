@@ -4,8 +4,11 @@
 use super::{PILOT_WINDS, SUB_BINS};
 use crate::prefetch::{Hint, prefetch};
 
-/// Bins a cell holds before they are added to its counters (see [`PendingBins`]).
-const PENDING_PER_CELL: usize = 1024;
+/// Bins a cell holds before they are added to its counters (see [`PendingBins`]): 1 kB
+/// per cell. On the two-plane flexible vehicle (85,120 cells, 20,000 winds, two threads
+/// under load) 1,024 took 70 MB more for no faster reduction (1.35-1.37 ms of thread time
+/// per wind against 1.26-1.33 with 512), and 256 was slower (1.38-1.41).
+const PENDING_PER_CELL: usize = 512;
 
 // A cell's bins are numbered in 16 bits: it has at most two edges per pilot value (one
 // more for a repeated value) and the infinite ones, each starting at most SUB_BINS bins.

@@ -18,8 +18,9 @@ const MAX_BRACKETS: usize = 6;
 /// Flat arrays, so that pushing touches few cache lines.
 ///
 /// Cell c's edges are `edges[first_edge[c] .. first_edge[c + 1]]`, strictly increasing
-/// from −∞ to +∞. Each edge but the last starts a spacing `[edges[g], edges[g + 1])`
-/// whose values are counted from `edge_counter[g]` up to the next edge's counter: in one
+/// from −∞ to +∞, and its counters `first_counter[c] .. first_counter[c + 1]`. Each edge
+/// but the last starts a spacing `[edges[g], edges[g + 1])` whose values are counted from
+/// counter `edge_counter[g]` (numbered from the cell's first) up to the next edge's: in one
 /// bin (the gaps below, between and above the brackets, and atoms) or, inside a bracket,
 /// in 1 to [`SUB_BINS`] equal bins ([`bins_of_spacing`]). The last edge's counter is the
 /// cell's end. With the
@@ -36,8 +37,13 @@ pub struct CellLayout {
     pub edges: Vec<f64>,
     /// First edge of each cell, and the end (`cells + 1` entries).
     pub first_edge: Vec<u32>,
-    /// First counter of the spacing each edge starts.
-    pub edge_counter: Vec<u32>,
+    /// First counter of the spacing each edge starts, numbered from its cell's first
+    /// counter: a cell's counters number in 16 bits (see [`Self::from_pilot_passes`]), and
+    /// edges are the most numerous entries of a layout (36.5 million on the two-plane
+    /// flexible vehicle at 100,000 winds, where 32 bits each took 73 MB more).
+    pub edge_counter: Vec<u16>,
+    /// First counter of each cell, and the end (`cells + 1` entries).
+    pub first_counter: Vec<u32>,
     /// First and last edge of every bracket, numbered from its cell's first edge.
     pub brackets: Vec<[u32; 2]>,
     /// First bracket of each cell, and the end (`cells + 1` entries).
@@ -111,55 +117,72 @@ impl CellLayout {
     /// Layout from the pilot values of every cell; each cell of the extreme
     /// [`cell_extreme`] says.
     pub fn from_pilot(pilot: impl Into<PilotValues>, percentiles: &[f64], winds: u64) -> CellLayout {
+        Self::from_pilot_passes(std::iter::once(pilot.into()), percentiles, winds)
+    }
+
+    /// Layout from the pilot values of consecutive ranges of cells, from the first, taken
+    /// from `passes` one after the other (see [`super::pilot::passes`]), so that a pass is
+    /// laid out and freed before the next is made.
+    pub fn from_pilot_passes(
+        passes: impl IntoIterator<Item = PilotValues>,
+        percentiles: &[f64],
+        winds: u64,
+    ) -> CellLayout {
         use rayon::prelude::*;
         // Each cell's brackets on its own (in parallel: sorting the pilot is most of it),
         // its values gathered into a worker's scratch row, then laid out one after the
         // other, a pilot segment of cells at a time, each segment freed (and given back to
-        // the system) once laid out: the pilot is the largest thing a run holds, and the
-        // layout is not held beside it.
-        let mut pilot = pilot.into();
-        let cells = pilot.cells();
+        // the system) once laid out: the pilot's values are the largest data a run holds,
+        // and the layout is not held beside them.
         let mut layout = CellLayout {
             winds,
             edges: Vec::new(),
-            first_edge: Vec::with_capacity(cells + 1),
+            first_edge: Vec::new(),
             edge_counter: Vec::new(),
+            first_counter: Vec::new(),
             brackets: Vec::new(),
-            first_bracket: Vec::with_capacity(cells + 1),
-            tail: Vec::with_capacity(cells),
-            tail_floor: Vec::with_capacity(cells),
-            shift: Vec::with_capacity(cells),
+            first_bracket: Vec::new(),
+            tail: Vec::new(),
+            tail_floor: Vec::new(),
+            shift: Vec::new(),
             moment_exponent: Vec::new(),
         };
-        let mut scales = Vec::with_capacity(cells);
+        let mut scales = Vec::new();
         let mut counter = 0u32;
-        for first in (0..cells).step_by(SEGMENT_CELLS) {
-            let plans: Vec<CellPlan> = (first..(first + SEGMENT_CELLS).min(cells))
-                .into_par_iter()
-                .map_init(Vec::new, |values, cell| {
-                    pilot.gather(cell, values);
-                    Self::cell_plan(values, percentiles, winds, cell_extreme(cell))
-                })
-                .collect();
-            pilot.free_before(first + SEGMENT_CELLS);
-            return_free_memory();
-            for plan in plans {
-                layout.shift.push(plan.shift);
-                scales.push(plan.scale);
-                layout.tail.push(plan.tail);
-                layout.tail_floor.push(plan.tail_floor);
-                layout.first_edge.push(layout.edges.len() as u32);
-                layout.first_bracket.push(layout.brackets.len() as u32);
-                // Edges are numbered after the −∞ one.
-                layout.brackets.extend(plan.brackets.iter().map(|&[a, b]| [a + 1, b + 1]));
-                let gap_below = std::iter::once((f64::NEG_INFINITY, 1));
-                for (edge, bins) in gap_below.chain(plan.edges) {
-                    layout.edges.push(edge);
-                    layout.edge_counter.push(counter);
-                    counter += bins;
+        for mut pilot in passes {
+            let cells = pilot.cells();
+            assert_eq!(cells.start, layout.tail.len(), "passes hold consecutive cells from the first");
+            for first in cells.clone().step_by(SEGMENT_CELLS) {
+                let plans: Vec<CellPlan> = (first..(first + SEGMENT_CELLS).min(cells.end))
+                    .into_par_iter()
+                    .map_init(Vec::new, |values, cell| {
+                        pilot.gather(cell, values);
+                        Self::cell_plan(values, percentiles, winds, cell_extreme(cell))
+                    })
+                    .collect();
+                pilot.free_before(first + SEGMENT_CELLS);
+                return_free_memory();
+                for plan in plans {
+                    layout.shift.push(plan.shift);
+                    scales.push(plan.scale);
+                    layout.tail.push(plan.tail);
+                    layout.tail_floor.push(plan.tail_floor);
+                    layout.first_edge.push(layout.edges.len() as u32);
+                    layout.first_bracket.push(layout.brackets.len() as u32);
+                    // Edges are numbered after the −∞ one.
+                    layout.brackets.extend(plan.brackets.iter().map(|&[a, b]| [a + 1, b + 1]));
+                    layout.first_counter.push(counter);
+                    let mut cell_counter = 0u32;
+                    let gap_below = std::iter::once((f64::NEG_INFINITY, 1));
+                    for (edge, bins) in gap_below.chain(plan.edges) {
+                        layout.edges.push(edge);
+                        layout.edge_counter.push(cell_counter as u16);
+                        cell_counter += bins;
+                    }
+                    layout.edges.push(f64::INFINITY);
+                    layout.edge_counter.push(u16::try_from(cell_counter).expect("a cell's counters number in 16 bits"));
+                    counter += cell_counter;
                 }
-                layout.edges.push(f64::INFINITY);
-                layout.edge_counter.push(counter);
             }
         }
         // A cell whose pilot values are all zero takes the largest scale of any cell: its
@@ -169,6 +192,7 @@ impl CellLayout {
         layout.moment_exponent = scales.iter().map(|&s| scale_exponent(if s > 0.0 { s } else { fallback })).collect();
         layout.first_edge.push(layout.edges.len() as u32);
         layout.first_bracket.push(layout.brackets.len() as u32);
+        layout.first_counter.push(counter);
         layout
     }
 
@@ -267,7 +291,7 @@ impl CellLayout {
 
     /// Number of counters.
     pub fn counters(&self) -> usize {
-        self.edge_counter.last().map_or(0, |&c| c as usize)
+        self.first_counter.last().map_or(0, |&c| c as usize)
     }
 
     /// Empty counters and tails for this layout.
@@ -284,11 +308,31 @@ impl CellLayout {
         (0..self.tail.len()).map(|cell| Tail::new(cell_extreme(cell), self.floor_value(cell))).collect()
     }
 
-    /// The cell's counters: from its first, from which its bins are numbered (they fit 16
-    /// bits, see [`Self::from_pilot`]), to that of its last edge, its end.
+    /// Every edge's counter numbered from the layout's first counter (as a saved layout
+    /// stores them).
+    pub fn edge_counters_from_first(&self) -> Vec<u32> {
+        let cells = self.first_edge.windows(2).zip(&self.first_counter);
+        let from_first = |(e, &c0): (&[u32], &u32)| {
+            self.edge_counter[e[0] as usize..e[1] as usize].iter().map(move |&c| c0 + c as u32)
+        };
+        cells.flat_map(from_first).collect()
+    }
+
+    /// Set every edge's counter from `counters` numbered from the layout's first (see
+    /// [`Self::edge_counters_from_first`]), one per edge, each cell's within 16 bits of
+    /// its first edge's.
+    pub fn set_edge_counters_from_first(&mut self, counters: &[u32]) {
+        // A cell's first counter is its first edge's; the end is the last edge's.
+        let first = |&e: &u32| counters.get(e as usize).or(counters.last()).copied().unwrap_or(0);
+        self.first_counter = self.first_edge.iter().map(first).collect();
+        let cells = self.first_edge.windows(2).zip(&self.first_counter);
+        let from_cell = |(e, &c0): (&[u32], &u32)| counters[e[0] as usize..e[1] as usize].iter().map(move |&c| (c - c0) as u16);
+        self.edge_counter = cells.flat_map(from_cell).collect();
+    }
+
+    /// The cell's counters: from its first, from which its bins are numbered, to its end.
     pub(super) fn counters_of(&self, cell: usize) -> std::ops::Range<usize> {
-        let (e0, e1) = (self.first_edge[cell] as usize, self.first_edge[cell + 1] as usize);
-        self.edge_counter[e0] as usize..self.edge_counter[e1 - 1] as usize
+        self.first_counter[cell] as usize..self.first_counter[cell + 1] as usize
     }
 
     /// The value of the tail floor of `cell`.

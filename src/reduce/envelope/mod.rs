@@ -54,7 +54,7 @@ mod tails;
 pub use counting::CountScratch;
 pub use held::PendingBins;
 pub use layout::CellLayout;
-pub use pilot::{PilotChunk, PilotValues};
+pub use pilot::{PilotChunk, PilotValues, passes as pilot_passes};
 pub use shards::{CellsMut, CountShards};
 pub use tails::Tail;
 
@@ -392,6 +392,32 @@ mod tests {
         }
         assert!(bin_share(20_000) < 0.0004 && bin_share(3_000) < bin_share(20_000));
         assert_eq!(bin_share(1_000), 0.0);
+    }
+
+    /// A layout made from the pilot in passes, each holding the next range of cells, is
+    /// the layout made from the whole pilot at once (its edges, counters, tails and moment
+    /// scales: a cell whose pilot values are all zero takes the widest scale of every pass).
+    #[test]
+    fn a_pilot_in_passes_gives_the_layout_of_the_whole() {
+        use pilot::{PilotChunk, SEGMENT_CELLS};
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let normal = Normal::new(0.0, 1.0).unwrap();
+        let (cells, winds) = (2 * SEGMENT_CELLS + 5, 300);
+        // Cell c of wind w, the last cells all zero; lanes of 4, as the kernel lays them out.
+        let value = |c: usize, rng: &mut ChaCha8Rng| if c + 3 < cells { (c % 7) as f64 * normal.sample(rng) } else { 0.0 };
+        let values: Vec<Vec<f64>> = (0..cells).map(|c| (0..winds).map(|_| value(c, &mut rng)).collect()).collect();
+        let whole = CellLayout::from_pilot(values.clone(), &[0.5, 0.9, 0.99865], 50_000);
+        let pass = |range: std::ops::Range<usize>| {
+            let mut chunk = PilotChunk::new(range.clone(), winds);
+            for w in (0..winds).step_by(4) {
+                let lane = |c: usize, l: usize| values[c].get(w + l).copied().unwrap_or(0.0);
+                let lanes: Vec<f64> = (0..cells).flat_map(|c| (0..4).map(move |l| lane(c, l))).collect();
+                chunk.push_group(&lanes, 4, &vec![true; (winds - w).min(4)]);
+            }
+            PilotValues::from_chunks(range, vec![chunk])
+        };
+        let passes = [0..SEGMENT_CELLS, SEGMENT_CELLS..cells].map(pass);
+        assert_eq!(CellLayout::from_pilot_passes(passes, &[0.5, 0.9, 0.99865], 50_000), whole);
     }
 
     #[test]

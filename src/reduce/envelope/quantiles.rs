@@ -9,11 +9,12 @@ impl CellLayout {
     /// Values of `cell` beyond its tail floor (all of which its tail holds, up to its size),
     /// counted from the spacings on that side of the floor's edge.
     pub(super) fn beyond_floor(&self, cell: usize, acc: &EnvelopeCounts) -> u64 {
-        let (e0, e1) = (self.first_edge[cell] as usize, self.first_edge[cell + 1] as usize);
-        let at = self.edge_counter[e0 + self.tail_floor[cell] as usize] as usize;
+        let cell_counters = self.counters_of(cell);
+        let floor = self.first_edge[cell] as usize + self.tail_floor[cell] as usize;
+        let at = cell_counters.start + self.edge_counter[floor] as usize;
         let counters = match cell_extreme(cell) {
-            Extreme::Min => self.edge_counter[e0] as usize..at,
-            Extreme::Max => at..self.edge_counter[e1 - 1] as usize,
+            Extreme::Min => cell_counters.start..at,
+            Extreme::Max => at..cell_counters.end,
         };
         acc.counts[counters].iter().map(|&c| c as u64).sum()
     }
@@ -42,17 +43,18 @@ impl CellLayout {
         let mut pending = pending.into_iter().peekable();
         let (e0, e1) = (self.first_edge[cell] as usize, self.first_edge[cell + 1] as usize);
         let (edges, edge_counter) = (&self.edges[e0..e1], &self.edge_counter[e0..e1]);
+        let counts = &acc.counts[self.counters_of(cell)];
         let mut below = 0u64;
         for g in 0..edges.len() - 1 {
             let Some(&(_, rank)) = pending.peek() else { break };
             let bins = edge_counter[g] as usize..edge_counter[g + 1] as usize;
             // A spacing below the next rank wanted is passed by its total alone.
-            let total: u64 = acc.counts[bins.clone()].iter().map(|&c| c as u64).sum();
+            let total: u64 = counts[bins.clone()].iter().map(|&c| c as u64).sum();
             if rank >= (below + total) as f64 {
                 below += total;
                 continue;
             }
-            for (lo, hi, c) in spacing_bins(edges[g], edges[g + 1], &acc.counts[bins], range) {
+            for (lo, hi, c) in spacing_bins(edges[g], edges[g + 1], &counts[bins], range) {
                 while let Some(&(i, rank)) = pending.peek() {
                     if rank >= (below + c) as f64 {
                         break;

@@ -5,8 +5,9 @@ use crate::reduce::percentile::lerp;
 use crate::schema::Extreme;
 
 /// A cell's most extreme values (largest for maxima, smallest for minima), kept exactly:
-/// candidates beyond the current threshold are appended, and when twice the tail size is
-/// reached the buffer is cut back to the tail size by selection. Amortised O(1) per push.
+/// candidates beyond the current threshold are appended, and when a quarter more than the
+/// tail size is reached ([`room`]) the buffer is cut back to the tail size by selection.
+/// Amortised O(1) per push.
 /// The k most extreme values kept ([`Self::most_extreme`]) do not depend on the order of
 /// pushes or merges, nor on how the pushes of several workers interleave: the threshold is
 /// the least extreme of k values pushed, so a value among the k most extreme of all is at
@@ -47,16 +48,16 @@ impl Tail {
         }
     }
 
-    /// Keep a candidate `v`, cutting back to `k` values when twice as many are kept.
-    /// Room for the 2k is made at once: grown by doubling, the buffer would end up to
-    /// twice that (512 for k = 136, P99.865 of 100,000 winds), in every cell and worker.
+    /// Keep a candidate `v`, cutting back to `k` values when [`room`] is full. The room
+    /// is made at once: grown by doubling, the buffer would end up to twice that, in every
+    /// cell.
     #[inline]
     fn keep(&mut self, v: f64, k: usize) {
         if self.values.capacity() == 0 {
-            self.values.reserve_exact(2 * k);
+            self.values.reserve_exact(room(k));
         }
         self.values.push(v);
-        if self.values.len() >= 2 * k {
+        if self.values.len() >= room(k) {
             self.cut(k);
         }
     }
@@ -142,6 +143,17 @@ impl Tail {
         let f = rank - lo as f64;
         if lo + 1 >= n as usize || f == 0.0 { at(lo) } else { lerp(at(lo), at(lo + 1), f) }
     }
+}
+
+/// Values a tail of size `k` holds before it is cut back to `k`: a quarter more. Every
+/// cell has a tail (on the two-plane flexible vehicle at 100,000 winds, 85,120 tails of
+/// 136 values), so the room is most of a tail's memory: twice k took 185 MB there, this
+/// 116 MB. Only values beyond the threshold are kept, and each cut raises it to the k-th
+/// most extreme value so far, so a cell sees some hundreds of candidates in a whole run
+/// and a cut every k/4 of them is no measurable time (the reduction's thread time on that
+/// run was 88.0 s against 95.1 s with twice k, within the machine's drift).
+fn room(k: usize) -> usize {
+    k + (k / 4).max(1)
 }
 
 /// Ordering with the kept end first: ascending for minima, descending for maxima.
