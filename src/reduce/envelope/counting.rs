@@ -7,8 +7,15 @@ use multiversion::multiversion;
 use super::CellLayout;
 use crate::prefetch::{Hint, prefetch};
 
-/// How many cells ahead [`CellLayout::count_cell`] brings a cell's edges into cache.
-const WARM_AHEAD: usize = 2;
+/// How many cells ahead [`CellLayout::count_cell`] asks for a cell's edges: into the
+/// second-level cache four cells ahead, and from there into the first two ahead. A cell's
+/// edges are some 70 cache lines on the two-plane flexible vehicle, more than the first
+/// level's misses in flight: asked for into it from memory two cells ahead alone, they
+/// took 5 % more of the reduction (its thread time against the propagation's, 0.66
+/// against 0.63, three runs of each at 20,000 winds, alternating; a block of 331 values
+/// counted into each of 40,000 such cells, 80-97 against 90-96 ms).
+const WARM_L2_AHEAD: usize = 4;
+const WARM_L1_AHEAD: usize = 2;
 
 /// What counting one cell needs besides its values and counters, kept by a worker from
 /// cell to cell, so that counting a cell allocates nothing and clears nothing: a cell is
@@ -33,24 +40,25 @@ impl CellLayout {
     /// `scratch.found` (emptied first), for the caller to hold back (see
     /// [`super::PendingBins`]).
     pub(super) fn count_cell(&self, cell: usize, values: &[f64], counts: &mut [u32], scratch: &mut CountScratch) {
-        self.warm(cell + WARM_AHEAD);
+        self.warm(cell + WARM_L2_AHEAD, Hint::L2);
+        self.warm(cell + WARM_L1_AHEAD, Hint::L1);
         let (e0, e1) = (self.first_edge[cell] as usize, self.first_edge[cell + 1] as usize);
         let brackets = &self.brackets[self.first_bracket[cell] as usize..self.first_bracket[cell + 1] as usize];
         count_bins(&self.edges[e0..e1], &self.edge_counter[e0..e1], brackets, values, counts, scratch);
     }
 
-    /// Ask for the edges and brackets of `cell`, for a later [`Self::count_cell`]. They are
-    /// kilobytes per cell and a stage visits tens of thousands of cells, so they are not
-    /// in cache; asked for two cells ahead, they arrive while the cells before are counted
-    /// (the steps of the searches would each wait for memory).
-    fn warm(&self, cell: usize) {
+    /// Ask for the edges and brackets of `cell` into the cache `hint` names, for a later
+    /// [`Self::count_cell`]. They are kilobytes per cell and a stage visits tens of
+    /// thousands of cells, so they are not in cache; asked for ahead, they arrive while
+    /// the cells before are counted (the steps of the searches would each wait for memory).
+    fn warm(&self, cell: usize, hint: Hint) {
         if cell >= self.tail.len() {
             return;
         }
         let (e0, e1) = (self.first_edge[cell] as usize, self.first_edge[cell + 1] as usize);
-        prefetch(&self.edges[e0..e1], Hint::L1);
-        prefetch(&self.edge_counter[e0..e1], Hint::L1);
-        prefetch(&self.brackets[self.first_bracket[cell] as usize..self.first_bracket[cell + 1] as usize], Hint::L1);
+        prefetch(&self.edges[e0..e1], hint);
+        prefetch(&self.edge_counter[e0..e1], hint);
+        prefetch(&self.brackets[self.first_bracket[cell] as usize..self.first_bracket[cell + 1] as usize], hint);
     }
 
     /// The counters of `cell` that [`Self::count_cell`] adds to for its gaps (numbered
