@@ -81,7 +81,12 @@ impl Estimate {
 
     /// Whether the job fits in what the machine has free and `limit` allows.
     pub fn fits(&self, limit: MemoryLimit) -> bool {
-        self.total() <= limit.0.unwrap_or(u64::MAX).min(available_memory())
+        self.fits_within(available_memory(), limit)
+    }
+
+    /// [`Estimate::fits`] with `free` bytes free.
+    fn fits_within(&self, free: u64, limit: MemoryLimit) -> bool {
+        self.total() <= limit.0.unwrap_or(u64::MAX).min(free)
     }
 
     /// Refuse the job when it needs more than the machine has free ([`available_memory`])
@@ -96,7 +101,7 @@ impl Estimate {
             Some(bytes) if bytes < free => format!("--max-memory allows {} ({} is free)", gib(bytes), gib(free)),
             _ => format!("{} is free", gib(free)),
         };
-        if self.total() <= limit.0.unwrap_or(u64::MAX).min(free) {
+        if self.fits_within(free, limit) {
             return Ok(());
         }
         let larger = if limit.0.is_some_and(|bytes| bytes < free) { ", or a larger --max-memory" } else { "" };

@@ -222,7 +222,7 @@ impl<'a> MomentsMut<'a> {
 }
 
 /// Where some values of a cell fall in the run of values its moment sums are added from
-/// in one f64 sum (those of a stage, see [`crate::reduce::staged::Staged`]), when the
+/// in one f64 sum (those of a batch, see [`crate::reduce::staged::Staged`]), when the
 /// run is counted in parts: the run's f64 sums so far, which `ways` carries from part to
 /// part (all zero before the first), the values of the run before these (`at`), and
 /// whether these are its last, after which its sums are added in fixed point.
