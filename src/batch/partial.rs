@@ -140,6 +140,7 @@ pub fn read_layout(path: &Path) -> Result<(Option<CellLayout>, String)> {
         tail_floor: r.u32s()?,
         shift: r.f64s()?,
         moment_exponent: r.u32s()?.into_iter().map(|e| e as i32).collect(),
+        bracket_ends: Vec::new(),
     };
     let cells = layout.tail.len();
     let consistent = layout.first_edge.len() == cells + 1
@@ -167,6 +168,7 @@ pub fn read_layout(path: &Path) -> Result<(Option<CellLayout>, String)> {
         });
     if consistent {
         layout.set_edge_counters_from_first(&edge_counter);
+        layout.index_bracket_ends();
     }
     if !consistent || r.at != r.bytes.len() {
         return Err(r.bad("inconsistent arrays"));

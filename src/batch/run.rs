@@ -16,7 +16,7 @@ use crate::accuracy::{AccuracyCheck, Verdict};
 use crate::error::{Error, Result};
 use crate::propagate::{GROUPS, GridSampling, LANES, LaneBuffers, Peak, PlaneWind, Propagator, window_count};
 use crate::reduce::envelope::{
-    CellLayout, CountScratch, CountShards, EnvelopeCounts, EnvelopeData, PILOT_WINDS, PendingBins, PilotChunk, PilotValues,
+    CellLayout, CountScratch, CountShards, EnvelopeCounts, EnvelopeData, PILOT_WINDS, Pending, PilotChunk, PilotValues,
     pilot_passes,
 };
 use crate::reduce::moments::MomentSums;
@@ -498,7 +498,7 @@ impl<'a> Engine<'a> {
         // from the state's counts, held once for all of them.
         let mut idle: Vec<Worker> =
             (0..worker_count).map(|_| Worker { timing: Timing::default(), scratch: self.scratch() }).collect();
-        let mut pending = PendingBins::new(if layout.is_some() { cells } else { 0 });
+        let mut pending = layout.map_or_else(Pending::default, Pending::new);
         let spill = if self.peaks_on_disk { Some(PeakSpill::new()?) } else { None };
         let p = self.propagator.p;
         let save_due = AtomicBool::new(false);

@@ -23,7 +23,7 @@ const BATCH_BYTES: usize = 384 << 20;
 /// 168 MiB (16), 0.62-0.74 ms with 216 MiB (20) and 0.55 ms with a whole batch staged
 /// (384 MiB). 216 MiB takes 0.3 GB less memory on two threads than a whole batch, for a
 /// reduction a tenth or so slower, inside the noise of a shared machine.
-const STAGE_BYTES: usize = 216 << 20;
+const STAGE_BYTES: usize = 48 << 20;
 /// Cells whose staged values are gathered together into one cache-sized tile.
 const TILE_CELLS: usize = 32;
 

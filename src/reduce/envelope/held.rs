@@ -1,52 +1,92 @@
-//! Bins found but not yet counted: held back per cell so that a cell's counters come from
-//! memory once for thousands of values instead of once per block.
+//! What a cell holds back between visits: the counts of its gaps, values inside its
+//! brackets not yet searched for their bins, and bins found but not yet counted, so that
+//! its edges and its counters (kilobytes each) come from memory once for many values
+//! instead of at every visit.
 
-use super::{PILOT_WINDS, SUB_BINS};
+use super::{CellLayout, PILOT_WINDS, SUB_BINS};
 use crate::prefetch::{Hint, prefetch};
 
-/// Bins a cell holds before they are added to its counters (see [`PendingBins`]): 1 kB
-/// per cell. On the two-plane flexible vehicle (85,120 cells, 20,000 winds, two threads
-/// under load) 1,024 took 70 MB more for no faster reduction (1.35-1.37 ms of thread time
-/// per wind against 1.26-1.33 with 512), and 256 was slower (1.38-1.41).
-const PENDING_PER_CELL: usize = 512;
+/// Bins a cell holds before they are added to its counters: 1 kB per cell. On the
+/// two-plane flexible vehicle (85,120 cells, 20,000 winds, two threads under load) 1,024
+/// took 70 MB more for no faster reduction (1.35-1.37 ms of thread time per wind against
+/// 1.26-1.33 with 512), and 256 was slower (1.38-1.41).
+const BINS_PER_CELL: usize = 512;
+
+/// Values inside a cell's brackets it holds before they are searched for their bins:
+/// 1 kB per cell. A search needs the cell's edges from memory (3.4 kB a cell on the
+/// two-plane flexible vehicle), paid once for 64 to 128 values however few a visit
+/// brings, so that a visit needs only the cache lines of the cell's gaps, tail and moment
+/// sums and a stage can be as small as the kernel's run of lane groups.
+pub(super) const VALUES_PER_CELL: usize = 128;
 
 // A cell's bins are numbered in 16 bits: it has at most two edges per pilot value (one
 // more for a repeated value) and the infinite ones, each starting at most SUB_BINS bins.
 const _: () = assert!((2 * PILOT_WINDS as usize + 2) * SUB_BINS <= u16::MAX as usize + 1);
 
-/// Bins of counted values not yet added to the counters, per cell, kept from block to
-/// block. A block brings each cell's counters (kilobytes per cell, megabytes in all) from
-/// memory for a few hundred increments; held back instead as 2-byte bin numbers written
-/// in order, a cell's bins are added when it holds [`PENDING_PER_CELL`] of them, so its
-/// counters come from memory several times less often. Counts are integer sums, the same
-/// whenever they are added; every reader of the counters must see them after
-/// [`super::CellsMut::add_held`].
-#[derive(Debug, Clone)]
-pub struct PendingBins {
-    /// `PENDING_PER_CELL` slots per cell.
-    held: Vec<u16>,
+/// Values and bins of counted values not yet added to the counters, per cell, kept from
+/// stage to stage. The counts of a cell's gaps (most of its values fall in them) are kept
+/// apart from its counters, all cells' side by side, so that a visit adds to a few bytes
+/// in a run the hardware prefetcher follows instead of to lines scattered over its
+/// counters; they are added to the counters with the rest. Values inside a cell's brackets wait, as they came, until the next
+/// visit's would not fit beside them ([`VALUES_PER_CELL`]); they are then searched, and
+/// their bins, 2-byte numbers written in order, wait until [`BINS_PER_CELL`] of them are
+/// held. Counts are integer sums, the same whenever they are added; every reader of the
+/// counters must see them after [`super::CellsMut::add_held`].
+#[derive(Debug, Clone, Default)]
+pub struct Pending {
+    /// The counts of every cell's gaps ([`CellLayout::gaps_of`]).
+    gaps: Vec<u32>,
+    /// `BINS_PER_CELL` slots per cell.
+    bins: Vec<u16>,
     /// Bins held per cell.
-    len: Vec<u32>,
+    bins_len: Vec<u32>,
+    /// `VALUES_PER_CELL` slots per cell.
+    values: Vec<f64>,
+    /// Values held per cell.
+    values_len: Vec<u32>,
 }
 
-impl PendingBins {
-    /// Nothing held, for `cells` cells.
-    pub fn new(cells: usize) -> PendingBins {
-        PendingBins { held: vec![0; cells * PENDING_PER_CELL], len: vec![0; cells] }
+impl Pending {
+    /// Nothing held, for the cells of `layout`.
+    pub fn new(layout: &CellLayout) -> Pending {
+        let cells = layout.tail.len();
+        Pending {
+            gaps: vec![0; layout.gaps()],
+            bins: vec![0; cells * BINS_PER_CELL],
+            bins_len: vec![0; cells],
+            values: vec![0.0; cells * VALUES_PER_CELL],
+            values_len: vec![0; cells],
+        }
     }
 
-    /// Every cell's held bins, borrowed.
-    pub(super) fn as_mut(&mut self) -> HeldBins<'_> {
-        HeldBins { held: &mut self.held, len: &mut self.len }
+    /// Bytes held per cell, with its gaps' counts for up to six brackets.
+    pub const CELL_BYTES: usize = BINS_PER_CELL * 2 + VALUES_PER_CELL * 8 + 8 + 7 * 4;
+
+    /// Every cell's held counts, values and bins, borrowed.
+    pub(super) fn as_mut(&mut self) -> Held<'_> {
+        Held {
+            first_gap: 0,
+            gaps: &mut self.gaps,
+            bins: &mut self.bins,
+            bins_len: &mut self.bins_len,
+            values: &mut self.values,
+            values_len: &mut self.values_len,
+        }
     }
 }
 
-/// The held bins of consecutive cells, borrowed from a [`PendingBins`] (cells numbered
-/// from the first); each cell's counters are given with it, numbered from its first.
+/// The held counts, values and bins of consecutive cells, borrowed from a [`Pending`]
+/// (cells numbered from the first); each cell's counters are given with it, numbered from
+/// its first.
 #[derive(Debug)]
-pub(super) struct HeldBins<'a> {
-    held: &'a mut [u16],
-    len: &'a mut [u32],
+pub(super) struct Held<'a> {
+    /// The number of the first cell's first gap ([`CellLayout::gaps_of`]).
+    first_gap: usize,
+    gaps: &'a mut [u32],
+    bins: &'a mut [u16],
+    bins_len: &'a mut [u32],
+    values: &'a mut [f64],
+    values_len: &'a mut [u32],
 }
 
 /// One count for each of `bins` (numbered from the cell's first counter).
@@ -56,42 +96,117 @@ fn add_bins(counts: &mut [u32], bins: &[u16]) {
     }
 }
 
-impl<'a> HeldBins<'a> {
-    /// The first `cells` cells and the rest.
-    pub(super) fn split_at(self, cells: usize) -> (HeldBins<'a>, HeldBins<'a>) {
-        let (held, more_held) = self.held.split_at_mut(cells * PENDING_PER_CELL);
-        let (len, more_len) = self.len.split_at_mut(cells);
-        (HeldBins { held, len }, HeldBins { held: more_held, len: more_len })
+impl<'a> Held<'a> {
+    /// The first `cells` cells and the rest, whose first gap is `gap`.
+    pub(super) fn split_at(self, cells: usize, gap: usize) -> (Held<'a>, Held<'a>) {
+        let (gaps, more_gaps) = self.gaps.split_at_mut(gap - self.first_gap);
+        let (bins, more_bins) = self.bins.split_at_mut(cells * BINS_PER_CELL);
+        let (bins_len, more_bins_len) = self.bins_len.split_at_mut(cells);
+        let (values, more_values) = self.values.split_at_mut(cells * VALUES_PER_CELL);
+        let (values_len, more_values_len) = self.values_len.split_at_mut(cells);
+        (
+            Held { first_gap: self.first_gap, gaps, bins, bins_len, values, values_len },
+            Held {
+                first_gap: gap,
+                gaps: more_gaps,
+                bins: more_bins,
+                bins_len: more_bins_len,
+                values: more_values,
+                values_len: more_values_len,
+            },
+        )
+    }
+
+    /// The counts of `gaps` (numbered as in [`CellLayout::gaps_of`]).
+    pub(super) fn gaps(&mut self, gaps: std::ops::Range<usize>) -> &mut [u32] {
+        &mut self.gaps[gaps.start - self.first_gap..gaps.end - self.first_gap]
+    }
+
+    /// Whether the values held for `cell` must be searched before a visit of `values`
+    /// more (none of which may be inside a bracket, or all).
+    pub(super) fn must_search(&self, cell: usize, values: usize) -> bool {
+        self.values_len[cell] > 0 && self.values_len[cell] as usize + values > VALUES_PER_CELL
+    }
+
+    /// Whether a visit of `values` values to `cell` searches: those held, or its own,
+    /// which would not fit.
+    pub(super) fn searches(&self, cell: usize, values: usize) -> bool {
+        self.values_len[cell] as usize + values > VALUES_PER_CELL
+    }
+
+    /// The values held for `cell`.
+    pub(super) fn values(&self, cell: usize) -> &[f64] {
+        let at = cell * VALUES_PER_CELL;
+        &self.values[at..at + self.values_len[cell] as usize]
+    }
+
+    /// Forget the values held for `cell` (once their bins are held).
+    pub(super) fn clear_values(&mut self, cell: usize) {
+        self.values_len[cell] = 0;
+    }
+
+    /// Room after the values held for `cell` for `values` more, if it has it, with the
+    /// counts of its `gaps` (as [`Self::gaps`] gives them).
+    pub(super) fn value_room(&mut self, cell: usize, values: usize, gaps: std::ops::Range<usize>) -> Option<(&mut [f64], &mut [u32])> {
+        let at = cell * VALUES_PER_CELL + self.values_len[cell] as usize;
+        let fits = self.values_len[cell] as usize + values <= VALUES_PER_CELL;
+        fits.then(|| (&mut self.values[at..at + values], &mut self.gaps[gaps.start - self.first_gap..gaps.end - self.first_gap]))
+    }
+
+    /// The first `n` values of the room [`Self::value_room`] gave `cell` are held.
+    pub(super) fn values_added(&mut self, cell: usize, n: usize) {
+        self.values_len[cell] += n as u32;
     }
 
     /// Hold the bins `found` for `cell`, first adding those held to its `counts` when
     /// there is no room (and adding the found ones at once when they alone would not fit).
     pub(super) fn hold(&mut self, cell: usize, found: &[u16], counts: &mut [u32]) {
-        if self.len[cell] as usize + found.len() > PENDING_PER_CELL {
+        if self.bins_len[cell] as usize + found.len() > BINS_PER_CELL {
             self.add(cell, counts);
         }
-        if found.len() > PENDING_PER_CELL {
+        if found.len() > BINS_PER_CELL {
             add_bins(counts, found);
             return;
         }
-        let len = self.len[cell] as usize;
-        let at = cell * PENDING_PER_CELL + len;
-        self.held[at..at + found.len()].copy_from_slice(found);
-        self.len[cell] = (len + found.len()) as u32;
+        let len = self.bins_len[cell] as usize;
+        let at = cell * BINS_PER_CELL + len;
+        self.bins[at..at + found.len()].copy_from_slice(found);
+        self.bins_len[cell] = (len + found.len()) as u32;
     }
 
-    /// Ask for the line where the next bins of `cell` go, owned for writing.
-    pub(super) fn ask_for(&self, cell: usize) {
-        let at = cell * PENDING_PER_CELL + self.len[cell] as usize;
-        if let Some(slot) = self.held.get(at..at + 1) {
+    /// Ask for the line where the next values of `cell` go, owned for writing, and the
+    /// one where its next bins go when a visit of `values` values searches.
+    pub(super) fn ask_for(&self, cell: usize, values: usize) {
+        let at = cell * VALUES_PER_CELL + self.values_len[cell] as usize;
+        if let Some(slot) = self.values.get(at..at + 1) {
             prefetch(slot, Hint::Write);
         }
+        if self.searches(cell, values) {
+            let at = cell * BINS_PER_CELL + self.bins_len[cell] as usize;
+            if let Some(slot) = self.bins.get(at..at + 1) {
+                prefetch(slot, Hint::Write);
+            }
+        }
+    }
+
+    /// Ask for the values held for `cell` into the cache `hint` names, for a search.
+    pub(super) fn warm_values(&self, cell: usize, hint: Hint) {
+        prefetch(self.values(cell), hint);
     }
 
     /// Add the bins held for `cell` to its `counts`.
     pub(super) fn add(&mut self, cell: usize, counts: &mut [u32]) {
-        let at = cell * PENDING_PER_CELL;
-        add_bins(counts, &self.held[at..at + self.len[cell] as usize]);
-        self.len[cell] = 0;
+        let at = cell * BINS_PER_CELL;
+        add_bins(counts, &self.bins[at..at + self.bins_len[cell] as usize]);
+        self.bins_len[cell] = 0;
+    }
+
+    /// Add the counts of the gaps of `cell` (numbered `at` here) of `layout` to its
+    /// `counts`.
+    pub(super) fn add_gaps(&mut self, layout: &CellLayout, cell: usize, counts: &mut [u32]) {
+        let gaps = self.gaps(layout.gaps_of(cell));
+        for (gap, counter) in gaps.iter_mut().zip(layout.gap_counters(cell)) {
+            counts[counter] += std::mem::take(gap);
+        }
     }
 }

@@ -58,6 +58,11 @@ pub struct CellLayout {
     /// Scale exponent of each cell's moment sums ([`scale_exponent`] of the pilot's
     /// largest |x − shift|; see [`crate::reduce::moments::MomentSums`]).
     pub moment_exponent: Vec<i32>,
+    /// Each bracket's first and last edge's value, two per bracket in the order of
+    /// `brackets`: taken from the fields above by [`Self::index_bracket_ends`], so that
+    /// classifying a cell's values reads one run of a cache line or two, where its ends
+    /// are kilobytes apart among its edges.
+    pub bracket_ends: Vec<f64>,
 }
 
 /// One cell's layout before it is laid out with the others: shift, tail size, and its
@@ -146,6 +151,7 @@ impl CellLayout {
             tail_floor: Vec::new(),
             shift: Vec::new(),
             moment_exponent: Vec::new(),
+            bracket_ends: Vec::new(),
         };
         let mut scales = Vec::new();
         let mut counter = 0u32;
@@ -193,6 +199,7 @@ impl CellLayout {
         layout.first_edge.push(layout.edges.len() as u32);
         layout.first_bracket.push(layout.brackets.len() as u32);
         layout.first_counter.push(counter);
+        layout.index_bracket_ends();
         layout
     }
 

@@ -52,7 +52,7 @@ mod shards;
 mod tails;
 
 pub use counting::CountScratch;
-pub use held::PendingBins;
+pub use held::Pending;
 pub use layout::CellLayout;
 pub use pilot::{PilotChunk, PilotValues, passes as pilot_passes};
 pub use shards::{CellsMut, CountShards};
@@ -237,15 +237,17 @@ mod tests {
             let per_edge = layout.counters() as f64 / layout.edges.len() as f64;
             assert!(per_edge < 3.0, "{name}: {per_edge:.2} counters per edge");
         }
-        // Pushed in blocks of 1000 into two accumulators (as two shards of a plan would,
-        // each holding bins back across blocks), then merged.
+        // Pushed in blocks of 1000 and 64 into two accumulators (as two shards of a plan
+        // would, each holding values and bins back across blocks), then merged.
         let mut groups = [layout.empty(), layout.empty()];
-        let mut pending = [PendingBins::new(2), PendingBins::new(2)];
+        let mut pending = [Pending::new(&layout), Pending::new(&layout)];
         {
             let mut cells: Vec<CellsMut> =
                 groups.iter_mut().zip(&mut pending).map(|(acc, pending)| CellsMut::new(acc, pending)).collect();
             let mut scratch = CountScratch::default();
-            for (b, block) in values.chunks(1000).enumerate() {
+            let (large, small) = values.split_at(values.len() / 2);
+            let blocks = large.chunks(1000).chain(small.chunks(64));
+            for (b, block) in blocks.enumerate() {
                 cells[b % 2].count(&layout, 0, block, &mut scratch);
                 cells[b % 2].count(&layout, 1, block, &mut scratch);
             }
@@ -322,7 +324,7 @@ mod tests {
         let percentiles = [0.5, 0.9, 0.95, 0.99, 0.99865];
         let pilot = values[..PILOT_WINDS as usize].to_vec();
         let layout = CellLayout::from_pilot(vec![pilot.clone(), pilot], &percentiles, n);
-        let (mut acc, mut pending) = (layout.empty(), PendingBins::new(2));
+        let (mut acc, mut pending) = (layout.empty(), Pending::new(&layout));
         let mut cells = CellsMut::new(&mut acc, &mut pending);
         cells.count(&layout, 0, &values, &mut CountScratch::default());
         cells.count(&layout, 1, &values, &mut CountScratch::default());
@@ -362,7 +364,7 @@ mod tests {
         let n = 10_000;
         let values = sample(60, n, &mut rng);
         let layout = CellLayout::from_pilot(vec![values[..PILOT_WINDS as usize].to_vec()], &[0.5, 0.9], n as u64);
-        let (mut acc, mut pending, mut scratch) = (layout.empty(), PendingBins::new(1), CountScratch::default());
+        let (mut acc, mut pending, mut scratch) = (layout.empty(), Pending::new(&layout), CountScratch::default());
         let mut cells = CellsMut::new(&mut acc, &mut pending);
         cells.count(&layout, 0, &[0.0; 1000], &mut scratch);
         assert!(scratch.found.is_empty(), "{} zeros searched", scratch.found.len());
@@ -375,7 +377,7 @@ mod tests {
         let pilot = &small[..PILOT_WINDS as usize];
         assert!(pilot.iter().filter(|&&v| v == 0.0).count() < BIG_ATOM);
         let layout = CellLayout::from_pilot(vec![pilot.to_vec()], &[0.5, 0.9], n as u64);
-        CellsMut::new(&mut layout.empty(), &mut PendingBins::new(1)).count(&layout, 0, &[0.0; 1000], &mut scratch);
+        CellsMut::new(&mut layout.empty(), &mut Pending::new(&layout)).count(&layout, 0, &[0.0; 1000], &mut scratch);
         assert_eq!(scratch.found.len(), 1000, "a small atom's values are searched");
     }
 
@@ -425,7 +427,7 @@ mod tests {
         let pilot = vec![vec![0.0; PILOT_WINDS as usize]; 2];
         let layout = CellLayout::from_pilot(pilot, &[0.5, 0.9], 5000);
         let mut acc = layout.empty();
-        let mut pending = PendingBins::new(2);
+        let mut pending = Pending::new(&layout);
         let mut cells = CellsMut::new(&mut acc, &mut pending);
         cells.count(&layout, 0, &[0.0; 5000], &mut CountScratch::default());
         cells.add_held(&layout);

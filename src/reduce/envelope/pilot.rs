@@ -13,7 +13,7 @@
 /// (on the two-plane flexible vehicle about 1.5 s on two threads, against a 130 s run of
 /// 100,000 winds), and the values of fewer cells let the run's memory peak in its main
 /// pass instead (its counters, tails and stages), not in the pilot.
-pub const PASS_BYTES: usize = 768 << 20;
+pub const PASS_BYTES: usize = 512 << 20;
 
 /// The consecutive cell ranges whose pilot values a pass of `winds` pilot winds keeps,
 /// each within [`PASS_BYTES`] (but at least a segment) and a whole number of

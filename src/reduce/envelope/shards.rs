@@ -12,9 +12,9 @@ use std::sync::{Mutex, TryLockError};
 
 use rayon::prelude::*;
 
-use super::held::HeldBins;
-use super::{CellLayout, CountScratch, EnvelopeCounts, PendingBins, Tail};
-use crate::prefetch::{Hint, prefetch};
+use super::held::Held;
+use super::{CellLayout, CountScratch, EnvelopeCounts, Pending, Tail};
+use crate::prefetch::Hint;
 use crate::reduce::moments::{MomentsMut, Part, Ways};
 
 /// Shards a run's cells are cut into: many more than workers, so that a worker rarely
@@ -22,7 +22,7 @@ use crate::reduce::moments::{MomentsMut, Part, Ways};
 const SHARDS: usize = 128;
 
 /// The counts of the consecutive cells `cells`, borrowed from an [`EnvelopeCounts`] with
-/// the bins a [`PendingBins`] holds for them.
+/// the bins a [`Pending`] holds for them.
 #[derive(Debug)]
 pub struct CellsMut<'a> {
     cells: Range<usize>,
@@ -31,12 +31,12 @@ pub struct CellsMut<'a> {
     counts: &'a mut [u32],
     tails: &'a mut [Tail],
     moments: MomentsMut<'a>,
-    held: HeldBins<'a>,
+    held: Held<'a>,
 }
 
 impl<'a> CellsMut<'a> {
     /// Every cell of `counts`, with the bins `pending` holds for them.
-    pub fn new(counts: &'a mut EnvelopeCounts, pending: &'a mut PendingBins) -> CellsMut<'a> {
+    pub fn new(counts: &'a mut EnvelopeCounts, pending: &'a mut Pending) -> CellsMut<'a> {
         CellsMut {
             cells: 0..counts.tails.len(),
             first_counter: 0,
@@ -55,7 +55,7 @@ impl<'a> CellsMut<'a> {
         let (counts, more_counts) = counts.split_at_mut(counter - first_counter);
         let (tails, more_tails) = tails.split_at_mut(at);
         let (moments, more_moments) = moments.split_at(at);
-        let (held, more_held) = held.split_at(at);
+        let (held, more_held) = held.split_at(at, layout.gaps_of(cell).start);
         (
             CellsMut { cells: cells.start..cell, first_counter, counts, tails, moments, held },
             CellsMut {
@@ -75,7 +75,7 @@ impl<'a> CellsMut<'a> {
     }
 
     /// Count `values` of `cell` (one of [`Self::cells`]): into its moment sums, its tail
-    /// when it has one, and its bins, held back in the cell's [`PendingBins`]. `scratch`
+    /// when it has one, and its bins, held back in the cell's [`Pending`]. `scratch`
     /// is the caller's, kept from cell to cell.
     pub fn count(&mut self, layout: &CellLayout, cell: usize, values: &[f64], scratch: &mut CountScratch) {
         self.count_part(layout, cell, values, scratch, Part { ways: &mut Ways::default(), at: 0, last: true });
@@ -85,32 +85,81 @@ impl<'a> CellsMut<'a> {
     /// up at once (see [`Part`]).
     pub fn count_part(&mut self, layout: &CellLayout, cell: usize, values: &[f64], scratch: &mut CountScratch, part: Part<'_>) {
         let at = cell - self.cells.start;
-        // The next cell's counters for its gaps, and where its held bins go: the lines
-        // its count writes first, owned by the time it comes (its edges, whose addresses
-        // they are read from, were asked for a cell before).
-        if cell + 1 < self.cells.end {
-            for counter in layout.gap_counters(cell + 1) {
-                prefetch(&self.counts[counter - self.first_counter..][..1], Hint::Write);
-            }
-            self.held.ask_for(at + 1);
-        }
+        self.warm_ahead(layout, cell, values.len());
         self.moments.add_part(at, values, layout.shift[cell], layout.moment_exponent[cell], part);
         let k = layout.tail[cell] as usize;
         if k > 0 {
             self.tails[at].push_all(values, k);
         }
         let counts = cell_counts(self.counts, self.first_counter, layout, cell);
-        layout.count_cell(cell, values, counts, scratch);
-        self.held.hold(at, &scratch.found, counts);
-    }
-
-    /// Add every held bin to the counters, as each reader of the counts needs.
-    pub fn add_held(&mut self, layout: &CellLayout) {
-        for cell in self.cells() {
-            let counts = cell_counts(self.counts, self.first_counter, layout, cell);
-            self.held.add(cell - self.cells.start, counts);
+        if self.held.must_search(at, values.len()) {
+            search_held(&mut self.held, layout, cell, at, counts, scratch);
+        }
+        let held = &mut self.held;
+        let gaps = layout.gaps_of(cell);
+        if let Some((room, gap_counts)) = held.value_room(at, values.len(), gaps.clone()) {
+            let n = layout.classify_cell(cell, values, gap_counts, room, scratch);
+            held.values_added(at, n);
+        } else {
+            // More values than a cell holds: those inside are searched at once.
+            let mut inside = std::mem::take(&mut scratch.inside);
+            inside.resize(inside.len().max(values.len()), 0.0);
+            let n = layout.classify_cell(cell, values, held.gaps(gaps), &mut inside[..values.len()], scratch);
+            layout.search_cell(cell, &inside[..n], &mut scratch.found);
+            scratch.inside = inside;
+            self.held.hold(at, &scratch.found, counts);
         }
     }
+
+    /// Ask ahead for what the next cells' visits of `values` values read and write: the
+    /// places where the held values, bins and tail values of the cell [`WARM_L1_AHEAD`]
+    /// on go, and the edges and held values of
+    /// the cells [`WARM_L1_AHEAD`] and [`WARM_L2_AHEAD`] on whose visit will search. The
+    /// rest of what a visit reads (bracket ends, gaps' counts, tails, moment sums) lies in
+    /// runs over the cells that the hardware prefetcher follows.
+    fn warm_ahead(&self, layout: &CellLayout, cell: usize, values: usize) {
+        let at = cell - self.cells.start;
+        if cell + WARM_L1_AHEAD < self.cells.end {
+            self.held.ask_for(at + WARM_L1_AHEAD, values);
+            self.tails[at + WARM_L1_AHEAD].ask_for_next();
+        }
+        for (ahead, hint) in [(WARM_L2_AHEAD, Hint::L2), (WARM_L1_AHEAD, Hint::L1)] {
+            if cell + ahead < self.cells.end && self.held.searches(at + ahead, values) {
+                layout.warm_edges(cell + ahead, hint);
+                self.held.warm_values(at + ahead, hint);
+            }
+        }
+    }
+
+    /// Add every held value and bin to the counters, as each reader of the counts needs.
+    pub fn add_held(&mut self, layout: &CellLayout) {
+        let mut scratch = CountScratch::default();
+        for cell in self.cells() {
+            let at = cell - self.cells.start;
+            let counts = cell_counts(self.counts, self.first_counter, layout, cell);
+            search_held(&mut self.held, layout, cell, at, counts, &mut scratch);
+            self.held.add(at, counts);
+            self.held.add_gaps(layout, cell, counts);
+        }
+    }
+}
+
+/// How many cells ahead [`CellsMut::count_part`] asks for a cell's bracket ends and gap
+/// counters, and for the edges of a cell whose visit searches: into the second-level
+/// cache four cells ahead, and from there into the first two ahead. A cell's edges are
+/// some 70 cache lines on the two-plane flexible vehicle, more than the first level's
+/// misses in flight: asked for into it from memory two cells ahead alone, they took 5 %
+/// more of the reduction (its thread time against the propagation's, 0.66 against 0.63,
+/// three runs of each at 20,000 winds, alternating).
+const WARM_L2_AHEAD: usize = 4;
+const WARM_L1_AHEAD: usize = 2;
+
+/// Search the values `held` holds for `cell` (numbered `at` in it) and hold their bins,
+/// adding to its `counts` when the bins it holds are full.
+fn search_held(held: &mut Held<'_>, layout: &CellLayout, cell: usize, at: usize, counts: &mut [u32], scratch: &mut CountScratch) {
+    layout.search_cell(cell, held.values(at), &mut scratch.found);
+    held.clear_values(at);
+    held.hold(at, &scratch.found, counts);
 }
 
 /// The counters of `cell` in `counts`, a slice of the layout's counters from
@@ -120,7 +169,7 @@ fn cell_counts<'c>(counts: &'c mut [u32], first_counter: usize, layout: &CellLay
     &mut counts[counters.start - first_counter..counters.end - first_counter]
 }
 
-/// One [`EnvelopeCounts`] and its [`PendingBins`] cut into [`SHARDS`] shards of
+/// One [`EnvelopeCounts`] and its [`Pending`] cut into [`SHARDS`] shards of
 /// consecutive cells, each behind its own lock, for the workers of a run to count into
 /// side by side.
 pub struct CountShards<'a> {
@@ -129,7 +178,7 @@ pub struct CountShards<'a> {
 
 impl<'a> CountShards<'a> {
     /// `counts` of `layout`'s cells and the bins `pending` holds for them, in shards.
-    pub fn new(layout: &CellLayout, counts: &'a mut EnvelopeCounts, pending: &'a mut PendingBins) -> CountShards<'a> {
+    pub fn new(layout: &CellLayout, counts: &'a mut EnvelopeCounts, pending: &'a mut Pending) -> CountShards<'a> {
         let cells = counts.tails.len();
         let shards = SHARDS.min(cells).max(1);
         let mut rest = CellsMut::new(counts, pending);
@@ -207,7 +256,7 @@ mod tests {
         assert!(layout.tail.iter().all(|&k| k > 0), "every cell has a tail");
         let blocks: Vec<std::ops::Range<usize>> = (0..winds).step_by(block).map(|b| b..b + block).collect();
 
-        let (mut alone, mut alone_pending) = (layout.empty(), PendingBins::new(cells));
+        let (mut alone, mut alone_pending) = (layout.empty(), Pending::new(&layout));
         let mut one = CellsMut::new(&mut alone, &mut alone_pending);
         let mut scratch = CountScratch::default();
         for b in &blocks {
@@ -217,7 +266,7 @@ mod tests {
         }
         one.add_held(&layout);
 
-        let (mut shared, mut shared_pending) = (layout.empty(), PendingBins::new(cells));
+        let (mut shared, mut shared_pending) = (layout.empty(), Pending::new(&layout));
         let mut shards = CountShards::new(&layout, &mut shared, &mut shared_pending);
         assert_eq!(shards.shards.len(), SHARDS);
         std::thread::scope(|scope| {
@@ -245,6 +294,45 @@ mod tests {
             assert_eq!(shared.tails[cell].most_extreme(k), alone.tails[cell].most_extreme(k), "cell {cell}");
         }
         let counted: u64 = shared.counts.iter().map(|&c| c as u64).sum();
+        assert_eq!(counted, (cells * winds) as u64);
+    }
+
+    /// Values counted in visits small enough to be held back (searched later, many at a
+    /// time, some left held until the end) give the counts and tails of the same values
+    /// counted in visits too large to hold, whose values inside are searched at once.
+    #[test]
+    fn values_held_back_count_what_values_searched_at_once_do() {
+        let (cells, winds) = (40, 5_000);
+        let mut rng = ChaCha8Rng::seed_from_u64(8);
+        let values: Vec<Vec<f64>> = (0..cells)
+            .map(|cell| {
+                let normal = Normal::new(0.0, 1.0 + cell as f64).unwrap();
+                (0..winds).map(|_| normal.sample(&mut rng)).collect()
+            })
+            .collect();
+        let pilot: Vec<Vec<f64>> = values.iter().map(|v| v[..crate::reduce::envelope::PILOT_WINDS as usize].to_vec()).collect();
+        let layout = CellLayout::from_pilot(pilot, &[0.5, 0.9, 0.99865], winds as u64);
+        let count = |visit: usize| {
+            let (mut acc, mut pending, mut scratch) = (layout.empty(), Pending::new(&layout), CountScratch::default());
+            let mut all = CellsMut::new(&mut acc, &mut pending);
+            for from in (0..winds).step_by(visit) {
+                for (cell, v) in values.iter().enumerate() {
+                    all.count(&layout, cell, &v[from..(from + visit).min(winds)], &mut scratch);
+                }
+            }
+            all.add_held(&layout);
+            acc
+        };
+        let at_once = count(super::super::held::VALUES_PER_CELL + 1);
+        for visit in [48, 64, 100] {
+            let held = count(visit);
+            assert_eq!(held.counts, at_once.counts, "visits of {visit}");
+            for cell in 0..cells {
+                let k = layout.tail[cell] as usize;
+                assert_eq!(held.tails[cell].most_extreme(k), at_once.tails[cell].most_extreme(k), "cell {cell}");
+            }
+        }
+        let counted: u64 = at_once.counts.iter().map(|&c| c as u64).sum();
         assert_eq!(counted, (cells * winds) as u64);
     }
 }

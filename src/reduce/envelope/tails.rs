@@ -1,6 +1,7 @@
 //! A cell's exact tail: its most extreme values, kept whole, so that the percentiles near
 //! the sample's end are exact.
 
+use crate::prefetch::{Hint, prefetch};
 use crate::reduce::percentile::lerp;
 use crate::schema::Extreme;
 
@@ -59,6 +60,15 @@ impl Tail {
         self.values.push(v);
         if self.values.len() >= room(k) {
             self.cut(k);
+        }
+    }
+
+    /// Ask for the line where the next kept value most likely goes (that of the last
+    /// kept), owned for writing: the tails of all cells lie apart in memory, and a visit
+    /// of a few dozen values keeps one or two, each of which would wait for its line.
+    pub(super) fn ask_for_next(&self) {
+        if let Some(last) = self.values.last() {
+            prefetch(std::slice::from_ref(last), Hint::Write);
         }
     }
 
