@@ -53,7 +53,7 @@ fn reduce(c: &mut Criterion) {
         })
     });
     group.finish();
-    let n = (counts.counts.iter().map(|&c| c as u64).sum::<u64>() / 2).max(1);
+    let n = counts.cell_counts(&layout, 0).iter().sum::<u64>().max(1);
     let levels = levels(&percentiles, Extreme::Max);
     c.bench_function("reduce/quantiles (one cell, 5 levels)", |b| {
         b.iter(|| layout.quantiles(0, &counts, n, [-1e9, 1e9], &levels))

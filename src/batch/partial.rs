@@ -43,7 +43,7 @@ use super::spec::RunSpec;
 use crate::error::{Error, Result};
 use crate::io::{write_atomic, write_atomic_with};
 use crate::propagate::Peak;
-use crate::reduce::envelope::{CellLayout, SUB_BINS};
+use crate::reduce::envelope::{CellLayout, EnvelopeCounts, SUB_BINS, add_low};
 
 const MAGIC: &[u8] = b"WINDLOAD-PARTIAL\n";
 const LAYOUT_MAGIC: &[u8] = b"WINDLOAD-LAYOUT\n";
@@ -198,7 +198,8 @@ const WRITE_CHUNK: usize = 1 << 20;
 /// Little-endian output of partials and layouts. Everything written goes to `out` and into
 /// the XXH3-64 that ends the file ([`checksum`]) a chunk at a time, so a partial (every done
 /// wind's peaks: gigabytes in a large run) is streamed to its file, never held whole. The
-/// first write error is kept and returned by [`Writer::finish`].
+/// first error (of a write, or a count the format cannot hold) is kept and returned by
+/// [`Writer::finish`].
 struct Writer<W: Write> {
     out: W,
     buf: Vec<u8>,
@@ -248,20 +249,24 @@ impl<W: Write> Writer<W> {
             self.bytes(&x.to_le_bytes());
         }
     }
-    /// The non-zero counters in [`SECTIONS`] ranges of indices, each: its number of
-    /// entries and bytes, then per counter (distance from the previous index or the
-    /// section's start, count).
-    fn sparse(&mut self, counts: &[u32]) {
+    /// The counters of `counts` that hold a count (their true counts: see
+    /// [`EnvelopeCounts::cell_counts`]) in [`SECTIONS`] ranges of indices, each: its number
+    /// of entries and bytes, then per counter (distance from the previous index or the
+    /// section's start, count). A count beyond 32 bits, which readers refuse, is an error.
+    fn sparse(&mut self, counts: &EnvelopeCounts, layout: &CellLayout) {
         for section in 0..SECTIONS {
-            let counts = &counts[section_range(counts.len(), section)];
+            let range = section_range(counts.counts.len(), section);
             let mut entries = Vec::new();
-            let mut previous = 0;
-            let mut n = 0;
-            for (i, &c) in counts.iter().enumerate().filter(|(_, c)| **c > 0) {
-                push_varint(&mut entries, (i - previous) as u64);
-                push_varint(&mut entries, c as u64);
-                previous = i;
-                n += 1;
+            let (mut previous, mut n, mut largest) = (range.start, 0u64, 0);
+            counts.each_counted(layout, range, |at, c| {
+                push_varint(&mut entries, (at - previous) as u64);
+                push_varint(&mut entries, c);
+                (previous, n, largest) = (at, n + 1, largest.max(c));
+            });
+            if largest > u32::MAX as u64 && self.error.is_none() {
+                self.error = Some(std::io::Error::other(format!(
+                    "an envelope counter holds {largest} values, more than a partial's 32-bit counts hold"
+                )));
             }
             self.u64(n);
             self.u64(entries.len() as u64);
@@ -292,16 +297,20 @@ pub fn section_range(len: usize, section: usize) -> std::ops::Range<usize> {
 /// and bytes.
 pub struct SparseCounts {
     path: std::path::PathBuf,
+    /// The layout's counters, which the sections cut.
+    counters: usize,
     bytes: Vec<u8>,
     sections: Vec<(usize, std::ops::Range<usize>)>,
 }
 
 impl SparseCounts {
-    /// Add section `section` into `counts`, the counters of that section.
-    pub fn add_section(&self, section: usize, counts: &mut [u32]) -> Result<()> {
+    /// Add section `section` into `counts`, the low bits of that section's counters,
+    /// pushing the number (from the layout's first) of each counter for every time its
+    /// low bits wrap to `carried` (for [`EnvelopeCounts::add_wraps`]).
+    pub fn add_section(&self, section: usize, counts: &mut [u16], carried: &mut Vec<usize>) -> Result<()> {
         let (entries, range) = &self.sections[section];
         let mut r = Reader { path: &self.path, kind: "partial", bytes: &self.bytes[range.clone()], at: 0 };
-        r.add_sparse(*entries, counts)?;
+        r.add_sparse(*entries, counts, section_range(self.counters, section).start, carried)?;
         if r.at != r.bytes.len() {
             return Err(r.bad("trailing bytes in a counter section"));
         }
@@ -358,8 +367,8 @@ pub fn write(path: &Path, identity: &Identity, state: &RunState) -> Result<()> {
         w.u64(header.len() as u64);
         w.bytes(&header);
         if let Some(c) = &state.counts {
-            w.sparse(&c.counts);
             let layout = state.layout.as_deref().expect("counts come with a layout");
+            w.sparse(c, layout);
             for (cell, t) in c.tails.iter().enumerate() {
                 w.f64s(&t.most_extreme(layout.tail[cell] as usize));
             }
@@ -428,10 +437,12 @@ impl<'a> Reader<'a> {
         }
         Ok(content)
     }
-    /// Add `entries` sparse counters (see [`Writer::sparse`]) into `counts`. The common
-    /// entry, a short distance and a count below 128, takes one byte each and is read
-    /// without the general varint loop.
-    fn add_sparse(&mut self, entries: usize, counts: &mut [u32]) -> Result<()> {
+    /// Add `entries` sparse counters (see [`Writer::sparse`]) into `counts`, the low bits
+    /// of the counters from number `first` on, pushing a counter's number to `carried`
+    /// each time they wrap (see [`SparseCounts::add_section`]). The common entry, a short
+    /// distance and a count below 128, takes one byte each and is read without the
+    /// general varint loop.
+    fn add_sparse(&mut self, entries: usize, counts: &mut [u16], first: usize, carried: &mut Vec<usize>) -> Result<()> {
         // The cursor is a local (kept in a register), written back for the varint reader.
         let (mut i, mut at) = (self.at, 0usize);
         for _ in 0..entries {
@@ -452,7 +463,11 @@ impl<'a> Reader<'a> {
                 .and_then(|d| at.checked_add(d))
                 .filter(|&a| a < counts.len())
                 .ok_or_else(|| self.bad("a counter index beyond the layout"))?;
-            counts[at] += u32::try_from(count).map_err(|_| self.bad("a count above u32"))?;
+            let count = u32::try_from(count).map_err(|_| self.bad("a count above u32"))?;
+            let wrapped = add_low(&mut counts[at], count);
+            if wrapped != 0 {
+                carried.extend(std::iter::repeat_n(first + at, wrapped as usize));
+            }
         }
         self.at = i;
         Ok(())
@@ -516,11 +531,12 @@ pub fn read(path: &Path, expected: &Identity, layout: Option<Arc<CellLayout>>) -
 /// partial). On an error `state` is incomplete and must be dropped.
 pub fn read_into(path: &Path, expected: &Identity, state: &mut RunState) -> Result<()> {
     let sparse = read_deferred(path, expected, state, &mut Vec::new())?;
-    if let (Some(sparse), Some(c)) = (sparse, state.counts.as_mut()) {
-        let len = c.counts.len();
+    if let (Some(sparse), Some(c), Some(layout)) = (sparse, state.counts.as_mut(), state.layout.as_deref()) {
+        let (len, mut carried) = (c.counts.len(), Vec::new());
         for section in 0..SECTIONS {
-            sparse.add_section(section, &mut c.counts[section_range(len, section)])?;
+            sparse.add_section(section, &mut c.counts[section_range(len, section)], &mut carried)?;
         }
+        c.add_wraps(layout, carried);
     }
     Ok(())
 }
@@ -586,7 +602,8 @@ pub fn read_deferred(
             r.take(n)?;
             sections.push((entries, start..start + n));
         }
-        sparse = Some(SparseCounts { path: path.to_path_buf(), bytes: r.bytes[first..r.at].to_vec(), sections });
+        let bytes = r.bytes[first..r.at].to_vec();
+        sparse = Some(SparseCounts { path: path.to_path_buf(), counters: header.counters, bytes, sections });
         for (cell, tail) in c.tails.iter_mut().enumerate() {
             tail.merge_most_extreme_first(r.f64_iter()?, layout.tail[cell] as usize);
         }

@@ -645,6 +645,7 @@ impl RunState {
     pub fn without_counters(layout: Option<Arc<CellLayout>>) -> RunState {
         let counts = layout.as_deref().map(|l| EnvelopeCounts {
             counts: Vec::new(),
+            wraps: vec![Vec::new(); l.tail.len()],
             tails: l.empty_tails(),
             moments: MomentSums::new(l.tail.len()),
         });

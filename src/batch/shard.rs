@@ -366,10 +366,16 @@ impl Checkpoint for FinishedShards<'_> {
                 sections.push(this);
                 rest = next;
             }
-            sections
+            let carried: Vec<Vec<usize>> = sections
                 .into_par_iter()
                 .enumerate()
-                .try_for_each(|(section, counts)| sparse.iter().try_for_each(|p| p.add_section(section, counts)))?;
+                .map(|(section, counts)| {
+                    let mut carried = Vec::new();
+                    sparse.iter().try_for_each(|p| p.add_section(section, counts, &mut carried))?;
+                    Ok(carried)
+                })
+                .collect::<Result<_>>()?;
+            c.add_wraps(layout, carried.into_iter().flatten());
         }
         if !missing.is_empty() {
             return Err(Error::Input(format!(

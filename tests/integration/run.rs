@@ -77,6 +77,40 @@ fn peaks_kept_on_disk_give_the_files_of_peaks_held_in_memory() {
     assert!(saved[0] == saved[1], "the partials' peaks differ with the peaks on disk");
 }
 
+/// A partial holds counts past the 16 bits a counter keeps in memory: written as their
+/// true counts and read back into the same low bits and wraps (a count of exactly 65,536,
+/// whose low bits are zero, included); a count past the format's 32 bits is refused.
+#[test]
+fn a_partial_keeps_counts_past_sixteen_bits() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/saturn_v_rigid.toml");
+    let setup = Setup::load(ConfigSource::File(config)).unwrap();
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+    let engine = Engine::new(&setup, Some(3000), None).unwrap();
+    let mut ran = Job::whole(&engine).run(&pool, &NoCheckpoint, &ProgressFn(&|_| {})).unwrap();
+    let layout = ran.state.layout.clone().expect("3000 winds are counted");
+    let counts = ran.state.counts.as_mut().unwrap();
+    // Cell 1: its first counter 3 × 65,536 + 7 values more, its second exactly 65,536.
+    let first = layout.first_counter[1] as usize;
+    let before = counts.cell_counts(&layout, 1);
+    counts.counts[first] = counts.counts[first].wrapping_add(7);
+    counts.wraps[1] = vec![0, 0, 0, 1];
+    let added = |j: usize| [3 * 65_536 + 7, 65_536].get(j).copied().unwrap_or(0);
+    let expected: Vec<u64> = before.iter().enumerate().map(|(j, &c)| c + added(j)).collect();
+    assert_eq!(counts.cell_counts(&layout, 1), expected);
+    let path = dir.path().join("state.partial");
+    partial::write(&path, &ran.identity, &ran.state).unwrap();
+    let read = partial::read(&path, &ran.identity, Some(layout.clone())).unwrap();
+    let (saved, kept) = (read.counts.as_ref().unwrap(), ran.state.counts.as_ref().unwrap());
+    assert_eq!(saved.counts, kept.counts);
+    assert_eq!(saved.wraps, kept.wraps);
+    assert_eq!(saved.cell_counts(&layout, 1), expected);
+    // 2^32 values in one counter.
+    ran.state.counts.as_mut().unwrap().wraps[1] = vec![0; 65_536];
+    let refused = partial::write(&path, &ran.identity, &ran.state).unwrap_err().to_string();
+    assert!(refused.contains("32-bit"), "{refused}");
+}
+
 #[test]
 fn design_loads_are_percentiles_of_the_peaks_with_order_statistic_bounds() {
     let dir = tempfile::tempdir().unwrap();

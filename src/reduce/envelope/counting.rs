@@ -5,6 +5,7 @@
 use multiversion::multiversion;
 
 use super::CellLayout;
+use super::counters::add;
 use crate::prefetch::{Hint, prefetch};
 
 /// How many cells ahead [`CellLayout::count_cell`] asks for a cell's edges: into the
@@ -35,16 +36,23 @@ pub struct CountScratch {
 }
 
 impl CellLayout {
-    /// Count `values` of `cell` into its `counts` (its counters, numbered from its first):
-    /// those in the gaps at once; the bins of those inside a bracket are put in
-    /// `scratch.found` (emptied first), for the caller to hold back (see
-    /// [`super::PendingBins`]).
-    pub(super) fn count_cell(&self, cell: usize, values: &[f64], counts: &mut [u32], scratch: &mut CountScratch) {
+    /// Count `values` of `cell` into its counters (their low bits `counts`, numbered from
+    /// its first, and its `wraps`): those in the gaps at once; the bins of those inside a
+    /// bracket are put in `scratch.found` (emptied first), for the caller to hold back
+    /// (see [`super::PendingBins`]).
+    pub(super) fn count_cell(
+        &self,
+        cell: usize,
+        values: &[f64],
+        counts: &mut [u16],
+        wraps: &mut Vec<u16>,
+        scratch: &mut CountScratch,
+    ) {
         self.warm(cell + WARM_L2_AHEAD, Hint::L2);
         self.warm(cell + WARM_L1_AHEAD, Hint::L1);
         let (e0, e1) = (self.first_edge[cell] as usize, self.first_edge[cell + 1] as usize);
         let brackets = &self.brackets[self.first_bracket[cell] as usize..self.first_bracket[cell + 1] as usize];
-        count_bins(&self.edges[e0..e1], &self.edge_counter[e0..e1], brackets, values, counts, scratch);
+        count_bins(&self.edges[e0..e1], &self.edge_counter[e0..e1], brackets, values, counts, wraps, scratch);
     }
 
     /// Ask for the edges and brackets of `cell` into the cache `hint` names, for a later
@@ -82,18 +90,19 @@ const CLASSIFY_LANES: usize = 8;
 
 /// Count `values` into one cell's spacings and bins (`edges`, `edge_counter` and
 /// `brackets` of [`CellLayout`], numbered inside the cell): the gaps' counts are added to
-/// the cell's `counts` (numbered from its first counter, as are the bins), the bin of each
-/// value inside a bracket is put in `scratch.found` for the caller to add. Compiled for
-/// AVX-512, AVX2 and baseline x86-64 and chosen at run time, like the propagation kernel:
-/// all of it is comparisons and counting, which the wide vectors do several values at a
-/// time.
+/// the cell's counters (their low bits `counts`, numbered from its first counter as are
+/// the bins, and its `wraps`), the bin of each value inside a bracket is put in
+/// `scratch.found` for the caller to add. Compiled for AVX-512, AVX2 and baseline x86-64
+/// and chosen at run time, like the propagation kernel: all of it is comparisons and
+/// counting, which the wide vectors do several values at a time.
 #[multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2+avx"))]
 fn count_bins(
     edges: &[f64],
     edge_counter: &[u16],
     brackets: &[[u32; 2]],
     values: &[f64],
-    counts: &mut [u32],
+    counts: &mut [u16],
+    wraps: &mut Vec<u16>,
     scratch: &mut CountScratch,
 ) {
     let CountScratch { found: bins, inside, ends, at_or_above } = scratch;
@@ -150,9 +159,9 @@ fn count_bins(
     }
     // The gaps: below the first bracket, and after each bracket up to the next one.
     let above = |j: usize| at_or_above.get(j).map_or(0, |lanes| lanes.iter().sum::<u32>());
-    counts[0] += values.len() as u32 - above(0);
+    add(counts, wraps, 0, values.len() as u32 - above(0));
     for (b, &[_, end]) in brackets.iter().enumerate() {
-        counts[edge_counter[end as usize] as usize] += above(2 * b + 1) - above(2 * b + 2);
+        add(counts, wraps, edge_counter[end as usize] as usize, above(2 * b + 1) - above(2 * b + 2));
     }
 }
 

@@ -1,6 +1,7 @@
 //! Bins found but not yet counted: held back per cell so that a cell's counters come from
 //! memory once for thousands of values instead of once per block.
 
+use super::counters::add_one;
 use super::{PILOT_WINDS, SUB_BINS};
 use crate::prefetch::{Hint, prefetch};
 
@@ -49,10 +50,11 @@ pub(super) struct HeldBins<'a> {
     len: &'a mut [u32],
 }
 
-/// One count for each of `bins` (numbered from the cell's first counter).
-fn add_bins(counts: &mut [u32], bins: &[u16]) {
+/// One count for each of `bins` (numbered from the cell's first counter) in the cell's
+/// counters, their low bits `counts` and their `wraps`.
+fn add_bins(counts: &mut [u16], wraps: &mut Vec<u16>, bins: &[u16]) {
     for &b in bins {
-        counts[b as usize] += 1;
+        add_one(counts, wraps, b);
     }
 }
 
@@ -64,14 +66,15 @@ impl<'a> HeldBins<'a> {
         (HeldBins { held, len }, HeldBins { held: more_held, len: more_len })
     }
 
-    /// Hold the bins `found` for `cell`, first adding those held to its `counts` when
-    /// there is no room (and adding the found ones at once when they alone would not fit).
-    pub(super) fn hold(&mut self, cell: usize, found: &[u16], counts: &mut [u32]) {
+    /// Hold the bins `found` for `cell`, first adding those held to its counters (`counts`
+    /// and `wraps`) when there is no room (and adding the found ones at once when they
+    /// alone would not fit).
+    pub(super) fn hold(&mut self, cell: usize, found: &[u16], counts: &mut [u16], wraps: &mut Vec<u16>) {
         if self.len[cell] as usize + found.len() > PENDING_PER_CELL {
-            self.add(cell, counts);
+            self.add(cell, counts, wraps);
         }
         if found.len() > PENDING_PER_CELL {
-            add_bins(counts, found);
+            add_bins(counts, wraps, found);
             return;
         }
         let len = self.len[cell] as usize;
@@ -88,10 +91,10 @@ impl<'a> HeldBins<'a> {
         }
     }
 
-    /// Add the bins held for `cell` to its `counts`.
-    pub(super) fn add(&mut self, cell: usize, counts: &mut [u32]) {
+    /// Add the bins held for `cell` to its counters (`counts` and `wraps`).
+    pub(super) fn add(&mut self, cell: usize, counts: &mut [u16], wraps: &mut Vec<u16>) {
         let at = cell * PENDING_PER_CELL;
-        add_bins(counts, &self.held[at..at + self.len[cell] as usize]);
+        add_bins(counts, wraps, &self.held[at..at + self.len[cell] as usize]);
         self.len[cell] = 0;
     }
 }

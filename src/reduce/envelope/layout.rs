@@ -298,6 +298,7 @@ impl CellLayout {
     pub fn empty(&self) -> EnvelopeCounts {
         EnvelopeCounts {
             counts: vec![0; self.counters()],
+            wraps: vec![Vec::new(); self.tail.len()],
             tails: self.empty_tails(),
             moments: MomentSums::new(self.tail.len()),
         }

@@ -43,6 +43,7 @@
 //!   gives ([`MomentSums`]): integers too, so they merge the same in any order, in 48
 //!   bytes per cell whatever the number of winds.
 
+mod counters;
 mod counting;
 mod held;
 mod layout;
@@ -51,6 +52,7 @@ mod quantiles;
 mod shards;
 mod tails;
 
+pub use counters::add_low;
 pub use counting::CountScratch;
 pub use held::PendingBins;
 pub use layout::CellLayout;
@@ -132,8 +134,12 @@ fn tail_size(q: f64, n: u64, extreme: Extreme) -> u64 {
 /// Counters, tails and moment sums of some winds, mergeable in any order.
 #[derive(Debug, Clone)]
 pub struct EnvelopeCounts {
-    /// Flat counters (see [`CellLayout::push`]).
-    pub counts: Vec<u32>,
+    /// Flat counters (see [`CellLayout::push`]), their low 16 bits: a counter's true count
+    /// adds 65,536 for each time its cell's `wraps` hold it ([`Self::cell_counts`]).
+    pub counts: Vec<u16>,
+    /// Per cell, its counters (numbered from its first) that wrapped past the low bits,
+    /// one entry per wrap, sorted.
+    pub wraps: Vec<Vec<u16>>,
     /// Exact tails per cell.
     pub tails: Vec<Tail>,
     /// Moment sums and ranges per cell.
@@ -141,15 +147,10 @@ pub struct EnvelopeCounts {
 }
 
 impl EnvelopeCounts {
-    /// Add `other`'s counts and tails, in sections side by side on the current pool.
+    /// Add `other`'s counts and tails, side by side on the current pool.
     pub fn merge(&mut self, other: &EnvelopeCounts, layout: &CellLayout) {
         use rayon::prelude::*;
-        const SECTION: usize = 1 << 16;
-        self.counts.par_chunks_mut(SECTION).zip(other.counts.par_chunks(SECTION)).for_each(|(a, b)| {
-            for (a, b) in a.iter_mut().zip(b) {
-                *a += b;
-            }
-        });
+        self.merge_counters(other, layout);
         self.tails.par_iter_mut().zip(&other.tails).enumerate().for_each(|(cell, (a, b))| {
             a.push_all(&b.values, layout.tail[cell] as usize);
         });
@@ -308,6 +309,71 @@ mod tests {
         check("atom", atom, true);
     }
 
+    /// Counters past 16 bits: 140,000 values each in the gap below the brackets, in a bin
+    /// of the median's bracket and in an atom's bin there (each half of them wrapping in
+    /// each of two accumulators, and carrying once more when the halves merge) give the
+    /// true counts of a plain sum of accumulators that never wrap, in either merge order,
+    /// and quantiles within their bounds against sorting.
+    #[test]
+    fn counters_past_sixteen_bits_keep_their_true_counts() {
+        let mut rng = ChaCha8Rng::seed_from_u64(13);
+        let normal = Normal::new(0.0, 1.0).unwrap();
+        // 2 % zeros: an atom with a bin of its own (fewer than BIG_ATOM pilot values).
+        let mut values: Vec<f64> =
+            (0..100_000).map(|i| if i % 100 < 2 { 0.0 } else { normal.sample(&mut rng) }).collect();
+        let pilot = values[..PILOT_WINDS as usize].to_vec();
+        let mut sorted_pilot = pilot.clone();
+        sorted_pilot.sort_by(f64::total_cmp);
+        // Below the zeros, inside the median's bracket.
+        let inside = (sorted_pilot[960] + sorted_pilot[961]) / 2.0;
+        for _ in 0..140_000 {
+            values.extend([-1e3, inside, 0.0]);
+        }
+        let n = values.len() as u64;
+        let layout = CellLayout::from_pilot(vec![pilot], &[0.5, 0.9], n);
+        let mut scratch = CountScratch::default();
+        // The gap's values are not searched, the others are (counted through the held bins).
+        for (v, searched) in [(-1e3, 0), (inside, 100), (0.0, 100)] {
+            CellsMut::new(&mut layout.empty(), &mut PendingBins::new(1)).count(&layout, 0, &[v; 100], &mut scratch);
+            assert_eq!(scratch.found.len(), searched, "{v}");
+        }
+        let counted = |values: &[f64]| {
+            let (mut acc, mut pending) = (layout.empty(), PendingBins::new(1));
+            let mut cells = CellsMut::new(&mut acc, &mut pending);
+            for block in values.chunks(10_000) {
+                cells.count(&layout, 0, block, &mut CountScratch::default());
+            }
+            cells.add_held(&layout);
+            acc
+        };
+        // Parts of 40,000 values: no counter of one reaches 65,536.
+        let mut plain = vec![0u64; layout.counters()];
+        for part in values.chunks(40_000) {
+            let acc = counted(part);
+            assert!(acc.wraps[0].is_empty());
+            for (sum, c) in plain.iter_mut().zip(acc.cell_counts(&layout, 0)) {
+                *sum += c;
+            }
+        }
+        let (even, odd): (Vec<f64>, Vec<f64>) = values.chunks(2).map(|p| (p[0], p[1])).unzip();
+        let halves = [counted(&even), counted(&odd)];
+        assert!(halves.iter().all(|h| h.wraps[0].len() == 3), "each half wraps three counters once");
+        let mut merged = halves[0].clone();
+        merged.merge(&halves[1], &layout);
+        let mut other_way = halves[1].clone();
+        other_way.merge(&halves[0], &layout);
+        assert_eq!(merged.cell_counts(&layout, 0), plain);
+        assert_eq!((&merged.counts, &merged.wraps), (&other_way.counts, &other_way.wraps));
+        assert_eq!(merged.wraps[0].len(), 6, "three counters of 140,000 values or more wrap twice");
+        let mut sorted = values.clone();
+        sorted.sort_by(f64::total_cmp);
+        let range = [sorted[0], sorted[sorted.len() - 1]];
+        for (&q, &(v, bound)) in [0.5, 0.9].iter().zip(&layout.quantiles(0, &merged, n, range, &[0.5, 0.9])) {
+            let err = rank_error(&sorted, v, q * (n as f64 - 1.0));
+            assert!(err <= bound as f64 + 1.0, "q={q}: error {err} above bound {bound}");
+        }
+    }
+
     /// A pilot unlike the rest of the ensemble (its values far above all others) puts a
     /// maxima tail's floor so high that fewer values than P99 needs lie beyond it: P99 is
     /// then read from the bins, with a rank error bound that holds, while P99.865, which
@@ -327,7 +393,8 @@ mod tests {
         cells.count(&layout, 0, &values, &mut CountScratch::default());
         cells.count(&layout, 1, &values, &mut CountScratch::default());
         cells.add_held(&layout);
-        assert!(layout.beyond_floor(0, &acc) < 201, "the maxima floor leaves P99's 201 values short");
+        let beyond = layout.beyond_floor(0, &acc.cell_counts(&layout, 0));
+        assert!(beyond < 201, "the maxima floor leaves P99's 201 values short");
         let mut sorted = values.clone();
         sorted.sort_by(f64::total_cmp);
         let range = [sorted[0], sorted[sorted.len() - 1]];

@@ -7,16 +7,16 @@ use crate::schema::Extreme;
 
 impl CellLayout {
     /// Values of `cell` beyond its tail floor (all of which its tail holds, up to its size),
-    /// counted from the spacings on that side of the floor's edge.
-    pub(super) fn beyond_floor(&self, cell: usize, acc: &EnvelopeCounts) -> u64 {
-        let cell_counters = self.counters_of(cell);
+    /// counted from the spacings on that side of the floor's edge in the cell's `counts`
+    /// ([`EnvelopeCounts::cell_counts`]).
+    pub(super) fn beyond_floor(&self, cell: usize, counts: &[u64]) -> u64 {
         let floor = self.first_edge[cell] as usize + self.tail_floor[cell] as usize;
-        let at = cell_counters.start + self.edge_counter[floor] as usize;
-        let counters = match cell_extreme(cell) {
-            Extreme::Min => cell_counters.start..at,
-            Extreme::Max => at..cell_counters.end,
+        let at = self.edge_counter[floor] as usize;
+        let beyond = match cell_extreme(cell) {
+            Extreme::Min => &counts[..at],
+            Extreme::Max => &counts[at..],
         };
-        acc.counts[counters].iter().map(|&c| c as u64).sum()
+        beyond.iter().sum()
     }
     /// The quantiles of `cell` at `levels` (increasing; numpy's rank convention) over `n`
     /// values whose smallest and largest are `range`, each with the bound on its rank
@@ -32,7 +32,8 @@ impl CellLayout {
         let extreme = cell_extreme(cell);
         let mut out = vec![(f64::NAN, n); levels.len()];
         let mut pending: Vec<(usize, f64)> = Vec::new();
-        let exact = (self.tail[cell] as u64).min(self.beyond_floor(cell, acc));
+        let counts = acc.cell_counts(self, cell);
+        let exact = (self.tail[cell] as u64).min(self.beyond_floor(cell, &counts));
         for (i, &q) in levels.iter().enumerate() {
             if tail_size(q, n, extreme) <= exact {
                 out[i] = (acc.tails[cell].quantile(q, n, self.tail[cell] as usize), 0);
@@ -43,13 +44,12 @@ impl CellLayout {
         let mut pending = pending.into_iter().peekable();
         let (e0, e1) = (self.first_edge[cell] as usize, self.first_edge[cell + 1] as usize);
         let (edges, edge_counter) = (&self.edges[e0..e1], &self.edge_counter[e0..e1]);
-        let counts = &acc.counts[self.counters_of(cell)];
         let mut below = 0u64;
         for g in 0..edges.len() - 1 {
             let Some(&(_, rank)) = pending.peek() else { break };
             let bins = edge_counter[g] as usize..edge_counter[g + 1] as usize;
             // A spacing below the next rank wanted is passed by its total alone.
-            let total: u64 = counts[bins.clone()].iter().map(|&c| c as u64).sum();
+            let total: u64 = counts[bins.clone()].iter().sum();
             if rank >= (below + total) as f64 {
                 below += total;
                 continue;
@@ -73,7 +73,7 @@ impl CellLayout {
 /// The non-empty bins of the spacing `[bottom, top)` whose equal bins have `counts`, in
 /// increasing order: the smallest and largest value each can hold (inside the cell's
 /// `range`) and its count.
-fn spacing_bins(bottom: f64, top: f64, counts: &[u32], range: [f64; 2]) -> impl Iterator<Item = (f64, f64, u64)> + '_ {
+fn spacing_bins(bottom: f64, top: f64, counts: &[u64], range: [f64; 2]) -> impl Iterator<Item = (f64, f64, u64)> + '_ {
     let sub = counts.len();
     let at = move |j: usize| {
         if j == 0 {
@@ -86,6 +86,6 @@ fn spacing_bins(bottom: f64, top: f64, counts: &[u32], range: [f64; 2]) -> impl 
     };
     counts.iter().enumerate().filter(|&(_, &c)| c > 0).map(move |(j, &c)| {
         // Half-open [lo, hi), clipped to the values the cell holds.
-        (at(j).max(range[0]), at(j + 1).next_down().min(range[1]), c as u64)
+        (at(j).max(range[0]), at(j + 1).next_down().min(range[1]), c)
     })
 }

@@ -28,7 +28,9 @@ pub struct CellsMut<'a> {
     cells: Range<usize>,
     /// The first cell's first counter: where `counts` starts.
     first_counter: usize,
-    counts: &'a mut [u32],
+    counts: &'a mut [u16],
+    /// The cells' wraps (see [`EnvelopeCounts::wraps`]).
+    wraps: &'a mut [Vec<u16>],
     tails: &'a mut [Tail],
     moments: MomentsMut<'a>,
     held: HeldBins<'a>,
@@ -41,6 +43,7 @@ impl<'a> CellsMut<'a> {
             cells: 0..counts.tails.len(),
             first_counter: 0,
             counts: &mut counts.counts,
+            wraps: &mut counts.wraps,
             tails: &mut counts.tails,
             moments: counts.moments.as_mut(),
             held: pending.as_mut(),
@@ -49,19 +52,21 @@ impl<'a> CellsMut<'a> {
 
     /// The cells before `cell` and the rest.
     fn split_at(self, layout: &CellLayout, cell: usize) -> (CellsMut<'a>, CellsMut<'a>) {
-        let CellsMut { cells, first_counter, counts, tails, moments, held } = self;
+        let CellsMut { cells, first_counter, counts, wraps, tails, moments, held } = self;
         let at = cell - cells.start;
         let counter = layout.counters_of(cell).start;
         let (counts, more_counts) = counts.split_at_mut(counter - first_counter);
+        let (wraps, more_wraps) = wraps.split_at_mut(at);
         let (tails, more_tails) = tails.split_at_mut(at);
         let (moments, more_moments) = moments.split_at(at);
         let (held, more_held) = held.split_at(at);
         (
-            CellsMut { cells: cells.start..cell, first_counter, counts, tails, moments, held },
+            CellsMut { cells: cells.start..cell, first_counter, counts, wraps, tails, moments, held },
             CellsMut {
                 cells: cell..cells.end,
                 first_counter: counter,
                 counts: more_counts,
+                wraps: more_wraps,
                 tails: more_tails,
                 moments: more_moments,
                 held: more_held,
@@ -100,22 +105,24 @@ impl<'a> CellsMut<'a> {
             self.tails[at].push_all(values, k);
         }
         let counts = cell_counts(self.counts, self.first_counter, layout, cell);
-        layout.count_cell(cell, values, counts, scratch);
-        self.held.hold(at, &scratch.found, counts);
+        let wraps = &mut self.wraps[at];
+        layout.count_cell(cell, values, counts, wraps, scratch);
+        self.held.hold(at, &scratch.found, counts, wraps);
     }
 
     /// Add every held bin to the counters, as each reader of the counts needs.
     pub fn add_held(&mut self, layout: &CellLayout) {
         for cell in self.cells() {
+            let at = cell - self.cells.start;
             let counts = cell_counts(self.counts, self.first_counter, layout, cell);
-            self.held.add(cell - self.cells.start, counts);
+            self.held.add(at, counts, &mut self.wraps[at]);
         }
     }
 }
 
 /// The counters of `cell` in `counts`, a slice of the layout's counters from
 /// `first_counter` on.
-fn cell_counts<'c>(counts: &'c mut [u32], first_counter: usize, layout: &CellLayout, cell: usize) -> &'c mut [u32] {
+fn cell_counts<'c>(counts: &'c mut [u16], first_counter: usize, layout: &CellLayout, cell: usize) -> &'c mut [u16] {
     let counters = layout.counters_of(cell);
     &mut counts[counters.start - first_counter..counters.end - first_counter]
 }
@@ -239,12 +246,13 @@ mod tests {
         drop(shards);
 
         assert_eq!(shared.counts, alone.counts);
+        assert_eq!(shared.wraps, alone.wraps);
         assert_eq!(shared.moments, alone.moments);
         for cell in 0..cells {
             let k = layout.tail[cell] as usize;
             assert_eq!(shared.tails[cell].most_extreme(k), alone.tails[cell].most_extreme(k), "cell {cell}");
         }
-        let counted: u64 = shared.counts.iter().map(|&c| c as u64).sum();
+        let counted: u64 = (0..cells).map(|cell| shared.cell_counts(&layout, cell).iter().sum::<u64>()).sum();
         assert_eq!(counted, (cells * winds) as u64);
     }
 }
