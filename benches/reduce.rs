@@ -5,7 +5,7 @@ use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
-use windload::reduce::envelope::{CellLayout, CellsMut, CountScratch, PILOT_WINDS, PendingBins, levels};
+use windload::reduce::envelope::{CellLayout, CellsMut, CountScratch, PILOT_WINDS, Pending, levels};
 use windload::schema::Extreme;
 
 fn reduce(c: &mut Criterion) {
@@ -20,7 +20,7 @@ fn reduce(c: &mut Criterion) {
     // Fresh values each time (a pool larger than what a branch predictor could learn).
     let staged: Vec<Vec<f64>> = (0..64).map(|_| sample(1024)).collect();
     let mut counts = layout.empty();
-    let mut pending = PendingBins::new(2);
+    let mut pending = Pending::new(&layout);
     let mut two = CellsMut::new(&mut counts, &mut pending);
     let mut scratch = CountScratch::default();
     let mut group = c.benchmark_group("reduce");
@@ -41,7 +41,7 @@ fn reduce(c: &mut Criterion) {
     let all = CellLayout::from_pilot(pilots, &percentiles, winds);
     let block: Vec<Vec<f64>> = (0..cells).map(|_| sample(1024)).collect();
     let mut all_counts = all.empty();
-    let mut all_pending = PendingBins::new(cells);
+    let mut all_pending = Pending::new(&all);
     let mut every = CellsMut::new(&mut all_counts, &mut all_pending);
     group.throughput(Throughput::Elements((cells * 1024) as u64));
     group.sample_size(10);
@@ -52,8 +52,19 @@ fn reduce(c: &mut Criterion) {
             }
         })
     });
+    // A stage of 64 winds (four lane groups) into each of those cells, as on a model whose
+    // cells leave room for no more: each cell holds the values inside its brackets back.
+    let stage: Vec<&[f64]> = block.iter().map(|values| &values[..64]).collect();
+    group.throughput(Throughput::Elements((cells * 64) as u64));
+    group.bench_function("count (a stage of 64 winds into 8400 cells)", |b| {
+        b.iter(|| {
+            for (cell, values) in stage.iter().enumerate() {
+                every.count(&all, cell, values, &mut scratch);
+            }
+        })
+    });
     group.finish();
-    let n = (counts.counts.iter().map(|&c| c as u64).sum::<u64>() / 2).max(1);
+    let n = counts.cell_counts(&layout, 0).iter().sum::<u64>().max(1);
     let levels = levels(&percentiles, Extreme::Max);
     c.bench_function("reduce/quantiles (one cell, 5 levels)", |b| {
         b.iter(|| layout.quantiles(0, &counts, n, [-1e9, 1e9], &levels))

@@ -3,6 +3,7 @@
 //! its edges and its counters (kilobytes each) come from memory once for many values
 //! instead of at every visit.
 
+use super::counters::{add, add_one};
 use super::{CellLayout, PILOT_WINDS, SUB_BINS};
 use crate::prefetch::{Hint, prefetch};
 
@@ -89,10 +90,11 @@ pub(super) struct Held<'a> {
     values_len: &'a mut [u32],
 }
 
-/// One count for each of `bins` (numbered from the cell's first counter).
-fn add_bins(counts: &mut [u32], bins: &[u16]) {
+/// One count for each of `bins` (numbered from the cell's first counter) in the cell's
+/// counters, their low bits `counts` and their `wraps`.
+fn add_bins(counts: &mut [u16], wraps: &mut Vec<u16>, bins: &[u16]) {
     for &b in bins {
-        counts[b as usize] += 1;
+        add_one(counts, wraps, b);
     }
 }
 
@@ -158,14 +160,15 @@ impl<'a> Held<'a> {
         self.values_len[cell] += n as u32;
     }
 
-    /// Hold the bins `found` for `cell`, first adding those held to its `counts` when
-    /// there is no room (and adding the found ones at once when they alone would not fit).
-    pub(super) fn hold(&mut self, cell: usize, found: &[u16], counts: &mut [u32]) {
+    /// Hold the bins `found` for `cell`, first adding those held to its counters (`counts`
+    /// and `wraps`) when there is no room (and adding the found ones at once when they
+    /// alone would not fit).
+    pub(super) fn hold(&mut self, cell: usize, found: &[u16], counts: &mut [u16], wraps: &mut Vec<u16>) {
         if self.bins_len[cell] as usize + found.len() > BINS_PER_CELL {
-            self.add(cell, counts);
+            self.add(cell, counts, wraps);
         }
         if found.len() > BINS_PER_CELL {
-            add_bins(counts, found);
+            add_bins(counts, wraps, found);
             return;
         }
         let len = self.bins_len[cell] as usize;
@@ -194,19 +197,19 @@ impl<'a> Held<'a> {
         prefetch(self.values(cell), hint);
     }
 
-    /// Add the bins held for `cell` to its `counts`.
-    pub(super) fn add(&mut self, cell: usize, counts: &mut [u32]) {
+    /// Add the bins held for `cell` to its counters (`counts` and `wraps`).
+    pub(super) fn add(&mut self, cell: usize, counts: &mut [u16], wraps: &mut Vec<u16>) {
         let at = cell * BINS_PER_CELL;
-        add_bins(counts, &self.bins[at..at + self.bins_len[cell] as usize]);
+        add_bins(counts, wraps, &self.bins[at..at + self.bins_len[cell] as usize]);
         self.bins_len[cell] = 0;
     }
 
-    /// Add the counts of the gaps of `cell` (numbered `at` here) of `layout` to its
-    /// `counts`.
-    pub(super) fn add_gaps(&mut self, layout: &CellLayout, cell: usize, counts: &mut [u32]) {
+    /// Add the counts of the gaps of `cell` of `layout` to its counters (`counts` and
+    /// `wraps`).
+    pub(super) fn add_gaps(&mut self, layout: &CellLayout, cell: usize, counts: &mut [u16], wraps: &mut Vec<u16>) {
         let gaps = self.gaps(layout.gaps_of(cell));
         for (gap, counter) in gaps.iter_mut().zip(layout.gap_counters(cell)) {
-            counts[counter] += std::mem::take(gap);
+            add(counts, wraps, counter, std::mem::take(gap));
         }
     }
 }

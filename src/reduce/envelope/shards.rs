@@ -28,7 +28,9 @@ pub struct CellsMut<'a> {
     cells: Range<usize>,
     /// The first cell's first counter: where `counts` starts.
     first_counter: usize,
-    counts: &'a mut [u32],
+    counts: &'a mut [u16],
+    /// The cells' wraps (see [`EnvelopeCounts::wraps`]).
+    wraps: &'a mut [Vec<u16>],
     tails: &'a mut [Tail],
     moments: MomentsMut<'a>,
     held: Held<'a>,
@@ -41,6 +43,7 @@ impl<'a> CellsMut<'a> {
             cells: 0..counts.tails.len(),
             first_counter: 0,
             counts: &mut counts.counts,
+            wraps: &mut counts.wraps,
             tails: &mut counts.tails,
             moments: counts.moments.as_mut(),
             held: pending.as_mut(),
@@ -49,19 +52,21 @@ impl<'a> CellsMut<'a> {
 
     /// The cells before `cell` and the rest.
     fn split_at(self, layout: &CellLayout, cell: usize) -> (CellsMut<'a>, CellsMut<'a>) {
-        let CellsMut { cells, first_counter, counts, tails, moments, held } = self;
+        let CellsMut { cells, first_counter, counts, wraps, tails, moments, held } = self;
         let at = cell - cells.start;
         let counter = layout.counters_of(cell).start;
         let (counts, more_counts) = counts.split_at_mut(counter - first_counter);
+        let (wraps, more_wraps) = wraps.split_at_mut(at);
         let (tails, more_tails) = tails.split_at_mut(at);
         let (moments, more_moments) = moments.split_at(at);
         let (held, more_held) = held.split_at(at, layout.gaps_of(cell).start);
         (
-            CellsMut { cells: cells.start..cell, first_counter, counts, tails, moments, held },
+            CellsMut { cells: cells.start..cell, first_counter, counts, wraps, tails, moments, held },
             CellsMut {
                 cells: cell..cells.end,
                 first_counter: counter,
                 counts: more_counts,
+                wraps: more_wraps,
                 tails: more_tails,
                 moments: more_moments,
                 held: more_held,
@@ -92,8 +97,9 @@ impl<'a> CellsMut<'a> {
             self.tails[at].push_all(values, k);
         }
         let counts = cell_counts(self.counts, self.first_counter, layout, cell);
+        let wraps = &mut self.wraps[at];
         if self.held.must_search(at, values.len()) {
-            search_held(&mut self.held, layout, cell, at, counts, scratch);
+            search_held(&mut self.held, layout, cell, at, counts, wraps, scratch);
         }
         let held = &mut self.held;
         let gaps = layout.gaps_of(cell);
@@ -107,7 +113,7 @@ impl<'a> CellsMut<'a> {
             let n = layout.classify_cell(cell, values, held.gaps(gaps), &mut inside[..values.len()], scratch);
             layout.search_cell(cell, &inside[..n], &mut scratch.found);
             scratch.inside = inside;
-            self.held.hold(at, &scratch.found, counts);
+            held.hold(at, &scratch.found, counts, wraps);
         }
     }
 
@@ -137,9 +143,10 @@ impl<'a> CellsMut<'a> {
         for cell in self.cells() {
             let at = cell - self.cells.start;
             let counts = cell_counts(self.counts, self.first_counter, layout, cell);
-            search_held(&mut self.held, layout, cell, at, counts, &mut scratch);
-            self.held.add(at, counts);
-            self.held.add_gaps(layout, cell, counts);
+            let wraps = &mut self.wraps[at];
+            search_held(&mut self.held, layout, cell, at, counts, wraps, &mut scratch);
+            self.held.add(at, counts, wraps);
+            self.held.add_gaps(layout, cell, counts, wraps);
         }
     }
 }
@@ -155,16 +162,24 @@ const WARM_L2_AHEAD: usize = 4;
 const WARM_L1_AHEAD: usize = 2;
 
 /// Search the values `held` holds for `cell` (numbered `at` in it) and hold their bins,
-/// adding to its `counts` when the bins it holds are full.
-fn search_held(held: &mut Held<'_>, layout: &CellLayout, cell: usize, at: usize, counts: &mut [u32], scratch: &mut CountScratch) {
+/// adding to its counters (`counts` and `wraps`) when the bins it holds are full.
+fn search_held(
+    held: &mut Held<'_>,
+    layout: &CellLayout,
+    cell: usize,
+    at: usize,
+    counts: &mut [u16],
+    wraps: &mut Vec<u16>,
+    scratch: &mut CountScratch,
+) {
     layout.search_cell(cell, held.values(at), &mut scratch.found);
     held.clear_values(at);
-    held.hold(at, &scratch.found, counts);
+    held.hold(at, &scratch.found, counts, wraps);
 }
 
 /// The counters of `cell` in `counts`, a slice of the layout's counters from
 /// `first_counter` on.
-fn cell_counts<'c>(counts: &'c mut [u32], first_counter: usize, layout: &CellLayout, cell: usize) -> &'c mut [u32] {
+fn cell_counts<'c>(counts: &'c mut [u16], first_counter: usize, layout: &CellLayout, cell: usize) -> &'c mut [u16] {
     let counters = layout.counters_of(cell);
     &mut counts[counters.start - first_counter..counters.end - first_counter]
 }
@@ -288,12 +303,13 @@ mod tests {
         drop(shards);
 
         assert_eq!(shared.counts, alone.counts);
+        assert_eq!(shared.wraps, alone.wraps);
         assert_eq!(shared.moments, alone.moments);
         for cell in 0..cells {
             let k = layout.tail[cell] as usize;
             assert_eq!(shared.tails[cell].most_extreme(k), alone.tails[cell].most_extreme(k), "cell {cell}");
         }
-        let counted: u64 = shared.counts.iter().map(|&c| c as u64).sum();
+        let counted: u64 = (0..cells).map(|cell| shared.cell_counts(&layout, cell).iter().sum::<u64>()).sum();
         assert_eq!(counted, (cells * winds) as u64);
     }
 
@@ -326,13 +342,13 @@ mod tests {
         let at_once = count(super::super::held::VALUES_PER_CELL + 1);
         for visit in [48, 64, 100] {
             let held = count(visit);
-            assert_eq!(held.counts, at_once.counts, "visits of {visit}");
+            assert_eq!((&held.counts, &held.wraps), (&at_once.counts, &at_once.wraps), "visits of {visit}");
             for cell in 0..cells {
                 let k = layout.tail[cell] as usize;
                 assert_eq!(held.tails[cell].most_extreme(k), at_once.tails[cell].most_extreme(k), "cell {cell}");
             }
         }
-        let counted: u64 = at_once.counts.iter().map(|&c| c as u64).sum();
+        let counted: u64 = (0..cells).map(|cell| at_once.cell_counts(&layout, cell).iter().sum::<u64>()).sum();
         assert_eq!(counted, (cells * winds) as u64);
     }
 }
