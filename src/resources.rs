@@ -284,8 +284,10 @@ mod tests {
         let (p, in_flight) = (154, 4 * 1024);
         let peaks = |winds: u64| Estimate::default().peaks_on_disk(in_flight, winds, p).peaks;
         let blocks = in_flight * p as u64 * PEAK_BYTES;
-        // Ten million winds: a gather of 256 MiB and 40 MB of sources beside the blocks.
-        assert_eq!(peaks(10_000_000), blocks + GATHER_BYTES + 40_000_000);
+        // A million winds: a gather of GATHER_BYTES and 4 MB of sources beside the blocks.
+        assert_eq!(peaks(1_000_000), blocks + GATHER_BYTES + 4_000_000);
+        // Ten million winds: one output's maxima and minima (160 MB, more than GATHER_BYTES).
+        assert_eq!(peaks(10_000_000), blocks + 160_000_000 + 40_000_000);
         // A thousand winds gather every output at once, 2.5 MB.
         assert_eq!(peaks(1000), blocks + 1000 * p as u64 * 16 + 4000);
         // A trillion winds: one output's maxima and minima alone are 16 TB.

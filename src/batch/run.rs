@@ -567,6 +567,10 @@ impl<'a> Engine<'a> {
                 }
             }
         }
+        // The stages and held values are hundreds of megabytes on a large model: given
+        // back before the outputs are written, whose tables would otherwise come on top.
+        drop((idle, pending));
+        return_free_memory();
         Ok(())
     }
 

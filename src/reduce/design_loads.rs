@@ -28,8 +28,10 @@ pub struct DesignLoad {
 }
 
 /// Most bytes of peak values [`design_loads`] gathers at a time: with many winds, a few
-/// outputs at a time (ten million winds are 160 MB an output).
-pub const GATHER_BYTES: u64 = 256 << 20;
+/// outputs at a time, but one at least (ten million winds are 160 MB an output). On the
+/// two-plane flexible vehicle at 100,000 winds every output's peaks (246 MB) would come on
+/// top of the envelope state while the outputs are written.
+pub const GATHER_BYTES: u64 = 128 << 20;
 
 /// Design loads of every output, its maxima then its minima, at `percentiles` with bounds
 /// at `confidence`, over `winds` winds. `gather(outputs, values)` puts every good wind's

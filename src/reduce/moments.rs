@@ -33,7 +33,7 @@ fn add_to_ways(values: &[f64], at: usize, shift: f64, ways: &mut [[f64; WAYS]; 2
     }
     let values = &values[lead..];
     let whole = values.len() / WAYS * WAYS;
-    acc = accumulate_ways(&values[..whole], shift, acc);
+    accumulate_ways(&values[..whole], shift, &mut acc);
     for (l, &v) in values[whole..].iter().enumerate() {
         add_to_way(&mut acc, l, v, shift);
     }
@@ -47,16 +47,18 @@ fn add_to_ways(values: &[f64], at: usize, shift: f64, ways: &mut [[f64; WAYS]; 2
 /// `values`, whose length is a multiple of [`WAYS`]. A function of its own, compiled for
 /// AVX-512, AVX2 and baseline x86-64 and chosen at run time: each update is then one
 /// vector instruction (inside `add_moments`, whose sums over the ways read every way
-/// alone, the compiler kept all of it scalar). Every variant gives the same bits.
+/// alone, the compiler kept all of it scalar). Every variant gives the same bits. The
+/// accumulators are borrowed, not passed by value: a cell's visit may bring a few dozen
+/// values, and the copy of their 256 bytes in and out through the dispatch took 0.8 % of a
+/// two-plane flexible vehicle's run.
 #[multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2+avx"))]
-fn accumulate_ways(values: &[f64], shift: f64, mut acc: [[f64; WAYS]; 4]) -> [[f64; WAYS]; 4] {
+fn accumulate_ways(values: &[f64], shift: f64, acc: &mut [[f64; WAYS]; 4]) {
     for chunk in values.chunks_exact(WAYS) {
         let v: &[f64; WAYS] = chunk.try_into().expect("WAYS values");
         for (l, &v) in v.iter().enumerate() {
-            add_to_way(&mut acc, l, v, shift);
+            add_to_way(acc, l, v, shift);
         }
     }
-    acc
 }
 
 /// Value `v` added to way `l` of the accumulators `[Σ d, Σ d², min, max]` (d = v − shift).

@@ -16,13 +16,14 @@ const BATCH_GROUPS: usize = 64;
 const BATCH_BYTES: usize = 384 << 20;
 /// Most bytes of window extremes a stage holds, so that the stage does not grow with the
 /// model beyond this; a batch larger than the stage is counted in parts, each cell's
-/// f64 moment sums carried from part to part. Fewer winds per visit of a cell cost time
-/// (each visit costs about the same, some 0.8 µs, however few values it brings): on W2
-/// (85,120 cells, a batch of 36 groups, 20,000 winds on two threads) the reduction took
-/// 1.3 ms of CPU per wind with 48 MiB (4 groups), 0.96 ms with 96 MiB (8), 0.69 ms with
-/// 168 MiB (16), 0.62-0.74 ms with 216 MiB (20) and 0.55 ms with a whole batch staged
-/// (384 MiB). 216 MiB takes 0.3 GB less memory on two threads than a whole batch, for a
-/// reduction a tenth or so slower, inside the noise of a shared machine.
+/// f64 moment sums carried from part to part. A cell visited with fewer values costs
+/// little more per value, because it holds the values inside its brackets back until
+/// many can be searched at once (see [`crate::reduce::envelope::Pending`]): a visit needs
+/// only the cell's gaps, tail and moment sums. On W2 (85,120 cells, whose lane group of
+/// extremes is 10.9 MB, a batch of 36 groups) this is four groups, the kernel's run: the
+/// two workers' stages take 87 MB, against 453 MB for twenty groups each, for a reduction
+/// about a fifth slower (its thread time 0.86-0.89 of the propagation's against 0.73 at
+/// 100,000 winds).
 const STAGE_BYTES: usize = 48 << 20;
 /// Cells whose staged values are gathered together into one cache-sized tile.
 const TILE_CELLS: usize = 32;

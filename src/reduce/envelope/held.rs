@@ -7,11 +7,13 @@ use super::counters::{add, add_one};
 use super::{CellLayout, PILOT_WINDS, SUB_BINS};
 use crate::prefetch::{Hint, prefetch};
 
-/// Bins a cell holds before they are added to its counters: 1 kB per cell. On the
-/// two-plane flexible vehicle (85,120 cells, 20,000 winds, two threads under load) 1,024
-/// took 70 MB more for no faster reduction (1.35-1.37 ms of thread time per wind against
-/// 1.26-1.33 with 512), and 256 was slower (1.38-1.41).
-const BINS_PER_CELL: usize = 512;
+/// Bins a cell holds before they are added to its counters: 512 bytes per cell. Bins come
+/// from a search of up to [`VALUES_PER_CELL`] values at a time, so a cell's counters come
+/// from memory once for every two or so searches. On the two-plane flexible vehicle
+/// (85,120 cells, 20,000 winds, two threads, alternating runs) 512 took 44 MB more for a
+/// reduction 3-4 % faster (its thread time 0.83-0.84 of the propagation's, against
+/// 0.86-0.87), more than the memory budget leaves.
+const BINS_PER_CELL: usize = 256;
 
 /// Values inside a cell's brackets it holds before they are searched for their bins:
 /// 1 kB per cell. A search needs the cell's edges from memory (3.4 kB a cell on the
@@ -28,11 +30,12 @@ const _: () = assert!((2 * PILOT_WINDS as usize + 2) * SUB_BINS <= u16::MAX as u
 /// stage to stage. The counts of a cell's gaps (most of its values fall in them) are kept
 /// apart from its counters, all cells' side by side, so that a visit adds to a few bytes
 /// in a run the hardware prefetcher follows instead of to lines scattered over its
-/// counters; they are added to the counters with the rest. Values inside a cell's brackets wait, as they came, until the next
-/// visit's would not fit beside them ([`VALUES_PER_CELL`]); they are then searched, and
-/// their bins, 2-byte numbers written in order, wait until [`BINS_PER_CELL`] of them are
-/// held. Counts are integer sums, the same whenever they are added; every reader of the
-/// counters must see them after [`super::CellsMut::add_held`].
+/// counters; they are added to the counters with the rest. Values inside a cell's
+/// brackets wait, as they came, until the next visit's would not fit beside them
+/// ([`VALUES_PER_CELL`]); they are then searched, and their bins, 2-byte numbers written
+/// in order, wait until [`BINS_PER_CELL`] of them are held. Counts are integer sums, the
+/// same whenever they are added; every reader of the counters must see them after
+/// [`super::CellsMut::add_held`].
 #[derive(Debug, Clone, Default)]
 pub struct Pending {
     /// The counts of every cell's gaps ([`CellLayout::gaps_of`]).
@@ -59,9 +62,6 @@ impl Pending {
             values_len: vec![0; cells],
         }
     }
-
-    /// Bytes held per cell, with its gaps' counts for up to six brackets.
-    pub const CELL_BYTES: usize = BINS_PER_CELL * 2 + VALUES_PER_CELL * 8 + 8 + 7 * 4;
 
     /// Every cell's held counts, values and bins, borrowed.
     pub(super) fn as_mut(&mut self) -> Held<'_> {

@@ -10,9 +10,10 @@
 //! simulated in passes, each keeping the values of the next range of cells only.
 
 /// Most bytes of pilot values a pass keeps. Each pass simulates the pilot's winds again
-/// (on the two-plane flexible vehicle about 1.5 s on two threads, against a 130 s run of
-/// 100,000 winds), and the values of fewer cells let the run's memory peak in its main
-/// pass instead (its counters, tails and stages), not in the pilot.
+/// (on the two-plane flexible vehicle about 1 s on two threads, against a run of about
+/// 100 s at 100,000 winds; its 1.4 GB of pilot values take three passes), and the values
+/// of fewer cells keep the pilot's phase of the run below its main pass in memory (the
+/// layout grows beside the pass's values).
 pub const PASS_BYTES: usize = 512 << 20;
 
 /// The consecutive cell ranges whose pilot values a pass of `winds` pilot winds keeps,
