@@ -74,9 +74,17 @@ struct Header {
     timing: Timing,
 }
 
-/// Hash of a layout (XXH3-64 of [`layout_bytes`]), or `exact` for none.
+/// Hash of a layout (XXH3-64 of the bytes [`write_layout`] writes), or `exact` for none.
+/// The bytes are hashed as they are formed, never held: on a flexible vehicle in two
+/// planes they are half a gigabyte, more than the run has room for beside the layout.
 pub fn layout_hash(layout: Option<&CellLayout>) -> String {
-    hash_of_layout_bytes(layout.map(layout_bytes).as_deref())
+    match layout {
+        Some(layout) => {
+            let hashed = write_layout_to(layout, HashingSink(twox_hash::XxHash3_64::new())).expect("a hash takes every byte");
+            format!("{:016x}", hashed.0.finish())
+        }
+        None => hash_of_layout_bytes(None),
+    }
 }
 
 /// [`layout_hash`] from the layout's bytes (as [`write_layout`] writes them).
@@ -87,27 +95,43 @@ fn hash_of_layout_bytes(bytes: Option<&[u8]>) -> String {
     }
 }
 
-/// A layout's bytes: magic, its arrays, XXH3-64 of the above.
-pub fn layout_bytes(layout: &CellLayout) -> Vec<u8> {
-    let mut w = Writer::new(Vec::with_capacity(12 * layout.edges.len() + (1 << 16)));
+/// A writer that only hashes what it is given.
+struct HashingSink(twox_hash::XxHash3_64);
+
+impl Write for HashingSink {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.0.write(buf);
+        Ok(buf.len())
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+/// Write a layout's bytes to `out`: magic, its arrays, XXH3-64 of the above.
+fn write_layout_to<W: Write>(layout: &CellLayout, out: W) -> std::io::Result<W> {
+    let mut w = Writer::new(out);
     w.bytes(LAYOUT_MAGIC);
     w.u64(FORMAT_VERSION as u64);
     w.u64(layout.winds);
     w.f64s(&layout.edges);
     w.u32s(&layout.first_edge);
-    w.u32s(&layout.edge_counters_from_first());
-    w.u32s(&layout.brackets.iter().flatten().copied().collect::<Vec<u32>>());
+    w.u32_run(layout.edges.len(), layout.edge_counters_from_first());
+    w.u32_run(2 * layout.brackets.len(), layout.brackets.iter().flatten().copied());
     w.u32s(&layout.first_bracket);
     w.u32s(&layout.tail);
     w.u32s(&layout.tail_floor);
     w.f64s(&layout.shift);
-    w.u32s(&layout.moment_exponent.iter().map(|&e| e as u32).collect::<Vec<u32>>());
-    w.finish().expect("a vector takes every byte")
+    w.u32_run(layout.moment_exponent.len(), layout.moment_exponent.iter().map(|&e| e as u32));
+    w.finish()
 }
 
 /// Write `layout` (or, for an exact run, an empty file) atomically to `path`.
 pub fn write_layout(path: &Path, layout: Option<&CellLayout>) -> Result<()> {
-    write_atomic(path, &layout.map(layout_bytes).unwrap_or_default())
+    match layout {
+        Some(layout) => write_atomic_with(path, |out| write_layout_to(layout, out).map(drop)),
+        None => write_atomic(path, &[]),
+    }
 }
 
 /// Read a layout written by [`write_layout`], with its [`layout_hash`] (taken from the
@@ -246,10 +270,17 @@ impl<W: Write> Writer<W> {
         }
     }
     fn u32s(&mut self, v: &[u32]) {
-        self.u64(v.len() as u64);
-        for x in v {
+        self.u32_run(v.len(), v.iter().copied());
+    }
+    /// `len` values from `values`, written as [`Self::u32s`] writes a slice of them.
+    fn u32_run(&mut self, len: usize, values: impl Iterator<Item = u32>) {
+        self.u64(len as u64);
+        let mut written = 0;
+        for x in values {
             self.bytes(&x.to_le_bytes());
+            written += 1;
         }
+        debug_assert_eq!(written, len, "a run writes the length it gives");
     }
     /// The counters of `counts` that hold a count (their true counts: see
     /// [`EnvelopeCounts::cell_counts`]) in [`SECTIONS`] ranges of indices, each: its number

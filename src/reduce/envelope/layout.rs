@@ -318,12 +318,12 @@ impl CellLayout {
 
     /// Every edge's counter numbered from the layout's first counter (as a saved layout
     /// stores them).
-    pub fn edge_counters_from_first(&self) -> Vec<u32> {
+    pub fn edge_counters_from_first(&self) -> impl Iterator<Item = u32> + '_ {
         let cells = self.first_edge.windows(2).zip(&self.first_counter);
         let from_first = |(e, &c0): (&[u32], &u32)| {
             self.edge_counter[e[0] as usize..e[1] as usize].iter().map(move |&c| c0 + c as u32)
         };
-        cells.flat_map(from_first).collect()
+        cells.flat_map(from_first)
     }
 
     /// Set every edge's counter from `counters` numbered from the layout's first (see
