@@ -9,10 +9,9 @@ use crate::prefetch::{Hint, prefetch};
 
 /// Bins a cell holds before they are added to its counters: 512 bytes per cell. Bins come
 /// from a search of up to [`VALUES_PER_CELL`] values at a time, so a cell's counters come
-/// from memory once for every two or so searches. On the two-plane flexible vehicle
-/// (85,120 cells, 20,000 winds, two threads, alternating runs) 512 took 44 MB more for a
-/// reduction 3-4 % faster (its thread time 0.83-0.84 of the propagation's, against
-/// 0.86-0.87), more than the memory budget leaves.
+/// from memory once for every two or so searches. Twice as many make the reduction 3-4 %
+/// faster on the two-plane flexible vehicle (85,120 cells) for 44 MB more than its 1 GiB
+/// leaves.
 const BINS_PER_CELL: usize = 256;
 
 /// Values inside a cell's brackets it holds before they are searched for their bins:
