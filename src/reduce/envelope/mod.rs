@@ -134,8 +134,9 @@ fn tail_size(q: f64, n: u64, extreme: Extreme) -> u64 {
 /// Counters, tails and moment sums of some winds, mergeable in any order.
 #[derive(Debug, Clone)]
 pub struct EnvelopeCounts {
-    /// Flat counters (see [`CellLayout::push`]), their low 16 bits: a counter's true count
-    /// adds 65,536 for each time its cell's `wraps` hold it ([`Self::cell_counts`]).
+    /// Flat counters, cell after cell as the [`CellLayout`] numbers them, their low 16
+    /// bits: a counter's true count adds 65,536 for each time its cell's `wraps` hold it
+    /// ([`Self::cell_counts`]).
     pub counts: Vec<u16>,
     /// Per cell, its counters (numbered from its first) that wrapped past the low bits,
     /// one entry per wrap, sorted.
