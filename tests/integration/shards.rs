@@ -77,6 +77,26 @@ fn a_killed_run_resumes_to_the_same_outputs() {
     assert_same_outputs(&out, &whole);
 }
 
+/// With only the median asked for, 3,000 winds put every percentile in the brackets and no
+/// cell keeps an exact tail: a run that saves a checkpoint after every block, and shards,
+/// save such cells and give the outputs of a run that saves none.
+#[test]
+fn cells_without_exact_tails_are_checkpointed_and_merged() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = edited_default_config(
+        dir.path(),
+        "median_only.toml",
+        &[("block_size = 1024", "block_size = 256"), ("percentiles = [0.5, 0.9, 0.95, 0.99, 0.99865]", "percentiles = [0.5]")],
+    );
+    let single = dir.path().join("single");
+    ok(&["run", s(&config), "--out", s(&single), "--winds", WINDS]);
+    let saved = dir.path().join("saved");
+    ok(&["run", s(&config), "--out", s(&saved), "--winds", WINDS, "--checkpoint-s", "0"]);
+    assert_same_outputs(&saved, &single);
+    let plan = sharded(dir.path(), &config, 3);
+    assert_same_outputs(&plan.join("out"), &single);
+}
+
 #[test]
 fn corrupted_truncated_and_foreign_partials_are_refused() {
     let dir = tempfile::tempdir().unwrap();

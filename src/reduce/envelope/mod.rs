@@ -378,6 +378,19 @@ mod tests {
         }
     }
 
+    /// Where every percentile of a cell is counted in brackets its tail keeps no values,
+    /// and pushing, merging and saving such a tail (as a checkpoint does) keep none.
+    #[test]
+    fn a_tail_of_no_values_keeps_none() {
+        for extreme in [Extreme::Max, Extreme::Min] {
+            let mut tail = tails::Tail::new(extreme, 0.0);
+            tail.push_all(&[3.0, -2.0, 0.0, 7.5, -9.0], 0);
+            assert!(tail.values.is_empty(), "{extreme:?}: {:?}", tail.values);
+            tail.merge_most_extreme_first([8.0, -8.0], 0);
+            assert_eq!(tail.most_extreme(0), Vec::<f64>::new(), "{extreme:?}");
+        }
+    }
+
     /// A pilot unlike the rest of the ensemble (its values far above all others) puts a
     /// maxima tail's floor so high that fewer values than P99 needs lie beyond it: P99 is
     /// then read from the bins, with a rank error bound that holds, while P99.865, which

@@ -101,8 +101,14 @@ impl Tail {
         }
     }
 
-    /// Keep the k most extreme values; the threshold becomes the least extreme kept.
+    /// Keep the k most extreme values; the threshold becomes the least extreme kept. A
+    /// tail of no values (every percentile of a large ensemble is counted in brackets)
+    /// keeps none.
     fn cut(&mut self, k: usize) {
+        if k == 0 {
+            self.values.clear();
+            return;
+        }
         if self.values.len() > k {
             let order = extreme_first(self.extreme);
             self.values.select_nth_unstable_by(k - 1, order);
