@@ -126,7 +126,7 @@ impl<'a> Held<'a> {
     /// Whether the values held for `cell` must be searched before a visit of `values`
     /// more (none of which may be inside a bracket, or all).
     pub(super) fn must_search(&self, cell: usize, values: usize) -> bool {
-        self.values_len[cell] > 0 && self.values_len[cell] as usize + values > VALUES_PER_CELL
+        self.values_len[cell] > 0 && self.searches(cell, values)
     }
 
     /// Whether a visit of `values` values to `cell` searches: those held, or its own,
@@ -150,7 +150,7 @@ impl<'a> Held<'a> {
     /// counts of its `gaps` (as [`Self::gaps`] gives them).
     pub(super) fn value_room(&mut self, cell: usize, values: usize, gaps: std::ops::Range<usize>) -> Option<(&mut [f64], &mut [u32])> {
         let at = cell * VALUES_PER_CELL + self.values_len[cell] as usize;
-        let fits = self.values_len[cell] as usize + values <= VALUES_PER_CELL;
+        let fits = !self.searches(cell, values);
         fits.then(|| (&mut self.values[at..at + values], &mut self.gaps[gaps.start - self.first_gap..gaps.end - self.first_gap]))
     }
 

@@ -119,8 +119,8 @@ impl<'a> CellsMut<'a> {
 
     /// Ask ahead for what the next cells' visits of `values` values read and write: the
     /// places where the held values, bins and tail values of the cell [`WARM_L1_AHEAD`]
-    /// on go, and the edges and held values of
-    /// the cells [`WARM_L1_AHEAD`] and [`WARM_L2_AHEAD`] on whose visit will search. The
+    /// on go, and the edges and held values of the cells [`WARM_L1_AHEAD`] and
+    /// [`WARM_L2_AHEAD`] on whose visit will search. The
     /// rest of what a visit reads (bracket ends, gaps' counts, tails, moment sums) lies in
     /// runs over the cells that the hardware prefetcher follows.
     fn warm_ahead(&self, layout: &CellLayout, cell: usize, values: usize) {
