@@ -113,6 +113,18 @@ fn classify_values(
     inside: &mut [f64],
     at_or_above: &mut Vec<[u32; CLASSIFY_LANES]>,
 ) -> usize {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use multiversion::target::target_cfg_f;
+        if target_cfg_f!(all(target_feature = "avx2", not(target_feature = "avx512f"))) {
+            // SAFETY: this version of the function is compiled for, and chosen only on,
+            // processors with AVX2.
+            let done = unsafe { avx2::classify(ends, values, gaps, inside) };
+            if let Some(n) = done {
+                return n;
+            }
+        }
+    }
     // The usual numbers of ends (brackets of up to six levels) with their counts in
     // registers; any other number with them in memory.
     match ends.len() {
@@ -245,6 +257,88 @@ fn classify(
     n
 }
 
+/// [`classify_values`] written with AVX2 instructions. Left to the compiler, the counts
+/// per end, as 32-bit lanes beside comparisons of 64-bit values, came out as a shuffle for
+/// every comparison; here each count is a vector of four 64-bit lanes from which a
+/// comparison's mask (all ones where true) is subtracted, and a value's place (inside a
+/// bracket or not) is the parity of its comparisons, an exclusive or of their masks.
+#[cfg(target_arch = "x86_64")]
+mod avx2 {
+    use std::arch::x86_64::*;
+
+    /// Values compared side by side: one vector.
+    const LANES: usize = 4;
+
+    /// [`super::classify_values`] for the usual numbers of ends; `None` for any other.
+    ///
+    /// # Safety
+    /// The processor must have AVX2.
+    #[target_feature(enable = "avx2,avx")]
+    pub(super) unsafe fn classify(ends: &[f64], values: &[f64], gaps: &mut [u32], inside: &mut [f64]) -> Option<usize> {
+        Some(match ends.len() {
+            2 => classify_ends::<2>(ends, values, gaps, inside),
+            4 => classify_ends::<4>(ends, values, gaps, inside),
+            6 => classify_ends::<6>(ends, values, gaps, inside),
+            8 => classify_ends::<8>(ends, values, gaps, inside),
+            10 => classify_ends::<10>(ends, values, gaps, inside),
+            12 => classify_ends::<12>(ends, values, gaps, inside),
+            _ => return None,
+        })
+    }
+
+    /// [`classify`] with `E` ends, whose counts stay in registers over `values`.
+    #[target_feature(enable = "avx2,avx")]
+    #[inline]
+    fn classify_ends<const E: usize>(ends: &[f64], values: &[f64], gaps: &mut [u32], inside: &mut [f64]) -> usize {
+        let ends: [__m256d; E] = std::array::from_fn(|j| _mm256_set1_pd(ends[j]));
+        // Minus the number of values at or above each end, per lane.
+        let mut at_or_above = [_mm256_setzero_si256(); E];
+        let mut n = 0;
+        let mut compare = |v: __m256d, lanes: &[f64], n: usize| -> usize {
+            let mut odd = _mm256_setzero_si256();
+            for (e, count) in ends.iter().zip(&mut at_or_above) {
+                let ge = _mm256_castpd_si256(_mm256_cmp_pd::<_CMP_GE_OQ>(v, *e));
+                *count = _mm256_add_epi64(*count, ge);
+                odd = _mm256_xor_si256(odd, ge);
+            }
+            let odd = _mm256_movemask_pd(_mm256_castsi256_pd(odd)) as usize;
+            let mut n = n;
+            for (l, &value) in lanes.iter().enumerate() {
+                inside[n] = value;
+                n += (odd >> l) & 1;
+            }
+            n
+        };
+        let mut groups = values.chunks_exact(LANES);
+        for group in &mut groups {
+            // SAFETY: `group` holds `LANES` values.
+            let v = unsafe { _mm256_loadu_pd(group.as_ptr()) };
+            n = compare(v, group, n);
+        }
+        // The rest padded with −∞, which is below every end and counted nowhere.
+        let rest = groups.remainder();
+        if !rest.is_empty() {
+            let mut padded = [f64::NEG_INFINITY; LANES];
+            padded[..rest.len()].copy_from_slice(rest);
+            // SAFETY: `padded` holds `LANES` values.
+            n = compare(unsafe { _mm256_loadu_pd(padded.as_ptr()) }, rest, n);
+        }
+        let mut above = [0u32; E];
+        for (count, above) in at_or_above.iter().zip(&mut above) {
+            let mut lanes = [0i64; LANES];
+            // SAFETY: `lanes` holds four 64-bit values.
+            unsafe { _mm256_storeu_si256(lanes.as_mut_ptr().cast(), *count) };
+            *above = lanes.iter().sum::<i64>().unsigned_abs() as u32;
+        }
+        let above = |j: usize| above.get(j).copied().unwrap_or(0);
+        gaps[0] += values.len() as u32 - above(0);
+        for (b, gap) in gaps[1..].iter_mut().enumerate() {
+            *gap += above(2 * b + 1) - above(2 * b + 2);
+        }
+        n
+    }
+}
+
 /// Number of `edges` (increasing) at or below each of `v`: binary searches without
 /// branches on the data (they are random), side by side.
 #[inline(always)]
@@ -301,5 +395,40 @@ mod tests {
         assert_eq!(fast[1], in_gap(ends[1], ends[2]));
         assert_eq!(fast[2], 0, "no value between two equal ends");
         assert_eq!(fast[4], in_gap(ends[7], f64::INFINITY));
+    }
+
+    /// The AVX2 classification, where the processor has it, gives the general loop's
+    /// values inside and gap counts for every number of ends it takes (2 to 12, with ties
+    /// between ends), on chunks of every length up to 70 (remainders of every size) of
+    /// seeded normal values that include the ends themselves and ±∞.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn the_avx2_classification_matches_the_general_loop() {
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            eprintln!("skipped: this processor has no AVX2");
+            return;
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let normal = Normal::new(0.0, 1.0).unwrap();
+        for e in (2..=12).step_by(2) {
+            let mut ends: Vec<f64> = (0..e).map(|_| normal.sample(&mut rng)).collect();
+            ends.sort_by(f64::total_cmp);
+            ends[e / 2] = ends[e / 2 - 1];
+            for len in 1..=70 {
+                let mut chunk: Vec<f64> = (0..len).map(|_| normal.sample(&mut rng)).collect();
+                for (v, &end) in chunk.iter_mut().step_by(5).zip(ends.iter().chain(&[f64::INFINITY, f64::NEG_INFINITY])) {
+                    *v = end;
+                }
+                let (mut fast, mut general) = (vec![0u32; e / 2 + 1], vec![0u32; e / 2 + 1]);
+                let (mut fast_inside, mut general_inside) = (vec![0.0; len], vec![0.0; len]);
+                // SAFETY: the processor has AVX2 (checked above).
+                let n = unsafe { avx2::classify(&ends, &chunk, &mut fast, &mut fast_inside) }.expect("an even number of ends up to 12");
+                let mut at_or_above = vec![[0u32; CLASSIFY_LANES]; e];
+                assert_eq!(n, classify_chunk(&ends, &chunk, &mut at_or_above, &mut general_inside), "{e} ends, {len} values");
+                add_gaps(&at_or_above, len, &mut general);
+                assert_eq!(fast, general, "{e} ends, {len} values");
+                assert_eq!(fast_inside[..n], general_inside[..n], "{e} ends, {len} values");
+            }
+        }
     }
 }
