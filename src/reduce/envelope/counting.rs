@@ -97,6 +97,23 @@ const SEARCH_LANES: usize = 16;
 /// Values [`classify_values`] compares with the bracket ends side by side.
 const CLASSIFY_LANES: usize = 8;
 
+/// `$body` with the constant `$e` set to `$len` where that is a usual number of bracket
+/// ends (brackets of up to six levels), for which the classifications are compiled with
+/// their counts in registers; `$other` for any other number.
+macro_rules! by_usual_ends {
+    ($len:expr, $e:ident => $body:expr, _ => $other:expr) => {
+        match $len {
+            2 => { const $e: usize = 2; $body }
+            4 => { const $e: usize = 4; $body }
+            6 => { const $e: usize = 6; $body }
+            8 => { const $e: usize = 8; $body }
+            10 => { const $e: usize = 10; $body }
+            12 => { const $e: usize = 12; $body }
+            _ => $other,
+        }
+    };
+}
+
 /// Count `values` of one cell that fall in its gaps into its `gaps` (the one below the
 /// first bracket first), from how many values lie at or above each bracket end (`ends[2b]`
 /// is bracket b's first edge, `ends[2b + 1]` its last, from which on values are in the gap
@@ -125,23 +142,15 @@ fn classify_values(
             }
         }
     }
-    // The usual numbers of ends (brackets of up to six levels) with their counts in
-    // registers; any other number with them in memory.
-    match ends.len() {
-        2 => classify_in_registers::<2>(ends, values, gaps, inside),
-        4 => classify_in_registers::<4>(ends, values, gaps, inside),
-        6 => classify_in_registers::<6>(ends, values, gaps, inside),
-        8 => classify_in_registers::<8>(ends, values, gaps, inside),
-        10 => classify_in_registers::<10>(ends, values, gaps, inside),
-        12 => classify_in_registers::<12>(ends, values, gaps, inside),
-        _ => {
-            at_or_above.clear();
-            at_or_above.resize(ends.len(), [0; CLASSIFY_LANES]);
-            let n = classify_chunk(ends, values, at_or_above, inside);
-            add_gaps(at_or_above, values.len(), gaps);
-            n
-        }
-    }
+    // The usual numbers of ends with their counts in registers; any other number with
+    // them in memory.
+    by_usual_ends!(ends.len(), E => classify_in_registers::<E>(ends, values, gaps, inside), _ => {
+        at_or_above.clear();
+        at_or_above.resize(ends.len(), [0; CLASSIFY_LANES]);
+        let n = classify_chunk(ends, values, at_or_above, inside);
+        add_gaps(at_or_above, values.len(), gaps);
+        n
+    })
 }
 
 /// Add to `gaps` the values of a classification of `values` values that fall in each
@@ -149,7 +158,13 @@ fn classify_values(
 /// below the first bracket, and after each bracket up to the next one.
 #[inline(always)]
 fn add_gaps(at_or_above: &[[u32; CLASSIFY_LANES]], values: usize, gaps: &mut [u32]) {
-    let above = |j: usize| at_or_above.get(j).map_or(0, |lanes| lanes.iter().sum::<u32>());
+    add_gaps_from(|j| at_or_above.get(j).map_or(0, |lanes| lanes.iter().sum::<u32>()), values, gaps);
+}
+
+/// [`add_gaps`] from `above(j)`, how many of the values lie at or above end j (0 past
+/// the last end).
+#[inline(always)]
+fn add_gaps_from(above: impl Fn(usize) -> u32, values: usize, gaps: &mut [u32]) {
     gaps[0] += values as u32 - above(0);
     for (b, gap) in gaps[1..].iter_mut().enumerate() {
         *gap += above(2 * b + 1) - above(2 * b + 2);
@@ -275,15 +290,7 @@ mod avx2 {
     /// The processor must have AVX2.
     #[target_feature(enable = "avx2,avx")]
     pub(super) unsafe fn classify(ends: &[f64], values: &[f64], gaps: &mut [u32], inside: &mut [f64]) -> Option<usize> {
-        Some(match ends.len() {
-            2 => classify_ends::<2>(ends, values, gaps, inside),
-            4 => classify_ends::<4>(ends, values, gaps, inside),
-            6 => classify_ends::<6>(ends, values, gaps, inside),
-            8 => classify_ends::<8>(ends, values, gaps, inside),
-            10 => classify_ends::<10>(ends, values, gaps, inside),
-            12 => classify_ends::<12>(ends, values, gaps, inside),
-            _ => return None,
-        })
+        by_usual_ends!(ends.len(), E => Some(classify_ends::<E>(ends, values, gaps, inside)), _ => None)
     }
 
     /// [`classify`] with `E` ends, whose counts stay in registers over `values`.
@@ -330,11 +337,7 @@ mod avx2 {
             unsafe { _mm256_storeu_si256(lanes.as_mut_ptr().cast(), *count) };
             *above = lanes.iter().sum::<i64>().unsigned_abs() as u32;
         }
-        let above = |j: usize| above.get(j).copied().unwrap_or(0);
-        gaps[0] += values.len() as u32 - above(0);
-        for (b, gap) in gaps[1..].iter_mut().enumerate() {
-            *gap += above(2 * b + 1) - above(2 * b + 2);
-        }
+        super::add_gaps_from(|j| above.get(j).copied().unwrap_or(0), values.len(), gaps);
         n
     }
 }
