@@ -22,7 +22,7 @@ fn kernel(c: &mut Criterion) {
         }
         let mut buf = LaneBuffers::new(&prop, envelopes.len(), setup.run.envelope_steps);
         let mut windows = vec![0.0; GROUPS * buf.windows_len()];
-        for (i, w) in buf.wind.iter_mut().enumerate() {
+        for (i, w) in buf.winds_mut().iter_mut().enumerate() {
             *w = 10.0 * ((i / LANES) as f64 * 0.01).sin();
         }
         let mut group = c.benchmark_group(format!("propagate {name}"));

@@ -60,7 +60,7 @@ pub const GROUPS: usize = 4;
 #[derive(Debug, Clone)]
 pub struct LaneBuffers {
     /// Winds; group g's are `[(k · m + input) · LANES + lane]` from `g · wind_len`.
-    pub wind: Vec<f64>,
+    wind: LineAligned,
     /// Peaks; group g's are `[(output · 4 + {max, max_step, min, min_step}) · LANES + lane]`
     /// from `g · peaks_len`.
     pub peaks: Vec<f64>,
@@ -90,7 +90,7 @@ impl LaneBuffers {
         let (wind_len, peaks_len) = (prop.times() * prop.m * LANES, prop.p * 4 * LANES);
         let windows_len = windows * envelope_outputs * 2 * LANES;
         LaneBuffers {
-            wind: vec![0.0; GROUPS * wind_len],
+            wind: LineAligned::zeroed(GROUPS * wind_len),
             peaks: vec![0.0; GROUPS * peaks_len],
             finite: [[true; LANES]; GROUPS],
             wind_len,
@@ -101,7 +101,13 @@ impl LaneBuffers {
 
     /// The winds of group `g`.
     pub fn wind_mut(&mut self, g: usize) -> &mut [f64] {
-        &mut self.wind[g * self.wind_len..(g + 1) * self.wind_len]
+        let len = self.wind_len;
+        &mut self.winds_mut()[g * len..(g + 1) * len]
+    }
+
+    /// The winds of every group (see [`LaneBuffers::wind_mut`]).
+    pub fn winds_mut(&mut self) -> &mut [f64] {
+        self.wind.values_mut()
     }
 
     /// Values of the window extremes of one group (see [`Propagator::run_lanes`]).
@@ -134,7 +140,7 @@ impl Propagator {
         assert!(windows.len() >= groups * buf.windows_len, "room for the window extremes of {groups} groups");
         let lens = [buf.wind_len, buf.peaks_len, buf.windows_len];
         let out = Out { peaks: &mut buf.peaks, windows, finite: &mut buf.finite };
-        propagate_lanes(self, envelope_slot, envelopes, window_steps, groups, lens, &buf.wind, out);
+        propagate_lanes(self, envelope_slot, envelopes, window_steps, groups, lens, buf.wind.values(), out);
     }
 }
 
@@ -146,6 +152,50 @@ struct Out<'a> {
 }
 
 type Lanes = [f64; LANES];
+
+/// Zeroed values whose first starts on a cache line, so that every vector of lanes the
+/// kernel loads or stores lies inside one line. The allocator gives large buffers 16 bytes
+/// past a page, where half of the 256-bit loads of a vector of lanes would cross a line.
+/// docs/performance.md has what it measured, with [`each`].
+#[derive(Debug)]
+struct LineAligned {
+    values: Vec<f64>,
+    at: usize,
+    len: usize,
+}
+
+impl LineAligned {
+    /// Values per cache line.
+    const LINE: usize = 64 / std::mem::size_of::<f64>();
+
+    fn zeroed(len: usize) -> LineAligned {
+        let values = vec![0.0; len + Self::LINE];
+        // A misaligned start would still be correct, only slower.
+        let at = values.as_ptr().align_offset(64).min(Self::LINE);
+        LineAligned { values, at, len }
+    }
+
+    fn values(&self) -> &[f64] {
+        &self.values[self.at..self.at + self.len]
+    }
+
+    fn values_mut(&mut self) -> &mut [f64] {
+        &mut self.values[self.at..self.at + self.len]
+    }
+
+    /// The values as vectors of lanes (`len` is a multiple of [`LANES`]).
+    fn lanes_mut(&mut self) -> &mut [Lanes] {
+        self.values_mut().as_chunks_mut::<LANES>().0
+    }
+}
+
+impl Clone for LineAligned {
+    fn clone(&self) -> LineAligned {
+        let mut copy = LineAligned::zeroed(self.len);
+        copy.values_mut().copy_from_slice(self.values());
+        copy
+    }
+}
 
 /// The first [`LANES`] values of `s`: one vector of the structure-of-arrays layout.
 #[inline(always)]
@@ -243,7 +293,8 @@ fn kernel<S: Simd, DC: Dim, DQ: Dim, const NV: usize, const NS: usize>(
     // state at the start of every window (to find the step of each peak afterwards), and
     // the running peaks of every output with the window of each (as f64, like the lanes).
     let span = (window_steps + 2) * n;
-    let mut states: Vec<Lanes> = vec![[0.0; LANES]; groups * span];
+    let mut states = LineAligned::zeroed(groups * span * LANES);
+    let states = states.lanes_mut();
     for g in 0..groups {
         states[g * span..g * span + n].iter_mut().zip(&t.z0).for_each(|(s, &v)| *s = [v; LANES]);
     }
@@ -254,7 +305,8 @@ fn kernel<S: Simd, DC: Dim, DQ: Dim, const NV: usize, const NS: usize>(
     }
     // A window's values of the resultants' components, `[slot · (window_steps + 1) + i]`.
     let component_span = window_steps + 1;
-    let mut components: Vec<Lanes> = vec![[0.0; LANES]; t.component_slot.iter().flatten().count() * component_span];
+    let mut components = LineAligned::zeroed(t.component_slot.iter().flatten().count() * component_span * LANES);
+    let components = components.lanes_mut();
     for window in 0..window_total {
         // A window holds `window_steps` output steps; the last one also the final time.
         let (first, last) = window_bounds(window, window_steps, steps);
@@ -285,7 +337,7 @@ fn kernel<S: Simd, DC: Dim, DQ: Dim, const NV: usize, const NS: usize>(
                 windows: &mut out.windows[g * windows_len..(g + 1) * windows_len],
                 peak: &mut peak[g * p..(g + 1) * p],
             };
-            window_extremes::<_, _, _, NV>(s, dc, dq, t, &walk, &mut components, &mut sink);
+            window_extremes::<_, _, _, NV>(s, dc, dq, t, &walk, components, &mut sink);
             // The next window starts from the state after this one's last step.
             if last < steps {
                 let (head, tail) = states.split_at_mut(len * n);
@@ -451,18 +503,18 @@ fn task_extremes<S: Simd, DC: Dim, DQ: Dim, const B: usize, const NV: usize>(
     let row_len = c + q + 1;
     let (cols, inputs) = (&task.cols[..c], &task.inputs[..q]);
     let outputs = &task.outputs[..B];
-    let slots: [Option<usize>; B] = std::array::from_fn(|r| t.component_slot[outputs[r]]);
+    let slots: [Option<usize>; B] = each(None, |r| t.component_slot[outputs[r]]);
     let w = NV * S::LANES;
     for l0 in (0..LANES).step_by(w) {
         let mut max = [[s.splat(f64::NEG_INFINITY); NV]; B];
         let mut min = [[s.splat(f64::INFINITY); NV]; B];
         let steps = walk.states.chunks_exact(walk.n).zip(walk.wind.chunks_exact(walk.m * LANES));
         for (i, ((z, wk), rows)) in steps.zip(coefs.chunks_exact(B * row_len)).take(walk.len).enumerate() {
-            let cz: [&[f64]; B] = std::array::from_fn(|r| &rows[r * row_len..][..c]);
-            let dw: [&[f64]; B] = std::array::from_fn(|r| &rows[r * row_len + c..][..q]);
-            let mut u: [[S::V; NV]; B] = std::array::from_fn(|r| [s.splat(rows[r * row_len + c + q]); NV]);
+            let cz: [&[f64]; B] = each(&[][..], |r| &rows[r * row_len..][..c]);
+            let dw: [&[f64]; B] = each(&[][..], |r| &rows[r * row_len + c..][..q]);
+            let mut u: [[S::V; NV]; B] = each([s.splat(0.0); NV], |r| [s.splat(rows[r * row_len + c + q]); NV]);
             for (ci, &col) in cols.iter().enumerate() {
-                let x: [S::V; NV] = std::array::from_fn(|v| s.load(&z[col][l0 + v * S::LANES..]));
+                let x: [S::V; NV] = each(s.splat(0.0), |v| s.load(&z[col][l0 + v * S::LANES..]));
                 for r in 0..B {
                     let a = s.splat(cz[r][ci]);
                     for v in 0..NV {
@@ -471,7 +523,7 @@ fn task_extremes<S: Simd, DC: Dim, DQ: Dim, const B: usize, const NV: usize>(
                 }
             }
             for (qi, &input) in inputs.iter().enumerate() {
-                let x: [S::V; NV] = std::array::from_fn(|v| s.load(&wk[input * LANES + l0 + v * S::LANES..]));
+                let x: [S::V; NV] = each(s.splat(0.0), |v| s.load(&wk[input * LANES + l0 + v * S::LANES..]));
                 for r in 0..B {
                     let d = s.splat(dw[r][qi]);
                     for v in 0..NV {
@@ -500,6 +552,18 @@ fn task_extremes<S: Simd, DC: Dim, DQ: Dim, const B: usize, const NV: usize>(
             sink.record(j, l0, w, &mx, &mn);
         }
     }
+}
+
+/// `[f(0), …, f(N − 1)]` from a loop the compiler unrolls (`init` is overwritten). In a
+/// kernel this large `std::array::from_fn` stayed a call (22 of them in the AVX2 version),
+/// its arrays passed through the stack.
+#[inline(always)]
+fn each<T: Copy, const N: usize>(init: T, mut f: impl FnMut(usize) -> T) -> [T; N] {
+    let mut a = [init; N];
+    for (i, x) in a.iter_mut().enumerate() {
+        *x = f(i);
+    }
+    a
 }
 
 /// The extremes of a window's values of an output that is a state or a wind.
@@ -606,11 +670,11 @@ fn state_tile<S: Simd, const R: usize, const NS: usize>(
     next: &mut [Lanes],
 ) {
     let (c, q) = (cols.len(), inputs.len());
-    let phi: [&[f64]; R] = std::array::from_fn(|r| &coefs[r * row_len..][..c]);
-    let gamma: [&[f64]; R] = std::array::from_fn(|r| &coefs[r * row_len + c..][..2 * q]);
+    let phi: [&[f64]; R] = each(&[][..], |r| &coefs[r * row_len..][..c]);
+    let gamma: [&[f64]; R] = each(&[][..], |r| &coefs[r * row_len + c..][..2 * q]);
     let mut acc = [[s.splat(0.0); NS]; R];
     for (ci, &col) in cols.iter().enumerate() {
-        let x: [S::V; NS] = std::array::from_fn(|v| s.load(&z[col][l0 + v * S::LANES..]));
+        let x: [S::V; NS] = each(s.splat(0.0), |v| s.load(&z[col][l0 + v * S::LANES..]));
         for r in 0..R {
             let a = s.splat(phi[r][ci]);
             for v in 0..NS {
@@ -619,8 +683,8 @@ fn state_tile<S: Simd, const R: usize, const NS: usize>(
         }
     }
     for (qi, &input) in inputs.iter().enumerate() {
-        let w0: [S::V; NS] = std::array::from_fn(|v| s.load(&wk[input * LANES + l0 + v * S::LANES..]));
-        let w1: [S::V; NS] = std::array::from_fn(|v| s.load(&wn[input * LANES + l0 + v * S::LANES..]));
+        let w0: [S::V; NS] = each(s.splat(0.0), |v| s.load(&wk[input * LANES + l0 + v * S::LANES..]));
+        let w1: [S::V; NS] = each(s.splat(0.0), |v| s.load(&wn[input * LANES + l0 + v * S::LANES..]));
         for r in 0..R {
             let (g0, g1) = (s.splat(gamma[r][2 * qi]), s.splat(gamma[r][2 * qi + 1]));
             for v in 0..NS {
@@ -711,12 +775,12 @@ mod tests {
         let steps = setup.run.envelope_steps;
         let mut buf = LaneBuffers::new(prop, envelopes.len(), steps);
         let mut windows = vec![0.0; GROUPS * buf.windows_len()];
-        for (i, w) in buf.wind.iter_mut().enumerate() {
+        for (i, w) in buf.winds_mut().iter_mut().enumerate() {
             *w = 10.0 * ((i / LANES) as f64 * 0.01 + (i % LANES) as f64).sin();
         }
         let lens = [buf.wind_len, buf.peaks_len, buf.windows_len];
         let out = Out { peaks: &mut buf.peaks, windows: &mut windows, finite: &mut buf.finite };
-        let args = (prop, &slot[..], envelopes.len(), steps, GROUPS, lens, &buf.wind[..], out);
+        let args = (prop, &slot[..], envelopes.len(), steps, GROUPS, lens, buf.wind.values(), out);
         match prop.uniform_structure() {
             Some((3, 1)) => kernel::<_, _, _, NV, NS>(unit, Fixed::<3>, Fixed::<1>, args),
             _ => kernel::<_, _, _, NV, NS>(unit, Runtime, Runtime, args),
