@@ -372,7 +372,7 @@ pub fn bytes_bound(engine: &Engine, blocks: impl IntoIterator<Item = u64>) -> u6
     let envelope = if engine.blocks.winds <= engine.pilot_winds {
         winds.saturating_mul(8) + 8
     } else {
-        (3 * winds.min(COUNTERS_PER_CELL) + 8 * winds.min(crate::reduce::envelope::TAIL_MAX)) + 8 + MOMENT_BYTES
+        (3 * winds.min(COUNTERS_PER_CELL) + 8 * winds.min(crate::reduce::envelope::tail_max(engine.cells()))) + 8 + MOMENT_BYTES
     };
     let header = 4096 + 24 * blocks;
     let per_block = 48u64;

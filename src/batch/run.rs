@@ -452,7 +452,8 @@ impl<'a> Engine<'a> {
             let passes = pilot_passes(self.cells(), self.pilot_indices().len());
             let pilots = passes.into_iter().map(|cells| self.pilot(threads, cells));
             let percentiles = &self.settings.percentiles;
-            let layout = threads.install(|| CellLayout::from_pilot_passes(pilots, percentiles, self.blocks.winds));
+            let (winds, cells) = (self.blocks.winds, self.cells());
+            let layout = threads.install(|| CellLayout::from_pilot_passes(pilots, percentiles, winds, cells));
             return_free_memory();
             Arc::new(layout)
         })

@@ -4,7 +4,7 @@
 
 use super::pilot::{PilotValues, SEGMENT_CELLS};
 use super::tails::Tail;
-use super::{BIG_ATOM, EnvelopeCounts, bin_share, SUB_BINS, TAIL_MAX, cell_extreme, levels, tail_size};
+use super::{BIG_ATOM, EnvelopeCounts, bin_share, SUB_BINS, cell_extreme, levels, tail_max, tail_size};
 use crate::reduce::moments::{MomentSums, scale_exponent};
 use crate::reduce::percentile::sort_total;
 use crate::resources::return_free_memory;
@@ -122,16 +122,19 @@ impl CellLayout {
     /// Layout from the pilot values of every cell; each cell of the extreme
     /// [`cell_extreme`] says.
     pub fn from_pilot(pilot: impl Into<PilotValues>, percentiles: &[f64], winds: u64) -> CellLayout {
-        Self::from_pilot_passes(std::iter::once(pilot.into()), percentiles, winds)
+        let pilot = pilot.into();
+        let cells = pilot.cells().end;
+        Self::from_pilot_passes(std::iter::once(pilot), percentiles, winds, cells)
     }
 
     /// Layout from the pilot values of consecutive ranges of cells, from the first, taken
     /// from `passes` one after the other (see [`super::pilot::passes`]), so that a pass is
-    /// laid out and freed before the next is made.
+    /// laid out and freed before the next is made; `cells` in all.
     pub fn from_pilot_passes(
         passes: impl IntoIterator<Item = PilotValues>,
         percentiles: &[f64],
         winds: u64,
+        cells: usize,
     ) -> CellLayout {
         use rayon::prelude::*;
         // Each cell's brackets on its own (in parallel: sorting the pilot is most of it),
@@ -155,6 +158,7 @@ impl CellLayout {
         };
         let mut scales = Vec::new();
         let mut counter = 0u32;
+        let tail_max = tail_max(cells);
         for mut pilot in passes {
             let cells = pilot.cells();
             assert_eq!(cells.start, layout.tail.len(), "passes hold consecutive cells from the first");
@@ -163,7 +167,7 @@ impl CellLayout {
                     .into_par_iter()
                     .map_init(Vec::new, |values, cell| {
                         pilot.gather(cell, values);
-                        Self::cell_plan(values, percentiles, winds, cell_extreme(cell))
+                        Self::cell_plan(values, percentiles, winds, tail_max, cell_extreme(cell))
                     })
                     .collect();
                 pilot.free_before(first + SEGMENT_CELLS);
@@ -203,8 +207,9 @@ impl CellLayout {
         layout
     }
 
-    /// One cell's layout from its pilot values (sorted in place).
-    fn cell_plan(values: &mut [f64], percentiles: &[f64], winds: u64, extreme: Extreme) -> CellPlan {
+    /// One cell's layout from its pilot values (sorted in place), keeping tails of up to
+    /// `tail_max` values exactly.
+    fn cell_plan(values: &mut [f64], percentiles: &[f64], winds: u64, tail_max: u64, extreme: Extreme) -> CellPlan {
         sort_total(values);
         let n = values.len();
         let shift = values.iter().sum::<f64>() / n as f64;
@@ -213,7 +218,7 @@ impl CellLayout {
         let mut intervals: Vec<(f64, f64)> = Vec::new();
         for q in levels(percentiles, extreme) {
             let k = tail_size(q, winds, extreme);
-            if k <= TAIL_MAX {
+            if k <= tail_max {
                 tail = tail.max(k as u32);
                 continue;
             }

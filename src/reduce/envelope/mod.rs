@@ -6,9 +6,9 @@
 //! - **Pilot.** [`PILOT_WINDS`] winds spread evenly over the ensemble's indices are
 //!   simulated first and their cell values kept. If the ensemble is no larger, all of it is
 //!   the pilot and every statistic is exact.
-//! - **Exact tails.** A percentile whose rank lies within [`TAIL_MAX`] values of the
-//!   sample's end (P99.865 of maxima for N up to about 370,000; for minima the lower tail)
-//!   is exact: each cell keeps its largest (maxima) or smallest (minima) values. Only
+//! - **Exact tails.** A percentile whose rank lies within [`tail_max`] values of the
+//!   sample's end (512, fewer in a layout of many cells; with 512, P99.865 of maxima for N
+//!   up to about 370,000; for minima the lower tail) is exact: each cell keeps its largest (maxima) or smallest (minima) values. Only
 //!   values beyond a floor are candidates: a pilot value (one of the cell's edges) with
 //!   four times the pilot values beyond it that the tail needs, and 16 more, so that many
 //!   times the tail's values lie beyond it (a shard keeps a few dozen values per cell
@@ -92,6 +92,21 @@ pub(super) fn bin_share(winds: u64) -> f64 {
 }
 /// Largest tail (values from the sample's end) kept exactly per cell.
 pub const TAIL_MAX: u64 = 512;
+/// Most bytes the exact tails of all cells may take together: a tail value costs
+/// [`TAIL_VALUE_BYTES`] (an f64, and a quarter more room before a cut).
+const TAIL_BYTES: u64 = 128 << 20;
+/// Bytes a cell holds per value of its exact tail.
+const TAIL_VALUE_BYTES: u64 = 10;
+
+/// Largest tail kept exactly per cell in a layout of `cells` cells: [`TAIL_MAX`], fewer
+/// where the tails of every cell would pass [`TAIL_BYTES`]. On the flexible two-plane
+/// vehicle (85,120 cells) this is 157 values, so P99.865 is exact up to about 116,000
+/// winds; with 512 a run of 50,000 winds kept P99 exact too, in 436 MB of tails, and
+/// peaked at 1,254 MiB against 1,000 at 100,000 winds. A level beyond it is bracketed,
+/// with its rank error.
+pub fn tail_max(cells: usize) -> u64 {
+    (TAIL_BYTES / (cells.max(1) as u64 * TAIL_VALUE_BYTES)).clamp(1, TAIL_MAX)
+}
 /// Pilot values an atom must hold to be taken out of its bracket: it saves a search for
 /// each of its values, and costs two more bracket ends to compare every value with.
 pub const BIG_ATOM: usize = PILOT_WINDS as usize / 16;
@@ -210,6 +225,22 @@ mod tests {
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
     use rand_distr::{Distribution, LogNormal, Normal};
+
+    /// The exact tails of all cells stay within their bytes: few cells keep tails of up to
+    /// 512 values; W2's 85,120 cells 157, so P99.865 at 100,000 winds (136 values) stays
+    /// exact and P99 at 50,000 winds (501) is bracketed.
+    #[test]
+    fn exact_tails_of_all_cells_stay_within_their_bytes() {
+        assert_eq!(tail_max(8_400), TAIL_MAX);
+        assert_eq!(tail_max(85_120), 157);
+        assert_eq!(tail_size(0.99865, 100_000, Extreme::Max), 136);
+        assert_eq!(tail_size(0.99, 50_000, Extreme::Max), 501);
+        for cells in [0, 1, 1_000, 85_120, 1 << 20, 1 << 30] {
+            let k = tail_max(cells);
+            assert!((1..=TAIL_MAX).contains(&k), "{cells} cells: {k}");
+            assert!(k == 1 || k * cells as u64 * TAIL_VALUE_BYTES <= TAIL_BYTES, "{cells} cells: {k}");
+        }
+    }
 
     /// Rank of `v` among sorted `x` (positions of values ≤ v and < v bracket it).
     fn rank_error(sorted: &[f64], v: f64, rank: f64) -> f64 {
@@ -501,7 +532,7 @@ mod tests {
             PilotValues::from_chunks(range, vec![chunk])
         };
         let passes = [0..SEGMENT_CELLS, SEGMENT_CELLS..cells].map(pass);
-        assert_eq!(CellLayout::from_pilot_passes(passes, &[0.5, 0.9, 0.99865], 50_000), whole);
+        assert_eq!(CellLayout::from_pilot_passes(passes, &[0.5, 0.9, 0.99865], 50_000, cells), whole);
     }
 
     #[test]
