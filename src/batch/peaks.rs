@@ -18,8 +18,11 @@ use std::sync::{Arc, Mutex};
 use crate::error::{Error, Result};
 use crate::propagate::Peak;
 
-/// Most bytes of per-wind peaks a run holds in memory; a run with more keeps them on disk.
-pub const PEAKS_HELD_MAX: u64 = 256 << 20;
+/// Most bytes of per-wind peaks a run holds in memory (as estimated, with the columns
+/// they are written from); a run with more keeps them on disk. Small, because held peaks
+/// add to the envelope state: with 256 MiB, W2 at 30,000 winds peaked at 1,015-1,023 MiB
+/// against 932 MiB with them on disk, and the file costs no speed (W1 at 100,000 winds).
+pub const PEAKS_HELD_MAX: u64 = 64 << 20;
 
 /// Bytes of a peak in the spill: max and min as f64 bits, then their two steps as u32.
 const RECORD: usize = 24;
