@@ -3,6 +3,9 @@
 //! coming (short runs, or addresses read from memory). A hint changes no value and never
 //! faults (on a page not yet mapped it does nothing), and is left out off x86-64.
 
+/// Bytes of a cache line.
+pub const LINE_BYTES: usize = 64;
+
 /// Where a hint brings the lines.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Hint {
@@ -20,10 +23,9 @@ pub fn prefetch<T>(values: &[T], hint: Hint) {
     #[cfg(target_arch = "x86_64")]
     {
         use std::arch::x86_64::{_MM_HINT_ET0, _MM_HINT_T0, _MM_HINT_T1, _mm_prefetch};
-        const LINE: usize = 64;
         let start = values.as_ptr() as usize;
         let end = start + std::mem::size_of_val(values);
-        let mut line = start & !(LINE - 1);
+        let mut line = start & !(LINE_BYTES - 1);
         while line < end {
             let at = values.as_ptr().cast::<i8>().wrapping_add(line.wrapping_sub(start));
             // SAFETY: a prefetch never faults and writes nothing; the line holds part of `values`.
@@ -34,7 +36,7 @@ pub fn prefetch<T>(values: &[T], hint: Hint) {
                     Hint::Write => _mm_prefetch::<_MM_HINT_ET0>(at),
                 }
             }
-            line += LINE;
+            line += LINE_BYTES;
         }
     }
     #[cfg(not(target_arch = "x86_64"))]

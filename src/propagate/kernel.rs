@@ -31,7 +31,7 @@ use super::simd::{Portable, Simd};
 use super::structure::{OutputTask, StateRows, TASK_OUTPUTS};
 use super::{OutputForm, Propagator};
 use crate::vehicle::resultant_squared;
-use crate::prefetch::{Hint, prefetch};
+use crate::prefetch::{Hint, LINE_BYTES, prefetch};
 
 /// Winds propagated together.
 pub const LANES: usize = 16;
@@ -166,12 +166,12 @@ struct LineAligned {
 
 impl LineAligned {
     /// Values per cache line.
-    const LINE: usize = 64 / std::mem::size_of::<f64>();
+    const LINE: usize = LINE_BYTES / std::mem::size_of::<f64>();
 
     fn zeroed(len: usize) -> LineAligned {
         let values = vec![0.0; len + Self::LINE];
         // A misaligned start would still be correct, only slower.
-        let at = values.as_ptr().align_offset(64).min(Self::LINE);
+        let at = values.as_ptr().align_offset(LINE_BYTES).min(Self::LINE);
         LineAligned { values, at, len }
     }
 

@@ -533,7 +533,7 @@ impl Propagator {
 
     /// The winds of several lanes at each output time into `out[(k · m + input) · L + lane]`
     /// (L = `winds.len()`; lanes without a wind are left as they are): the
-    /// structure-of-arrays layout of [`LaneBuffers::wind`]. A wind whose profile sits on
+    /// structure-of-arrays layout of [`LaneBuffers::wind_mut`]. A wind whose profile sits on
     /// the grid of `on_grid` (from [`Self::grid_sampling`]) is read at the altitudes located
     /// there once; any other is searched. Time is taken in pieces, each sampled for every
     /// lane before the next, so the piece of `out` being written stays in cache (lane by

@@ -8,11 +8,11 @@
 //!   the pilot and every statistic is exact.
 //! - **Exact tails.** A percentile whose rank lies within [`tail_max`] values of the
 //!   sample's end (512, fewer in a layout of many cells; with 512, P99.865 of maxima for N
-//!   up to about 370,000; for minima the lower tail) is exact: each cell keeps its largest (maxima) or smallest (minima) values. Only
-//!   values beyond a floor are candidates: a pilot value (one of the cell's edges) with
-//!   four times the pilot values beyond it that the tail needs, and 16 more, so that many
-//!   times the tail's values lie beyond it (a shard keeps a few dozen values per cell
-//!   instead of the whole tail size). Whether enough did is known from the counters (the
+//!   up to about 370,000; for minima the lower tail) is exact: each cell keeps its largest
+//!   (maxima) or smallest (minima) values. Only values beyond a floor are candidates: a
+//!   pilot value (one of the cell's edges) with four times the pilot values beyond it that
+//!   the tail needs, and 16 more, so that many times the tail's values lie beyond it (a
+//!   shard keeps a few dozen values per cell instead of the whole tail size). Whether enough did is known from the counters (the
 //!   floor is an edge); a level the values beyond the floor do not reach, which no
 //!   realistic pilot leaves, is read from the bins like the others, with its rank error.
 //! - **Brackets.** For the other percentiles q (for minima the lower tail 1 − q), the
@@ -93,9 +93,10 @@ pub(super) fn bin_share(winds: u64) -> f64 {
 /// Largest tail (values from the sample's end) kept exactly per cell.
 pub const TAIL_MAX: u64 = 512;
 /// Most bytes the exact tails of all cells may take together: a tail value costs
-/// [`TAIL_VALUE_BYTES`] (an f64, and a quarter more room before a cut).
+/// [`TAIL_VALUE_BYTES`].
 const TAIL_BYTES: u64 = 128 << 20;
-/// Bytes a cell holds per value of its exact tail.
+/// Bytes a cell holds per value of its exact tail: an f64, and the quarter more room a
+/// tail keeps before it is cut back (`tails::room`).
 const TAIL_VALUE_BYTES: u64 = 10;
 
 /// Largest tail kept exactly per cell in a layout of `cells` cells: [`TAIL_MAX`], fewer
