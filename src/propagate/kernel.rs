@@ -57,7 +57,7 @@ pub struct Peak {
 pub const GROUPS: usize = 4;
 
 /// Reusable buffers of one worker thread for up to [`GROUPS`] groups of `LANES` winds.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct LaneBuffers {
     /// Winds; group g's are `[(k · m + input) · LANES + lane]` from `g · wind_len`.
     wind: LineAligned,
@@ -186,14 +186,6 @@ impl LineAligned {
     /// The values as vectors of lanes (`len` is a multiple of [`LANES`]).
     fn lanes_mut(&mut self) -> &mut [Lanes] {
         self.values_mut().as_chunks_mut::<LANES>().0
-    }
-}
-
-impl Clone for LineAligned {
-    fn clone(&self) -> LineAligned {
-        let mut copy = LineAligned::zeroed(self.len);
-        copy.values_mut().copy_from_slice(self.values());
-        copy
     }
 }
 

@@ -12,9 +12,10 @@
 //!   (maxima) or smallest (minima) values. Only values beyond a floor are candidates: a
 //!   pilot value (one of the cell's edges) with four times the pilot values beyond it that
 //!   the tail needs, and 16 more, so that many times the tail's values lie beyond it (a
-//!   shard keeps a few dozen values per cell instead of the whole tail size). Whether enough did is known from the counters (the
-//!   floor is an edge); a level the values beyond the floor do not reach, which no
-//!   realistic pilot leaves, is read from the bins like the others, with its rank error.
+//!   shard keeps a few dozen values per cell instead of the whole tail size). Whether
+//!   enough did is known from the counters (the floor is an edge); a level the values
+//!   beyond the floor do not reach, which no realistic pilot leaves, is read from the bins
+//!   like the others, with its rank error.
 //! - **Brackets.** For the other percentiles q (for minima the lower tail 1 − q), the
 //!   pilot gives a bracket around the q-quantile, wide enough (±(4σ + 2/P) in probability,
 //!   σ = √(q(1−q)/P)) that the true quantile falls inside it. Overlapping brackets are
